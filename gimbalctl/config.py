@@ -1,0 +1,234 @@
+"""The gimbal configuration: one TOML file, validated once into frozen, typed objects.
+
+Degrees live only in the file (keys ending ``_deg``, ``_deg_s``, ``_deg_s2``); every object here
+holds radians and seconds. Precedence of the port: the file's ``[bus].port`` < the environment
+variable ``GIMBALCTL_PORT`` < the ``port`` argument (the CLI's ``--port``).
+
+Every error is a :class:`~gimbalctl.errors.ConfigError` naming the file, the key and the bad
+value; unknown keys are refused. See ``config/gimbal.toml`` for every key, documented.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from gimbalctl.tomlreader import TableReader, read_toml
+
+__all__ = [
+    "PORT_ENV",
+    "BusConfig",
+    "ControlConfig",
+    "GimbalConfig",
+    "JointConfig",
+    "load_config",
+    "parse_config",
+]
+
+PORT_ENV = "GIMBALCTL_PORT"
+_EULER_SEQUENCES = tuple(
+    s for a in "XYZ" for b in "XYZ" for c in "XYZ" if a != b and b != c for s in (a + b + c,)
+)
+_SEQUENCES = _EULER_SEQUENCES + tuple(s.lower() for s in _EULER_SEQUENCES)
+_BAUDRATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """Where and how to talk to the servos.
+
+    Attributes: ``port`` (device path, ``socket://127.0.0.1:P`` or ``sim``), ``baudrate``
+    (bit/s), ``protocol`` (1.0 or 2.0), ``latency_timer_ms`` (ms, the USB adapter's latency
+    timer), ``retries`` (bounded retries of a failed read).
+    """
+
+    port: str
+    baudrate: int
+    protocol: float
+    latency_timer_ms: float
+    retries: int
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """How moves are streamed.
+
+    Attributes: ``rate_hz`` (Hz), ``watchdog_s`` (s, Bus Watchdog; 0 disables it),
+    ``return_delay_s`` (s), ``position_tolerance`` (rad), ``settle_timeout_s`` (s),
+    ``max_camera_speed`` (rad/s or None for no cap), ``status_rate_hz`` (Hz).
+    """
+
+    rate_hz: float
+    watchdog_s: float
+    return_delay_s: float
+    position_tolerance: float
+    settle_timeout_s: float
+    max_camera_speed: float | None
+    status_rate_hz: float
+
+
+@dataclass(frozen=True)
+class JointConfig:
+    """One joint and the servo that drives it.
+
+    Attributes: ``name``; ``servo_id``; ``model`` (e.g. ``"XM430-W350"``); ``zero_tick`` (the
+    servo tick at joint angle 0); ``direction`` (+1 or -1); ``min_angle``/``max_angle`` (rad);
+    ``continuous`` (turns without limit, slip ring); ``max_speed`` (rad/s); ``max_accel``
+    (rad/s²).
+    """
+
+    name: str
+    servo_id: int
+    model: str
+    zero_tick: int
+    direction: int
+    min_angle: float
+    max_angle: float
+    continuous: bool
+    max_speed: float
+    max_accel: float
+
+
+@dataclass(frozen=True)
+class GimbalConfig:
+    """A whole validated configuration.
+
+    Attributes: ``source`` (the file, for messages), ``bus``, ``control``, ``sequence`` (SciPy
+    Euler string of the axis chain, base to camera), ``home`` (yaw, pitch, roll in rad),
+    ``joints`` (base to camera), ``raw`` (the parsed file, handed to the simulator).
+    """
+
+    source: str
+    bus: BusConfig
+    control: ControlConfig
+    sequence: str
+    home: tuple[float, float, float]
+    joints: tuple[JointConfig, ...]
+    raw: Mapping[str, Any]
+
+    @property
+    def servo_ids(self) -> tuple[int, ...]:
+        """The servo IDs in joint order."""
+        return tuple(j.servo_id for j in self.joints)
+
+
+def load_config(
+    path: str | Path,
+    *,
+    port: str | None = None,
+    env: Mapping[str, str] | None = None,
+) -> GimbalConfig:
+    """Read and validate a configuration file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    port : str or None
+        Overrides the port (highest precedence), e.g. from ``--port``.
+    env : Mapping or None
+        The environment to read ``GIMBALCTL_PORT`` from; ``os.environ`` by default.
+    """
+    return parse_config(read_toml(path), source=str(path), port=port, env=env)
+
+
+def parse_config(
+    data: Mapping[str, Any],
+    *,
+    source: str = "<config>",
+    port: str | None = None,
+    env: Mapping[str, str] | None = None,
+) -> GimbalConfig:
+    """Validate an already parsed configuration mapping (see :func:`load_config`)."""
+    top = TableReader(data, source)
+    bus = _read_bus(top.table("bus", required=True), port, os.environ if env is None else env)
+    control = _read_control(top.table("control"))
+    gimbal = top.table("gimbal")
+    sequence = gimbal.string("sequence", "ZYX", choices=_SEQUENCES)
+    home = tuple(math.radians(a) for a in gimbal.numbers("home_ypr_deg", 3, [0.0, 0.0, 0.0]))
+    gimbal.finish()
+    joints = tuple(_read_joint(t) for t in top.tables("joint"))
+    _check_joints(top, joints)
+    top.skip("simulator")  # the simulator's own section; `python -m simulator` validates it
+    top.finish()
+    return GimbalConfig(source, bus, control, sequence, home, joints, data)  # type: ignore[arg-type]
+
+
+def _read_bus(t: TableReader, port: str | None, env: Mapping[str, str]) -> BusConfig:
+    file_port = t.string("port")
+    chosen = port or env.get(PORT_ENV) or file_port
+    bus = BusConfig(
+        port=chosen,
+        baudrate=int(t.integer("baudrate", 1_000_000)),
+        protocol=t.number("protocol", 2.0),
+        latency_timer_ms=t.number("latency_timer_ms", 1, low=0, high=16),
+        retries=t.integer("retries", 2, low=0, high=10),
+    )
+    if bus.baudrate not in _BAUDRATES:
+        raise t.error("baudrate", f"{bus.baudrate} is not one of {_BAUDRATES}")
+    if bus.protocol not in (1.0, 2.0):
+        raise t.error("protocol", f"{bus.protocol!r} is not 1.0 or 2.0")
+    t.finish()
+    return bus
+
+
+def _read_control(t: TableReader) -> ControlConfig:
+    watchdog_ms = t.number("watchdog_ms", 100, low=0, high=2540)
+    if watchdog_ms % 20:
+        raise t.error("watchdog_ms", f"{watchdog_ms!r} is not a multiple of 20 ms (its unit)")
+    return_delay_us = t.number("return_delay_us", 0, low=0, high=508)
+    if return_delay_us % 2:
+        raise t.error("return_delay_us", f"{return_delay_us!r} is not a multiple of 2 µs")
+    cap = t.number("max_camera_speed_deg_s", 0, low=0)
+    control = ControlConfig(
+        rate_hz=t.number("rate_hz", 100, low=1, high=1000),
+        watchdog_s=watchdog_ms / 1000,
+        return_delay_s=return_delay_us / 1e6,
+        position_tolerance=math.radians(t.number("position_tolerance_deg", 0.5, positive=True)),
+        settle_timeout_s=t.number("settle_timeout_s", 2.0, positive=True),
+        max_camera_speed=math.radians(cap) if cap > 0 else None,
+        status_rate_hz=t.number("status_rate_hz", 5, positive=True),
+    )
+    t.finish()
+    return control
+
+
+def _read_joint(t: TableReader) -> JointConfig:
+    direction = t.integer("direction", 1)
+    if direction not in (1, -1):
+        raise t.error("direction", f"{direction!r} is not 1 or -1")
+    joint = JointConfig(
+        name=t.string("name"),
+        servo_id=t.integer("id", low=0, high=252),
+        model=t.string("model"),
+        zero_tick=t.integer("zero_tick", 2048, low=0),
+        direction=direction,
+        min_angle=math.radians(t.number("min_deg", -180.0)),
+        max_angle=math.radians(t.number("max_deg", 180.0)),
+        continuous=t.boolean("continuous", False),
+        max_speed=math.radians(t.number("max_speed_deg_s", positive=True)),
+        max_accel=math.radians(t.number("max_accel_deg_s2", positive=True)),
+    )
+    if not joint.min_angle < joint.max_angle:
+        raise t.error("max_deg", "must be greater than min_deg")
+    t.finish()
+    return joint
+
+
+def _check_joints(top: TableReader, joints: tuple[JointConfig, ...]) -> None:
+    if len(joints) != 3:
+        raise top.error("joint", f"a gimbal has 3 joints, the file lists {len(joints)}")
+    for field, label in (("servo_id", "id"), ("name", "name")):
+        values = [getattr(j, field) for j in joints]
+        for i, value in enumerate(values):
+            if value in values[:i]:
+                raise top.error(f"joint[{i}].{label}", f"{value!r} is used by two joints")
+
+
+def default_config_path() -> Path:
+    """The packaged simulator configuration (``gimbalctl/data/sim.toml``)."""
+    return Path(__file__).with_name("data") / "sim.toml"

@@ -1,0 +1,120 @@
+"""Configuration: the shipped files load, and every bad key is refused by file, key and value."""
+
+import math
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from gimbalctl.config import PORT_ENV, default_config_path, load_config, parse_config
+from gimbalctl.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+GIMBAL = ROOT / "config" / "gimbal.toml"
+
+
+def base() -> dict:
+    return tomllib.loads(GIMBAL.read_text())
+
+
+def test_shipped_gimbal_matches_the_documented_default():
+    cfg = load_config(GIMBAL, env={})
+    assert cfg.bus.port == "/dev/ttyUSB0" and cfg.bus.baudrate == 1_000_000
+    assert cfg.bus.protocol == 2.0
+    assert [j.name for j in cfg.joints] == ["yaw", "pitch", "roll"]
+    assert cfg.servo_ids == (1, 2, 3)
+    assert all(j.model == "XM430-W350" and j.zero_tick == 2048 for j in cfg.joints)
+    assert cfg.sequence == "ZYX"
+    assert cfg.control.rate_hz == 100
+
+
+def test_degrees_in_the_file_become_radians():
+    cfg = load_config(GIMBAL, env={})
+    pitch = cfg.joints[1]
+    assert pitch.max_angle == pytest.approx(math.radians(100.0))
+    assert pitch.max_speed == pytest.approx(math.radians(180.0))
+    assert cfg.control.position_tolerance == pytest.approx(math.radians(0.5))
+
+
+def test_sim_config_is_the_same_gimbal_on_the_simulator():
+    real, sim = load_config(GIMBAL, env={}), load_config(ROOT / "config" / "sim.toml", env={})
+    assert sim.bus.port == "sim"
+    assert sim.joints == real.joints and sim.control == real.control
+
+
+def test_packaged_default_is_the_sim_config():
+    assert default_config_path().read_bytes() == (ROOT / "config" / "sim.toml").read_bytes()
+
+
+def test_port_precedence_file_then_environment_then_argument():
+    assert load_config(GIMBAL, env={}).bus.port == "/dev/ttyUSB0"
+    assert load_config(GIMBAL, env={PORT_ENV: "/dev/ttyUSB1"}).bus.port == "/dev/ttyUSB1"
+    chosen = load_config(GIMBAL, env={PORT_ENV: "/dev/ttyUSB1"}, port="sim").bus.port
+    assert chosen == "sim"
+
+
+def _mutated(path: list, value=None, delete=False) -> dict:
+    data = base()
+    node = data
+    for part in path[:-1]:
+        node = node[part]
+    if delete:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    return data
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "key", "words"),
+    [
+        (["bus", "baudrate"], 12345, "bus.baudrate", "12345"),
+        (["bus", "protocol"], 3.0, "bus.protocol", "3.0"),
+        (["bus", "prot"], 2.0, "bus.prot", "unknown key"),
+        (["control", "rate_hz"], "fast", "control.rate_hz", "'fast'"),
+        (["control", "rate_hz"], 0, "control.rate_hz", "0"),
+        (["control", "watchdog_ms"], 30, "control.watchdog_ms", "multiple of 20"),
+        (["control", "return_delay_us"], 3, "control.return_delay_us", "multiple of 2"),
+        (["gimbal", "sequence"], "ZZX", "gimbal.sequence", "'ZZX'"),
+        (["gimbal", "home_ypr_deg"], [1, 2], "gimbal.home_ypr_deg", "3 numbers"),
+        (["joint", 1, "max_speed_deg_s"], -5, "joint[1].max_speed_deg_s", "> 0"),
+        (["joint", 1, "max_speed_deg_s"], True, "joint[1].max_speed_deg_s", "bool"),
+        (["joint", 2, "direction"], 2, "joint[2].direction", "1 or -1"),
+        (["joint", 0, "id"], 300, "joint[0].id", "300"),
+        (["joint", 0, "max_deg"], -175.0, "joint[0].max_deg", "greater than min_deg"),
+        (["joint", 2, "id"], 1, "joint[2].id", "used by two joints"),
+        (["joint", 0, "max_accel_deg_s2"], float("nan"), "joint[0].max_accel_deg_s2", "finite"),
+    ],
+)
+def test_every_bad_value_names_file_key_and_value(path, value, key, words):
+    with pytest.raises(ConfigError) as info:
+        parse_config(_mutated(path, value), source="g.toml", env={})
+    assert info.value.path == "g.toml"
+    assert info.value.key == key
+    assert words in str(info.value)
+
+
+def test_missing_required_key_is_named():
+    with pytest.raises(ConfigError, match=r"joint\[0\]\.name: missing"):
+        parse_config(_mutated(["joint", 0, "name"], delete=True), source="g.toml", env={})
+
+
+def test_wrong_joint_count_is_refused():
+    data = base()
+    data["joint"] = data["joint"][:2]
+    with pytest.raises(ConfigError, match="3 joints"):
+        parse_config(data, source="g.toml", env={})
+
+
+def test_unreadable_and_malformed_files_name_the_file(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_config(tmp_path / "absent.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[bus\nport = 1")
+    with pytest.raises(ConfigError, match="not valid TOML") as info:
+        load_config(bad)
+    assert info.value.path == str(bad)
+    latin = tmp_path / "latin.toml"
+    latin.write_bytes(b"name = '\xe9'")
+    with pytest.raises(ConfigError, match="UTF-8"):
+        load_config(latin)
