@@ -24,6 +24,8 @@ from gimbalctl.errors import (
     ServoError,
     ServoStatusError,
 )
+from gimbalctl.quaternion import Quaternion
+from gimbalctl.slerp import slerp, slerp_chain
 
 __version__ = "0.1.0"
 
@@ -40,8 +42,11 @@ __all__ = [
     "NonUnitQuaternionWarning",
     "PlanError",
     "PortInUseError",
+    "Quaternion",
     "ServoAlarmError",
     "ServoError",
     "ServoStatusError",
     "__version__",
+    "slerp",
+    "slerp_chain",
 ]

@@ -1,0 +1,320 @@
+"""Euler angles <-> quaternions, all 12 axis sequences, intrinsic and extrinsic (array kernels).
+
+Conventions
+-----------
+- Sequences are SciPy's strings: three letters from ``xyz``, no letter twice in a row. Upper case
+  (``"ZYX"``) is intrinsic (each rotation about the axis of the already rotated frame), lower
+  case (``"zyx"``) extrinsic (about the fixed axes). Intrinsic ``"ZYX"`` with angles
+  (yaw, pitch, roll) is R = Rz(yaw) · Ry(pitch) · Rx(roll), the gimbal's default and the
+  lecture's worked example; extrinsic ``"xyz"`` with angles (roll, pitch, yaw) is the same
+  rotation.
+- Quaternions are (x, y, z, w), scalar last, unit norm (the kernels do not normalise).
+- Angles are radians (``degrees=True`` at the edges only), returned in (−π, π] for the first and
+  third angle, the second in [0, π] (proper Euler, e.g. ``"ZXZ"``) or [−π/2, π/2] (Tait–Bryan).
+
+Gimbal lock
+-----------
+:func:`quat_to_euler` uses the direct quaternion method of Bernardes & Viollet (2022) in complex
+form: with z₊ = a + ib and z₋ = c + id built from the quaternion, the middle angle is
+2·atan2(|z₋|, |z₊|) and the outer ones are arg(z₊·z̄₋) and arg(z₊·z₋). No angle is ever forced
+to zero near the lock, so the angles always rebuild the input rotation to machine precision
+(about 1e-15 rad, also 1e-9 rad from the lock). Only where the split is undefined (|z₋| or |z₊|
+below 4·2⁻⁵³ of the other, i.e. at the lock to rounding) is the third angle set to 0 and its
+share moved into the first, as SciPy does; that choice moves the rotation by < 3e-15 rad.
+
+``degenerate`` (returned on request) marks samples whose middle angle is within ``lock_tol``
+(default 1e-7 rad, SciPy's window) of the lock (±π/2 Tait–Bryan, 0 or π proper): there the
+split between the first and third angle is ill-conditioned (it moves by ~δ⁻¹ per unit of
+rotation), so a caller that needs continuity (the kinematics) must choose it itself. The
+kernels never warn; :meth:`gimbalctl.Quaternion.as_euler` can raise one
+:class:`~gimbalctl.errors.DegenerateEulerWarning` per call when asked (``warn=True``).
+
+Kernels (plain numpy, any leading shape)
+----------------------------------------
+``parse_seq(seq) -> EulerSeq``
+``euler_to_quat(seq, angles, degrees=False) -> (..., 4)`` from angles (..., 3)
+``quat_to_euler(q, seq, degrees=False, lock_tol=None) -> (..., 3)`` or
+``(angles, degenerate)`` when ``lock_tol`` is a number.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any, overload
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gimbalctl.errors import InputError
+
+__all__ = ["LOCK_TOL", "EulerSeq", "euler_to_quat", "parse_seq", "quat_to_euler"]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+#: Default window (rad) around gimbal lock in which ``degenerate`` is reported (SciPy's eps).
+LOCK_TOL = 1e-7
+
+_UNDEFINED = 4.0 * 2.0**-53  # |z| ratio below which the first/third split is undefined
+_AXIS = {"x": 0, "y": 1, "z": 2}
+
+
+@dataclass(frozen=True)
+class EulerSeq:
+    """A parsed Euler sequence.
+
+    Attributes
+    ----------
+    text : the sequence as given, e.g. ``"ZYX"``.
+    axes : axis indices (0 = x, 1 = y, 2 = z) in the order written.
+    intrinsic : True for upper case (rotating axes).
+    """
+
+    text: str
+    axes: tuple[int, int, int]
+    intrinsic: bool
+
+
+@lru_cache(maxsize=64)
+def parse_seq(seq: str) -> EulerSeq:
+    """Parse a SciPy-style sequence string, or raise InputError naming it."""
+    expected = (
+        "3 letters from x, y, z, all upper case (intrinsic, e.g. 'ZYX') or all lower case "
+        "(extrinsic, e.g. 'xyz'), with no axis twice in a row"
+    )
+    if not isinstance(seq, str):
+        raise InputError(f"Euler sequence {seq!r}: expected a string of {expected}")
+    lower = seq.lower()
+    if (
+        len(seq) != 3
+        or any(ch not in _AXIS for ch in lower)
+        or not (seq.isupper() or seq.islower())
+        or lower[0] == lower[1]
+        or lower[1] == lower[2]
+    ):
+        raise InputError(f"Euler sequence {seq!r} is not valid: expected {expected}")
+    axes = (_AXIS[lower[0]], _AXIS[lower[1]], _AXIS[lower[2]])
+    return EulerSeq(seq, axes, seq.isupper())
+
+
+def _seq(seq: str | EulerSeq) -> EulerSeq:
+    return seq if isinstance(seq, EulerSeq) else parse_seq(seq)
+
+
+# --- Euler -> quaternion -------------------------------------------------------------------
+
+
+def _basis_mul(a: tuple[int, int], b: tuple[int, int]) -> tuple[int, int]:
+    """Multiply signed basis elements (sign, index); index 0..2 = i, j, k and 3 = 1."""
+    sa, ia = a
+    sb, ib = b
+    if ia == 3:
+        return sa * sb, ib
+    if ib == 3:
+        return sa * sb, ia
+    if ia == ib:
+        return -sa * sb, 3
+    third = 3 - ia - ib
+    cyclic = (ib - ia) % 3 == 1
+    return (sa * sb if cyclic else -sa * sb), third
+
+
+@lru_cache(maxsize=64)
+def _compose_plan(axes: tuple[int, int, int]) -> tuple[tuple[tuple[int, int, int, int], ...], ...]:
+    """For q = e(axes[0]) ⊗ e(axes[1]) ⊗ e(axes[2]), the terms of each output component.
+
+    Each elementary factor is cᵢ + sᵢ·E(axisᵢ). The result is, for components x, y, z, w, a tuple
+    of terms (sign, b1, b2, b3) meaning sign · f1[b1] · f2[b2] · f3[b3] with f[0] = c, f[1] = s.
+    """
+    terms: list[list[tuple[int, int, int, int]]] = [[], [], [], []]
+    for b1 in (0, 1):
+        for b2 in (0, 1):
+            for b3 in (0, 1):
+                elem = (1, 3)
+                for bit, axis in zip((b1, b2, b3), axes, strict=True):
+                    if bit:
+                        elem = _basis_mul(elem, (1, axis))
+                sign, comp = elem
+                terms[comp].append((sign, b1, b2, b3))
+    return tuple(tuple(t) for t in terms)
+
+
+def euler_to_quat(seq: str | EulerSeq, angles: ArrayLike, degrees: bool = False) -> FloatArray:
+    """Quaternions (..., 4) xyzw from Euler angles (..., 3) in sequence ``seq``.
+
+    Parameters
+    ----------
+    seq : SciPy-style sequence, e.g. ``"ZYX"`` (intrinsic) or ``"xyz"`` (extrinsic).
+    angles : (..., 3) angles in the order written in ``seq``; rad (deg if ``degrees``).
+    degrees : angles are in degrees.
+    """
+    parsed = _seq(seq)
+    ang = np.asarray(angles, dtype=np.float64)
+    # Half-angle sine and cosine from tan(θ/4): numpy's tan is SIMD-vectorised and ~6x faster
+    # than sin + cos here, and the double-angle identities are exact to ~2 ulp for any θ.
+    h = np.multiply(ang, (np.pi / 720.0) if degrees else 0.25)
+    np.tan(h, out=h)
+    h2 = h * h
+    r = h2 + 1.0
+    np.reciprocal(r, out=r)
+    cos = np.subtract(1.0, h2, out=h2)
+    cos *= r
+    sin = np.multiply(h, 2.0, out=h)
+    sin *= r
+    # intrinsic: q = e(a1) ⊗ e(a2) ⊗ e(a3); extrinsic: q = e(a3) ⊗ e(a2) ⊗ e(a1)
+    order = (0, 1, 2) if parsed.intrinsic else (2, 1, 0)
+    axes = tuple(parsed.axes[i] for i in order)
+    f = [(cos[..., i], sin[..., i]) for i in order]
+    plan = _compose_plan(axes)  # type: ignore[arg-type]
+    pair = {}
+    out = np.empty((*ang.shape[:-1], 4))
+    for comp, terms in enumerate(plan):
+        col = out[..., comp]
+        (s1, a1, a2, a3), (s2, c1, c2, c3) = terms
+        for key in ((a1, a2), (c1, c2)):
+            if key not in pair:
+                pair[key] = f[0][key[0]] * f[1][key[1]]
+        np.multiply(pair[(a1, a2)], f[2][a3], out=col)
+        second = pair[(c1, c2)] * f[2][c3]
+        if s1 < 0:
+            np.negative(col, out=col)
+        if s2 > 0:
+            col += second
+        else:
+            col -= second
+    return out
+
+
+# --- quaternion -> Euler -------------------------------------------------------------------
+
+
+@lru_cache(maxsize=64)
+def _extract_plan(parsed: EulerSeq) -> tuple[int, int, int, int, bool]:
+    """(i, j, k, sign, proper) of Bernardes & Viollet for the equivalent extrinsic sequence."""
+    i, j, k = parsed.axes[::-1] if parsed.intrinsic else parsed.axes
+    proper = i == k
+    if proper:
+        k = 3 - i - j
+    sign = (i - j) * (j - k) * (k - i) // 2
+    return i, j, k, sign, proper
+
+
+def _wrap(a: FloatArray) -> FloatArray:
+    """Wrap angles into (−π, π] (inputs within (−3π, 3π])."""
+    a = np.where(a > np.pi, a - 2.0 * np.pi, a)
+    return np.where(a <= -np.pi, a + 2.0 * np.pi, a)
+
+
+@overload
+def quat_to_euler(
+    q: ArrayLike, seq: str | EulerSeq, degrees: bool = ..., lock_tol: None = ...
+) -> FloatArray: ...
+@overload
+def quat_to_euler(
+    q: ArrayLike, seq: str | EulerSeq, degrees: bool = ..., *, lock_tol: float
+) -> tuple[FloatArray, BoolArray]: ...
+
+
+def quat_to_euler(
+    q: ArrayLike, seq: str | EulerSeq, degrees: bool = False, lock_tol: float | None = None
+) -> Any:
+    """Euler angles (..., 3) of unit quaternions (..., 4) xyzw, in the order written in ``seq``.
+
+    Parameters
+    ----------
+    q : (..., 4) unit quaternions, xyzw.
+    seq : SciPy-style sequence, e.g. ``"ZYX"``.
+    degrees : return degrees instead of radians.
+    lock_tol : if given (rad), also return a bool mask (...,) of samples whose middle angle is
+        within ``lock_tol`` of gimbal lock.
+
+    Returns
+    -------
+    angles, or (angles, degenerate) when ``lock_tol`` is not None.
+    """
+    parsed = _seq(seq)
+    qa = np.asarray(q, dtype=np.float64)
+    i, j, k, sign, proper = _extract_plan(parsed)
+    w = qa[..., 3]
+    if proper:
+        a, b, c = w, qa[..., i], qa[..., j]
+        d = qa[..., k] if sign > 0 else -qa[..., k]
+    else:
+        qi, qj, qk = qa[..., i], qa[..., j], qa[..., k]
+        a = w - qj
+        c = qj + w
+        if sign > 0:
+            b = qi + qk
+            d = qk - qi
+        else:
+            b = qi - qk
+            d = np.negative(qk) - qi
+    out = np.empty((*qa.shape[:-1], 3))
+    # columns of `out` in algorithm order (θ1, θ2, θ3) about (i, j, k) extrinsic
+    first, third = (2, 0) if parsed.intrinsic else (0, 2)
+    np_sq = a * a
+    np_sq += b * b  # |z+|²
+    nm_sq = c * c
+    nm_sq += d * d  # |z-|²
+    mid = out[..., 1]
+    np.arctan2(np.sqrt(nm_sq), np.sqrt(np_sq), out=mid)
+    mid *= 2.0
+    if not proper:
+        mid -= np.pi / 2.0
+    ac = a * c
+    bd = b * d
+    bc = b * c
+    ad = a * d
+    # θ1 = arg(z+ · conj(z-)), θ3 = arg(z+ · z-)
+    np.arctan2(bc - ad, ac + bd, out=out[..., first])
+    bc += ad
+    ac -= bd
+    np.arctan2(bc, ac, out=out[..., third])
+    if not proper and sign < 0:
+        np.negative(out[..., third], out=out[..., third])
+    u2 = _UNDEFINED * _UNDEFINED
+    undef = (nm_sq <= u2 * np_sq) | (np_sq <= u2 * nm_sq)
+    if undef.any():
+        _fix_undefined(out, undef, a, b, c, d, nm_sq, np_sq, parsed, first, third, sign, proper)
+    if degrees:
+        np.rad2deg(out, out=out)
+    if lock_tol is None:
+        return out
+    tau2 = float(np.tan(0.5 * lock_tol)) ** 2
+    degenerate = (nm_sq <= tau2 * np_sq) | (np_sq <= tau2 * nm_sq)
+    return out, degenerate
+
+
+def _fix_undefined(
+    out: FloatArray,
+    undef: BoolArray,
+    a: FloatArray,
+    b: FloatArray,
+    c: FloatArray,
+    d: FloatArray,
+    nm_sq: FloatArray,
+    np_sq: FloatArray,
+    parsed: EulerSeq,
+    first: int,
+    third: int,
+    sign: int,
+    proper: bool,
+) -> None:
+    """At the lock itself: third angle (as written) = 0, the first takes the defined combination."""
+    a, b, c, d = (np.broadcast_to(x, undef.shape)[undef] for x in (a, b, c, d))
+    lock_zero = (np.broadcast_to(nm_sq, undef.shape) <= np.broadcast_to(np_sq, undef.shape))[undef]
+    half_sum = np.arctan2(b, a)  # defined when |z-| ~ 0
+    half_diff = np.arctan2(d, c)  # defined when |z+| ~ 0
+    rows = out[undef]
+    if parsed.intrinsic:
+        # written order is (θ3, θ2, θ1): zero θ1 (written third), θ3 takes everything
+        val = np.where(lock_zero, 2.0 * half_sum, 2.0 * half_diff)
+        if not proper and sign < 0:
+            val = -val
+        rows[:, 0] = _wrap(val)
+        rows[:, 2] = 0.0
+    else:
+        rows[:, 0] = _wrap(np.where(lock_zero, 2.0 * half_sum, -2.0 * half_diff))
+        rows[:, 2] = 0.0
+    out[undef] = rows

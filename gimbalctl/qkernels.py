@@ -1,0 +1,410 @@
+"""Array-level quaternion kernels: plain numpy in, plain numpy out, no per-sample Python.
+
+These are the hot-path functions under :class:`gimbalctl.Quaternion`; the planner and the
+kinematics call them directly on whole trajectories. They **trust their input**: float arrays of
+unit quaternions, finite, right shapes (validation happens once, in the ``Quaternion`` layer or
+the public :mod:`gimbalctl.slerp` functions). Every function accepts any leading shape ``...``
+and broadcasts like numpy.
+
+Conventions (DESIGN.md)
+-----------------------
+====================  =============================================================================
+array order           ``(x, y, z, w)``, scalar last, as in the lecture, SciPy and ROS
+product               Hamilton, i² = j² = k² = ijk = −1; ``multiply(p, q)`` applies q first, then p
+rotating a vector     active: v' = q v q*; ``to_matrix(q) @ v == rotate(q, v)``
+sign                  q and −q are one rotation; slerp flips one end so it takes the shortest arc;
+                      ``to_rotvec``/``to_axis_angle`` report angles in [0, π]
+Euler angles          SciPy's sequence strings, see :mod:`gimbalctl.euler`
+units                 radians
+====================  =============================================================================
+
+Kernels
+-------
+``multiply(p, q)``             Hamilton product (..., 4)
+``conjugate(q)``               (−x, −y, −z, w)
+``norm(q)``, ``normalize(q)``  Euclidean norm (...,) and q / |q|
+``rotate(q, v)``               rotate vectors (..., 3) by unit quaternions
+``to_matrix(q)``               (..., 3, 3) rotation matrices (the lecture's formula)
+``from_matrix(m)``             unit quaternions from rotation matrices, Shepperd's method
+``angle_between(p, q)``        rotation angle (rad, in [0, π]) from p to q, sign-blind
+``exp(v)``, ``log(q)``         pure-quaternion exponential (..., 3) -> (..., 4) and its inverse
+``from_rotvec(r)``, ``to_rotvec(q)``          rotation vectors (axis · angle, rad)
+``from_axis_angle(axis, angle)``, ``to_axis_angle(q)``
+``euler_to_quat(seq, angles)``, ``quat_to_euler(q, seq)``  see :mod:`gimbalctl.euler`
+``slerp(q0, q1, t)``           shortest-arc slerp, q0, q1 (..., 4) broadcast against t (...)
+``slerp_chain(waypoints, times, t)``   piecewise slerp through waypoints (M, 4) at knots (M,)
+``unflip(q)``                  sign-continuous copy of a sequence (M, 4): dot(qᵢ, qᵢ₊₁) >= 0
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gimbalctl.errors import InputError
+from gimbalctl.euler import euler_to_quat, quat_to_euler
+
+__all__ = [
+    "NLERP_ANGLE",
+    "angle_between",
+    "conjugate",
+    "euler_to_quat",
+    "exp",
+    "from_axis_angle",
+    "from_matrix",
+    "from_rotvec",
+    "log",
+    "multiply",
+    "norm",
+    "normalize",
+    "quat_to_euler",
+    "rotate",
+    "slerp",
+    "slerp_chain",
+    "to_axis_angle",
+    "to_matrix",
+    "to_rotvec",
+    "unflip",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Arc half-angle (rad, on the unit 3-sphere) below which slerp uses normalised lerp; the two
+#: differ there by < 1e-19 rad.
+NLERP_ANGLE = 1e-6
+
+
+def _f(a: ArrayLike) -> FloatArray:
+    return np.asarray(a, dtype=np.float64)
+
+
+def multiply(p: ArrayLike, q: ArrayLike) -> FloatArray:
+    """Hamilton product p q (apply q first, then p): (pw·qv + qw·pv + pv × qv, pw·qw − pv·qv)."""
+    p, q = _f(p), _f(q)
+    px, py, pz, pw = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
+    qx, qy, qz, qw = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
+    out[..., 0] = pw * qx + px * qw + py * qz - pz * qy
+    out[..., 1] = pw * qy + py * qw + pz * qx - px * qz
+    out[..., 2] = pw * qz + pz * qw + px * qy - py * qx
+    out[..., 3] = pw * qw - px * qx - py * qy - pz * qz
+    return out
+
+
+def conjugate(q: ArrayLike) -> FloatArray:
+    """Conjugate (−x, −y, −z, w); the inverse of a unit quaternion."""
+    out = np.array(q, dtype=np.float64)
+    out[..., :3] *= -1.0
+    return out
+
+
+def norm(q: ArrayLike) -> FloatArray:
+    """Euclidean norm over the last axis, shape (...)."""
+    q = _f(q)
+    return np.sqrt(np.einsum("...i,...i->...", q, q))
+
+
+def normalize(q: ArrayLike) -> FloatArray:
+    """q / |q| (q must be non-zero)."""
+    q = _f(q)
+    return q / norm(q)[..., None]
+
+
+def rotate(q: ArrayLike, v: ArrayLike) -> FloatArray:
+    """Rotate vectors v (..., 3) by unit quaternions q (..., 4): v' = q v q*.
+
+    Uses v' = v + w·t + u × t with u the vector part and t = 2 u × v (15 multiplies).
+    """
+    q, v = _f(q), _f(v)
+    u = q[..., :3]
+    w = q[..., 3:4]
+    t = np.cross(u, v)
+    t *= 2.0
+    return v + w * t + np.cross(u, t)
+
+
+def to_matrix(q: ArrayLike) -> FloatArray:
+    """Rotation matrices (..., 3, 3) of unit quaternions (the lecture's formula)."""
+    q = _f(q)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    m = np.empty((*q.shape[:-1], 3, 3))
+    m[..., 0, 0] = 1.0 - 2.0 * (yy + zz)
+    m[..., 0, 1] = 2.0 * (xy - wz)
+    m[..., 0, 2] = 2.0 * (xz + wy)
+    m[..., 1, 0] = 2.0 * (xy + wz)
+    m[..., 1, 1] = 1.0 - 2.0 * (xx + zz)
+    m[..., 1, 2] = 2.0 * (yz - wx)
+    m[..., 2, 0] = 2.0 * (xz - wy)
+    m[..., 2, 1] = 2.0 * (yz + wx)
+    m[..., 2, 2] = 1.0 - 2.0 * (xx + yy)
+    return m
+
+
+def from_matrix(m: ArrayLike) -> FloatArray:
+    """Unit quaternions (..., 4) from rotation matrices (..., 3, 3), Shepperd's method.
+
+    For each matrix the largest of 4w², 4x², 4y², 4z² (from the trace and the diagonal) is
+    found first and the other components are divided by it, so nothing divides by ~0 near
+    180°. The result has that largest component positive.
+    """
+    m = _f(m)
+    d0, d1, d2 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    tr = d0 + d1 + d2
+    choice = np.argmax(np.stack([d0, d1, d2, tr], axis=-1), axis=-1)
+    q = np.empty((*m.shape[:-2], 4))
+    for i in range(3):
+        sel = choice == i
+        if not sel.any():
+            continue
+        j, k = (i + 1) % 3, (i + 2) % 3
+        ms = m[sel]
+        rows = np.empty((ms.shape[0], 4))
+        rows[:, i] = 1.0 - tr[sel] + 2.0 * ms[:, i, i]
+        rows[:, j] = ms[:, j, i] + ms[:, i, j]
+        rows[:, k] = ms[:, k, i] + ms[:, i, k]
+        rows[:, 3] = ms[:, k, j] - ms[:, j, k]
+        q[sel] = rows
+    sel = choice == 3
+    if sel.any():
+        ms = m[sel]
+        rows = np.empty((ms.shape[0], 4))
+        rows[:, 0] = ms[:, 2, 1] - ms[:, 1, 2]
+        rows[:, 1] = ms[:, 0, 2] - ms[:, 2, 0]
+        rows[:, 2] = ms[:, 1, 0] - ms[:, 0, 1]
+        rows[:, 3] = 1.0 + tr[sel]
+        q[sel] = rows
+    return normalize(q)
+
+
+def angle_between(p: ArrayLike, q: ArrayLike) -> FloatArray:
+    """Rotation angle (rad, [0, π]) taking unit p to unit q, the same for ±p and ±q.
+
+    4·atan2(min(|p−q|, |p+q|), max(...)): accurate near 0 and near π, unlike 2·acos|p·q|.
+    """
+    p, q = _f(p), _f(q)
+    dm = p - q
+    dp = p + q
+    a = np.sqrt(np.einsum("...i,...i->...", dm, dm))
+    b = np.sqrt(np.einsum("...i,...i->...", dp, dp))
+    return 4.0 * np.arctan2(np.minimum(a, b), np.maximum(a, b))
+
+
+def exp(v: ArrayLike) -> FloatArray:
+    """exp of pure quaternions (v, 0), v (..., 3): (sin|v| · v/|v|, cos|v|), a unit quaternion."""
+    v = _f(v)
+    theta = np.sqrt(np.einsum("...i,...i->...", v, v))
+    out = np.empty((*v.shape[:-1], 4))
+    out[..., :3] = v * np.sinc(theta / np.pi)[..., None]
+    out[..., 3] = np.cos(theta)
+    return out
+
+
+def log(q: ArrayLike) -> FloatArray:
+    """Vector part (..., 3) of log q for unit q: (atan2(|v|, w) · v/|v|); |result| in [0, π].
+
+    For q = −1 exactly (any axis) the result is (π, 0, 0).
+    """
+    q = _f(q)
+    v = q[..., :3]
+    w = q[..., 3]
+    s = np.sqrt(np.einsum("...i,...i->...", v, v))
+    half = np.arctan2(s, w)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(s > 0.0, half / s, 1.0 / w)
+    out = v * scale[..., None]
+    minus_one = (s == 0.0) & (w < 0.0)
+    if np.any(minus_one):
+        out[minus_one] = (np.pi, 0.0, 0.0)
+    return out
+
+
+def _canonical(q: FloatArray) -> FloatArray:
+    """±q with w >= 0."""
+    return np.where(q[..., 3:4] < 0.0, -q, q)
+
+
+def from_rotvec(r: ArrayLike) -> FloatArray:
+    """Unit quaternions from rotation vectors r = angle · axis (rad), (..., 3)."""
+    return exp(0.5 * _f(r))
+
+
+def to_rotvec(q: ArrayLike) -> FloatArray:
+    """Rotation vectors (..., 3) of unit quaternions, angle in [0, π] (w >= 0 taken)."""
+    return 2.0 * log(_canonical(_f(q)))
+
+
+def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> FloatArray:
+    """Unit quaternions from unit axes (..., 3) and angles (...) in rad: (sin(θ/2)·u, cos(θ/2))."""
+    axis, angle = _f(axis), _f(angle)
+    half = 0.5 * angle
+    shape = (*np.broadcast_shapes(axis.shape[:-1], angle.shape), 4)
+    out = np.empty(shape)
+    out[..., :3] = axis * np.sin(half)[..., None]
+    out[..., 3] = np.cos(half)
+    return out
+
+
+def to_axis_angle(q: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """(unit axes (..., 3), angles (...) in [0, π] rad); the axis is (1, 0, 0) for angle 0."""
+    q = _canonical(_f(q))
+    v = q[..., :3]
+    s = np.sqrt(np.einsum("...i,...i->...", v, v))
+    angle = 2.0 * np.arctan2(s, q[..., 3])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        axis = v / s[..., None]
+    zero = s == 0.0
+    if np.any(zero):
+        axis[zero] = (1.0, 0.0, 0.0)
+    return axis, angle
+
+
+# --- slerp ---------------------------------------------------------------------------------
+
+
+def _arc(q0: FloatArray, q1: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Shortest-arc set-up: (q1 with its sign flipped where q0·q1 < 0, unit q⊥, half-angle φ).
+
+    q⊥ is the unit quaternion orthogonal to q0 in the q0-q1 plane, so that
+    slerp(t) = cos(tφ)·q0 + sin(tφ)·q⊥. φ = atan2(|q1 − (q0·q1)q0|, q0·q1) is accurate for
+    small arcs. q⊥ is 0 where φ = 0.
+    """
+    dot = np.einsum("...i,...i->...", q0, q1)
+    flip = dot < 0.0
+    q1 = np.where(flip[..., None], -q1, q1)
+    dot = np.abs(dot)
+    perp = q1 - dot[..., None] * q0
+    s = np.sqrt(np.einsum("...i,...i->...", perp, perp))
+    phi = np.arctan2(s, dot)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        perp = np.where((s > 0.0)[..., None], perp / s[..., None], 0.0)
+    return q1, perp, phi
+
+
+def _cos_sin(angle: FloatArray, out: FloatArray) -> None:
+    """out[..., 0] = cos(angle), out[..., 1] = sin(angle), via tan(angle/2) (SIMD tan, ~2 ulp)."""
+    if np.ndim(angle) == 0:  # keep every intermediate an array (0-d ops return scalars)
+        angle, out = np.reshape(angle, (1,)), out.reshape(1, 2)
+    h = np.multiply(angle, 0.5)
+    np.tan(h, out=h)
+    h2 = h * h
+    r = h2 + 1.0
+    np.reciprocal(r, out=r)
+    np.subtract(1.0, h2, out=h2)
+    np.multiply(h2, r, out=out[..., 0])
+    h *= 2.0
+    np.multiply(h, r, out=out[..., 1])
+
+
+def _nlerp(q0: FloatArray, q1: FloatArray, t: FloatArray) -> FloatArray:
+    t = t[..., None]
+    return normalize((1.0 - t) * q0 + t * q1)
+
+
+def slerp(q0: ArrayLike, q1: ArrayLike, t: ArrayLike) -> FloatArray:
+    """Shortest-arc spherical linear interpolation of unit quaternions.
+
+    Parameters
+    ----------
+    q0, q1 : (..., 4) unit quaternions, xyzw; q1 is negated where q0·q1 < 0.
+    t : (...) interpolation parameter (dimensionless); 0 gives q0, 1 gives ±q1. Values outside
+        [0, 1] extrapolate along the same great circle.
+
+    Returns
+    -------
+    (broadcast(q0, q1, t), 4) unit quaternions. For one pair and t of shape (N,) the result is
+    (N, 4). Arcs with half-angle below :data:`NLERP_ANGLE` use normalised lerp.
+    """
+    q0, q1, t = _f(q0), _f(q1), _f(t)
+    if q0.ndim == 1 and q1.ndim == 1:
+        return _slerp_pair(q0, q1, t)
+    q1, perp, phi = _arc(q0, q1)
+    shape = np.broadcast_shapes(q0.shape[:-1], q1.shape[:-1], t.shape)
+    cs = np.empty((*shape, 2))
+    _cos_sin(t * phi, cs)
+    out = cs[..., :1] * q0 + cs[..., 1:] * perp
+    tiny = np.broadcast_to(phi < NLERP_ANGLE, shape)
+    if tiny.any():
+        qa, qb = np.broadcast_to(q0, (*shape, 4)), np.broadcast_to(q1, (*shape, 4))
+        out[tiny] = _nlerp(qa[tiny], qb[tiny], np.broadcast_to(t, shape)[tiny])
+    return out
+
+
+def _slerp_pair(q0: FloatArray, q1: FloatArray, t: FloatArray) -> FloatArray:
+    """One arc, many t: (N, 2) [cos, sin] @ (2, 4) [q0; q⊥], one BLAS call for the output."""
+    q1, perp, phi = _arc(q0, q1)
+    if float(phi) < NLERP_ANGLE:
+        return _nlerp(q0, q1, t)
+    cs = np.empty((*t.shape, 2))
+    _cos_sin(t * float(phi), cs)
+    return cs @ np.stack([q0, perp])
+
+
+def unflip(q: ArrayLike) -> FloatArray:
+    """Copy of a sequence (M, 4) with signs chosen so that dot(qᵢ, qᵢ₊₁) >= 0 (same rotations)."""
+    q = np.array(q, dtype=np.float64)
+    if q.shape[0] < 2:
+        return q
+    dots = np.einsum("ij,ij->i", q[:-1], q[1:])
+    signs = np.concatenate([[1.0], np.cumprod(np.where(dots < 0.0, -1.0, 1.0))])
+    return q * signs[:, None]
+
+
+def slerp_chain(waypoints: ArrayLike, times: ArrayLike, t: ArrayLike) -> FloatArray:
+    """Piecewise shortest-arc slerp through waypoints, sampled at times t.
+
+    Parameters
+    ----------
+    waypoints : (M, 4) unit quaternions, M >= 2.
+    times : (M,) strictly increasing knot times (s, or any unit shared with t).
+    t : (N,) or scalar sample times within [times[0], times[-1]]; raises InputError outside.
+
+    Returns
+    -------
+    (N, 4) (or (4,) for scalar t). The chain is first made sign-continuous with :func:`unflip`,
+    so the output is continuous in sign too; at a knot it equals ±waypoint. Sorted t is
+    evaluated segment by segment on contiguous slices, unsorted t by a per-sample gather.
+    """
+    wp = unflip(waypoints)
+    knots = _f(times)
+    ts = _f(t)
+    scalar = ts.ndim == 0
+    ts = np.atleast_1d(ts)
+    if ts.size and (ts.min() < knots[0] or ts.max() > knots[-1]):
+        bad = ts[(ts < knots[0]) | (ts > knots[-1])][0]
+        raise InputError(
+            f"slerp_chain: sample time t = {bad!r} is outside the knots "
+            f"[{knots[0]!r}, {knots[-1]!r}]"
+        )
+    q0, q1 = wp[:-1], wp[1:]
+    _, perp, phi = _arc(q0, q1)
+    inv_dt = 1.0 / np.diff(knots)
+    segs = len(knots) - 1
+    out = np.empty((*ts.shape, 4))
+    if ts.size and ts.size >= 32 * segs and bool(np.all(ts[1:] >= ts[:-1])):
+        bounds = np.searchsorted(ts, knots[1:-1], side="right")
+        starts = np.concatenate([[0], bounds])
+        stops = np.concatenate([bounds, [ts.size]])
+        for i in range(segs):
+            a, b = int(starts[i]), int(stops[i])
+            if a == b:
+                continue
+            u = (ts[a:b] - knots[i]) * inv_dt[i]
+            if phi[i] < NLERP_ANGLE:
+                out[a:b] = _nlerp(q0[i], q1[i], u)
+                continue
+            cs = np.empty((b - a, 2))
+            _cos_sin(u * phi[i], cs)
+            np.matmul(cs, np.stack([q0[i], perp[i]]), out=out[a:b])
+    else:
+        seg = np.clip(np.searchsorted(knots, ts, side="right") - 1, 0, segs - 1)
+        u = (ts - knots[seg]) * inv_dt[seg]
+        cs = np.empty((*ts.shape, 2))
+        _cos_sin(u * phi[seg], cs)
+        out = cs[:, :1] * q0[seg] + cs[:, 1:] * perp[seg]
+        tiny = phi[seg] < NLERP_ANGLE
+        if tiny.any():
+            out[tiny] = _nlerp(q0[seg[tiny]], q1[seg[tiny]], u[tiny])
+    return out[0] if scalar else out
