@@ -1,0 +1,574 @@
+"""The simulated Dynamixel bus: emulated servos behind one byte stream, on an injected clock.
+
+A transport hands the bus the bytes it received and when (:meth:`SimulatedBus.receive`); the bus
+parses them (Protocol 2.0 or 1.0), lets each addressed servo execute the instruction as the
+e-Manual says, and returns the status packets with the time each one starts on the wire:
+Return Delay Time after the end of the instruction (or of the previous servo's status packet),
+plus injected delays. Nothing here sleeps; transports decide how to honour the times.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from simulator import framing
+from simulator.checksum import crc16
+from simulator.clock import VirtualClock
+from simulator.errors import SimulatorConfigError
+from simulator.faults import Faults
+from simulator.models import model_by_name
+from simulator.recorder import GoalRecord, InstructionRecord, Recorder
+from simulator.servo import (
+    ACCESS,
+    CRC,
+    INSTRUCTION,
+    LENGTH,
+    LIMIT,
+    OK,
+    RANGE,
+    RESULT_FAIL,
+    EmulatedServo,
+)
+
+__all__ = ["SimulatedBus"]
+
+BROADCAST = 0xFE
+# Protocol 2.0 instructions
+PING, READ, WRITE, REG_WRITE, ACTION, FACTORY_RESET, REBOOT, CLEAR, BACKUP = (
+    0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x08, 0x10, 0x20)
+STATUS = 0x55
+SYNC_READ, SYNC_WRITE, FAST_SYNC_READ = 0x82, 0x83, 0x8A
+BULK_READ, BULK_WRITE, FAST_BULK_READ = 0x92, 0x93, 0x9A
+_READ_KIND = frozenset({READ, SYNC_READ, FAST_SYNC_READ, BULK_READ, FAST_BULK_READ})
+_CLEAR_KEY = b"\x01\x44\x58\x4c\x22"
+_BACKUP_KEY = b"\x43\x54\x52\x4c"
+# Protocol 1.0 ERR bits for the 2.0 error numbers
+_P1_ERR = {OK: 0, RESULT_FAIL: 0x08, INSTRUCTION: 0x40, CRC: 0x10, RANGE: 0x08,
+           LENGTH: 0x08, LIMIT: 0x02, ACCESS: 0x08}
+
+
+def _replies(servo: EmulatedServo, inst: int) -> bool:
+    """Status Return Level: 0 = Ping only, 1 = Ping and reads, 2 = everything."""
+    if inst == PING:
+        return True
+    level = servo.status_return_level
+    return level >= 2 or (level == 1 and inst in _READ_KIND)
+
+
+class SimulatedBus:
+    """Emulated servos on one bus.
+
+    Parameters
+    ----------
+    servos : mapping or iterable of (id, model name)
+        The servos on the bus, e.g. ``{1: "XM430-W350", 2: "XM430-W350"}``.
+    baudrate : int
+        Baud rate the servos are set to, bps (their Baud Rate register).
+    protocol : float
+        1.0 or 2.0: the protocol every servo speaks.
+    clock : object or None
+        Any clock with ``now() -> s``; default a fresh :class:`simulator.VirtualClock`.
+    goal_limit : str
+        ``"error"`` (Goal Position outside the limits → Data Limit Error) or ``"clamp"``.
+    fast_read_missing : str
+        What a Fast Sync/Bulk Read reply looks like when a listed servo is absent:
+        ``"truncate"`` (the packet stops before its segment) or ``"silent"`` (nothing at all).
+    positions : mapping of id -> ticks, or None
+        Initial Present Position per ID (default: mid-range).
+    wire_timing : bool
+        For wall-clock servers: whether replies wait for their wire time + Return Delay Time.
+    seed : int
+        Seed of the fault injector's random generator.
+    """
+
+    def __init__(self, servos: Mapping[int, str] | Iterable[tuple[int, str]], *,
+                 baudrate: int = 1_000_000, protocol: float = 2.0, clock: Any = None,
+                 goal_limit: str = "error", fast_read_missing: str = "truncate",
+                 positions: Mapping[int, float] | None = None, wire_timing: bool = True,
+                 seed: int = 0) -> None:
+        if protocol not in (1.0, 2.0):
+            raise SimulatorConfigError(f"protocol {protocol!r} must be 1.0 or 2.0")
+        if goal_limit not in ("error", "clamp"):
+            raise SimulatorConfigError(f"goal_limit {goal_limit!r} must be 'error' or 'clamp'")
+        if fast_read_missing not in ("truncate", "silent"):
+            raise SimulatorConfigError(
+                f"fast_read_missing {fast_read_missing!r} must be 'truncate' or 'silent'")
+        self.protocol = float(protocol)
+        self.baudrate = int(baudrate)
+        self.clock = VirtualClock() if clock is None else clock
+        self.fast_read_missing = fast_read_missing
+        self.wire_timing = bool(wire_timing)
+        self.recorder = Recorder()
+        self.faults = Faults(self, seed)
+        self.servos: list[EmulatedServo] = []
+        items = servos.items() if isinstance(servos, Mapping) else servos
+        positions = positions or {}
+        t0 = self.clock.now()
+        for servo_id, model_name in items:
+            try:
+                model = model_by_name(model_name)
+            except KeyError as exc:
+                raise SimulatorConfigError(str(exc.args[0])) from None
+            if model.protocol == 1.0 and self.protocol != 1.0:
+                raise SimulatorConfigError(
+                    f"{model.name} (ID {servo_id}) speaks Protocol 1.0 only, not {protocol}")
+            id_max = 252 if model.protocol == 2.0 else 253
+            if not isinstance(servo_id, int) or not 0 <= servo_id <= id_max:
+                raise SimulatorConfigError(f"servo ID {servo_id!r} must be 0..{id_max}")
+            if any(s.id == servo_id for s in self.servos):
+                raise SimulatorConfigError(f"servo ID {servo_id} appears twice")
+            servo = EmulatedServo(model, servo_id, baudrate=self.baudrate,
+                                  position=positions.get(servo_id), goal_limit=goal_limit,
+                                  on_id_change=self._invalidate)
+            if model.protocol == 2.0:
+                servo.mem[13] = 2 if self.protocol == 2.0 else 1
+            servo.t = servo.boot_time = servo._last_comm = t0
+            self.servos.append(servo)
+        if not self.servos:
+            raise SimulatorConfigError("a bus needs at least one servo")
+        self._parser: framing.Parser1 | framing.Parser2 = (
+            framing.Parser2() if self.protocol == 2.0 else framing.Parser1())
+        self._handle = self._handle2 if self.protocol == 2.0 else self._handle1
+        self._cache_key: tuple[float, int] | None = None
+        self._version = 0
+        self._hearing: dict[int, EmulatedServo] = {}
+        self.packets_handled = 0
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_toml(cls, path: str | Path, *, clock: Any = None) -> SimulatedBus:
+        """A bus described by the TOML file at ``path`` (see :meth:`from_mapping`)."""
+        p = Path(path)
+        try:
+            with p.open("rb") as fh:
+                data = tomllib.load(fh)
+        except OSError as exc:
+            raise SimulatorConfigError(f"cannot read the file: {exc.strerror}",
+                                       path=str(p)) from None
+        except tomllib.TOMLDecodeError as exc:
+            raise SimulatorConfigError(f"not valid TOML: {exc}", path=str(p)) from None
+        return cls.from_mapping(data, source=str(p), clock=clock)
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], *, source: str = "<mapping>",
+                     clock: Any = None) -> SimulatedBus:
+        """A bus from a parsed gimbal description.
+
+        Reads ``[bus].baudrate``, ``[bus].protocol``, every ``[[joint]]``'s ``id`` and
+        ``model`` (and ``zero_tick``, the initial position), and the optional ``[simulator]``
+        section: ``wire_timing``, ``goal_limit``, ``fast_read_missing``, ``seed``,
+        ``initial_position`` (table ID -> ticks) and ``[[simulator.faults]]`` rules.
+        Bad values raise :class:`SimulatorConfigError` naming ``source`` and the key.
+        """
+        from simulator.config import parse_mapping
+
+        spec = parse_mapping(data, source)
+        bus = cls(spec.servos, baudrate=spec.baudrate, protocol=spec.protocol, clock=clock,
+                  goal_limit=spec.goal_limit, fast_read_missing=spec.fast_read_missing,
+                  positions=spec.positions, wire_timing=spec.wire_timing, seed=spec.seed)
+        spec.install_faults(bus)
+        return bus
+
+    # ------------------------------------------------------------------ host API
+    def servo(self, servo_id: int) -> EmulatedServo:
+        """The emulated servo that currently has ID ``servo_id``, synced to ``clock.now()``."""
+        for s in self.servos:
+            if s.id == servo_id:
+                s.sync(self.clock.now())
+                return s
+        raise SimulatorConfigError(
+            f"no servo with ID {servo_id} on the bus (IDs: {[s.id for s in self.servos]})")
+
+    def byte_time(self, baudrate: float | None = None) -> float:
+        """Wire time of one byte (10 bits: start, 8 data, stop), s."""
+        return 10.0 / (baudrate or self.baudrate)
+
+    def exchange(self, data: bytes, baudrate: float | None = None) -> bytes:
+        """Feed ``data`` at ``clock.now()`` and return every reply byte, concatenated.
+
+        No time passes; for byte-level tests (e-Manual packet vectors).
+        """
+        t = self.clock.now()
+        return b"".join(pkt for _t, pkt in self.receive(data, t, t, baudrate))
+
+    def receive(self, data: bytes, t_first: float, t_last: float,
+                baudrate: float | None = None) -> list[tuple[float, bytes]]:
+        """Bytes ``data`` arrived (first byte at ``t_first``, last at ``t_last``, s) at
+        ``baudrate`` (bps; servos at another baud rate hear nothing).
+
+        Returns the status packets as (time their first byte goes out on the wire, s; bytes),
+        in order. Never raises on bad bus input.
+        """
+        baud = float(baudrate or self.baudrate)
+        faults = self.faults
+        if faults.active and faults.instruction_rules:
+            data = faults.on_instruction(data)
+        packets = self._parser.feed(data, t_first, t_last)
+        if not packets:
+            return []
+        bt = 10.0 / baud
+        out: list[tuple[float, bytes]] = []
+        t = t_last
+        key = (baud, self._version)
+        if key != self._cache_key:
+            self._rebuild(baud)
+        for pkt in packets:
+            self.packets_handled += 1
+            if self.recorder.enabled:
+                self.recorder.instructions.append(InstructionRecord(
+                    t_last, pkt.servo_id, pkt.instruction, pkt.params, pkt.ok))
+            replies = self._handle(pkt, t_last)
+            for servo, reply in replies:
+                t += servo.return_delay
+                if faults.active:
+                    sent, extra = faults.on_reply(servo.id, reply)
+                    t += extra
+                    if sent:
+                        out.append((t, sent))
+                else:
+                    out.append((t, reply))
+                t += len(reply) * bt
+        return out
+
+    # ------------------------------------------------------------------ internals
+    def _invalidate(self) -> None:
+        self._version += 1
+
+    def _rebuild(self, baud: float) -> None:
+        proto = self.protocol
+        self._hearing = {s.id: s for s in self.servos
+                         if s.hears(baud) and s.protocol_type == proto}
+        self._cache_key = (baud, self._version)
+
+    def _target(self, servo_id: int) -> EmulatedServo | None:
+        servo = self._hearing.get(servo_id)
+        if servo is None:
+            return None
+        faults = self.faults
+        if faults.active and servo_id in faults.absent:
+            return None
+        return servo
+
+    def _all(self) -> list[EmulatedServo]:
+        return [s for i, s in sorted(self._hearing.items())
+                if not (self.faults.active and i in self.faults.absent)]
+
+    def _may_reply(self, servo: EmulatedServo) -> bool:
+        faults = self.faults
+        return not (faults.active and faults.silent and faults.is_silent(servo.id))
+
+    def _status(self, servo: EmulatedServo, err: int, params: bytes = b"") -> bytes:
+        if self.protocol == 2.0:
+            return framing.status2(servo.id, err | (0x80 if servo.alert() else 0), params)
+        return framing.status1(servo.id, _P1_ERR[err] | servo.p1_alarm_bits(), params)
+
+    def _after_write(self, servo: EmulatedServo, addr: int, n: int, inst: int, t: float) -> None:
+        goal_addr, size = (116, 4) if servo.is_x else (30, 2)
+        if addr <= goal_addr and addr + n >= goal_addr + size and self.recorder.enabled:
+            value = servo._s(goal_addr, size) if servo.is_x else servo._u(goal_addr, size)
+            self.recorder.goals.append(GoalRecord(t, servo.id, value, inst))
+        if addr < servo.model.eeprom_end:
+            self._version += 1
+
+    def _write(self, servo: EmulatedServo, addr: int, data: bytes, inst: int, t: float) -> int:
+        err = servo.bus_write(addr, data)
+        if err == OK:
+            self._after_write(servo, addr, len(data), inst, t)
+        return err
+
+    # ------------------------------------------------------------------ Protocol 2.0
+    def _handle2(self, pkt: framing.Packet, t: float) -> list[tuple[EmulatedServo, bytes]]:
+        sid, inst, params = pkt.servo_id, pkt.instruction, pkt.params
+        if inst == STATUS:
+            return []
+        if not pkt.ok:
+            servo = self._target(sid)
+            if servo is None:
+                return []
+            servo.sync(t)
+            if _replies(servo, inst) and self._may_reply(servo):
+                return [(servo, self._status(servo, CRC))]
+            return []
+        if sid == BROADCAST:
+            return self._broadcast2(inst, params, t)
+        servo = self._target(sid)
+        if servo is None:
+            return []
+        servo.sync(t)
+        servo.heard(t)
+        err, data = self._unicast2(servo, inst, params, t)
+        out = []
+        if err is not None and _replies(servo, inst) and self._may_reply(servo):
+            out.append((servo, self._status(servo, err, data)))
+        if inst == REBOOT and err == OK:
+            servo.reboot()
+            self._version += 1
+        elif inst == FACTORY_RESET and err == OK:
+            servo.factory_reset(params[0] if params else 0xFF)
+            self._version += 1
+        return out
+
+    def _unicast2(self, servo: EmulatedServo, inst: int, params: bytes,
+                  t: float) -> tuple[int | None, bytes]:
+        """Execute a unicast instruction -> (error number or None for no reply, params)."""
+        n = len(params)
+        if inst == PING:
+            return OK, servo.mem[0:2] + bytes((servo.model.firmware,))
+        if inst == READ:
+            if n != 4:
+                return LENGTH, b""
+            addr = params[0] | (params[1] << 8)
+            err, data = servo.bus_read(addr, params[2] | (params[3] << 8))
+            return err, data
+        if inst == WRITE:
+            if n < 3:
+                return LENGTH, b""
+            return self._write(servo, params[0] | (params[1] << 8), params[2:], inst, t), b""
+        if inst == REG_WRITE:
+            if n < 3:
+                return LENGTH, b""
+            return servo.reg_write(params[0] | (params[1] << 8), params[2:]), b""
+        if inst == ACTION:
+            reg = servo._registered
+            err = servo.action()
+            if err == OK and reg is not None:
+                self._after_write(servo, reg[0], len(reg[1]), inst, t)
+            return err, b""
+        if inst == REBOOT:
+            return OK, b""  # executed by the caller after the status is built
+        if inst == FACTORY_RESET:
+            option = params[0] if params else 0xFF
+            if option not in (0x01, 0x02, 0xFF):
+                return RANGE, b""
+            if servo.mem[64]:
+                return RESULT_FAIL, b""
+            return OK, b""
+        if inst == CLEAR:
+            if params != _CLEAR_KEY:
+                return RANGE if n == 5 else LENGTH, b""
+            return servo.clear_multiturn(), b""
+        if inst == BACKUP:
+            if n != 5 or params[1:] != _BACKUP_KEY or params[0] not in (1, 2):
+                return RANGE if n == 5 else LENGTH, b""
+            return servo.backup(restore=params[0] == 2), b""
+        if inst in (SYNC_READ, SYNC_WRITE, FAST_SYNC_READ, BULK_READ, BULK_WRITE,
+                    FAST_BULK_READ):
+            return None, b""  # broadcast-only instructions: ignored when unicast
+        return INSTRUCTION, b""
+
+    def _broadcast2(self, inst: int, params: bytes, t: float) -> list[tuple[EmulatedServo, bytes]]:
+        if inst == SYNC_WRITE:
+            self._sync_write(params, t, two=True)
+            return []
+        if inst in (SYNC_READ, FAST_SYNC_READ):
+            if len(params) < 5:
+                return []
+            addr = params[0] | (params[1] << 8)
+            length = params[2] | (params[3] << 8)
+            reads = [(i, addr, length) for i in params[4:]]
+            if inst == SYNC_READ:
+                return self._reads(reads, t)
+            return self._fast_reads(reads, t)
+        if inst in (BULK_READ, FAST_BULK_READ):
+            if len(params) % 5 or not params:
+                return []
+            reads = [(params[k], params[k + 1] | (params[k + 2] << 8),
+                      params[k + 3] | (params[k + 4] << 8)) for k in range(0, len(params), 5)]
+            if len({r[0] for r in reads}) != len(reads):
+                return []  # each ID may appear once
+            if inst == BULK_READ:
+                return self._reads(reads, t)
+            return self._fast_reads(reads, t)
+        if inst == BULK_WRITE:
+            self._bulk_write(params, t)
+            return []
+        servos = self._all()
+        if inst == PING:
+            out = []
+            for s in servos:
+                s.sync(t)
+                s.heard(t)
+                if self._may_reply(s):
+                    out.append((s, self._status(s, OK, s.mem[0:2] + bytes((s.model.firmware,)))))
+            return out
+        if inst == FACTORY_RESET and params[:1] == b"\xff":
+            return []  # broadcast factory reset of everything is ignored (FW 42+)
+        for s in servos:
+            s.sync(t)
+            s.heard(t)
+            err, _ = self._unicast2(s, inst, params, t)
+            if err == OK and inst == REBOOT:
+                s.reboot()
+                self._version += 1
+            elif err == OK and inst == FACTORY_RESET:
+                s.factory_reset(params[0] if params else 0xFF)
+                self._version += 1
+        return []
+
+    def _sync_write(self, params: bytes, t: float, *, two: bool) -> None:
+        head = 4 if two else 2
+        if len(params) < head + 1:
+            return
+        if two:
+            addr, length = params[0] | (params[1] << 8), params[2] | (params[3] << 8)
+        else:
+            addr, length = params[0], params[1]
+        stride = length + 1
+        body = params[head:]
+        if length == 0 or len(body) % stride:
+            return  # malformed: no servo can tell where its data is
+        inst = SYNC_WRITE
+        for k in range(0, len(body), stride):
+            servo = self._target(body[k])
+            if servo is None:
+                continue
+            servo.sync(t)
+            servo.heard(t)
+            self._write(servo, addr, body[k + 1:k + stride], inst, t)
+
+    def _bulk_write(self, params: bytes, t: float) -> None:
+        k, n = 0, len(params)
+        blocks = []
+        while k < n:
+            if k + 5 > n:
+                return
+            sid = params[k]
+            addr = params[k + 1] | (params[k + 2] << 8)
+            length = params[k + 3] | (params[k + 4] << 8)
+            data = params[k + 5:k + 5 + length]
+            if len(data) != length:
+                return
+            blocks.append((sid, addr, data))
+            k += 5 + length
+        for sid, addr, data in blocks:
+            servo = self._target(sid)
+            if servo is None:
+                continue
+            servo.sync(t)
+            servo.heard(t)
+            self._write(servo, addr, data, BULK_WRITE, t)
+
+    def _reads(self, reads: list[tuple[int, int, int]],
+               t: float) -> list[tuple[EmulatedServo, bytes]]:
+        out = []
+        for sid, addr, length in reads:
+            servo = self._target(sid)
+            if servo is None:
+                continue
+            servo.sync(t)
+            servo.heard(t)
+            if servo.status_return_level < 1 or not self._may_reply(servo):
+                continue
+            err, data = servo.bus_read(addr, length)
+            out.append((servo, self._status(servo, err, data)))
+        return out
+
+    def _fast_reads(self, reads: list[tuple[int, int, int]],
+                    t: float) -> list[tuple[EmulatedServo, bytes]]:
+        """Fast Sync/Bulk Read: one packet (ID 0xFE), segments ERR ID data CRC, the CRC of each
+        segment cumulative over the packet so far; no byte stuffing."""
+        length = 1 + sum(4 + r[2] for r in reads)
+        pkt = bytearray(b"\xff\xff\xfd\x00\xfe")
+        pkt += bytes((length & 0xFF, length >> 8, STATUS))
+        first: EmulatedServo | None = None
+        crc = crc16(pkt)
+        complete = True
+        for sid, addr, n in reads:
+            servo = self._target(sid)
+            if servo is not None:
+                servo.sync(t)
+                servo.heard(t)
+            if (servo is None or servo.status_return_level < 1
+                    or not self._may_reply(servo)):
+                complete = False
+                break
+            err, data = servo.bus_read(addr, n)
+            if err:
+                data = bytes(n)
+            seg = bytes((err | (0x80 if servo.alert() else 0), sid)) + data
+            crc = crc16(seg, crc)
+            pkt += seg
+            pkt += bytes((crc & 0xFF, crc >> 8))
+            crc = crc16(pkt[-2:], crc)
+            if first is None:
+                first = servo
+        if first is None or (not complete and self.fast_read_missing == "silent"):
+            return []
+        return [(first, bytes(pkt))]
+
+    # ------------------------------------------------------------------ Protocol 1.0
+    def _handle1(self, pkt: framing.Packet, t: float) -> list[tuple[EmulatedServo, bytes]]:
+        sid, inst, params = pkt.servo_id, pkt.instruction, pkt.params
+        if not pkt.ok:
+            servo = self._target(sid)
+            if servo is None:
+                return []
+            servo.sync(t)
+            if _replies(servo, inst) and self._may_reply(servo):
+                return [(servo, framing.status1(servo.id, 0x10 | servo.p1_alarm_bits()))]
+            return []
+        if sid == BROADCAST:
+            if inst == SYNC_WRITE:
+                self._sync_write(params, t, two=False)
+                return []
+            if inst == BULK_READ:
+                return self._bulk_read1(params, t)
+            for s in self._all():
+                s.sync(t)
+                s.heard(t)
+                self._unicast1(s, inst, params, t)
+            return []
+        servo = self._target(sid)
+        if servo is None:
+            return []
+        servo.sync(t)
+        servo.heard(t)
+        err, data = self._unicast1(servo, inst, params, t)
+        if err is None or not _replies(servo, inst) or not self._may_reply(servo):
+            return []
+        return [(servo, self._status(servo, err, data))]
+
+    def _unicast1(self, servo: EmulatedServo, inst: int, params: bytes,
+                  t: float) -> tuple[int | None, bytes]:
+        n = len(params)
+        if inst == PING:
+            return OK, b""
+        if inst == READ:
+            if n != 2:
+                return LENGTH, b""
+            err, data = servo.bus_read(params[0], params[1])
+            return err, data
+        if inst == WRITE:
+            if n < 2:
+                return LENGTH, b""
+            return self._write(servo, params[0], params[1:], inst, t), b""
+        if inst == REG_WRITE:
+            if n < 2:
+                return LENGTH, b""
+            return servo.reg_write(params[0], params[1:]), b""
+        if inst == ACTION:
+            reg = servo._registered
+            err = servo.action()
+            if err == OK and reg is not None:
+                self._after_write(servo, reg[0], len(reg[1]), inst, t)
+            return err, b""
+        if inst == FACTORY_RESET:
+            err = servo.factory_reset(0xFF)
+            self._version += 1
+            return err, b""
+        if inst in (SYNC_WRITE, BULK_READ):
+            return None, b""
+        return INSTRUCTION, b""
+
+    def _bulk_read1(self, params: bytes, t: float) -> list[tuple[EmulatedServo, bytes]]:
+        if not params or params[0] != 0x00 or (len(params) - 1) % 3:
+            return []
+        reads = [(params[k + 1], params[k + 2], params[k]) for k in range(1, len(params), 3)]
+        return self._reads(reads, t)
+
+    def __repr__(self) -> str:
+        ids = ", ".join(f"{s.id}:{s.model.name}" for s in self.servos)
+        return f"SimulatedBus(protocol={self.protocol}, baudrate={self.baudrate}, [{ids}])"

@@ -1,0 +1,239 @@
+"""Packet framing written from the e-Manual: Protocol 2.0 and 1.0, both directions.
+
+Protocol 2.0 instruction: ``FF FF FD 00 | ID | LEN_L LEN_H | INST | PARAM… | CRC_L CRC_H`` with
+LEN = params + 3 counted after byte stuffing (``FF FF FD`` → ``FF FF FD FD`` from INST to the last
+param) and the CRC over the stuffed packet. Status: INST = 0x55 then ERR. Fast Sync/Bulk Read
+replies are never stuffed.
+
+Protocol 1.0: ``FF FF | ID | LEN | INST/ERR | PARAM… | CHKSUM``, LEN = params + 2.
+
+:class:`Parser2` and :class:`Parser1` cut a byte stream into packets: header search with resync
+after garbage, length sanity, a byte-to-byte timeout (a gap > 1.5 ms inside a packet drops it),
+and CRC / checksum checks (a bad packet is still returned, flagged, so the servo can answer
+CRC Error as the e-Manual says).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+from simulator.checksum import checksum1, crc16
+
+__all__ = [
+    "BYTE_GAP_S",
+    "Packet",
+    "Parser1",
+    "Parser2",
+    "instruction1",
+    "instruction2",
+    "status1",
+    "status2",
+    "stuff",
+    "unstuff",
+]
+
+BYTE_GAP_S = 1.5e-3  # inter-byte timeout inside an instruction packet, s (e-Manual)
+MAX_LEN2 = 1024  # largest LEN accepted (the SDK's packet buffer size)
+HEADER2 = b"\xff\xff\xfd"
+
+
+class Packet(NamedTuple):
+    """One instruction packet as received.
+
+    ``params`` are de-stuffed; ``ok`` is False when the CRC / checksum did not match.
+    """
+
+    servo_id: int
+    instruction: int
+    params: bytes
+    ok: bool
+
+
+def stuff(body: bytes) -> bytes:
+    """Byte-stuff ``body`` (INST … last param): an ``FD`` after every ``FF FF FD``."""
+    if HEADER2 not in body:
+        return body
+    out = bytearray()
+    i, n = 0, len(body)
+    while i < n:
+        b = body[i]
+        out.append(b)
+        if b == 0xFD and i >= 2 and body[i - 1] == 0xFF and body[i - 2] == 0xFF:
+            out.append(0xFD)
+        i += 1
+    return bytes(out)
+
+
+def unstuff(body: bytes) -> bytes:
+    """Remove byte stuffing: drop the ``FD`` that follows each ``FF FF FD``."""
+    if b"\xff\xff\xfd\xfd" not in body:
+        return body
+    out = bytearray()
+    i, n = 0, len(body)
+    while i < n:
+        b = body[i]
+        out.append(b)
+        if (b == 0xFD and i + 1 < n and body[i + 1] == 0xFD and len(out) >= 3
+                and out[-2] == 0xFF and out[-3] == 0xFF):
+            i += 1  # skip the stuffing byte
+        i += 1
+    return bytes(out)
+
+
+def _frame2(servo_id: int, body: bytes) -> bytes:
+    n = len(body) + 2
+    head = b"\xff\xff\xfd\x00" + bytes((servo_id, n & 0xFF, n >> 8))
+    pkt = head + body
+    c = crc16(pkt)
+    return pkt + bytes((c & 0xFF, c >> 8))
+
+
+def instruction2(servo_id: int, instruction: int, params: bytes = b"") -> bytes:
+    """A Protocol 2.0 instruction packet (stuffed, with CRC)."""
+    return _frame2(servo_id, stuff(bytes((instruction,)) + bytes(params)))
+
+
+def status2(servo_id: int, error: int, params: bytes = b"") -> bytes:
+    """A Protocol 2.0 status packet (INST 0x55, ERR, params; stuffed, with CRC)."""
+    return _frame2(servo_id, stuff(bytes((0x55, error)) + bytes(params)))
+
+
+def instruction1(servo_id: int, instruction: int, params: bytes = b"") -> bytes:
+    """A Protocol 1.0 instruction packet with checksum."""
+    body = bytes((servo_id, len(params) + 2, instruction)) + bytes(params)
+    return b"\xff\xff" + body + bytes((checksum1(body),))
+
+
+def status1(servo_id: int, error: int, params: bytes = b"") -> bytes:
+    """A Protocol 1.0 status packet (ERR, params) with checksum."""
+    body = bytes((servo_id, len(params) + 2, error)) + bytes(params)
+    return b"\xff\xff" + body + bytes((checksum1(body),))
+
+
+class Parser2:
+    """Cuts a Protocol 2.0 byte stream into instruction packets."""
+
+    __slots__ = ("_buf", "_last_t")
+
+    def __init__(self) -> None:
+        self._buf = bytearray()
+        self._last_t = -1.0
+
+    def feed(self, data: bytes, t_first: float, t_last: float) -> list[Packet]:
+        """Add ``data`` whose first byte arrived at ``t_first`` and last at ``t_last`` (s)."""
+        buf = self._buf
+        if buf and t_first - self._last_t > BYTE_GAP_S:
+            # byte-to-byte timeout: the pending partial packet is abandoned; rescan after it
+            del buf[:1]
+            out = self._scan(final=True)
+        else:
+            out = []
+        self._last_t = t_last
+        buf += data
+        out.extend(self._scan(final=False))
+        return out
+
+    def _scan(self, final: bool) -> list[Packet]:
+        """Extract every complete packet; ``final``: drop a trailing incomplete one."""
+        buf = self._buf
+        out: list[Packet] = []
+        while True:
+            i = buf.find(HEADER2)
+            if i < 0:
+                # keep a possible header prefix (FF, FF FF) at the end
+                keep = 2 if buf.endswith(b"\xff\xff") else 1 if buf.endswith(b"\xff") else 0
+                if final:
+                    keep = 0
+                del buf[:len(buf) - keep]
+                return out
+            if i:
+                del buf[:i]
+            if len(buf) < 8:
+                if final:
+                    del buf[:1]
+                    continue
+                return out
+            if buf[3] != 0x00:  # reserved byte (FD would be a stuffed FF FF FD FD)
+                del buf[:1]
+                continue
+            length = buf[5] | (buf[6] << 8)
+            if length < 3 or length > MAX_LEN2:
+                del buf[:1]
+                continue
+            total = length + 7
+            if len(buf) < total:
+                if final:
+                    del buf[:1]
+                    continue
+                return out
+            pkt = bytes(buf[:total])
+            ok = crc16(pkt[:-2]) == (pkt[-2] | (pkt[-1] << 8))
+            if not ok:
+                # maybe a false header inside garbage: resync one byte later
+                del buf[:1]
+                out.append(Packet(pkt[4], pkt[7], b"", False))
+                continue
+            del buf[:total]
+            out.append(Packet(pkt[4], pkt[7], unstuff(pkt[8:-2]), True))
+
+
+class Parser1:
+    """Cuts a Protocol 1.0 byte stream into instruction packets."""
+
+    __slots__ = ("_buf", "_last_t")
+
+    def __init__(self) -> None:
+        self._buf = bytearray()
+        self._last_t = -1.0
+
+    def feed(self, data: bytes, t_first: float, t_last: float) -> list[Packet]:
+        """Add ``data`` whose first byte arrived at ``t_first`` and last at ``t_last`` (s)."""
+        buf = self._buf
+        if buf and t_first - self._last_t > BYTE_GAP_S:
+            del buf[:1]
+            out = self._scan(final=True)
+        else:
+            out = []
+        self._last_t = t_last
+        buf += data
+        out.extend(self._scan(final=False))
+        return out
+
+    def _scan(self, final: bool) -> list[Packet]:
+        buf = self._buf
+        out: list[Packet] = []
+        while True:
+            i = buf.find(b"\xff\xff")
+            if i < 0:
+                keep = 1 if buf.endswith(b"\xff") and not final else 0
+                del buf[:len(buf) - keep]
+                return out
+            if i:
+                del buf[:i]
+            # FF FF FF …: the header is the last two FFs of the run
+            if len(buf) >= 3 and buf[2] == 0xFF:
+                del buf[:1]
+                continue
+            if len(buf) < 4:
+                if final:
+                    del buf[:1]
+                    continue
+                return out
+            length = buf[3]
+            if length < 2:
+                del buf[:1]
+                continue
+            total = length + 4
+            if len(buf) < total:
+                if final:
+                    del buf[:1]
+                    continue
+                return out
+            pkt = bytes(buf[:total])
+            ok = checksum1(pkt[2:-1]) == pkt[-1]
+            if not ok:
+                del buf[:1]
+                out.append(Packet(pkt[2], pkt[4], b"", False))
+                continue
+            del buf[:total]
+            out.append(Packet(pkt[2], pkt[4], pkt[5:-1], True))

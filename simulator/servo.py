@@ -1,0 +1,834 @@
+"""One emulated servo: its control table, the e-Manual's access rules, alarms and motion.
+
+The servo is evaluated lazily: every bus access first calls :meth:`EmulatedServo.sync` with the
+bus time, which runs the Bus Watchdog and evaluates the (analytic) motion profile at that time,
+so no per-tick simulation is needed and a 10 s move costs nothing until someone reads it.
+
+Error numbers are Protocol 2.0's (``RESULT_FAIL`` … ``ACCESS``); the Protocol 1.0 packet layer
+maps them onto its bitmask. Host-side helpers (:meth:`read`, :meth:`poke`, the ``temperature``,
+``voltage`` and ``load`` properties) bypass the bus rules, for tests.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from simulator import profile as prof
+from simulator.errors import SimulatorConfigError
+from simulator.models import Item, ServoModel
+
+__all__ = [
+    "ACCESS",
+    "CRC",
+    "INSTRUCTION",
+    "LENGTH",
+    "LIMIT",
+    "OK",
+    "RANGE",
+    "RESULT_FAIL",
+    "EmulatedServo",
+]
+
+OK, RESULT_FAIL, INSTRUCTION, CRC, RANGE, LENGTH, LIMIT, ACCESS = 0, 1, 2, 3, 4, 5, 6, 7
+
+# Shutdown / Hardware Error Status bits (X series)
+HW_VOLTAGE, HW_OVERHEAT, HW_ENCODER, HW_SHOCK, HW_OVERLOAD = 0x01, 0x04, 0x08, 0x10, 0x20
+# Protocol 1.0 alarm bits (AX-12A Shutdown / Alarm LED / status ERR)
+AX_VOLTAGE, AX_ANGLE, AX_OVERHEAT, AX_RANGE, AX_CHECKSUM, AX_OVERLOAD, AX_INSTRUCTION = (
+    0x01, 0x02, 0x04, 0x08, 0x10, 0x20, 0x40)
+
+X_BAUDS = {0: 9600, 1: 57600, 2: 115200, 3: 1_000_000, 4: 2_000_000, 5: 3_000_000,
+           6: 4_000_000, 7: 4_500_000}
+
+_POS_MODES = (3, 4, 5)
+_ONE_TURN = 4096
+
+
+def _to_unsigned(value: int, size: int) -> int:
+    return value & ((1 << (8 * size)) - 1)
+
+
+def _to_signed(raw: int, size: int) -> int:
+    bits = 8 * size
+    return raw - (1 << bits) if raw >> (bits - 1) else raw
+
+
+class EmulatedServo:
+    """A servo of ``model`` on the simulated bus.
+
+    Parameters
+    ----------
+    model : ServoModel
+        The model (control table, protocol).
+    servo_id : int
+        Initial ID (EEPROM 7 on X series, 3 on AX-12A).
+    baudrate : int
+        Initial baud rate, bps; must be one the model can be set to.
+    position : float or None
+        Initial Present Position, ticks (without Homing Offset); default mid-range.
+    goal_limit : str
+        ``"error"``: a Goal Position outside the position limits is refused with Data Limit
+        Error (the assumed firmware behaviour); ``"clamp"``: it is clamped to the limit.
+    on_id_change : callable or None
+        Called with no argument after the ID changed, so the bus can re-index.
+    """
+
+    def __init__(self, model: ServoModel, servo_id: int, *, baudrate: int,
+                 position: float | None = None, goal_limit: str = "error",
+                 on_id_change: Callable[[], None] | None = None) -> None:
+        self.model = model
+        self.is_x = model.protocol == 2.0
+        self._on_id_change = on_id_change
+        self.goal_limit = goal_limit
+        size = model.table_size
+        self.mem = bytearray(size)
+        valid = bytearray(size)
+        starts = bytearray(size)
+        ends = bytearray(size + 1)
+        self._item_at: list[Item | None] = [None] * size
+        for it in model.items:
+            for a in range(it.addr, it.addr + it.size):
+                valid[a] = 1
+                self._item_at[a] = it
+            starts[it.addr] = 1
+            ends[it.addr + it.size] = 1
+        self._valid = bytes(valid)
+        self._starts = bytes(starts)
+        self._ends = bytes(ends)
+        if self.is_x:
+            self._dyn_lo, self._dyn_hi = 120, 148
+        else:
+            self._dyn_lo, self._dyn_hi = 36, 47
+        self._id_addr = model.item("ID").addr
+        self._baud_addr = model.item("Baud Rate").addr
+        self._rdt_addr = model.item("Return Delay Time").addr
+        self._srl_addr = model.item("Status Return Level").addr
+        self._torque_addr = model.item("Torque Enable").addr
+        self._load_defaults(eeprom=True)
+        self.mem[self._id_addr] = servo_id
+        code = self.baud_code_for(baudrate)
+        if code is None:
+            raise SimulatorConfigError(
+                f"baud rate {baudrate} bps is not one a {model.name} can be set to")
+        self.mem[self._baud_addr] = code
+        # environment (host-settable)
+        self._temperature = 30.0  # °C
+        self._voltage = 12.0  # V
+        self._load = 0.0  # % of max torque, signed
+        self._injected_hw = 0  # Hardware Error bits forced by fault injection
+        # state
+        self.t = 0.0  # last sync time, s
+        self.boot_time = 0.0
+        self._last_comm = 0.0
+        self.hw_error = 0
+        self.watchdog_tripped = False
+        self._registered: tuple[int, bytes] | None = None
+        self._backup: bytes | None = None
+        self._step_goal: float | None = None  # trajectory register value during a step move
+        pos = (2048.0 if self.is_x else 512.0) if position is None else float(position)
+        self._m = pos  # physical position, ticks (X: before Drive Mode and Homing Offset)
+        self._profile = prof.still(0.0, pos)
+        self._cache_t = -1.0
+        self._pos = pos
+        self._vel = 0.0
+        self._done = True
+        self._check_alarms()
+
+    # ------------------------------------------------------------------ identity and settings
+    @property
+    def id(self) -> int:
+        """Current ID (from the control table)."""
+        return self.mem[self._id_addr]
+
+    @property
+    def baudrate(self) -> int:
+        """Current baud rate, bps (from the Baud Rate register)."""
+        code = self.mem[self._baud_addr]
+        if self.is_x:
+            return X_BAUDS.get(code, 0)
+        return round(2_000_000 / (code + 1))
+
+    def baud_code_for(self, baudrate: int) -> int | None:
+        """The Baud Rate register value for ``baudrate`` (bps), or None if not settable."""
+        if self.is_x:
+            for code, bps in X_BAUDS.items():
+                if bps == baudrate:
+                    return code
+            return None
+        for code in range(255):
+            if abs(2_000_000 / (code + 1) - baudrate) <= 0.03 * baudrate:
+                return code
+        return None
+
+    def hears(self, baudrate: float) -> bool:
+        """Whether this servo understands bytes sent at ``baudrate`` (bps, within 3 %)."""
+        mine = self.baudrate
+        return mine > 0 and abs(baudrate - mine) <= 0.03 * mine
+
+    @property
+    def return_delay(self) -> float:
+        """Return Delay Time, seconds (register × 2 µs)."""
+        return self.mem[self._rdt_addr] * 2e-6
+
+    @property
+    def status_return_level(self) -> int:
+        """Status Return Level (0 ping only, 1 ping + read, 2 all)."""
+        return self.mem[self._srl_addr]
+
+    @property
+    def torque_enabled(self) -> bool:
+        """Whether Torque Enable is 1."""
+        return self.mem[self._torque_addr] == 1
+
+    @property
+    def protocol_type(self) -> float:
+        """Protocol the servo speaks (X series: Protocol Type register)."""
+        if self.is_x:
+            return 2.0 if self.mem[13] == 2 else 1.0
+        return 1.0
+
+    # ------------------------------------------------------------------ host-side access
+    def read(self, addr: int, size: int, *, signed: bool = False) -> int:
+        """Control-table value at ``addr`` (``size`` bytes, little-endian), without access rules.
+
+        Evaluates the servo at its last sync time (the bus syncs it to ``bus.clock`` first).
+        """
+        self._check_span(addr, size)
+        self._refresh(addr, addr + size)
+        raw = int.from_bytes(self.mem[addr:addr + size], "little")
+        return _to_signed(raw, size) if signed else raw
+
+    def poke(self, addr: int, size: int, value: int) -> None:
+        """Store ``value`` at ``addr`` (``size`` bytes) without rules or side effects.
+
+        Values of computed items (present position, moving, …) are overwritten on the next read.
+        """
+        self._check_span(addr, size)
+        lo, hi = -(1 << (8 * size - 1)), (1 << (8 * size)) - 1
+        if not lo <= value <= hi:
+            raise SimulatorConfigError(f"poke value {value} does not fit in {size} bytes")
+        self.mem[addr:addr + size] = _to_unsigned(value, size).to_bytes(size, "little")
+        self._cache_t = -1.0
+
+    def _check_span(self, addr: int, size: int) -> None:
+        if size not in (1, 2, 4) or addr < 0 or addr + size > self.model.table_size:
+            raise SimulatorConfigError(
+                f"address {addr} size {size} is outside the {self.model.name} control table")
+
+    def item_value(self, name: str) -> int:
+        """Value of the item called ``name`` (e-Manual name), signed where the item is."""
+        it = self.model.item(name)
+        return self.read(it.addr, it.size, signed=it.signed)
+
+    @property
+    def present_position(self) -> int:
+        """Present Position, ticks (as the servo would report it now)."""
+        return self.item_value("Present Position")
+
+    @property
+    def present_velocity(self) -> int:
+        """Present Velocity (X: 0.229 rev/min units, signed; AX: raw Present Speed)."""
+        return self.item_value("Present Velocity" if self.is_x else "Present Speed")
+
+    @property
+    def moving(self) -> bool:
+        """Whether the servo reports Moving = 1."""
+        return self.item_value("Moving") == 1
+
+    @property
+    def temperature(self) -> float:
+        """Present Temperature, °C (settable, for overheating tests)."""
+        return self._temperature
+
+    @temperature.setter
+    def temperature(self, celsius: float) -> None:
+        if not -40.0 <= celsius <= 255.0:
+            raise SimulatorConfigError(f"temperature {celsius} °C is not plausible")
+        self._temperature = float(celsius)
+        self._check_alarms()
+
+    @property
+    def voltage(self) -> float:
+        """Present Input Voltage, volts (settable, for voltage alarms)."""
+        return self._voltage
+
+    @voltage.setter
+    def voltage(self, volts: float) -> None:
+        if not 0.0 <= volts <= 25.5:
+            raise SimulatorConfigError(f"voltage {volts} V is not plausible")
+        self._voltage = float(volts)
+        self._check_alarms()
+
+    @property
+    def load(self) -> float:
+        """Present Load, percent of maximum torque, signed (settable; reported, no dynamics)."""
+        return self._load
+
+    @load.setter
+    def load(self, percent: float) -> None:
+        if not -100.0 <= percent <= 100.0:
+            raise SimulatorConfigError(f"load {percent} % is outside -100..100")
+        self._load = float(percent)
+
+    def inject_hardware_error(self, bits: int) -> None:
+        """Force Hardware Error Status ``bits`` (X: Shutdown layout; AX: P1.0 ERR layout).
+
+        The alarm latches (and shuts the servo down) only for bits enabled in Shutdown; it
+        stays injected until :meth:`clear_injected_errors`; on X series only Reboot clears the
+        latched status.
+        """
+        self._injected_hw |= bits
+        self._check_alarms()
+
+    def clear_injected_errors(self) -> None:
+        """Withdraw every injected hardware condition (latched status stays until Reboot)."""
+        self._injected_hw = 0
+        self._check_alarms()
+
+    # ------------------------------------------------------------------ time
+    def sync(self, t: float) -> None:
+        """Bring the servo to bus time ``t`` (s): Bus Watchdog, then motion is evaluated there."""
+        if t > self.t:
+            self.t = t
+        if (self.is_x and not self.watchdog_tripped and self.mem[98]
+                and self.mem[64] == 1):
+            t_trip = self._last_comm + self.mem[98] * 0.020
+            if self.t > t_trip:
+                self._trip_watchdog(t_trip)
+
+    def heard(self, t: float) -> None:
+        """An instruction for this servo arrived at ``t`` (s): restart the Bus Watchdog."""
+        self._last_comm = t
+
+    def _trip_watchdog(self, t_trip: float) -> None:
+        p, _v, _done = self._profile.at(t_trip * 1000.0)
+        self._m = p
+        self._profile = prof.still(t_trip * 1000.0, p)
+        self._step_goal = None
+        self.watchdog_tripped = True
+        self.mem[98] = 0xFF  # reads -1
+        self._cache_t = -1.0
+
+    # ------------------------------------------------------------------ alarms
+    def _conditions(self) -> int:
+        """Hardware conditions present now (X: Shutdown bit layout; AX: P1.0 ERR layout)."""
+        if self.is_x:
+            bits = self._injected_hw
+            vmax, vmin = self._u(32, 2), self._u(34, 2)
+            v10 = round(self._voltage * 10)
+            if v10 > vmax or v10 < vmin:
+                bits |= HW_VOLTAGE
+            if self._temperature > self.mem[31]:
+                bits |= HW_OVERHEAT
+            return bits
+        bits = self._injected_hw
+        v10 = round(self._voltage * 10)
+        if v10 > self.mem[13] or v10 < self.mem[12]:
+            bits |= AX_VOLTAGE
+        if self._temperature > self.mem[11]:
+            bits |= AX_OVERHEAT
+        return bits
+
+    def _check_alarms(self) -> None:
+        cond = self._conditions()
+        if self.is_x:
+            new = cond & self.mem[63] & ~self.hw_error
+            if new:
+                self.hw_error |= new
+                self.mem[70] = self.hw_error
+                self._torque_off()
+        else:
+            self.hw_error = cond
+            if cond & self.mem[18] and self.mem[24]:
+                self._torque_off()
+
+    def alert(self) -> bool:
+        """Whether status packets carry the Alert bit (X series: a latched hardware error)."""
+        return self.is_x and self.hw_error != 0
+
+    def p1_alarm_bits(self) -> int:
+        """Protocol 1.0 ERR bits for the conditions present now."""
+        if self.is_x:
+            c = self._conditions()
+            return ((AX_VOLTAGE if c & HW_VOLTAGE else 0) | (AX_OVERHEAT if c & HW_OVERHEAT else 0)
+                    | (AX_OVERLOAD if c & HW_OVERLOAD else 0))
+        return self.hw_error & 0x7F
+
+    # ------------------------------------------------------------------ memory helpers
+    def _u(self, addr: int, size: int) -> int:
+        return int.from_bytes(self.mem[addr:addr + size], "little")
+
+    def _s(self, addr: int, size: int) -> int:
+        return _to_signed(self._u(addr, size), size)
+
+    def _set(self, addr: int, size: int, value: int) -> None:
+        self.mem[addr:addr + size] = _to_unsigned(int(value), size).to_bytes(size, "little")
+
+    def _load_defaults(self, *, eeprom: bool, keep: tuple[int, ...] = ()) -> None:
+        saved = {a: self.mem[a] for a in keep}
+        for it in self.model.items:
+            if it.addr < self.model.eeprom_end and not eeprom:
+                continue
+            self._set(it.addr, it.size, it.default)
+        for a, v in saved.items():
+            self.mem[a] = v
+
+    # ------------------------------------------------------------------ motion state
+    def _dir(self) -> int:
+        return -1 if self.is_x and self.mem[10] & 1 else 1
+
+    def _offset(self) -> int:
+        return self._s(20, 4) if self.is_x else 0
+
+    def _eval(self) -> None:
+        if self._cache_t == self.t:
+            return
+        p, v, done = self._profile.at(self.t * 1000.0)
+        self._pos, self._vel, self._done = p, v, done
+        self._cache_t = self.t
+        if done and self._step_goal is not None:
+            self._step_goal = None
+
+    def _freeze(self) -> None:
+        """Stop the motor where it is now (torque off, watchdog, mode change)."""
+        self._eval()
+        self._m = self._pos
+        self._profile = prof.still(self.t * 1000.0, self._pos)
+        self._step_goal = None
+        self._cache_t = -1.0
+
+    def _torque_off(self) -> None:
+        if self.mem[self._torque_addr]:
+            self._freeze()
+            self.mem[self._torque_addr] = 0
+
+    def _phys_from_present(self, present: float) -> float:
+        return self._dir() * (present - self._offset())
+
+    def _present_from_phys(self, m: float) -> float:
+        return self._dir() * m + self._offset()
+
+    def _reset_turn(self) -> None:
+        """Reduce Present Position (without Homing Offset) into one rotation [0, 4096)."""
+        if not self.is_x or self.mem[11] != 3:
+            return
+        self._freeze()
+        raw = self._dir() * self._m
+        self._m = self._dir() * (raw % _ONE_TURN)
+        self._profile = prof.still(self.t * 1000.0, self._m)
+        self._cache_t = -1.0
+
+    def _refresh(self, lo: int, hi: int) -> None:
+        """Write the computed items overlapping [lo, hi) into ``mem``."""
+        if hi > self._dyn_lo and lo < self._dyn_hi:
+            if self.is_x:
+                self._refresh_x()
+            else:
+                self._refresh_ax()
+        if self.is_x and ((hi > 224 and lo < 252) or (hi > 634 and lo < 662)):
+            self._refresh_indirect(lo, hi)
+        if lo <= 69 < hi and self.is_x:
+            self.mem[69] = 1 if self._registered else 0
+        if not self.is_x and lo <= 44 < hi:
+            self.mem[44] = 1 if self._registered else 0
+
+    def _refresh_x(self) -> None:
+        self._eval()
+        mem = self.mem
+        d = self._dir()
+        off = self._offset()
+        pos = round(d * self._pos + off)
+        vel_units = int(d * self._vel * 64.0)
+        traj = pos if self._step_goal is None else round(d * self._step_goal + off)
+        tick = int((self.t - self.boot_time) * 1000.0) % 32768
+        profiled = not self._done
+        threshold = self._u(24, 4)
+        moving = 1 if profiled or abs(vel_units) > threshold else 0
+        kind = self._profile.kind if profiled else 0
+        goal = self._s(116, 4)
+        in_pos = 1 if (not profiled and self.mem[64] and abs(goal - pos) <= 1
+                       and self.mem[11] in _POS_MODES) else 0
+        status = kind | (2 if profiled else 0) | in_pos
+        load = round(self._load * 10)
+        struct = (
+            (120, 2, tick), (122, 1, moving), (123, 1, status), (124, 2, 0),
+            (126, 2, load), (128, 4, vel_units), (132, 4, pos),
+            (136, 4, vel_units), (140, 4, traj),
+            (144, 2, round(self._voltage * 10)),
+            (146, 1, max(0, min(255, round(self._temperature)))),
+            (147, 1, 1 if self._backup is not None else 0),
+        )
+        for addr, size, value in struct:
+            mem[addr:addr + size] = _to_unsigned(value, size).to_bytes(size, "little")
+
+    def _refresh_ax(self) -> None:
+        self._eval()
+        mem = self.mem
+        pos = max(0, min(1023, round(self._pos)))
+        speed = abs(self._vel) / AX_SPEED_UNIT
+        speed_reg = min(1023, round(speed)) | (1024 if self._vel > 0 else 0)
+        load = min(1023, round(abs(self._load) * 10.23)) | (1024 if self._load > 0 else 0)
+        mem[36:38] = pos.to_bytes(2, "little")
+        mem[38:40] = speed_reg.to_bytes(2, "little")
+        mem[40:42] = load.to_bytes(2, "little")
+        mem[42] = max(0, min(255, round(self._voltage * 10)))
+        mem[43] = max(0, min(255, round(self._temperature)))
+        mem[46] = 0 if self._done else 1
+
+    def _refresh_indirect(self, lo: int, hi: int) -> None:
+        for base_data, base_addr, n in ((224, 168, 28), (634, 578, 28)):
+            for k in range(n):
+                a = base_data + k
+                if lo <= a < hi:
+                    target = self._u(base_addr + 2 * k, 2)
+                    if target < self.model.table_size and not (
+                            224 <= target < 252 or 634 <= target < 662):
+                        self._refresh(target, target + 1)
+                        self.mem[a] = self.mem[target]
+
+    # ------------------------------------------------------------------ bus access
+    def bus_read(self, addr: int, length: int) -> tuple[int, bytes]:
+        """READ of ``length`` bytes at ``addr`` at the last sync time -> (error, data).
+
+        Every byte must belong to a defined item (else Access Error, no data).
+        """
+        if length <= 0 or addr + length > self.model.table_size or (
+                0 in self._valid[addr:addr + length]):
+            return ACCESS, b""
+        self._refresh(addr, addr + length)
+        return OK, bytes(self.mem[addr:addr + length])
+
+    def check_write(self, addr: int, data: bytes) -> int:
+        """Validate a WRITE of ``data`` at ``addr`` (error number, 0 = acceptable)."""
+        n = len(data)
+        end = addr + n
+        if n == 0 or addr < 0 or end > self.model.table_size:
+            return ACCESS if n else LENGTH
+        if 0 in self._valid[addr:end]:
+            return ACCESS
+        if not self._starts[addr] or not self._ends[end]:
+            return LENGTH
+        a = addr
+        while a < end:
+            it = self._item_at[a]
+            assert it is not None
+            err = self._check_item(it, int.from_bytes(data[a - addr:a - addr + it.size], "little"))
+            if err:
+                return err
+            a += it.size
+        return OK
+
+    def _check_item(self, it: Item, raw: int) -> int:
+        if it.access != "RW":
+            return ACCESS
+        value = _to_signed(raw, it.size) if it.signed else raw
+        if self.is_x:
+            if it.addr < 64 and self.mem[64]:
+                return ACCESS
+            if self.watchdog_tripped and it.addr in (100, 102, 104, 116):
+                return RANGE
+            if it.addr == 11:
+                return OK if value in self.model.operating_modes else RANGE
+            if it.addr == 116:
+                return self._check_goal_position(value)
+            if it.addr == 104:
+                return OK if abs(value) <= self._u(44, 4) else RANGE
+            if it.addr == 100:
+                return OK if abs(value) <= self._u(36, 2) else RANGE
+            if it.addr == 102:
+                return OK if abs(value) <= self._u(38, 2) else RANGE
+            if it.addr == 64 and value == 1 and self.hw_error:
+                return RESULT_FAIL
+        else:
+            if it.addr < 24 and self.mem[47]:
+                return ACCESS
+            if it.addr == 30:
+                cw, ccw = self._u(6, 2), self._u(8, 2)
+                if (cw or ccw) and not cw <= value <= ccw:
+                    return LIMIT
+        if it.lo is not None and value < it.lo:
+            return RANGE
+        if it.hi is not None and value > it.hi:
+            return RANGE
+        return OK
+
+    def _check_goal_position(self, value: int) -> int:
+        mode = self.mem[11]
+        if mode == 3:
+            if not self._s(52, 4) <= value <= self._s(48, 4):
+                return OK if self.goal_limit == "clamp" else LIMIT
+            return OK
+        return OK if -1048575 <= value <= 1048575 else RANGE
+
+    def bus_write(self, addr: int, data: bytes) -> int:
+        """Validate and apply a WRITE (all or nothing) -> error number."""
+        err = self.check_write(addr, data)
+        if err:
+            return err
+        self.apply_write(addr, data)
+        return OK
+
+    def apply_write(self, addr: int, data: bytes) -> None:
+        """Apply an already validated WRITE, with each item's side effects, in address order."""
+        end = addr + len(data)
+        a = addr
+        while a < end:
+            it = self._item_at[a]
+            assert it is not None
+            raw = int.from_bytes(data[a - addr:a - addr + it.size], "little")
+            self._apply_item(it, raw)
+            a += it.size
+
+    def _apply_item(self, it: Item, raw: int) -> None:
+        addr, size = it.addr, it.size
+        if self.is_x:
+            self._apply_x(addr, size, raw, it)
+        else:
+            self._apply_ax(addr, size, raw)
+
+    def _apply_x(self, addr: int, size: int, raw: int, it: Item) -> None:
+        old = self._u(addr, size)
+        if addr in (10, 20):
+            # the present frame changes; the motor stays where it is (torque is off here)
+            self._freeze()
+            self._set(addr, size, raw)
+            self._cache_t = -1.0
+        elif addr == 11:
+            self._freeze()
+            self._set(addr, size, raw)
+            if raw != old:
+                self._mode_reset()
+            self._reset_turn()
+        elif addr == 64:
+            if raw and not old:
+                self._freeze()
+                self._set(addr, size, raw)
+                self._reset_turn()
+                # the servo holds where it is: Goal Position follows Present Position
+                self._eval()
+                self._set(116, 4, round(self._present_from_phys(self._pos)))
+            elif not raw and old:
+                self._torque_off()
+            self._set(addr, size, raw)
+        elif addr == 98:
+            self._set(addr, size, raw)
+            if raw == 0:
+                self.watchdog_tripped = False
+            self._last_comm = self.t
+        elif addr == 116:
+            value = _to_signed(raw, 4)
+            if self.mem[11] == 3 and self.goal_limit == "clamp":
+                value = max(self._s(52, 4), min(self._s(48, 4), value))
+            self._set(116, 4, value)
+            if not self.mem[64] and self.mem[10] & 0x08:
+                self.mem[64] = 1
+                self._freeze()
+            self._goal_position(value)
+        elif addr == 104:
+            self._set(addr, size, raw)
+            self._goal_velocity(_to_signed(raw, 4))
+        elif addr == 7:
+            self._set(addr, size, raw)
+            if raw != old and self._on_id_change:
+                self._on_id_change()
+        else:
+            self._set(addr, size, raw)
+            if addr in (31, 32, 34, 63):
+                self._check_alarms()
+
+    def _mode_reset(self) -> None:
+        """Operating Mode changed: profiles to 0, goals to their limits (e-Manual)."""
+        self._set(108, 4, 0)
+        self._set(112, 4, 0)
+        self._set(100, 2, self._u(36, 2))
+        if "Goal Current" in self.model.by_name:
+            self._set(102, 2, self._u(38, 2))
+        self._set(104, 4, 0)
+
+    def _goal_position(self, goal_present: int) -> None:
+        if not self.mem[64] or self.mem[11] not in _POS_MODES:
+            return
+        self._eval()
+        t_ms = self.t * 1000.0
+        p0, v0 = self._pos, self._vel
+        goal = self._phys_from_present(goal_present)
+        vreg, areg = self._u(112, 4), self._u(108, 4)
+        vlimit = self._u(44, 4)
+        self._step_goal = None
+        if self.mem[10] & 0x04:  # time-based
+            if vreg == 0:
+                self._step(t_ms, p0, goal, vlimit)
+                return
+            self._profile = prof.plan_time_based(t_ms, p0, v0, goal, float(vreg), float(areg))
+        else:
+            if vreg == 0:
+                self._step(t_ms, p0, goal, vlimit)
+                return
+            if vlimit:
+                vreg = min(vreg, vlimit)
+            self._profile = prof.plan_velocity_based(
+                t_ms, p0, v0, goal, vreg * prof.VELOCITY_UNIT, areg * prof.ACCEL_UNIT)
+        self._cache_t = -1.0
+
+    def _step(self, t_ms: float, p0: float, goal: float, vlimit: int) -> None:
+        """Profile Velocity 0: the trajectory steps to the goal; the motor follows at the
+        Velocity Limit (instantly when the limit is 0)."""
+        if vlimit == 0 or goal == p0:
+            self._m = goal
+            self._profile = prof.still(t_ms, goal)
+        else:
+            p = prof.plan_velocity_based(t_ms, p0, 0.0, goal, vlimit * prof.VELOCITY_UNIT, 0.0)
+            self._profile = prof.Profile(p.t0, p.p0, p.segments, p.goal, prof.NONE)
+            self._step_goal = goal
+        self._cache_t = -1.0
+
+    def _goal_velocity(self, goal_vel: int) -> None:
+        if not self.mem[64] or self.mem[11] != 1:
+            return
+        self._eval()
+        t_ms = self.t * 1000.0
+        v_target = self._dir() * goal_vel * prof.VELOCITY_UNIT
+        acc = self._u(108, 4) * prof.ACCEL_UNIT
+        v0 = self._vel
+        segs: list[tuple[float, float, float]] = []
+        if acc > 0.0 and v_target != v0:
+            dur = abs(v_target - v0) / acc
+            segs.append((dur, v0, math.copysign(acc, v_target - v0)))
+        segs.append((math.inf, v_target, 0.0))
+        self._profile = prof.Profile(t_ms, self._pos, tuple(segs), math.nan, prof.NONE)
+        self._cache_t = -1.0
+
+    def _apply_ax(self, addr: int, size: int, raw: int) -> None:
+        old = self._u(addr, size)
+        if addr == 24:
+            if raw and not old:
+                self._set(addr, size, raw)
+                self._freeze()
+                self._check_alarms()
+                self._eval()
+                self._set(30, 2, round(self._pos))
+                return
+            if not raw and old:
+                self._torque_off()
+        self._set(addr, size, raw)
+        if addr == 30 or (addr == 32 and not self._done):
+            self._ax_move()
+        elif addr == 3 and raw != old and self._on_id_change:
+            self._on_id_change()
+        elif addr in (11, 12, 13, 18):
+            self._check_alarms()
+
+    def _ax_move(self) -> None:
+        if not self.mem[24]:
+            return
+        self._eval()
+        t_ms = self.t * 1000.0
+        goal = float(self._u(30, 2))
+        speed = self._u(32, 2) & 0x3FF
+        v = (speed if speed else 1023) * AX_SPEED_UNIT
+        if goal == self._pos:
+            self._profile = prof.still(t_ms, goal)
+        else:
+            self._profile = prof.plan_velocity_based(t_ms, self._pos, 0.0, goal, v, 0.0)
+        self._cache_t = -1.0
+
+    # ------------------------------------------------------------------ instructions
+    def reg_write(self, addr: int, data: bytes) -> int:
+        """REG WRITE: validate now, store for ACTION -> error number."""
+        err = self.check_write(addr, data)
+        if err:
+            return err
+        self._registered = (addr, bytes(data))
+        return OK
+
+    def action(self) -> int:
+        """ACTION: apply the registered write -> error number (Instruction Error if none)."""
+        if self._registered is None:
+            return INSTRUCTION
+        addr, data = self._registered
+        self._registered = None
+        err = self.check_write(addr, data)
+        if err:
+            return err
+        self.apply_write(addr, data)
+        return OK
+
+    def reboot(self) -> None:
+        """REBOOT: RAM back to defaults, latched errors cleared, position into one turn."""
+        self._freeze()
+        self.mem[self._torque_addr] = 0
+        self._load_defaults(eeprom=False)
+        self.hw_error = 0
+        self.watchdog_tripped = False
+        self._registered = None
+        self.boot_time = self.t
+        self._last_comm = self.t
+        self._step_goal = None
+        if self.is_x:
+            self.mem[70] = 0
+            self._reset_turn()
+            startup = self.mem[60]
+            if startup & 0x02 and self._backup is not None:
+                self.mem[64:] = self._backup[64:]
+                self.mem[64] = 0
+            self._check_alarms()
+            if startup & 0x01 and not self.hw_error:
+                self._apply_x(64, 1, 1, self.model.item("Torque Enable"))
+        else:
+            self._check_alarms()
+        self._cache_t = -1.0
+
+    def factory_reset(self, option: int) -> int:
+        """FACTORY RESET (0xFF all, 0x01 all but ID, 0x02 all but ID and baud) -> error."""
+        if self.is_x and self.mem[64]:
+            return RESULT_FAIL
+        keep: tuple[int, ...]
+        if option == 0xFF:
+            keep = ()
+        elif option == 0x01:
+            keep = (self._id_addr,)
+        elif option == 0x02:
+            keep = (self._id_addr, self._baud_addr)
+        else:
+            return RANGE
+        old_id = self.id
+        self._load_defaults(eeprom=True, keep=keep)
+        self.reboot()
+        if self.id != old_id and self._on_id_change:
+            self._on_id_change()
+        return OK
+
+    def clear_multiturn(self) -> int:
+        """CLEAR (multi-turn): Present Position back into one turn; Result Fail if moving."""
+        self._eval()
+        if not self._done or abs(self._vel) > 0.0:
+            return RESULT_FAIL
+        raw = self._dir() * self._m
+        self._m = self._dir() * (raw % _ONE_TURN)
+        self._profile = prof.still(self.t * 1000.0, self._m)
+        self._cache_t = -1.0
+        return OK
+
+    def backup(self, restore: bool) -> int:
+        """CONTROL TABLE BACKUP store / restore -> error (Result Fail with torque on)."""
+        if self.mem[64]:
+            return RESULT_FAIL
+        if not restore:
+            self._backup = bytes(self.mem)
+            return OK
+        if self._backup is None:
+            return RESULT_FAIL
+        old_id = self.id
+        self.mem[:] = self._backup
+        self.mem[64] = 0
+        self._cache_t = -1.0
+        if self.id != old_id and self._on_id_change:
+            self._on_id_change()
+        return OK
+
+    def __repr__(self) -> str:
+        return f"EmulatedServo({self.model.name}, id={self.id})"
+
+
+AX_SPEED_UNIT = 0.111 * 1228.8 / 60000.0  # ticks/ms per Moving Speed unit (0.111 rev/min)
