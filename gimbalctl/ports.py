@@ -1,0 +1,167 @@
+"""Open a Dynamixel port by name: a serial device, a pyserial URL, or the in-process simulator.
+
+=============================  ===============================================================
+name                           port
+=============================  ===============================================================
+``/dev/ttyUSB0``, ``/dev/pts/N``  :class:`SerialPortHandler`: the SDK's ``PortHandler`` on
+                               ``serial.Serial``, opened with an exclusive lock
+``socket://127.0.0.1:P``       :class:`UrlPortHandler`: the same through ``serial_for_url``
+(any ``scheme://``)            (the stock ``PortHandler`` treats URLs as file names, §1.2)
+``sim``                        ``simulator.InProcessPort`` on ``simulator.SimulatedBus``,
+                               built from the parsed config file; imported only here, lazily
+=============================  ===============================================================
+
+Both handler classes are the SDK's ``PortHandler`` with three changes: the packet timer runs on
+``time.monotonic`` instead of the wall clock (reference/dynamixel.md §1.6 B9), the device is
+locked so a second process gets :class:`~gimbalctl.errors.PortInUseError`, and
+:meth:`SerialPortHandler.wait_readable` lets the driver sleep in ``select`` instead of spinning
+while it waits for a reply.
+
+:func:`open_port` also sets ``dynamixel_sdk.port_handler.LATENCY_TIMER`` (a module global that the
+SDK reads at every timeout, §1.2) to the adapter's real latency timer: 16 ms is the FTDI default,
+1 ms is what the README tells users to set. It is process-wide: the last port opened sets it.
+"""
+
+from __future__ import annotations
+
+import errno
+import select
+import socket
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import serial
+from dynamixel_sdk import port_handler as _sdk_port_handler
+from dynamixel_sdk.port_handler import PortHandler
+
+from gimbalctl.errors import BusError, InputError, PortInUseError
+
+__all__ = ["SerialPortHandler", "UrlPortHandler", "open_port", "set_latency_timer"]
+
+
+def set_latency_timer(latency_ms: float) -> None:
+    """Set the SDK's ``LATENCY_TIMER`` (ms, > 0) used in every packet timeout of this process."""
+    if not (isinstance(latency_ms, int | float) and 0 < latency_ms <= 255):
+        raise InputError(f"latency timer must be in (0, 255] ms, got {latency_ms!r}")
+    _sdk_port_handler.LATENCY_TIMER = latency_ms
+
+
+class SerialPortHandler(PortHandler):
+    """The SDK ``PortHandler`` on a serial device, locked, timed on the monotonic clock.
+
+    Parameters
+    ----------
+    port_name : str
+        Device path, e.g. ``/dev/ttyUSB0``.
+    """
+
+    def getCurrentTime(self) -> float:
+        """Milliseconds on the monotonic clock (the SDK uses ``time.time``)."""
+        return time.monotonic_ns() / 1e6
+
+    def _open_serial(self) -> serial.SerialBase:
+        return serial.Serial(
+            port=self.port_name,
+            baudrate=self.baudrate,
+            bytesize=serial.EIGHTBITS,
+            timeout=0,
+            exclusive=True,
+        )
+
+    def setupPort(self, cflag_baud: int) -> bool:
+        """Open the device at ``self.baudrate`` (non-blocking reads), as the SDK does."""
+        if self.is_open:
+            self.closePort()
+        self.ser = self._open_serial()
+        self.is_open = True
+        self.ser.reset_input_buffer()
+        self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+        return True
+
+    def wait_readable(self, timeout_s: float) -> bool:
+        """Block until input is available or ``timeout_s`` (s) passes; True if readable."""
+        if timeout_s <= 0:
+            return False
+        try:
+            ready, _, _ = select.select([self.ser.fileno()], [], [], timeout_s)
+        except InterruptedError:  # pragma: no cover - PEP 475 retries; kept for clarity
+            return False
+        return bool(ready)
+
+
+class UrlPortHandler(SerialPortHandler):
+    """:class:`SerialPortHandler` on a pyserial URL such as ``socket://127.0.0.1:5000``."""
+
+    def _open_serial(self) -> serial.SerialBase:
+        ser = serial.serial_for_url(
+            self.port_name, baudrate=self.baudrate, bytesize=serial.EIGHTBITS, timeout=0
+        )
+        sock = getattr(ser, "_socket", None)
+        if sock is not None:  # small packets must not wait for Nagle's algorithm
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        return ser
+
+
+def _open_error(name: str, exc: Exception) -> BusError:
+    text = str(exc)
+    code = getattr(exc, "errno", None)
+    if "exclusively lock" in text or code in (errno.EBUSY, errno.EAGAIN):
+        return PortInUseError(f"port {name!r} is already in use by another process ({text})")
+    if code == errno.ENOENT or "No such file" in text:
+        return BusError(f"port {name!r}: no such device (is the adapter plugged in?)")
+    if code == errno.EACCES or "Permission denied" in text:
+        return BusError(f"port {name!r}: permission denied (add your user to the 'dialout' group)")
+    return BusError(f"port {name!r}: cannot open: {text}")
+
+
+def open_port(
+    name: str,
+    baudrate: int,
+    *,
+    latency_ms: float = 16.0,
+    sim_config: Mapping[str, Any] | None = None,
+) -> Any:
+    """Open the port called ``name`` at ``baudrate`` and return it, ready for the SDK.
+
+    Parameters
+    ----------
+    name : str
+        A device path, a pyserial URL (``socket://HOST:PORT``), or ``"sim"``.
+    baudrate : int
+        Bits per second; one the SDK accepts (e.g. 57600, 1000000, 4000000).
+    latency_ms : float
+        The adapter's latency timer, ms; sets ``dynamixel_sdk.port_handler.LATENCY_TIMER``.
+    sim_config : mapping, optional
+        For ``"sim"`` only: the parsed TOML config file (whole document), handed to
+        ``simulator.SimulatedBus.from_mapping``.
+
+    Raises
+    ------
+    PortInUseError
+        Another process holds the device.
+    BusError
+        The device does not exist, may not be opened, or refuses the baud rate.
+    InputError
+        A bad name, or ``"sim"`` without ``sim_config``.
+    """
+    if not isinstance(name, str) or not name.strip():
+        raise InputError(f"port name must be a non-empty string, got {name!r}")
+    set_latency_timer(latency_ms)
+    if name == "sim":
+        if sim_config is None:
+            raise InputError("port 'sim' needs the simulator configuration (sim_config)")
+        import simulator  # lazily: only a "sim" port needs the simulator
+
+        port = simulator.InProcessPort(simulator.SimulatedBus.from_mapping(sim_config))
+    elif "://" in name:
+        port = UrlPortHandler(name)
+    else:
+        port = SerialPortHandler(name)
+    try:
+        ok = port.setBaudRate(baudrate)
+    except (serial.SerialException, OSError) as exc:
+        raise _open_error(name, exc) from exc
+    if not ok:
+        raise BusError(f"port {name!r}: baud rate {baudrate!r} is not supported by dynamixel-sdk")
+    return port
