@@ -51,7 +51,7 @@ class ControlItem:
         return raw
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class ServoModel:
     """What the driver needs to know of one Dynamixel model.
 
@@ -90,6 +90,9 @@ class ServoModel:
     voltage_unit_v: float
     fast_sync_read_firmware: int | None
     items: dict[str, ControlItem]
+
+    def __repr__(self) -> str:
+        return f"<ServoModel {self.name} (model number {self.model_number})>"
 
     def item(self, name: str) -> ControlItem:
         """The control-table item ``name``; :class:`InputError` if this model has none."""
