@@ -42,6 +42,7 @@ PING, READ, WRITE, REG_WRITE, ACTION, FACTORY_RESET, REBOOT, CLEAR, BACKUP = (
 STATUS = 0x55
 SYNC_READ, SYNC_WRITE, FAST_SYNC_READ = 0x82, 0x83, 0x8A
 BULK_READ, BULK_WRITE, FAST_BULK_READ = 0x92, 0x93, 0x9A
+FAST_MIN_FW = 45  # X430/540 firmware that knows Fast Sync/Bulk Read (e-Manual)
 _READ_KIND = frozenset({READ, SYNC_READ, FAST_SYNC_READ, BULK_READ, FAST_BULK_READ})
 _CLEAR_KEY = b"\x01\x44\x58\x4c\x22"
 _BACKUP_KEY = b"\x43\x54\x52\x4c"
@@ -316,7 +317,7 @@ class SimulatedBus:
         """Execute a unicast instruction -> (error number or None for no reply, params)."""
         n = len(params)
         if inst == PING:
-            return OK, servo.mem[0:2] + bytes((servo.model.firmware,))
+            return OK, servo.mem[0:2] + servo.mem[6:7]
         if inst == READ:
             if n != 4:
                 return LENGTH, b""
@@ -392,7 +393,7 @@ class SimulatedBus:
                 s.sync(t)
                 s.heard(t)
                 if self._may_reply(s):
-                    out.append((s, self._status(s, OK, s.mem[0:2] + bytes((s.model.firmware,)))))
+                    out.append((s, self._status(s, OK, s.mem[0:2] + s.mem[6:7])))
             return out
         if inst == FACTORY_RESET and params[:1] == b"\xff":
             return []  # broadcast factory reset of everything is ignored (FW 42+)
@@ -481,7 +482,7 @@ class SimulatedBus:
             if servo is not None:
                 servo.sync(t)
                 servo.heard(t)
-            if (servo is None or servo.status_return_level < 1
+            if (servo is None or servo.status_return_level < 1 or servo.mem[6] < FAST_MIN_FW
                     or not self._may_reply(servo)):
                 complete = False
                 break

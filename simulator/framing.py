@@ -8,7 +8,8 @@ replies are never stuffed.
 Protocol 1.0: ``FF FF | ID | LEN | INST/ERR | PARAM… | CHKSUM``, LEN = params + 2.
 
 :class:`Parser2` and :class:`Parser1` cut a byte stream into packets: header search with resync
-after garbage, length sanity, a byte-to-byte timeout (a gap > 1.5 ms inside a packet drops it),
+after garbage, length sanity, a byte-to-byte timeout (a gap > 1.5 ms in 2.0, > 100 ms in 1.0,
+inside a packet abandons it),
 and CRC / checksum checks (a bad packet is still returned, flagged, so the servo can answer
 CRC Error as the e-Manual says).
 """
@@ -20,6 +21,7 @@ from typing import NamedTuple
 from simulator.checksum import checksum1, crc16
 
 __all__ = [
+    "BYTE_GAP1_S",
     "BYTE_GAP_S",
     "Packet",
     "Parser1",
@@ -32,7 +34,8 @@ __all__ = [
     "unstuff",
 ]
 
-BYTE_GAP_S = 1.5e-3  # inter-byte timeout inside an instruction packet, s (e-Manual)
+BYTE_GAP_S = 1.5e-3  # Protocol 2.0 inter-byte timeout inside an instruction packet, s (e-Manual)
+BYTE_GAP1_S = 0.1  # Protocol 1.0 inter-byte timeout, s (e-Manual "Byte to Byte Time": 100 ms)
 MAX_LEN2 = 1024  # largest LEN accepted (the SDK's packet buffer size)
 HEADER2 = b"\xff\xff\xfd"
 
@@ -189,7 +192,7 @@ class Parser1:
     def feed(self, data: bytes, t_first: float, t_last: float) -> list[Packet]:
         """Add ``data`` whose first byte arrived at ``t_first`` and last at ``t_last`` (s)."""
         buf = self._buf
-        if buf and t_first - self._last_t > BYTE_GAP_S:
+        if buf and t_first - self._last_t > BYTE_GAP1_S:
             del buf[:1]
             out = self._scan(final=True)
         else:

@@ -1,6 +1,7 @@
 """Servo models as data: control tables written from the ROBOTIS e-Manual.
 
-Sources (see ../shared/reference/dynamixel.md §3): e-Manual pages ``docs/en/dxl/x/xm430-w350.md``,
+Sources (see ../shared/reference/dynamixel.md §3): e-Manual pages ``docs/en/dxl/x/xm430-w350.md``
+(XM430-W210 shares its table; the e-Manual's packet examples use it),
 ``docs/kr/dxl/x/xl430-w250.md`` and ``docs/en/dxl/ax/ax-12a.md``. Every item has its address, size
 (bytes), access (``"R"`` or ``"RW"``), default, and the range a write must respect. A range of
 ``None`` means the range depends on other items (e.g. Goal Position vs the position limits) and the
@@ -166,6 +167,13 @@ XM430_W350 = _x_series(
     frozenset({0, 1, 3, 4, 5, 16}), current=True,
 )
 
+XM430_W210 = _x_series(
+    "XM430-W210", 1030,
+    {"temp": 80, "vmax": 160, "vmin": 95, "vlo": 95, "vhi": 160, "vel": 330,
+     "vi": 1920, "pd": 0, "pp": 800},
+    frozenset({0, 1, 3, 4, 5, 16}), current=True,
+)
+
 XL430_W250 = _x_series(
     "XL430-W250", 1060,
     {"temp": 72, "vmax": 140, "vmin": 60, "vlo": 60, "vhi": 140, "vel": 265,
@@ -212,7 +220,8 @@ AX_12A = ServoModel(
     24, 1228.8,
 )
 
-MODELS: dict[str, ServoModel] = {m.name: m for m in (XM430_W350, XL430_W250, AX_12A)}
+MODELS: dict[str, ServoModel] = {
+    m.name: m for m in (XM430_W350, XM430_W210, XL430_W250, AX_12A)}
 
 
 def model_by_name(name: str) -> ServoModel:

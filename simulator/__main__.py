@@ -1,0 +1,75 @@
+"""``python -m simulator --config FILE (--pty | --tcp PORT)``: serve a simulated bus.
+
+The first line of stdout is the device path alone (``--pty``) or ``socket://127.0.0.1:PORT``
+(``--tcp``); the server then runs on the wall clock until SIGINT or SIGTERM. A bad config fails
+at start with exit status 2 and a message naming the file and key.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from simulator.bus import SimulatedBus
+from simulator.clock import WallClock
+from simulator.errors import SimulatorConfigError
+from simulator.server import Server, open_pty, tcp_listener
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m simulator",
+        description="Serve a simulated Dynamixel bus over a pseudo-terminal or TCP (127.0.0.1).")
+    p.add_argument("--config", required=True, metavar="FILE",
+                   help="gimbal description (TOML): [bus], [[joint]], optional [simulator]")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--pty", action="store_true",
+                       help="serve on a new pseudo-terminal; prints its device path")
+    where.add_argument("--tcp", type=int, metavar="PORT",
+                       help="serve on 127.0.0.1:PORT (0: a free port); prints socket://…")
+    timing = p.add_mutually_exclusive_group()
+    timing.add_argument("--wire-timing", dest="wire_timing", action="store_true", default=None,
+                        help="delay replies by wire time + Return Delay Time (default)")
+    timing.add_argument("--no-wire-timing", dest="wire_timing", action="store_false",
+                        help="answer as fast as possible")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the server; returns the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        bus = SimulatedBus.from_toml(args.config, clock=WallClock())
+    except SimulatorConfigError as exc:
+        print(f"simulator: {exc}", file=sys.stderr)
+        return 2
+    if args.wire_timing is not None:
+        bus.wire_timing = args.wire_timing
+    if args.tcp is not None and not 0 <= args.tcp <= 65535:
+        print(f"simulator: --tcp {args.tcp}: not a TCP port number", file=sys.stderr)
+        return 2
+    server = Server(bus)
+    server.install_signal_handlers()
+    if args.pty:
+        master, slave, path = open_pty()
+        print(path, flush=True)
+        try:
+            server.serve_pty(master, slave)
+        finally:
+            os.close(master)
+            os.close(slave)
+        return 0
+    try:
+        listener = tcp_listener(args.tcp)
+    except OSError as exc:
+        print(f"simulator: --tcp {args.tcp}: {exc.strerror}", file=sys.stderr)
+        return 2
+    with listener:
+        print(f"socket://127.0.0.1:{listener.getsockname()[1]}", flush=True)
+        server.serve_tcp(listener)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
