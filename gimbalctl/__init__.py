@@ -24,8 +24,13 @@ from gimbalctl.errors import (
     ServoError,
     ServoStatusError,
 )
+from gimbalctl.geometry import GimbalGeometry, Joint
+from gimbalctl.kinematics import fk, ik
+from gimbalctl.lookat import look_at
+from gimbalctl.planner import Waypoint, plan
 from gimbalctl.quaternion import Quaternion
 from gimbalctl.slerp import slerp, slerp_chain
+from gimbalctl.trajectory import Trajectory
 
 __version__ = "0.1.0"
 
@@ -36,7 +41,9 @@ __all__ = [
     "CorruptReplyError",
     "DegenerateEulerWarning",
     "GimbalError",
+    "GimbalGeometry",
     "InputError",
+    "Joint",
     "LimitError",
     "ModelMismatchError",
     "NonUnitQuaternionWarning",
@@ -46,7 +53,13 @@ __all__ = [
     "ServoAlarmError",
     "ServoError",
     "ServoStatusError",
+    "Trajectory",
+    "Waypoint",
     "__version__",
+    "fk",
+    "ik",
+    "look_at",
+    "plan",
     "slerp",
     "slerp_chain",
 ]

@@ -1,0 +1,351 @@
+"""Gimbal geometry: the axis chain and each joint's limits (pure data, validated once).
+
+A gimbal is three revolute joints whose axes are the axes of an Euler sequence (SciPy strings:
+upper case intrinsic, lower case extrinsic; all 12 sequences). The **joint angle is the Euler
+angle** of that axis: joint ``i`` holds angle ``i`` of ``sequence``, so the camera attitude is
+``Rotation.from_euler(sequence, joints)``. For an intrinsic sequence the joints run from the base
+to the camera (default ``"ZYX"``: yaw, pitch, roll, R = Rz(yaw)·Ry(pitch)·Rx(roll)); for an
+extrinsic one joint 0 is the camera-side axis and joint 2 the base axis.
+
+Servo zero tick and direction are the servo layer's business (tick = zero_tick + direction ·
+angle · 4096/2π); they are not part of the geometry, so the kinematic zero is the servo's zero
+tick and positive angles follow the right-hand rule about each axis.
+
+Units: radians, rad/s and rad/s² here; degrees only in :meth:`GimbalGeometry.from_config`, which
+reads the ``[gimbal]`` and ``[[joint]]`` tables of ``config/gimbal.toml``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gimbalctl.errors import ConfigError, InputError
+
+__all__ = ["GimbalGeometry", "Joint"]
+
+FloatArray = NDArray[np.float64]
+
+_SEQUENCES = tuple(
+    a + b + c for a in "XYZ" for b in "XYZ" for c in "XYZ" if a != b and b != c
+) + tuple(a + b + c for a in "xyz" for b in "xyz" for c in "xyz" if a != b and b != c)
+
+
+def _finite(value: Any) -> bool:
+    return (
+        isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    )
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One revolute joint.
+
+    Parameters
+    ----------
+    name : str
+        Name used in messages, e.g. ``"yaw"``.
+    max_speed : float
+        Speed limit, rad/s (> 0).
+    max_accel : float
+        Acceleration limit, rad/s² (> 0).
+    min_angle, max_angle : float
+        Angle range, rad (min < max). Ignored (treated as unbounded) when ``continuous``.
+    continuous : bool
+        The joint turns without limit (slip ring); any 2πk turn of it is admissible.
+    """
+
+    name: str
+    max_speed: float
+    max_accel: float
+    min_angle: float = -math.pi
+    max_angle: float = math.pi
+    continuous: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise InputError(f"joint name: expected a non-empty string, got {self.name!r}")
+        for label in ("max_speed", "max_accel"):
+            value = getattr(self, label)
+            if not _finite(value) or value <= 0:
+                raise InputError(
+                    f"joint {self.name!r}: {label} must be a finite number > 0, got {value!r}"
+                )
+        for label in ("min_angle", "max_angle"):
+            value = getattr(self, label)
+            if not _finite(value):
+                raise InputError(
+                    f"joint {self.name!r}: {label} must be a finite number (rad), got {value!r}"
+                )
+        if not self.min_angle < self.max_angle:
+            raise InputError(
+                f"joint {self.name!r}: min_angle {self.min_angle!r} rad must be < max_angle "
+                f"{self.max_angle!r} rad"
+            )
+        if not isinstance(self.continuous, bool):
+            raise InputError(
+                f"joint {self.name!r}: continuous must be True or False, got {self.continuous!r}"
+            )
+
+    @property
+    def lower(self) -> float:
+        """The effective lower angle bound, rad (−inf for a continuous joint)."""
+        return -math.inf if self.continuous else self.min_angle
+
+    @property
+    def upper(self) -> float:
+        """The effective upper angle bound, rad (+inf for a continuous joint)."""
+        return math.inf if self.continuous else self.max_angle
+
+
+@dataclass(frozen=True)
+class GimbalGeometry:
+    """The axis chain and the three joints.
+
+    Parameters
+    ----------
+    sequence : str
+        SciPy Euler sequence of the joint axes, e.g. ``"ZYX"`` (see the module docstring).
+    joints : tuple of three :class:`Joint`
+        In the order of ``sequence``.
+    home : tuple of three floats
+        Home joint angles, rad (inside the limits).
+    """
+
+    sequence: str
+    joints: tuple[Joint, Joint, Joint]
+    home: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0))
+
+    def __post_init__(self) -> None:
+        if self.sequence not in _SEQUENCES:
+            raise InputError(
+                f"sequence {self.sequence!r}: expected one of SciPy's 12 Euler sequences, upper "
+                "case intrinsic (e.g. 'ZYX') or lower case extrinsic (e.g. 'xyz')"
+            )
+        joints = tuple(self.joints)
+        if len(joints) != 3 or not all(isinstance(j, Joint) for j in joints):
+            raise InputError(f"joints: expected 3 Joint objects, got {self.joints!r}")
+        names = [j.name for j in joints]
+        if len(set(names)) != 3:
+            raise InputError(f"joints: names must be distinct, got {names}")
+        object.__setattr__(self, "joints", joints)
+        home = tuple(self.home)
+        if len(home) != 3 or not all(_finite(h) for h in home):
+            raise InputError(f"home: expected 3 finite angles (rad), got {self.home!r}")
+        for joint, angle in zip(joints, home, strict=True):
+            if not joint.lower <= angle <= joint.upper:
+                raise InputError(
+                    f"home: joint {joint.name!r} angle {math.degrees(angle):.3f} deg is outside "
+                    f"[{math.degrees(joint.min_angle):.3f}, {math.degrees(joint.max_angle):.3f}] "
+                    "deg"
+                )
+        object.__setattr__(self, "home", tuple(float(h) for h in home))
+
+    # --- constructors ------------------------------------------------------------------
+
+    @classmethod
+    def from_values(
+        cls,
+        sequence: str = "ZYX",
+        *,
+        max_speeds: Sequence[float],
+        max_accels: Sequence[float],
+        min_angles: Sequence[float] = (-math.pi,) * 3,
+        max_angles: Sequence[float] = (math.pi,) * 3,
+        continuous: Sequence[bool] = (False, False, False),
+        names: Sequence[str] | None = None,
+        home: Sequence[float] = (0.0, 0.0, 0.0),
+    ) -> GimbalGeometry:
+        """Build a geometry from plain per-joint values (rad, rad/s, rad/s²).
+
+        Parameters
+        ----------
+        sequence : Euler sequence of the axes.
+        max_speeds, max_accels : three limits each, rad/s and rad/s².
+        min_angles, max_angles : three angle bounds each, rad.
+        continuous : three flags (slip ring).
+        names : three names; default ``("joint0", "joint1", "joint2")``.
+        home : home joint angles, rad.
+        """
+        columns = {
+            "max_speeds": max_speeds,
+            "max_accels": max_accels,
+            "min_angles": min_angles,
+            "max_angles": max_angles,
+            "continuous": continuous,
+            "home": home,
+        }
+        for label, column in columns.items():
+            if len(column) != 3:
+                raise InputError(f"{label}: expected 3 values, got {column!r}")
+        if names is None:
+            names = ("joint0", "joint1", "joint2")
+        if len(names) != 3:
+            raise InputError(f"names: expected 3 names, got {names!r}")
+        joints = tuple(
+            Joint(
+                name=names[i],
+                max_speed=max_speeds[i],
+                max_accel=max_accels[i],
+                min_angle=min_angles[i],
+                max_angle=max_angles[i],
+                continuous=continuous[i],
+            )
+            for i in range(3)
+        )
+        return cls(sequence, joints, tuple(home))  # type: ignore[arg-type]
+
+    @classmethod
+    def from_config(
+        cls,
+        gimbal_table: Mapping[str, Any],
+        joint_tables: Sequence[Mapping[str, Any]],
+        source: str | None = None,
+    ) -> GimbalGeometry:
+        """Build a geometry from the parsed ``[gimbal]`` table and the ``[[joint]]`` tables.
+
+        Keys read (degrees at this edge): ``[gimbal]`` ``sequence`` (default ``"ZYX"``),
+        ``home_ypr_deg`` (default zeros); per joint ``name``, ``min_deg`` (default −180),
+        ``max_deg`` (default 180), ``continuous`` (default false), ``max_speed_deg_s`` and
+        ``max_accel_deg_s2`` (required, > 0). Servo keys (``id``, ``model``, ``zero_tick``,
+        ``direction``) and any other key are left to :mod:`gimbalctl.config`.
+
+        Parameters
+        ----------
+        gimbal_table : the ``[gimbal]`` table.
+        joint_tables : the ``[[joint]]`` tables, in sequence order.
+        source : the file name, for messages.
+
+        Raises
+        ------
+        ConfigError naming ``source``, the dotted key and the bad value.
+        """
+
+        def bad(key: str, message: str) -> ConfigError:
+            return ConfigError(message, path=source, key=key)
+
+        if not isinstance(gimbal_table, Mapping):
+            raise bad("gimbal", f"expected a table, got {gimbal_table!r}")
+        seq = gimbal_table.get("sequence", "ZYX")
+        if seq not in _SEQUENCES:
+            raise bad(
+                "gimbal.sequence",
+                f"{seq!r} is not one of SciPy's 12 Euler sequences (upper case intrinsic, e.g. "
+                "'ZYX', or lower case extrinsic, e.g. 'xyz')",
+            )
+        home_deg = gimbal_table.get("home_ypr_deg", [0.0, 0.0, 0.0])
+        if (
+            not isinstance(home_deg, list | tuple)
+            or len(home_deg) != 3
+            or not all(_finite(h) for h in home_deg)
+        ):
+            raise bad("gimbal.home_ypr_deg", f"expected 3 finite angles in deg, got {home_deg!r}")
+        if isinstance(joint_tables, Mapping) or len(joint_tables) != 3:
+            raise bad("joint", f"a gimbal has 3 [[joint]] tables, got {joint_tables!r}")
+
+        joints = []
+        for i, table in enumerate(joint_tables):
+            if not isinstance(table, Mapping):
+                raise bad(f"joint[{i}]", f"expected a table, got {table!r}")
+
+            def number(key: str, default: float | None, positive: bool = False,
+                       table: Mapping[str, Any] = table, i: int = i) -> float:
+                value = table.get(key, default)
+                if value is None:
+                    raise bad(f"joint[{i}].{key}", "missing (required)")
+                if not _finite(value) or (positive and value <= 0):
+                    want = "a finite number > 0" if positive else "a finite number"
+                    raise bad(f"joint[{i}].{key}", f"{value!r} is not {want}")
+                return float(value)
+
+            name = table.get("name", f"joint{i}")
+            if not isinstance(name, str) or not name:
+                raise bad(f"joint[{i}].name", f"{name!r} is not a non-empty string")
+            continuous = table.get("continuous", False)
+            if not isinstance(continuous, bool):
+                raise bad(f"joint[{i}].continuous", f"{continuous!r} is not true or false")
+            lo = number("min_deg", -180.0)
+            hi = number("max_deg", 180.0)
+            if not lo < hi:
+                raise bad(f"joint[{i}].max_deg", f"{hi!r} must be greater than min_deg {lo!r}")
+            joints.append(
+                Joint(
+                    name=name,
+                    max_speed=math.radians(number("max_speed_deg_s", None, positive=True)),
+                    max_accel=math.radians(number("max_accel_deg_s2", None, positive=True)),
+                    min_angle=math.radians(lo),
+                    max_angle=math.radians(hi),
+                    continuous=continuous,
+                )
+            )
+        names = [j.name for j in joints]
+        for i, name in enumerate(names):
+            if name in names[:i]:
+                raise bad(f"joint[{i}].name", f"{name!r} is used by two joints")
+        for i, (joint, h) in enumerate(zip(joints, home_deg, strict=True)):
+            if not joint.lower <= math.radians(h) <= joint.upper:
+                raise bad(
+                    "gimbal.home_ypr_deg",
+                    f"joint[{i}] {joint.name!r} home {h!r} deg is outside "
+                    f"[{math.degrees(joint.min_angle):g}, {math.degrees(joint.max_angle):g}] deg",
+                )
+        return cls(seq, tuple(joints), tuple(math.radians(h) for h in home_deg))  # type: ignore[arg-type]
+
+    # --- vector views (read-only arrays, in joint order) -------------------------------
+
+    @cached_property
+    def lower(self) -> FloatArray:
+        """(3,) lower angle bounds, rad (−inf for continuous joints)."""
+        return _frozen([j.lower for j in self.joints])
+
+    @cached_property
+    def upper(self) -> FloatArray:
+        """(3,) upper angle bounds, rad (+inf for continuous joints)."""
+        return _frozen([j.upper for j in self.joints])
+
+    @cached_property
+    def max_speeds(self) -> FloatArray:
+        """(3,) speed limits, rad/s."""
+        return _frozen([j.max_speed for j in self.joints])
+
+    @cached_property
+    def max_accels(self) -> FloatArray:
+        """(3,) acceleration limits, rad/s²."""
+        return _frozen([j.max_accel for j in self.joints])
+
+    @property
+    def names(self) -> tuple[str, str, str]:
+        """The joint names in order."""
+        return tuple(j.name for j in self.joints)  # type: ignore[return-value]
+
+    @property
+    def intrinsic(self) -> bool:
+        """True for an intrinsic (upper case) sequence."""
+        return self.sequence.isupper()
+
+    @property
+    def outer(self) -> int:
+        """Index of the base-side joint (0 for intrinsic sequences, 2 for extrinsic)."""
+        return 0 if self.intrinsic else 2
+
+    @property
+    def inner(self) -> int:
+        """Index of the camera-side joint (2 for intrinsic sequences, 0 for extrinsic)."""
+        return 2 - self.outer
+
+    @property
+    def proper(self) -> bool:
+        """True for a proper Euler sequence (first axis = third, e.g. ``"ZXZ"``)."""
+        return self.sequence[0] == self.sequence[2]
+
+
+def _frozen(values: Sequence[float]) -> FloatArray:
+    arr = np.array(values, dtype=np.float64)
+    arr.flags.writeable = False
+    return arr

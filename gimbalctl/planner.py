@@ -1,0 +1,487 @@
+"""The planner: present joints + waypoints -> a :class:`~gimbalctl.trajectory.Trajectory`.
+
+Path (in SO(3), then followed in joint space):
+
+- default: one shortest-arc slerp per segment, stopping at each waypoint (and holding there for
+  ``Waypoint.hold`` s). The camera follows the great arc exactly: every sample's quaternion is
+  the slerp at that sample's path parameter, and its joints are the IK solution of it.
+- ``smooth=True``: one C2 curve through all waypoints that does not stop at them (see
+  :mod:`gimbalctl.smooth`).
+
+Each path is sampled on a grid in its parameter s, refined until no joint moves more than
+:data:`MAX_JOINT_STEP` between neighbours (near gimbal lock the grid gets as fine as 1e-13), and
+followed by continuous IK (:func:`gimbalctl.kinematics.ik_path`); dq/ds and d²q/ds² are central
+differences on that grid (the IK Jacobian). Timing (:mod:`gimbalctl.timing`):
+
+- no duration: time-optimal under every joint's speed and acceleration limit and the camera
+  speed cap (the lesser of ``max_camera_speed`` and ``Waypoint.speed``, rad/s), which slows the
+  camera down by itself where the joints need it (near gimbal lock);
+- ``Waypoint.duration`` (s): minimum-jerk scaling over exactly that time, refused with a
+  :class:`~gimbalctl.errors.LimitError` stating the shortest feasible duration if it breaks a
+  limit.
+
+The limits are used scaled by :data:`LIMIT_SCALE` so that the continuous motion between grid
+points stays inside them; the result is always verified by :meth:`Trajectory.check` before it is
+returned. The whole move is stretched by less than one control period so that its duration is a
+whole number of periods: samples are at t = k / rate_hz, k = 0..N−1, the last one at rest.
+
+Bad input (NaN, non-positive rate or limits, a waypoint outside the joint ranges or not
+reachable, a duration too short) raises :class:`~gimbalctl.errors.PlanError` or
+:class:`~gimbalctl.errors.LimitError` naming the waypoint, the joint and the numbers before
+anything is produced.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gimbalctl import qkernels as qk
+from gimbalctl.errors import InputError, LimitError, PlanError
+from gimbalctl.geometry import GimbalGeometry
+from gimbalctl.kinematics import ANGLE_TOL, _decompose, _select, fk_array, ik_path
+from gimbalctl.quaternion import Quaternion
+from gimbalctl.timing import (
+    grid_times,
+    min_jerk,
+    min_jerk_shortest,
+    sample_profile,
+    time_optimal,
+)
+from gimbalctl.trajectory import Trajectory
+
+__all__ = ["LIMIT_SCALE", "MAX_JOINT_STEP", "Waypoint", "plan"]
+
+FloatArray = NDArray[np.float64]
+
+#: Largest joint change (rad) between neighbouring points of the path grid.
+MAX_JOINT_STEP = math.radians(0.5)
+#: Initial grid step of a path, rad of camera rotation.
+_INITIAL_STEP = math.radians(1.0)
+#: The joint limits are planned at this fraction of their value (grid discretisation margin).
+LIMIT_SCALE = 0.998
+#: Grid intervals shorter than this (in s, the path parameter in [0, 1]) are not split further.
+_MIN_DS = 1e-13
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """One waypoint of a plan.
+
+    Parameters
+    ----------
+    orientation : Quaternion
+        The camera orientation (a single :class:`Quaternion`; xyzw components are accepted
+        and converted).
+    hold : float
+        Time to stay at the waypoint after reaching it, s (>= 0).
+    duration : float or None
+        Time for the move to this waypoint, s (> 0), with minimum-jerk scaling; None for the
+        fastest move the limits allow.
+    speed : float or None
+        Cap on the camera's angular speed during the move to this waypoint, rad/s (> 0).
+    """
+
+    orientation: Quaternion
+    hold: float = 0.0
+    duration: float | None = None
+    speed: float | None = None
+
+    def __post_init__(self) -> None:
+        q = self.orientation
+        if not isinstance(q, Quaternion):
+            q = Quaternion.from_xyzw(q)
+        if not q.single:
+            raise InputError(f"Waypoint.orientation: expected one quaternion, got {len(q)}")
+        object.__setattr__(self, "orientation", q)
+
+
+@dataclass
+class _Path:
+    """A path on a grid: s (M,), quaternions (M, 4), joints and derivatives (M, 3), camera
+    rate dθ/ds (M,), and how to evaluate it between grid points."""
+
+    s: FloatArray
+    quats: FloatArray
+    joints: FloatArray
+    dq: FloatArray
+    ddq: FloatArray
+    rate: FloatArray
+    q0: FloatArray | None = None  # slerp ends (joint-space paths leave them None)
+    q1: FloatArray | None = None
+
+
+@dataclass
+class _Piece:
+    """A timed piece of the move: a path with its timing, or a hold (path None)."""
+
+    waypoint: int
+    duration: float
+    path: _Path | None = None
+    t_grid: FloatArray | None = None  # time-optimal timing: times and x = ṡ² on path.s
+    x: FloatArray | None = None
+    min_jerk: bool = False
+    hold_joints: FloatArray | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+# --- validation ------------------------------------------------------------------------------
+
+
+def _positive(value: Any, what: str, allow_none: bool = False, allow_zero: bool = False) -> Any:
+    if value is None and allow_none:
+        return None
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or value < 0 or (value == 0 and not allow_zero):
+        want = ">= 0" if allow_zero else "> 0"
+        raise PlanError(f"{what} must be a finite number {want}, got {value!r}")
+    return float(value)
+
+
+def _start(geom: GimbalGeometry, start_joints: Any) -> FloatArray:
+    try:
+        arr = np.asarray(start_joints, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise PlanError(
+            f"start_joints: expected 3 joint angles (rad), got {start_joints!r}"
+        ) from None
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise PlanError(
+            f"start_joints: expected 3 finite joint angles (rad), got {start_joints!r}"
+        )
+    for j, spec in enumerate(geom.joints):
+        if not spec.lower - ANGLE_TOL <= arr[j] <= spec.upper + ANGLE_TOL:
+            raise LimitError(
+                f"start angle {math.degrees(arr[j]):.3f} deg is outside "
+                f"[{math.degrees(spec.min_angle):.3f}, {math.degrees(spec.max_angle):.3f}] deg",
+                joint=spec.name,
+            )
+    return arr
+
+
+def _waypoints(waypoints: Any) -> list[Waypoint]:
+    if isinstance(waypoints, Waypoint | Quaternion) or not isinstance(waypoints, Sequence):
+        raise PlanError(
+            f"waypoints: expected a sequence of Waypoint or Quaternion, got {waypoints!r}"
+        )
+    if len(waypoints) == 0:
+        raise PlanError("waypoints: expected at least one waypoint, got none")
+    out = []
+    for i, wp in enumerate(waypoints):
+        if isinstance(wp, Quaternion):
+            if not wp.single:
+                raise PlanError(f"waypoint {i}: expected one quaternion, got a stack of {len(wp)}")
+            wp = Waypoint(wp)
+        elif not isinstance(wp, Waypoint):
+            raise PlanError(f"waypoint {i}: expected a Waypoint or a Quaternion, got {wp!r}")
+        _positive(wp.hold, f"waypoint {i}: hold (s)", allow_zero=True)
+        _positive(wp.duration, f"waypoint {i}: duration (s)", allow_none=True)
+        _positive(wp.speed, f"waypoint {i}: speed (rad/s)", allow_none=True)
+        if wp.duration is not None and wp.speed is not None:
+            raise PlanError(f"waypoint {i}: give a duration or a speed, not both")
+        out.append(wp)
+    return out
+
+
+def _at_waypoint(exc: LimitError, index: int) -> LimitError:
+    text = str(exc)
+    prefix = f"joint {exc.joint!r}: "
+    text = text.removeprefix(prefix)
+    return LimitError(text, joint=exc.joint, waypoint=index)
+
+
+# --- paths -----------------------------------------------------------------------------------
+
+
+def _derivatives(s: FloatArray, y: FloatArray) -> FloatArray:
+    """Second-order finite-difference derivative dy/ds on a non-uniform grid (M >= 2)."""
+    if s.shape[0] == 2:
+        d = (y[1] - y[0]) / (s[1] - s[0])
+        return np.stack([d, d])
+    return np.gradient(y, s, axis=0, edge_order=2)
+
+
+def _refined_slerp(
+    geom: GimbalGeometry, q0: FloatArray, q1: FloatArray, j0: FloatArray, angle: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Grid s, quaternions and continuous joints of the slerp q0 -> q1, refined near lock."""
+    n = max(4, math.ceil(angle / _INITIAL_STEP)) + 1
+    s = np.linspace(0.0, 1.0, n)
+    quats = qk.slerp(q0, q1, s)
+    joints = ik_path(geom, quats, j0)
+    for _ in range(200):
+        step = np.abs(np.diff(joints, axis=0)).max(axis=1)
+        bad = np.flatnonzero(step > MAX_JOINT_STEP)
+        if bad.size == 0:
+            break
+        ds = s[bad + 1] - s[bad]
+        if np.any(ds < _MIN_DS):
+            k = int(bad[np.argmin(ds)])
+            raise _jump_error(geom, quats, joints, k)
+        parts = [s]
+        for k, st in zip(bad.tolist(), step[bad].tolist(), strict=True):
+            m = min(256, math.ceil(2.0 * st / MAX_JOINT_STEP))
+            parts.append(np.linspace(s[k], s[k + 1], m + 1)[1:-1])
+        s = np.unique(np.concatenate(parts))
+        quats = qk.slerp(q0, q1, s)
+        joints = ik_path(geom, quats, j0)
+    else:  # pragma: no cover - the loop always ends by size or by _MIN_DS
+        raise PlanError("path refinement did not converge")
+    return s, quats, joints
+
+
+def _jump_error(geom: GimbalGeometry, quats: FloatArray, joints: FloatArray, k: int) -> LimitError:
+    delta = np.abs(joints[k + 1] - joints[k])
+    j = int(np.argmax(delta / geom.max_speeds))
+    spec = geom.joints[j]
+    ypr = np.degrees(_decompose(geom, quats[k : k + 1])[0][0]).round(3).tolist()
+    return LimitError(
+        f"the path needs a joint flip at orientation xyzw={np.round(quats[k], 6).tolist()} "
+        f"({geom.sequence} {ypr} deg): {spec.name} would jump from "
+        f"{math.degrees(joints[k, j]):.3f} to {math.degrees(joints[k + 1, j]):.3f} deg "
+        f"(the continuous solution leaves its range [{math.degrees(spec.min_angle):.3f}, "
+        f"{math.degrees(spec.max_angle):.3f}] deg or the path crosses gimbal lock); add a "
+        "waypoint that avoids it",
+        joint=spec.name,
+    )
+
+
+def _slerp_path(
+    geom: GimbalGeometry, q0: FloatArray, q1: FloatArray, j0: FloatArray
+) -> _Path | None:
+    angle = float(qk.angle_between(q0, q1))
+    if angle < 1e-12:
+        return None
+    s, quats, joints = _refined_slerp(geom, q0, q1, j0, angle)
+    dq = _derivatives(s, joints)
+    ddq = _derivatives(s, dq)
+    return _Path(s, quats, joints, dq, ddq, np.full(s.shape, angle), q0, q1)
+
+
+# --- timing ----------------------------------------------------------------------------------
+
+
+def _cap(global_cap: float | None, wp_speed: float | None) -> float | None:
+    caps = [c for c in (global_cap, wp_speed) if c is not None]
+    return min(caps) if caps else None
+
+
+def _time_path(
+    geom: GimbalGeometry, path: _Path, index: int, wp: Waypoint, cap: float | None, scale: float
+) -> _Piece:
+    vmax = geom.max_speeds * scale
+    amax = geom.max_accels * scale
+    wmax = None if cap is None else cap * scale
+    if wp.duration is None:
+        max_x = None
+        if wmax is not None:
+            with np.errstate(divide="ignore"):
+                max_x = np.where(path.rate > 0, (wmax / np.maximum(path.rate, 1e-300)) ** 2,
+                                 np.inf)
+        x = time_optimal(path.s, path.dq, path.ddq, vmax, amax, max_x)
+        t_grid = grid_times(path.s, x)
+        return _Piece(index, float(t_grid[-1]), path, t_grid, x)
+    shortest, binding = min_jerk_shortest(path.s, path.dq, path.ddq, vmax, amax, path.rate, wmax)
+    if wp.duration < shortest:
+        shortest_ms = math.ceil(shortest * 1000.0) / 1000.0
+        if binding.joint is None:
+            what = f"the camera speed cap {math.degrees(cap or 0.0):.3f} deg/s"
+            joint = None
+        else:
+            spec = geom.joints[binding.joint]
+            joint = spec.name
+            what = (
+                f"the {binding.kind} limit "
+                + (f"{math.degrees(spec.max_speed):.3f} deg/s" if binding.kind == "speed"
+                   else f"{math.degrees(spec.max_accel):.3f} deg/s²")
+            )
+        raise LimitError(
+            f"duration {wp.duration:g} s breaks {what}; the shortest feasible duration is "
+            f"{shortest_ms:.3f} s",
+            joint=joint,
+            waypoint=index,
+        )
+    return _Piece(index, float(wp.duration), path, min_jerk=True)
+
+
+# --- sampling --------------------------------------------------------------------------------
+
+
+def _interp_rows(x: FloatArray, xp: FloatArray, fp: FloatArray) -> FloatArray:
+    return np.stack([np.interp(x, xp, fp[:, j]) for j in range(fp.shape[1])], axis=1)
+
+
+def _eval_piece(
+    geom: GimbalGeometry, piece: _Piece, tau: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Quaternions, joints and joint velocities of a piece at local times ``tau`` (s)."""
+    n = tau.shape[0]
+    if piece.path is None:
+        assert piece.hold_joints is not None
+        joints = np.broadcast_to(piece.hold_joints, (n, 3)).copy()
+        return fk_array(geom, joints), joints, np.zeros((n, 3))
+    path = piece.path
+    if piece.min_jerk:
+        span = path.s[-1] - path.s[0]
+        sig, d1, _ = min_jerk(np.clip(tau / piece.duration, 0.0, 1.0))
+        s = path.s[0] + span * sig
+        sd = span * d1 / piece.duration
+    else:
+        assert piece.t_grid is not None and piece.x is not None
+        s, sd, _ = sample_profile(path.s, piece.x, piece.t_grid, tau)
+    if path.q0 is not None:
+        quats = qk.slerp(path.q0, path.q1, s)
+        guess = _interp_rows(s, path.s, path.joints)
+        joints, ok = _select(geom, quats, guess)
+        if not ok.all():  # pragma: no cover - the grid was admissible around every sample
+            raise PlanError("internal: a sample of an admissible path has no admissible IK")
+    else:
+        joints = piece.extra["joints_at"](s)
+        quats = fk_array(geom, joints)
+    vel = _interp_rows(s, path.s, path.dq) * sd[:, None]
+    return quats, joints, vel
+
+
+# --- the planner -----------------------------------------------------------------------------
+
+
+def plan(
+    geom: GimbalGeometry,
+    start_joints: Any,
+    waypoints: Sequence[Waypoint | Quaternion],
+    rate_hz: float = 100.0,
+    max_camera_speed: float | None = None,
+    smooth: bool = False,
+) -> Trajectory:
+    """Plan a timed move from the present joints through the waypoints.
+
+    Parameters
+    ----------
+    geom : the gimbal.
+    start_joints : (3,) present joint angles, rad (inside the joint ranges).
+    waypoints : :class:`Waypoint` or bare :class:`Quaternion` objects, in order.
+    rate_hz : control rate, Hz (> 0): the trajectory's sample rate.
+    max_camera_speed : cap on the camera's angular speed, rad/s, or None.
+    smooth : one C2 path through the waypoints without stopping (see :mod:`gimbalctl.smooth`).
+
+    Returns
+    -------
+    Trajectory, already verified by :meth:`Trajectory.check`.
+
+    Raises
+    ------
+    PlanError / LimitError naming the waypoint, the joint and the numbers.
+    """
+    if not isinstance(geom, GimbalGeometry):
+        raise PlanError(f"geom: expected a GimbalGeometry, got {geom!r}")
+    rate = _positive(rate_hz, "rate_hz (Hz)")
+    cap = _positive(max_camera_speed, "max_camera_speed (rad/s)", allow_none=True)
+    start = _start(geom, start_joints)
+    wps = _waypoints(waypoints)
+    if not isinstance(smooth, bool):
+        raise PlanError(f"smooth: expected True or False, got {smooth!r}")
+
+    scale = LIMIT_SCALE
+    for _attempt in range(4):
+        if smooth:
+            from gimbalctl.smooth import smooth_pieces
+
+            pieces = smooth_pieces(geom, start, wps, cap, scale)
+        else:
+            pieces = _stop_pieces(geom, start, wps, cap, scale)
+        traj = _sample(geom, pieces, rate, cap)
+        try:
+            traj.check()
+        except LimitError as exc:
+            ratio = _worst_ratio(traj)
+            if ratio <= 1.0 or any(p.min_jerk for p in pieces):
+                raise PlanError(f"internal: the planned trajectory fails its check: {exc}") from exc
+            scale = scale / ratio * 0.999
+            continue
+        return traj
+    raise PlanError("internal: the planned trajectory keeps failing its check")  # pragma: no cover
+
+
+def _stop_pieces(
+    geom: GimbalGeometry, start: FloatArray, wps: list[Waypoint], cap: float | None, scale: float
+) -> list[_Piece]:
+    pieces: list[_Piece] = []
+    q_prev = fk_array(geom, start)
+    j_prev = start
+    for i, wp in enumerate(wps):
+        q_next = wp.orientation.as_xyzw()
+        try:
+            path = _slerp_path(geom, q_prev, q_next, j_prev)
+        except LimitError as exc:
+            raise _at_waypoint(exc, i) from None
+        if path is None:
+            # already there: the joints stay (IK nearest the present joints is the present joints)
+            if wp.duration is not None:
+                pieces.append(_Piece(i, float(wp.duration), hold_joints=j_prev))
+        else:
+            pieces.append(_time_path(geom, path, i, wp, _cap(cap, wp.speed), scale))
+            j_prev = path.joints[-1]
+        if wp.hold > 0:
+            pieces.append(_Piece(i, wp.hold, hold_joints=j_prev))
+        q_prev = q_next
+    if not pieces:  # every waypoint is the present orientation: a one-sample trajectory
+        pieces.append(_Piece(len(wps) - 1, 0.0, hold_joints=j_prev))
+    return pieces
+
+
+def _sample(
+    geom: GimbalGeometry, pieces: list[_Piece], rate: float, cap: float | None
+) -> Trajectory:
+    total = sum(p.duration for p in pieces)
+    periods = max(0, math.ceil(total * rate - 1e-9))
+    n = periods + 1
+    t = np.arange(n) / rate
+    stretch = (periods / rate) / total if total > 0 else 1.0
+    t_plan = t / stretch if total > 0 else t
+    quats = np.empty((n, 4))
+    joints = np.empty((n, 3))
+    vel = np.zeros((n, 3))
+    wp_index = np.zeros(n, dtype=np.int64)
+    t0 = 0.0
+    filled = np.zeros(n, dtype=bool)
+    for k, piece in enumerate(pieces):
+        t1 = t0 + piece.duration
+        last = k == len(pieces) - 1
+        mask = (t_plan >= t0) & ((t_plan < t1) | last) & ~filled
+        if mask.any():
+            tau = np.minimum(t_plan[mask] - t0, piece.duration)
+            q, j, v = _eval_piece(geom, piece, tau)
+            quats[mask], joints[mask], vel[mask] = q, j, v / stretch
+            wp_index[mask] = piece.waypoint
+            filled |= mask
+        t0 = t1
+    if not pieces:
+        raise PlanError("internal: no pieces")  # pragma: no cover
+    if not filled.all():  # pragma: no cover
+        raise PlanError("internal: unsampled times")
+    vel[-1] = 0.0
+    return Trajectory(geom, t, quats, joints, vel, wp_index, cap)
+
+
+def _worst_ratio(traj: Trajectory) -> float:
+    """Largest finite-difference speed or acceleration as a fraction of its limit."""
+    g = traj.geometry
+    if len(traj) < 3:
+        return 1.0
+    dt = np.diff(traj.t)
+    v = np.diff(traj.joints, axis=0) / dt[:, None]
+    a = 2.0 * np.diff(v, axis=0) / (dt[1:] + dt[:-1])[:, None]
+    ratios = [
+        float((np.abs(v) / g.max_speeds).max()),
+        float((np.abs(a) / g.max_accels).max()),
+        float((np.abs(traj.velocities) / g.max_speeds).max()),
+    ]
+    if traj.max_camera_speed is not None:
+        w = qk.angle_between(traj.quaternions[:-1], traj.quaternions[1:]) / dt
+        ratios.append(float(w.max()) / traj.max_camera_speed)
+    return max(ratios)
