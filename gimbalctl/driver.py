@@ -227,6 +227,15 @@ class BusStats:
     watchdog_rearms: int = 0
 
 
+def _whole(value: Any, name: str) -> Any:
+    """``value`` as an int if it is a whole number (e.g. 100.0 from a config), else InputError."""
+    if value is None or (isinstance(value, int) and not isinstance(value, bool)):
+        return value
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    raise InputError(f"{name} must be a whole number, got {value!r}")
+
+
 def _as_spec(item: ServoSpec | Sequence[Any] | Mapping[str, Any]) -> ServoSpec:
     if isinstance(item, ServoSpec):
         return item
@@ -313,17 +322,17 @@ class DynamixelBus:
                         )
         if not isinstance(retries, int) or retries < 0:
             raise InputError(f"retries must be an integer >= 0, got {retries!r}")
+        return_delay_us = _whole(return_delay_us, "return_delay_us")
         if return_delay_us is not None and not (
-            isinstance(return_delay_us, int)
-            and 0 <= return_delay_us <= 254 * RETURN_DELAY_UNIT_US
+            0 <= return_delay_us <= 254 * RETURN_DELAY_UNIT_US
             and return_delay_us % RETURN_DELAY_UNIT_US == 0
         ):
             raise InputError(
                 f"return_delay_us must be an even integer 0..508, got {return_delay_us!r}"
             )
+        watchdog_ms = _whole(watchdog_ms, "watchdog_ms")
         if not (
-            isinstance(watchdog_ms, int)
-            and 0 <= watchdog_ms <= 127 * BUS_WATCHDOG_UNIT_MS
+            0 <= watchdog_ms <= 127 * BUS_WATCHDOG_UNIT_MS
             and watchdog_ms % BUS_WATCHDOG_UNIT_MS == 0
         ):
             raise InputError(
@@ -350,6 +359,7 @@ class DynamixelBus:
         self._connected = False
         self._armed = False
         self._last_tx_ms = 0.0
+        self._rx_bytes = 0
         self._rearm_ms = 0.75 * watchdog_ms
         self._wait: Callable[[float], bool] | None = getattr(self._port, "wait_readable", None)
         self._lo = [s.tick_range[0] for s in self.servos]
@@ -951,11 +961,13 @@ class DynamixelBus:
             if port.isPacketTimeout():
                 out = parse(buf)
                 if out[0] == COMM_RX_WAITING:
-                    out = (COMM_RX_TIMEOUT if not buf else COMM_RX_CORRUPT, *out[1:])
+                    # Incomplete: the servo that parse names did not (fully) answer.
+                    out = (COMM_RX_TIMEOUT, *out[1:])
                 break
             if wait is not None:
                 wait(max(0.0, port.packet_timeout - port.getTimeSinceStart()) / 1000.0)
         self._last_tx_ms = port.getCurrentTime()
+        self._rx_bytes = len(buf)
         return out
 
     def _read_block(
@@ -976,7 +988,8 @@ class DynamixelBus:
             if code != COMM_SUCCESS:
                 if isolate and code == COMM_RX_TIMEOUT:
                     bad = self._find_silent(bad)
-                self._raise_for(code, 0, bad, action)
+                got = f"{action} (got {self._rx_bytes} of {reader.reply_length} reply bytes)"
+                self._raise_for(code, 0, bad, got)
             for sid, err, val in zip(self.ids, errors, values, strict=True):
                 if err:
                     self._raise_for(COMM_SUCCESS, err, sid, action, alert_ok=alert_ok)
@@ -1046,7 +1059,7 @@ class DynamixelBus:
     # -- internals: connect steps -------------------------------------------------------------
 
     def _require_port(self) -> Any:
-        if self._port is None:
+        if self._port is None or not self._port.is_open:
             raise BusError(f"port {self.port_name!r} is not open (call connect() or open())")
         return self._port
 

@@ -41,9 +41,9 @@ __all__ = ["SerialPortHandler", "UrlPortHandler", "open_port", "set_latency_time
 
 
 def set_latency_timer(latency_ms: float) -> None:
-    """Set the SDK's ``LATENCY_TIMER`` (ms, > 0) used in every packet timeout of this process."""
-    if not (isinstance(latency_ms, int | float) and 0 < latency_ms <= 255):
-        raise InputError(f"latency timer must be in (0, 255] ms, got {latency_ms!r}")
+    """Set the SDK's ``LATENCY_TIMER`` (ms, 0..255) used in every packet timeout of this process."""
+    if not (isinstance(latency_ms, int | float) and 0 <= latency_ms <= 255):
+        raise InputError(f"latency timer must be in [0, 255] ms, got {latency_ms!r}")
     _sdk_port_handler.LATENCY_TIMER = latency_ms
 
 

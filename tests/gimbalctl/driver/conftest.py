@@ -1,0 +1,38 @@
+"""Fixtures for the driver tests: the real simulator on its in-process port (virtual clock)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import simulator
+from gimbalctl.driver import DynamixelBus
+
+ROOT = Path(__file__).resolve().parents[3]
+SIM_TOML = ROOT / "config" / "sim.toml"
+XM = "XM430-W350"
+
+
+@pytest.fixture
+def sim() -> simulator.SimulatedBus:
+    """Three XM430-W350 (IDs 1, 2, 3) at 1 Mbps on a virtual clock, from config/sim.toml."""
+    return simulator.SimulatedBus.from_toml(SIM_TOML)
+
+
+@pytest.fixture
+def make_bus(sim):
+    """Factory: a DynamixelBus on ``sim`` (not yet connected); closed after the test."""
+    made: list[DynamixelBus] = []
+
+    def make(servos=None, *, bus=None, **kwargs) -> DynamixelBus:
+        target = sim if bus is None else bus
+        servos = [(1, XM, 1024, 3072), (2, XM, 1024, 3072), (3, XM)] if servos is None else servos
+        options = {"latency_ms": 1, "return_delay_us": 0, "watchdog_ms": 100} | kwargs
+        dxl = DynamixelBus(simulator.InProcessPort(target), servos, **options)
+        made.append(dxl)
+        return dxl
+
+    yield make
+    for dxl in made:
+        dxl.close()

@@ -1,0 +1,366 @@
+"""DynamixelBus end to end against the simulator (which the real dynamixel-sdk also talks to)."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+from dynamixel_sdk import PacketHandler
+from dynamixel_sdk.robotis_def import COMM_PORT_BUSY
+
+import simulator
+from gimbalctl.driver import DynamixelBus, ServoSpec
+from gimbalctl.errors import (
+    BusError,
+    BusTimeoutError,
+    CorruptReplyError,
+    InputError,
+    LimitError,
+    ModelMismatchError,
+    ServoAlarmError,
+    ServoStatusError,
+)
+
+XM = "XM430-W350"
+SYNC_WRITE, SYNC_READ, FAST_SYNC_READ, WRITE = 0x83, 0x82, 0x8A, 0x03
+
+
+def writes_to(sim, address):
+    """Unicast Write instructions the simulator received for ``address``."""
+    return [
+        r
+        for r in sim.recorder.instructions_with(WRITE)
+        if struct.unpack_from("<H", r.params)[0] == address
+    ]
+
+
+# --- connect ---------------------------------------------------------------------------------
+
+
+def test_connect_configures_every_servo_and_enables_torque(sim, make_bus):
+    dxl = make_bus()
+    report = dxl.connect()
+    assert sorted(report.servos) == [1, 2, 3]
+    assert all(info.model_number == 1020 for info in report.servos.values())
+    assert report.fast_sync_read is True
+    for sid in (1, 2, 3):
+        servo = sim.servo(sid)
+        assert servo.item_value("Return Delay Time") == 0
+        assert servo.item_value("Torque Enable") == 1
+        assert servo.item_value("Goal Position") == servo.present_position
+        assert servo.item_value("Bus Watchdog") == 0  # disarmed outside streaming()
+    assert sim.servo(1).item_value("Min Position Limit") == 1024
+    assert sim.servo(2).item_value("Max Position Limit") == 3072
+    assert sim.servo(3).item_value("Max Position Limit") == 4095  # no limits given: untouched
+    assert "return_delay_time 250 -> 0" in report.written[1]
+
+
+def test_second_connect_writes_no_eeprom(sim, make_bus):
+    make_bus().connect()
+    sim.recorder.clear()
+    report = make_bus().connect()
+    assert report.written == {}
+    assert writes_to(sim, 9) == [] and writes_to(sim, 52) == []
+    assert writes_to(sim, 64)  # torque on is still written
+
+
+def test_absent_servo_at_connect_names_its_id(sim, make_bus):
+    sim.faults.set_absent(2)
+    with pytest.raises(BusTimeoutError, match="servo ID 2: ping") as info:
+        make_bus().connect()
+    assert info.value.servo_id == 2
+
+
+def test_wrong_model_names_the_servo_and_both_models(make_bus):
+    wrong = simulator.SimulatedBus({1: XM, 2: "XL430-W250", 3: XM})
+    with pytest.raises(ModelMismatchError, match=r"model number 1060 \(XL430-W250\)") as info:
+        make_bus(bus=wrong).connect()
+    assert info.value.servo_id == 2
+
+
+def test_latched_hardware_error_refuses_connect_until_reboot(sim, make_bus):
+    sim.faults.overload(3)
+    with pytest.raises(ServoAlarmError, match="overload") as info:
+        make_bus().connect()
+    assert info.value.servo_id == 3
+    sim.servo(3).clear_injected_errors()  # the cause is gone; the status stays latched
+    assert sim.servo(3).item_value("Hardware Error Status") == 0x20
+    dxl = make_bus()
+    dxl.open()
+    dxl.reboot(3)
+    assert sim.servo(3).item_value("Hardware Error Status") == 0
+    dxl.connect()
+    assert sim.servo(3).item_value("Torque Enable") == 1
+
+
+def test_tripped_watchdog_is_cleared_and_reported(sim, make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    dxl.write(1, "bus_watchdog", 2)  # 40 ms
+    sim.clock.sleep(0.2)  # host silent: the watchdog trips
+    assert sim.servo(1).read(98, 1, signed=True) == -1
+    report = make_bus().connect()
+    assert report.watchdog_cleared == [1]
+    assert sim.servo(1).item_value("Bus Watchdog") == 0
+
+
+def test_present_position_outside_limits_refuses_torque(make_bus):
+    limp = simulator.SimulatedBus({1: XM, 2: XM, 3: XM}, positions={1: 500})
+    with pytest.raises(LimitError, match="servo ID 1: present position tick 500"):
+        make_bus(bus=limp).connect()
+    assert limp.servo(1).item_value("Torque Enable") == 0
+
+
+# --- streaming -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_goals_reach_the_servos_and_positions_come_back(sim, make_bus, fast):
+    dxl = make_bus(fast_sync_read=fast)
+    dxl.connect()
+    sim.recorder.clear()
+    goals = np.array([2100, 1900, 2500])
+    with dxl.streaming():
+        for _ in range(30):
+            dxl.write_goals(goals)
+            ticks = dxl.read_positions()
+            sim.clock.sleep(0.01)
+    assert ticks.dtype == np.int64
+    assert ticks.tolist() == [sim.servo(i).present_position for i in (1, 2, 3)]
+    assert ticks.tolist() == goals.tolist()  # a step response settles within 0.3 s
+    assert [g.position for g in sim.recorder.goals_for(2)][-1] == 1900
+    reads = sim.recorder.instructions_with(FAST_SYNC_READ if fast else SYNC_READ)
+    assert len(reads) == 30
+
+
+def test_out_of_range_goal_raises_before_anything_is_sent(sim, make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    sim.recorder.clear()
+    with pytest.raises(LimitError, match=r"goal tick 3073 for servo ID 2 outside \[1024, 3072\]"):
+        dxl.write_goals([2048, 3073, 2048])
+    with pytest.raises(InputError, match="expected 3 goals"):
+        dxl.write_goals([2048, 2048])
+    with pytest.raises(InputError, match=r"2048\.5"):
+        dxl.write_goals(np.array([2048.5, 2048, 2048]))
+    assert sim.recorder.instructions_with(SYNC_WRITE) == []
+
+
+def test_a_dropped_reply_is_retried(sim, make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    sim.faults.drop_reply(nth=1)
+    assert dxl.read_positions().tolist() == [sim.servo(i).present_position for i in (1, 2, 3)]
+    assert dxl.stats.retries == 1
+
+
+def test_a_servo_gone_silent_mid_move_is_named(sim, make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    sim.faults.set_absent(3)
+    t0 = sim.clock.now()
+    with pytest.raises(BusTimeoutError) as info:
+        dxl.read_positions()
+    assert info.value.servo_id == 3
+    # Bounded: 3 attempts plus the pings that isolate the servo, each a few ms of bus time.
+    assert sim.clock.now() - t0 < 0.05
+
+
+def test_corrupt_replies_raise_after_the_retries(sim, make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    sim.faults.corrupt_reply(rate=1.0)
+    with pytest.raises(CorruptReplyError):
+        dxl.read_positions()
+    assert dxl.stats.retries == 2 and dxl.stats.corrupt == 1
+
+
+def test_overheating_raises_an_alarm_naming_servo_and_cause(sim, make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    sim.faults.overheat(2)
+    sim.clock.sleep(0.01)
+    with pytest.raises(ServoAlarmError, match="overheating") as info:
+        dxl.read_positions()
+    assert info.value.servo_id == 2
+    health = dxl.read_health()
+    assert health[2].hardware_error & 0x04 and "overheating error" in health[2].errors
+    assert health[2].temperature_c > 80 and health[1].hardware_error == 0
+    assert 11.0 < health[1].voltage_v < 13.0
+
+
+def test_watchdog_armed_while_streaming_and_rearmed_after_a_pause(sim, make_bus):
+    dxl = make_bus(watchdog_ms=60)
+    dxl.connect()
+    with dxl.streaming():
+        assert sim.servo(1).item_value("Bus Watchdog") == 3
+        dxl.write_goals([2048, 2048, 2048])
+        sim.clock.sleep(0.2)  # the host stalls: every watchdog trips
+        assert sim.servo(2).read(98, 1, signed=True) == -1
+        dxl.write_goals([2200, 2048, 2048])  # re-arms first, so the goal is accepted
+        assert dxl.stats.watchdog_rearms == 1
+        sim.clock.sleep(0.02)
+        assert sim.servo(1).item_value("Goal Position") == 2200
+    assert sim.servo(1).item_value("Bus Watchdog") == 0
+
+
+def test_stop_holds_every_servo_where_it_is(sim, make_bus):
+    slow = 0.5  # rad/s profile so that the servos are mid-move when stopped
+    specs = [ServoSpec(i, XM, profile_velocity_rad_s=slow) for i in (1, 2, 3)]
+    dxl = make_bus(specs)
+    dxl.connect()
+    dxl.write_goals([3000, 1000, 2048])
+    sim.clock.sleep(0.3)
+    assert dxl.stop() == {}
+    held = [sim.servo(i).item_value("Goal Position") for i in (1, 2, 3)]
+    sim.clock.sleep(0.5)
+    after = [sim.servo(i).present_position for i in (1, 2, 3)]
+    assert 2048 < held[0] < 3000 and 1000 < held[1] < 2048
+    assert all(abs(a - h) <= 30 for a, h in zip(after, held, strict=True))  # decelerates to a stop
+
+
+def test_stop_reports_a_dead_servo_and_holds_the_others(sim, make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    sim.faults.set_absent(2)
+    failed = dxl.stop()
+    assert list(failed) == [2] and isinstance(failed[2], BusTimeoutError)
+
+
+def test_torque_off_and_on_without_a_jump(sim, make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    dxl.torque(False)
+    assert sim.servo(1).item_value("Torque Enable") == 0
+    dxl.write(1, "goal_position", 2600)  # a stale goal left while limp
+    dxl.torque(True)
+    assert sim.servo(1).item_value("Goal Position") == sim.servo(1).present_position == 2048
+    sim.clock.sleep(0.5)
+    assert sim.servo(1).present_position == 2048
+
+
+# --- SDK traps -------------------------------------------------------------------------------
+
+
+def test_status_error_from_the_servo_is_a_servo_status_error(make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    with pytest.raises(ServoStatusError, match=r"servo ID 1: .*Access Error") as info:
+        dxl.write(1, "return_delay_time", 10)  # EEPROM with torque on
+    assert info.value.servo_id == 1
+
+
+def test_interrupt_between_tx_and_rx_does_not_wedge_the_port(sim, make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    port = dxl.port
+    real_read = port.readPort
+
+    def interrupted(length):
+        port.readPort = real_read
+        raise KeyboardInterrupt
+
+    # The trap itself: the bare SDK leaves is_using set and then refuses the port.
+    ph = PacketHandler(2.0)
+    port.readPort = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        ph.read1ByteTxRx(port, 1, 146)
+    assert ph.read1ByteTxRx(port, 1, 146)[1] == COMM_PORT_BUSY
+    port.is_using = False
+    # Our driver resets it, so the next call works.
+    port.readPort = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        dxl.read(1, "present_temperature")
+    assert dxl.read(1, "present_temperature") == 30
+    port.readPort = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        dxl.read(2, "present_temperature")
+    dxl.close()
+    assert port.is_using is False and port.is_open is False
+
+
+def test_a_write_that_needs_byte_stuffing_arrives_intact(sim, make_bus):
+    dxl = make_bus([(1, XM)])
+    dxl.connect()
+    dxl.torque(False)
+    dxl.write(1, "operating_mode", 4)  # extended position: negative goals are legal
+    dxl.write(1, "torque_enable", 1)
+    value = struct.unpack("<i", b"\xff\xff\xfd\xff")[0]  # -131073: bytes FF FF FD FF
+    wire = bytearray()
+    real_write = dxl.port.writePort
+
+    def tap(packet):
+        wire.extend(bytes(packet))
+        return real_write(packet)
+
+    dxl.port.writePort = tap
+    # The bare SDK puts the pattern on the wire unstuffed (B1) ...
+    PacketHandler(2.0).write4ByteTxRx(dxl.port, 1, 116, value & 0xFFFFFFFF)
+    dxl.port.is_using = False
+    assert b"\xff\xff\xfd\xff" in wire and b"\xff\xff\xfd\xfd" not in wire
+    # ... our driver stuffs it (LEN counts the stuffed byte), and the servo stores the value.
+    wire.clear()
+    dxl.write(1, "goal_position", value)
+    assert wire[5] == 10 and b"\xff\xff\xfd\xfd\xff" in wire
+    assert sim.servo(1).read(116, 4, signed=True) == value
+
+
+def test_scan_finds_servos_with_models_and_firmware(sim):
+    dxl = DynamixelBus(simulator.InProcessPort(sim), [], latency_ms=1)
+    dxl.open()
+    found = dxl.scan()
+    assert [(s.servo_id, s.model_name) for s in found] == [(i, XM) for i in (1, 2, 3)]
+    assert found[0].firmware == sim.servo(1).item_value("Firmware Version")
+    assert [s.servo_id for s in dxl.scan(ids=[2, 9])] == [2]
+    dxl.close()
+
+
+def test_calls_on_a_closed_bus_raise_bus_error(make_bus):
+    dxl = make_bus()
+    with pytest.raises(BusError, match="not open"):
+        dxl.read_positions()
+
+
+def test_constructor_rejects_bad_values_naming_them():
+    port = simulator.InProcessPort(simulator.SimulatedBus({1: XM}))
+    with pytest.raises(InputError, match=r"watchdog_ms .* got 30"):
+        DynamixelBus(port, [(1, XM)], watchdog_ms=30)
+    with pytest.raises(InputError, match=r"return_delay_us .* got 3"):
+        DynamixelBus(port, [(1, XM)], return_delay_us=3)
+    with pytest.raises(InputError, match="duplicate"):
+        DynamixelBus(port, [(1, XM), (1, XM)])
+    with pytest.raises(InputError, match=r"servo ID 1: AX-12A speaks Protocol 1\.0"):
+        DynamixelBus(port, [(1, "AX-12A")])
+    with pytest.raises(InputError, match=r"tick limits \[3000, 2000\]"):
+        DynamixelBus(port, [(1, XM, 3000, 2000)])
+
+
+# --- Protocol 1.0 ----------------------------------------------------------------------------
+
+
+def test_ax12_bus_streams_with_individual_reads():
+    sim1 = simulator.SimulatedBus({1: "AX-12A", 2: "AX-12A"}, protocol=1.0)
+    dxl = DynamixelBus(
+        simulator.InProcessPort(sim1),
+        [(1, "AX-12A", 100, 900), (2, "AX-12A")],
+        protocol=1.0,
+        latency_ms=1,
+        return_delay_us=0,
+    )
+    dxl.connect()
+    try:
+        assert sim1.servo(1).item_value("CW Angle Limit") == 100
+        dxl.write_goals([600, 400])
+        sim1.clock.sleep(1.0)
+        assert dxl.read_positions().tolist() == [
+            sim1.servo(1).present_position,
+            sim1.servo(2).present_position,
+        ]
+        assert abs(sim1.servo(1).present_position - 600) <= 2
+        health = dxl.read_health()
+        assert health[1].hardware_error == 0 and health[1].temperature_c > 0
+        with pytest.raises(BusError, match=r"Protocol 1\.0"):
+            dxl.reboot(1)
+    finally:
+        dxl.close()
