@@ -56,6 +56,10 @@ BoolArray = NDArray[np.bool_]
 #: Default window (rad) around gimbal lock in which ``degenerate`` is reported (SciPy's eps).
 LOCK_TOL = 1e-7
 
+#: Samples per block: the kernels work through long arrays in blocks of this many so that
+#: their temporaries stay in cache (about 2x faster than whole-array numpy at N = 10⁶).
+CHUNK = 8192
+
 _UNDEFINED = 4.0 * 2.0**-53  # |z| ratio below which the first/third split is undefined
 _AXIS = {"x": 0, "y": 1, "z": 2}
 
@@ -151,9 +155,30 @@ def euler_to_quat(seq: str | EulerSeq, angles: ArrayLike, degrees: bool = False)
     """
     parsed = _seq(seq)
     ang = np.asarray(angles, dtype=np.float64)
-    # Half-angle sine and cosine from tan(θ/4): numpy's tan is SIMD-vectorised and ~6x faster
-    # than sin + cos here, and the double-angle identities are exact to ~2 ulp for any θ.
-    h = np.multiply(ang, (np.pi / 720.0) if degrees else 0.25)
+    lead = ang.shape[:-1]
+    flat = ang.reshape(-1, 3)
+    out = np.empty((flat.shape[0], 4))
+    # intrinsic: q = e(a1) ⊗ e(a2) ⊗ e(a3); extrinsic: q = e(a3) ⊗ e(a2) ⊗ e(a1)
+    order = (0, 1, 2) if parsed.intrinsic else (2, 1, 0)
+    plan = _compose_plan(tuple(parsed.axes[i] for i in order))  # type: ignore[arg-type]
+    scale = (np.pi / 720.0) if degrees else 0.25
+    for start in range(0, flat.shape[0], CHUNK):
+        stop = start + CHUNK
+        _e2q_block(flat[start:stop], out[start:stop], order, plan, scale)
+    return out.reshape((*lead, 4))
+
+
+def _e2q_block(
+    ang: FloatArray,
+    out: FloatArray,
+    order: tuple[int, int, int],
+    plan: tuple[tuple[tuple[int, int, int, int], ...], ...],
+    scale: float,
+) -> None:
+    """One cache-sized block of :func:`euler_to_quat`, written into ``out``."""
+    # Half-angle sine and cosine from tan(θ/4): numpy's tan is SIMD-vectorised and several
+    # times faster than sin + cos here; the double-angle identities are exact to ~2 ulp.
+    h = np.multiply(ang, scale)
     np.tan(h, out=h)
     h2 = h * h
     r = h2 + 1.0
@@ -162,15 +187,10 @@ def euler_to_quat(seq: str | EulerSeq, angles: ArrayLike, degrees: bool = False)
     cos *= r
     sin = np.multiply(h, 2.0, out=h)
     sin *= r
-    # intrinsic: q = e(a1) ⊗ e(a2) ⊗ e(a3); extrinsic: q = e(a3) ⊗ e(a2) ⊗ e(a1)
-    order = (0, 1, 2) if parsed.intrinsic else (2, 1, 0)
-    axes = tuple(parsed.axes[i] for i in order)
-    f = [(cos[..., i], sin[..., i]) for i in order]
-    plan = _compose_plan(axes)  # type: ignore[arg-type]
-    pair = {}
-    out = np.empty((*ang.shape[:-1], 4))
+    f = [(cos[:, i], sin[:, i]) for i in order]
+    pair: dict[tuple[int, int], FloatArray] = {}
     for comp, terms in enumerate(plan):
-        col = out[..., comp]
+        col = out[:, comp]
         (s1, a1, a2, a3), (s2, c1, c2, c3) = terms
         for key in ((a1, a2), (c1, c2)):
             if key not in pair:
@@ -183,7 +203,6 @@ def euler_to_quat(seq: str | EulerSeq, angles: ArrayLike, degrees: bool = False)
             col += second
         else:
             col -= second
-    return out
 
 
 # --- quaternion -> Euler -------------------------------------------------------------------
@@ -235,13 +254,41 @@ def quat_to_euler(
     """
     parsed = _seq(seq)
     qa = np.asarray(q, dtype=np.float64)
-    i, j, k, sign, proper = _extract_plan(parsed)
-    w = qa[..., 3]
+    lead = qa.shape[:-1]
+    flat = qa.reshape(-1, 4)
+    n = flat.shape[0]
+    out = np.empty((n, 3))
+    degenerate = None if lock_tol is None else np.empty(n, dtype=bool)
+    tau2 = None if lock_tol is None else float(np.tan(0.5 * lock_tol)) ** 2
+    plan = _extract_plan(parsed)
+    for start in range(0, n, CHUNK):
+        stop = start + CHUNK
+        deg = None if degenerate is None else degenerate[start:stop]
+        _q2e_block(flat[start:stop], out[start:stop], parsed, plan, tau2, deg)
+    if degrees:
+        np.rad2deg(out, out=out)
+    out = out.reshape((*lead, 3))
+    if degenerate is None:
+        return out
+    return out, degenerate.reshape(lead)
+
+
+def _q2e_block(
+    qa: FloatArray,
+    out: FloatArray,
+    parsed: EulerSeq,
+    plan: tuple[int, int, int, int, bool],
+    tau2: float | None,
+    degenerate: BoolArray | None,
+) -> None:
+    """One cache-sized block of :func:`quat_to_euler`, written into ``out`` (and the mask)."""
+    i, j, k, sign, proper = plan
+    w = qa[:, 3]
     if proper:
-        a, b, c = w, qa[..., i], qa[..., j]
-        d = qa[..., k] if sign > 0 else -qa[..., k]
+        a, b, c = w, qa[:, i], qa[:, j]
+        d = qa[:, k] if sign > 0 else -qa[:, k]
     else:
-        qi, qj, qk = qa[..., i], qa[..., j], qa[..., k]
+        qi, qj, qk = qa[:, i], qa[:, j], qa[:, k]
         a = w - qj
         c = qj + w
         if sign > 0:
@@ -250,14 +297,13 @@ def quat_to_euler(
         else:
             b = qi - qk
             d = np.negative(qk) - qi
-    out = np.empty((*qa.shape[:-1], 3))
     # columns of `out` in algorithm order (θ1, θ2, θ3) about (i, j, k) extrinsic
     first, third = (2, 0) if parsed.intrinsic else (0, 2)
     np_sq = a * a
     np_sq += b * b  # |z+|²
     nm_sq = c * c
     nm_sq += d * d  # |z-|²
-    mid = out[..., 1]
+    mid = out[:, 1]
     np.arctan2(np.sqrt(nm_sq), np.sqrt(np_sq), out=mid)
     mid *= 2.0
     if not proper:
@@ -267,54 +313,46 @@ def quat_to_euler(
     bc = b * c
     ad = a * d
     # θ1 = arg(z+ · conj(z-)), θ3 = arg(z+ · z-)
-    np.arctan2(bc - ad, ac + bd, out=out[..., first])
+    np.arctan2(bc - ad, ac + bd, out=out[:, first])
     bc += ad
     ac -= bd
-    np.arctan2(bc, ac, out=out[..., third])
+    np.arctan2(bc, ac, out=out[:, third])
     if not proper and sign < 0:
-        np.negative(out[..., third], out=out[..., third])
+        np.negative(out[:, third], out=out[:, third])
     u2 = _UNDEFINED * _UNDEFINED
     undef = (nm_sq <= u2 * np_sq) | (np_sq <= u2 * nm_sq)
     if undef.any():
-        _fix_undefined(out, undef, a, b, c, d, nm_sq, np_sq, parsed, first, third, sign, proper)
-    if degrees:
-        np.rad2deg(out, out=out)
-    if lock_tol is None:
-        return out
-    tau2 = float(np.tan(0.5 * lock_tol)) ** 2
-    degenerate = (nm_sq <= tau2 * np_sq) | (np_sq <= tau2 * nm_sq)
-    return out, degenerate
+        flip = not proper and sign < 0
+        _fix_undefined(out, undef, (a, b, c, d), nm_sq, np_sq, parsed.intrinsic, flip)
+    if degenerate is not None:
+        np.less_equal(nm_sq, tau2 * np_sq, out=degenerate)
+        degenerate |= np_sq <= tau2 * nm_sq
 
 
 def _fix_undefined(
     out: FloatArray,
     undef: BoolArray,
-    a: FloatArray,
-    b: FloatArray,
-    c: FloatArray,
-    d: FloatArray,
+    abcd: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
     nm_sq: FloatArray,
     np_sq: FloatArray,
-    parsed: EulerSeq,
-    first: int,
-    third: int,
-    sign: int,
-    proper: bool,
+    intrinsic: bool,
+    flip_third: bool,
 ) -> None:
-    """At the lock itself: third angle (as written) = 0, the first takes the defined combination."""
-    a, b, c, d = (np.broadcast_to(x, undef.shape)[undef] for x in (a, b, c, d))
-    lock_zero = (np.broadcast_to(nm_sq, undef.shape) <= np.broadcast_to(np_sq, undef.shape))[undef]
-    half_sum = np.arctan2(b, a)  # defined when |z-| ~ 0
-    half_diff = np.arctan2(d, c)  # defined when |z+| ~ 0
+    """At the lock itself: third angle (as written) = 0, the first takes the defined combination.
+
+    Where |z₋| ~ 0 only θ₊ = arg z₊ is defined (θ1 + θ3 = 2θ₊); where |z₊| ~ 0 only θ₋
+    (θ3 − θ1 = 2θ₋), in the algorithm's extrinsic order.
+    """
+    a, b, c, d = (x[undef] for x in abcd)
+    lock_zero = nm_sq[undef] <= np_sq[undef]
+    half_sum = np.arctan2(b, a)
+    half_diff = np.arctan2(d, c)
     rows = out[undef]
-    if parsed.intrinsic:
-        # written order is (θ3, θ2, θ1): zero θ1 (written third), θ3 takes everything
+    if intrinsic:
+        # written order is (θ3, θ2, θ1): θ1 (written third) = 0, θ3 takes everything
         val = np.where(lock_zero, 2.0 * half_sum, 2.0 * half_diff)
-        if not proper and sign < 0:
-            val = -val
-        rows[:, 0] = _wrap(val)
-        rows[:, 2] = 0.0
+        rows[:, 0] = _wrap(-val if flip_third else val)
     else:
         rows[:, 0] = _wrap(np.where(lock_zero, 2.0 * half_sum, -2.0 * half_diff))
-        rows[:, 2] = 0.0
+    rows[:, 2] = 0.0
     out[undef] = rows
