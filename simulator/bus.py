@@ -520,7 +520,9 @@ class SimulatedBus:
             for s in self._all():
                 s.sync(t)
                 s.heard(t)
-                self._unicast1(s, inst, params, t)
+                if self._unicast1(s, inst, params, t)[0] == OK and inst == FACTORY_RESET:
+                    s.factory_reset(0xFF)
+                    self._version += 1
             return []
         servo = self._target(sid)
         if servo is None:
@@ -528,9 +530,13 @@ class SimulatedBus:
         servo.sync(t)
         servo.heard(t)
         err, data = self._unicast1(servo, inst, params, t)
-        if err is None or not _replies(servo, inst) or not self._may_reply(servo):
-            return []
-        return [(servo, self._status(servo, err, data))]
+        out = []
+        if err is not None and _replies(servo, inst) and self._may_reply(servo):
+            out.append((servo, self._status(servo, err, data)))
+        if inst == FACTORY_RESET and err == OK:
+            servo.factory_reset(0xFF)  # after the status: it still carries the old ID
+            self._version += 1
+        return out
 
     def _unicast1(self, servo: EmulatedServo, inst: int, params: bytes,
                   t: float) -> tuple[int | None, bytes]:
@@ -557,9 +563,7 @@ class SimulatedBus:
                 self._after_write(servo, reg[0], len(reg[1]), inst, t)
             return err, b""
         if inst == FACTORY_RESET:
-            err = servo.factory_reset(0xFF)
-            self._version += 1
-            return err, b""
+            return OK, b""  # executed by the caller after the status is built
         if inst in (SYNC_WRITE, BULK_READ):
             return None, b""
         return INSTRUCTION, b""
@@ -567,7 +571,11 @@ class SimulatedBus:
     def _bulk_read1(self, params: bytes, t: float) -> list[tuple[EmulatedServo, bytes]]:
         if not params or params[0] != 0x00 or (len(params) - 1) % 3:
             return []
-        reads = [(params[k + 1], params[k + 2], params[k]) for k in range(1, len(params), 3)]
+        reads, seen = [], set()
+        for k in range(1, len(params), 3):
+            if params[k + 1] not in seen:  # a repeated ID: only its first entry counts
+                seen.add(params[k + 1])
+                reads.append((params[k + 1], params[k + 2], params[k]))
         return self._reads(reads, t)
 
     def __repr__(self) -> str:

@@ -452,7 +452,7 @@ class EmulatedServo:
         status = kind | (2 if profiled else 0) | in_pos
         load = round(self._load * 10)
         struct = (
-            (120, 2, tick), (122, 1, moving), (123, 1, status), (124, 2, 0),
+            (120, 2, tick), (122, 1, moving), (123, 1, status),
             (126, 2, load), (128, 4, vel_units), (132, 4, pos),
             (136, 4, vel_units), (140, 4, traj),
             (144, 2, round(self._voltage * 10)),
