@@ -261,10 +261,14 @@ class SimulatedBus:
         faults = self.faults
         return not (faults.active and faults.silent and faults.is_silent(servo.id))
 
-    def _status(self, servo: EmulatedServo, err: int, params: bytes = b"") -> bytes:
+    def _status(self, servo: EmulatedServo, err: int, params: bytes = b"",
+                reply_id: int | None = None) -> bytes:
+        """A status packet of ``servo``; ``reply_id``: the ID the instruction addressed (an ID
+        write answers under the old ID, the one the host waits for)."""
+        sid = servo.id if reply_id is None else reply_id
         if self.protocol == 2.0:
-            return framing.status2(servo.id, err | (0x80 if servo.alert() else 0), params)
-        return framing.status1(servo.id, _P1_ERR[err] | servo.p1_alarm_bits(), params)
+            return framing.status2(sid, err | (0x80 if servo.alert() else 0), params)
+        return framing.status1(sid, _P1_ERR[err] | servo.p1_alarm_bits(), params)
 
     def _after_write(self, servo: EmulatedServo, addr: int, n: int, inst: int, t: float) -> None:
         goal_addr, size = (116, 4) if servo.is_x else (30, 2)
@@ -303,7 +307,7 @@ class SimulatedBus:
         err, data = self._unicast2(servo, inst, params, t)
         out = []
         if err is not None and _replies(servo, inst) and self._may_reply(servo):
-            out.append((servo, self._status(servo, err, data)))
+            out.append((servo, self._status(servo, err, data, sid)))
         if inst == REBOOT and err == OK:
             servo.reboot()
             self._version += 1
@@ -464,7 +468,7 @@ class SimulatedBus:
             if servo.status_return_level < 1 or not self._may_reply(servo):
                 continue
             err, data = servo.bus_read(addr, length)
-            out.append((servo, self._status(servo, err, data)))
+            out.append((servo, self._status(servo, err, data, sid)))
         return out
 
     def _fast_reads(self, reads: list[tuple[int, int, int]],
@@ -532,7 +536,7 @@ class SimulatedBus:
         err, data = self._unicast1(servo, inst, params, t)
         out = []
         if err is not None and _replies(servo, inst) and self._may_reply(servo):
-            out.append((servo, self._status(servo, err, data)))
+            out.append((servo, self._status(servo, err, data, sid)))
         if inst == FACTORY_RESET and err == OK:
             servo.factory_reset(0xFF)  # after the status: it still carries the old ID
             self._version += 1

@@ -21,7 +21,7 @@ def test_ping_and_broadcast_ping_report_model_numbers(ph, make_bus, open_port):
     port = open_port(bus)
     assert ph.ping(port, 1) == (1020, sdk.COMM_SUCCESS, 0)
     assert ph.ping(port, 2) == (1060, sdk.COMM_SUCCESS, 0)
-    model, result, _ = ph.ping(port, 3)
+    _model, result, _ = ph.ping(port, 3)
     assert result == sdk.COMM_RX_TIMEOUT
     found, result = ph.broadcastPing(port)
     assert result == sdk.COMM_SUCCESS
@@ -116,9 +116,10 @@ def test_write_errors(port, ph, addr, size, value, error):
     assert write(port, 1, addr, value) == (sdk.COMM_SUCCESS, error)
 
 
-def test_read_of_undefined_address_is_access_error_without_params(port, ph):
-    data, result, error = ph.readTxRx(port, 1, 14, 2)
-    assert (data, result, error) == ([], sdk.COMM_SUCCESS, 7)
+def test_read_of_undefined_address_is_access_error_without_params(bus, port, ph):
+    assert bus.exchange(framing.instruction2(1, 2, bytes([14, 0, 2, 0]))) == framing.status2(1, 7)
+    _data, result, error = ph.readTxRx(port, 1, 14, 2)
+    assert (result, error) == (sdk.COMM_SUCCESS, 7)
 
 
 def test_crc_error_on_a_corrupted_instruction(bus, port, ph):
