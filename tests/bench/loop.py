@@ -1,0 +1,140 @@
+"""Benchmark: our full control step vs a bare dynamixel-sdk Sync Write + Sync Read loop.
+
+Both loops drive the same three simulated XM430-W350 (config/sim.toml) on the simulator's
+in-process port, whose virtual clock makes bus time free, so what is timed is host CPU per cycle.
+
+- bare SDK: ``GroupSyncWrite.changeParam`` x3 + ``txPacket``, ``GroupSyncRead.txRxPacket`` +
+  ``isAvailable``/``getData`` x3 (the idiom of the ROBOTIS examples; no sign conversion).
+- ours: one control step as the controller runs it: look up the step's goal ticks in the
+  precomputed trajectory array, ``DynamixelBus.write_goals`` (limit-checked Sync Write built by
+  gimbalctl.packets), ``DynamixelBus.read_positions`` (Fast Sync Read, CRC, per-servo error byte
+  and ID checks, sign conversion, int64 array), then the following-error check.
+- also: ours with plain Sync Read (``fast_sync_read=False``), to separate the two gains.
+
+Prints cycles/s per loop and the ratios, medians over interleaved rounds.
+Goal (issue 5): ours >= 1.0x the bare loop.  Run: ``python tests/bench/loop.py [--cycles N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import statistics
+import struct
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from dynamixel_sdk import GroupSyncRead, GroupSyncWrite, PacketHandler
+from dynamixel_sdk import port_handler as sdk_port_handler
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+import simulator  # noqa: E402
+from gimbalctl.driver import DynamixelBus  # noqa: E402
+
+IDS = (1, 2, 3)
+GOAL, PRESENT = 116, 132
+
+
+def trajectory(n: int) -> np.ndarray:
+    """A smooth (n, 3) goal-tick array around mid-range, like a planned move."""
+    t = np.linspace(0.0, 2 * np.pi, n)
+    return np.rint(2048 + 300 * np.stack([np.sin(t), np.cos(t), np.sin(2 * t)], axis=1)).astype(
+        np.int64
+    )
+
+
+def fresh_port() -> simulator.InProcessPort:
+    sim = simulator.SimulatedBus.from_toml(ROOT / "config" / "sim.toml")
+    sim.recorder.enabled = False
+    port = simulator.InProcessPort(sim)
+    port.setBaudRate(1_000_000)
+    return port
+
+
+def bare_sdk_loop(goals: np.ndarray) -> float:
+    """Seconds for len(goals) bare SDK cycles."""
+    sdk_port_handler.LATENCY_TIMER = 1
+    port = fresh_port()
+    ph = PacketHandler(2.0)
+    for sid in IDS:
+        ph.write1ByteTxRx(port, sid, 64, 1)
+    writer = GroupSyncWrite(port, ph, GOAL, 4)
+    reader = GroupSyncRead(port, ph, PRESENT, 4)
+    for sid in IDS:
+        writer.addParam(sid, [0, 0, 0, 0])
+        reader.addParam(sid)
+    rows = goals.tolist()
+    out = [0, 0, 0]
+    t0 = time.perf_counter()
+    for row in rows:
+        for k, sid in enumerate(IDS):
+            writer.changeParam(sid, list(struct.pack("<i", row[k])))
+        writer.txPacket()
+        if reader.txRxPacket() != 0:
+            raise RuntimeError("bare SDK Sync Read failed")
+        for k, sid in enumerate(IDS):
+            if not reader.isAvailable(sid, PRESENT, 4):
+                raise RuntimeError(f"no data for {sid}")
+            out[k] = reader.getData(sid, PRESENT, 4)
+    return time.perf_counter() - t0
+
+
+def our_loop(goals: np.ndarray, *, fast: bool) -> float:
+    """Seconds for len(goals) full control steps through DynamixelBus."""
+    bus = DynamixelBus(
+        fresh_port(),
+        [(i, "XM430-W350") for i in IDS],
+        latency_ms=1,
+        return_delay_us=0,
+        fast_sync_read=fast,
+    )
+    bus.connect()
+    tolerance = 200  # ticks of following error before the controller would stop
+    late = 0
+    t0 = time.perf_counter()
+    for k in range(len(goals)):
+        goal = goals[k]
+        bus.write_goals(goal)
+        present = bus.read_positions()
+        if np.abs(present - goal).max() > tolerance:
+            late += 1
+    elapsed = time.perf_counter() - t0
+    bus.close()
+    return elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cycles", type=int, default=3000, help="cycles per round")
+    parser.add_argument("--rounds", type=int, default=7, help="interleaved rounds")
+    args = parser.parse_args()
+    goals = trajectory(args.cycles)
+    loops = {
+        "bare SDK (GroupSyncWrite + GroupSyncRead)": lambda: bare_sdk_loop(goals),
+        "ours, full step, Fast Sync Read": lambda: our_loop(goals, fast=True),
+        "ours, full step, Sync Read": lambda: our_loop(goals, fast=False),
+    }
+    times: dict[str, list[float]] = {name: [] for name in loops}
+    for run in loops.values():  # warm-up
+        run()
+    for _ in range(args.rounds):
+        for name, run in loops.items():
+            gc.collect()
+            times[name].append(run())
+    base = statistics.median(times[next(iter(loops))])
+    print(f"{args.cycles} cycles x {args.rounds} rounds, medians, in-process simulator")
+    for name, ts in times.items():
+        med = statistics.median(ts)
+        rate = args.cycles / med
+        print(
+            f"  {name:44s} {1e6 * med / args.cycles:7.1f} us/cycle  {rate:8.0f} cycles/s  "
+            f"ratio {base / med:4.2f}x"
+        )
+
+
+if __name__ == "__main__":
+    main()
