@@ -7,6 +7,7 @@ product is Hamilton's, ``p * q`` applies q first; Euler sequences are SciPy's st
 
 from __future__ import annotations
 
+from gimbalctl.config import GimbalConfig, load_config
 from gimbalctl.errors import (
     BusError,
     BusTimeoutError,
@@ -34,18 +35,41 @@ from gimbalctl.trajectory import Trajectory
 
 __version__ = "0.1.0"
 
+_LAZY = {
+    "open": "gimbalctl.gimbal",
+    "Gimbal": "gimbalctl.gimbal",
+    "GimbalStatus": "gimbalctl.gimbal",
+    "MoveReport": "gimbalctl.controller",
+}
+
+
+def __getattr__(name: str) -> object:
+    """``open``, ``Gimbal``, ... import the driver (dynamixel-sdk, pyserial) on first use only."""
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'gimbalctl' has no attribute {name!r}")
+
+
 __all__ = [
     "BusError",
     "BusTimeoutError",
     "ConfigError",
     "CorruptReplyError",
     "DegenerateEulerWarning",
+    "Gimbal",
+    "GimbalConfig",
     "GimbalError",
     "GimbalGeometry",
+    "GimbalStatus",
     "InputError",
     "Joint",
     "LimitError",
     "ModelMismatchError",
+    "MoveReport",
     "NonUnitQuaternionWarning",
     "PlanError",
     "PortInUseError",
@@ -58,7 +82,9 @@ __all__ = [
     "__version__",
     "fk",
     "ik",
+    "load_config",
     "look_at",
+    "open",
     "plan",
     "slerp",
     "slerp_chain",

@@ -1,0 +1,178 @@
+"""The ``gimbalctl`` command line: parse, call the API, print. Degrees at this edge only.
+
+Exit codes: 0 ok, 2 usage or config error, 3 refused plan (limits), 4 bus or servo fault,
+130 interrupted (the servos were stopped first).
+
+Heavy modules (the SDK, the simulator, rich, matplotlib) are imported inside the commands
+that need them, so ``gimbalctl --help`` costs little more than importing numpy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
+
+from gimbalctl.errors import BusError, ConfigError, GimbalError, InputError, PlanError, ServoError
+
+if TYPE_CHECKING:
+    from gimbalctl.gimbal import Gimbal
+
+__all__ = ["main"]
+
+EXIT_OK, EXIT_USAGE, EXIT_REFUSED, EXIT_FAULT, EXIT_INTERRUPTED = 0, 2, 3, 4, 130
+
+# Flags whose value may start with '-' (negative degrees): "--ypr -10,5,0" is read as
+# "--ypr=-10,5,0" instead of argparse taking "-10,5,0" for an option.
+_VALUE_FLAGS = ("--ypr", "--quat", "--quat-wxyz", "--axis-angle", "--look-at")
+
+
+class UsageError(GimbalError):
+    """A command-line argument is malformed (exit code 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _floats(flag: str, text: str, count: int) -> list[float]:
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise UsageError(f"{flag} {text!r}: expected {count} comma-separated numbers") from None
+    if len(values) != count:
+        raise UsageError(f"{flag} {text!r}: expected {count} numbers, got {len(values)}")
+    if any(v != v or v in (float("inf"), float("-inf")) for v in values):
+        raise UsageError(f"{flag} {text!r}: numbers must be finite")
+    return values
+
+
+def _target_from_args(args: argparse.Namespace) -> tuple[str, list[float]]:
+    """The one orientation the user gave, as (kind, numbers); kinds as in waypoint files."""
+    given = [
+        (flag, kind, value, count)
+        for flag, kind, value, count in (
+            ("--ypr", "ypr_deg", args.ypr, 3),
+            ("--quat", "quat", args.quat, 4),
+            ("--quat-wxyz", "quat_wxyz", args.quat_wxyz, 4),
+            ("--axis-angle", "axis_angle_deg", args.axis_angle, 4),
+            ("--look-at", "look_at", args.look_at, 3),
+        )
+        if value is not None
+    ]
+    if len(given) != 1:
+        raise UsageError(
+            "move: give exactly one of --ypr, --quat, --quat-wxyz, --axis-angle, --look-at"
+        )
+    flag, kind, value, count = given[0]
+    return kind, _floats(flag, value, count)
+
+
+def _build_parser() -> _Parser:
+    parser = _Parser(
+        prog="gimbalctl",
+        description="Move a Dynamixel camera gimbal (or its built-in simulator).",
+        epilog="exit codes: 0 ok, 2 usage/config error, 3 plan refused (limits), "
+        "4 bus or servo fault, 130 interrupted (servos stopped first)",
+    )
+    parser.add_argument("--config", help="gimbal TOML file (default: the built-in simulator)")
+    parser.add_argument("--port", help="override the port: /dev/ttyUSB0, socket://127.0.0.1:P, sim")
+    parser.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    sub.add_parser("scan", help="list the servos on the bus (ID, model, firmware)")
+    sub.add_parser("status", help="joint angles, camera orientation, servo health")
+    move = sub.add_parser("move", help="move the camera to one orientation")
+    move.add_argument("--ypr", metavar="Y,P,R", help="yaw, pitch, roll in degrees")
+    move.add_argument("--quat", metavar="X,Y,Z,W", help="quaternion, scalar last")
+    move.add_argument("--quat-wxyz", metavar="W,X,Y,Z", help="quaternion, scalar first")
+    move.add_argument("--axis-angle", metavar="AX,AY,AZ,DEG", help="axis and angle in degrees")
+    move.add_argument("--look-at", metavar="X,Y,Z", help="point the camera at this point (m)")
+    timing = move.add_mutually_exclusive_group()
+    timing.add_argument("--duration", type=float, metavar="S", help="move duration (s)")
+    timing.add_argument("--speed", type=float, metavar="DEG_S", help="camera speed (deg/s)")
+    run = sub.add_parser("run", help="follow the waypoints of a TOML file")
+    run.add_argument("waypoints", help="waypoint TOML file")
+    plan = sub.add_parser("plan", help="plan a waypoint file without moving (no bus)")
+    plan.add_argument("waypoints", help="waypoint TOML file")
+    plan.add_argument("--plot", metavar="FILE.png", help="plot joints, speeds and camera path")
+    plan.add_argument("--csv", metavar="FILE", help="write the sampled trajectory as CSV")
+    sub.add_parser("home", help="move to the configured home pose")
+    torque = sub.add_parser("torque", help="switch the servos' torque on or off")
+    torque.add_argument("state", choices=["on", "off"])
+    sim = sub.add_parser("sim", help="serve the simulated gimbal of the config")
+    where = sim.add_mutually_exclusive_group()
+    where.add_argument("--pty", action="store_true", help="on a pseudo-terminal (default)")
+    where.add_argument("--tcp", type=int, metavar="PORT", help="on TCP 127.0.0.1:PORT")
+    sub.add_parser("demo", help="a tour on the in-process simulator, with live progress")
+    return parser
+
+
+def _normalise_argv(argv: Sequence[str]) -> list[str]:
+    out: list[str] = []
+    items = list(argv)
+    i = 0
+    while i < len(items):
+        token = items[i]
+        if token in _VALUE_FLAGS and i + 1 < len(items):
+            out.append(f"{token}={items[i + 1]}")
+            i += 2
+            continue
+        out.append(token)
+        i += 1
+    return out
+
+
+def _exit_code(exc: BaseException) -> int:
+    if isinstance(exc, UsageError | ConfigError | InputError):
+        return EXIT_USAGE
+    if isinstance(exc, PlanError):
+        return EXIT_REFUSED
+    if isinstance(exc, BusError | ServoError):
+        return EXIT_FAULT
+    return EXIT_FAULT
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (see the module docstring)."""
+    try:
+        args = _build_parser().parse_args(_normalise_argv(sys.argv[1:] if argv is None else argv))
+    except UsageError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+    from gimbalctl import commands  # numpy and the rest only once the arguments are good
+
+    handler: Callable[[argparse.Namespace], Any] = getattr(commands, f"cmd_{args.command}")
+    try:
+        result = handler(args)
+    except KeyboardInterrupt:
+        print("interrupted: servos stopped", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except GimbalError as exc:
+        if args.json:
+            print(json.dumps({"ok": False, "error": str(exc), "kind": type(exc).__name__}))
+        print(f"error: {exc}", file=sys.stderr)
+        return _exit_code(exc)
+    return int(result or 0)
+
+
+def target_from_args(args: argparse.Namespace) -> tuple[str, list[float]]:
+    """Public for :mod:`gimbalctl.commands`: the orientation of ``move`` as (kind, numbers)."""
+    return _target_from_args(args)
+
+
+def open_gimbal(args: argparse.Namespace, *, connect: bool = True) -> Gimbal:
+    """Open the gimbal that ``--config``/``--port`` name (the built-in simulator by default)."""
+    from gimbalctl.gimbal import open as open_
+
+    return open_(args.config, port=args.port, connect=connect)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,211 @@
+"""Stream a planned trajectory to the servos on a clock, check every reply, stop safely.
+
+The only module that joins the maths side (a :class:`~gimbalctl.trajectory.Trajectory` of joint
+angles) to the bus (a :class:`~gimbalctl.driver.DynamixelBus` of ticks). The whole move is
+converted to ticks and validated before the first byte goes out; the loop then only indexes
+the precomputed array, paces on the injected clock, Sync Writes the goals and (Fast) Sync
+Reads the present positions, and reads servo health at a lower rate.
+
+Faults: any bus or servo error mid-move stops every servo where it is
+(:meth:`DynamixelBus.stop`), and is re-raised with the sample and time it happened at.
+Ctrl-C (KeyboardInterrupt) decelerates every joint at its acceleration limit to rest, holds,
+and re-raises; a second Ctrl-C during the deceleration stops at once.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gimbalctl.clock import Clock
+from gimbalctl.driver import DynamixelBus
+from gimbalctl.errors import GimbalError, ServoAlarmError, ServoError
+from gimbalctl.servo_map import ServoMap
+from gimbalctl.trajectory import Trajectory
+
+__all__ = ["Controller", "MoveReport", "StepCallback"]
+
+log = logging.getLogger(__name__)
+
+#: Called after every control step with (step index, trajectory time s, present ticks).
+StepCallback = Callable[[int, float, NDArray[np.int64]], None]
+
+
+@dataclass
+class MoveReport:
+    """What happened during one move.
+
+    Attributes: ``steps`` (samples streamed), ``planned_duration_s`` and ``elapsed_s`` (s, on
+    the controller's clock), ``late_steps`` (steps that started more than one period late),
+    ``max_tracking_error`` (rad, largest |present - commanded| seen during the move, one step
+    behind), ``final_error`` (rad, per joint, at the end), ``health_checks``, ``stopped`` (the
+    move ended by a stop, not at its goal), ``fault`` (the error text, if any), ``bus`` (the
+    driver's counters: retries, timeouts, corrupt replies, watchdog re-arms).
+    """
+
+    steps: int = 0
+    planned_duration_s: float = 0.0
+    elapsed_s: float = 0.0
+    late_steps: int = 0
+    max_tracking_error: float = 0.0
+    final_error: list[float] = field(default_factory=list)
+    health_checks: int = 0
+    stopped: bool = False
+    fault: str | None = None
+    bus: dict[str, int] = field(default_factory=dict)
+
+
+class Controller:
+    """Paces trajectories onto a :class:`DynamixelBus`.
+
+    Parameters
+    ----------
+    bus : DynamixelBus
+        Connected driver whose servos are the joints, in joint order.
+    servo_map : ServoMap
+        Joint angles <-> ticks.
+    clock : Clock
+        The clock to pace on (the simulator's virtual clock in tests).
+    rate_hz : float
+        Control rate, Hz; must match the trajectory's sample rate.
+    status_rate_hz : float
+        Rate of the health reads (Hardware Error Status, temperature, voltage), Hz.
+    tolerance : float
+        A move is done when every joint is within this of its goal, rad.
+    settle_timeout_s : float
+        How long to wait for the final pose after the last sample, s.
+    """
+
+    def __init__(
+        self,
+        bus: DynamixelBus,
+        servo_map: ServoMap,
+        clock: Clock,
+        *,
+        rate_hz: float,
+        status_rate_hz: float,
+        tolerance: float,
+        settle_timeout_s: float,
+    ) -> None:
+        self.bus = bus
+        self.servo_map = servo_map
+        self.clock = clock
+        self.period = 1.0 / rate_hz
+        self.status_every = max(1, round(rate_hz / status_rate_hz))
+        self.tolerance_ticks = tolerance * servo_map.ticks_per_rad
+        self.settle_timeout_s = settle_timeout_s
+        self.max_accels: NDArray[np.float64] | None = None
+
+    def present_joints(self) -> NDArray[np.float64]:
+        """The joints' present angles, rad (one read of the bus)."""
+        return self.servo_map.to_rad(self.bus.read_positions())
+
+    def run(self, traj: Trajectory, on_step: StepCallback | None = None) -> MoveReport:
+        """Stream ``traj`` and wait for the final pose; returns the report.
+
+        Raises
+        ------
+        LimitError
+            A sample maps outside a servo's tick range (before anything is sent).
+        BusError, ServoError
+            A fault mid-move, after every servo was stopped where it is.
+        KeyboardInterrupt
+            After decelerating to rest and holding.
+        """
+        ticks = self.servo_map.to_ticks(traj.joints)
+        goals = ticks.tolist()
+        report = MoveReport(planned_duration_s=traj.duration)
+        self.max_accels = traj.geometry.max_accels
+        start = self.clock.now()
+        step = 0
+        with self.bus.streaming():
+            try:
+                for step in range(len(goals)):
+                    self._pace(start + float(traj.t[step]), report)
+                    self.bus.write_goals(goals[step])
+                    present = self.bus.read_positions()
+                    if step:
+                        error = np.abs(present - ticks[step - 1]) / self.servo_map.ticks_per_rad
+                        worst = float(error.max())
+                        report.max_tracking_error = max(report.max_tracking_error, worst)
+                    if step % self.status_every == 0:
+                        self._check_health(report)
+                    report.steps = step + 1
+                    if on_step is not None:
+                        on_step(step, float(traj.t[step]), present)
+                self._settle(ticks[-1], report)
+            except KeyboardInterrupt:
+                report.stopped = True
+                self._decelerate(traj, step)
+                raise
+            except GimbalError as exc:
+                report.stopped = True
+                report.fault = str(exc)
+                self.bus.stop()
+                exc.add_note(f"during the move, at step {step} (t = {traj.t[step]:.3f} s)")
+                raise
+            finally:
+                report.elapsed_s = self.clock.now() - start
+                report.bus = dict(vars(self.bus.stats))
+        return report
+
+    def _pace(self, target: float, report: MoveReport) -> None:
+        delay = target - self.clock.now()
+        if delay > 0:
+            self.clock.sleep(delay)
+        elif delay < -self.period:
+            report.late_steps += 1
+
+    def _check_health(self, report: MoveReport) -> None:
+        report.health_checks += 1
+        for servo_id, health in self.bus.read_health().items():
+            if health.hardware_error:
+                raise ServoAlarmError(
+                    f"hardware error {', '.join(health.errors) or hex(health.hardware_error)} "
+                    f"(temperature {health.temperature_c:.0f} °C, {health.voltage_v:.1f} V)",
+                    servo_id=servo_id,
+                )
+
+    def _settle(self, goal: NDArray[np.int64], report: MoveReport) -> None:
+        deadline = self.clock.now() + self.settle_timeout_s
+        while True:
+            present = self.bus.read_positions()
+            error = np.abs(present - goal)
+            report.final_error = (error / self.servo_map.ticks_per_rad).tolist()
+            if np.all(error <= self.tolerance_ticks):
+                return
+            if self.clock.now() >= deadline:
+                worst = int(np.argmax(error / self.tolerance_ticks))
+                raise ServoError(
+                    f"joint {self.servo_map.names[worst]!r} is "
+                    f"{math.degrees(report.final_error[worst]):.2f} deg from its goal "
+                    f"{self.settle_timeout_s:.1f} s after the move ended",
+                    servo_id=self.bus.ids[worst],
+                )
+            self.clock.sleep(self.period)
+
+    def _decelerate(self, traj: Trajectory, step: int) -> None:
+        """From sample ``step``, brake every joint at its acceleration limit, then hold."""
+        try:
+            q0, v0 = traj.joints[step], traj.velocities[step]
+            accel = np.asarray(self.max_accels, dtype=float)
+            t_stop = np.abs(v0) / accel
+            times = np.arange(1, int(np.ceil(t_stop.max() / self.period)) + 1) * self.period
+            tt = np.minimum(times[:, None], t_stop[None, :])
+            path = q0 + v0 * tt - 0.5 * np.sign(v0) * accel * tt**2
+            ticks = self.servo_map.to_ticks(path).tolist()
+            start = self.clock.now()
+            for i, goal in enumerate(ticks):
+                delay = start + (i + 1) * self.period - self.clock.now()
+                if delay > 0:
+                    self.clock.sleep(delay)
+                self.bus.write_goals(goal)
+        except (GimbalError, KeyboardInterrupt) as exc:  # hold where the servos are now
+            log.warning("braking after Ctrl-C cut short (%s); holding in place", exc or "Ctrl-C")
+        finally:
+            self.bus.stop()

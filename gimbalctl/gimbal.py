@@ -1,0 +1,341 @@
+"""The ``Gimbal`` API: open a configured gimbal, move it, read its status.
+
+::
+
+    import gimbalctl
+    with gimbalctl.open("config/sim.toml") as g:           # or config/gimbal.toml on hardware
+        g.move_to((0.5, -0.2, 0.0))                        # yaw, pitch, roll in rad (ZYX)
+        g.move_to(gimbalctl.Quaternion.from_euler("ZYX", [30, 0, 0], degrees=True), duration=2)
+        g.look_at([2.0, 1.0, 0.5])                         # camera x axis toward the point
+        print(g.status().joints_deg)
+
+Orientations are a :class:`~gimbalctl.quaternion.Quaternion`, or three numbers read as yaw,
+pitch, roll in radians (intrinsic ZYX, whatever the gimbal's own axis chain is). With
+``port="sim"`` (the config's, ``GIMBALCTL_PORT`` or the argument) the built-in simulator is
+used in-process; ``clock=`` injects a clock (the simulator's ``VirtualClock`` in tests: a
+10 s move then takes milliseconds and nothing sleeps).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gimbalctl.clock import Clock, MonotonicClock
+from gimbalctl.config import GimbalConfig, default_config_path, load_config
+from gimbalctl.controller import Controller, MoveReport, StepCallback
+from gimbalctl.driver import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
+from gimbalctl.errors import InputError
+from gimbalctl.geometry import GimbalGeometry
+from gimbalctl.kinematics import fk, ik
+from gimbalctl.lookat import look_at as _look_at
+from gimbalctl.planner import Waypoint, plan
+from gimbalctl.quaternion import Quaternion
+from gimbalctl.servo_map import ServoMap
+from gimbalctl.trajectory import Trajectory
+
+__all__ = ["Gimbal", "GimbalStatus", "geometry_from_config", "open", "to_quaternion"]
+
+
+@dataclass(frozen=True)
+class GimbalStatus:
+    """A snapshot: ``joints`` (rad, joint order), ``quaternion`` (camera, xyzw), ``servos``
+    (servo ID -> :class:`~gimbalctl.driver.ServoHealth`), ``names`` (joint names)."""
+
+    names: tuple[str, ...]
+    joints: NDArray[np.float64]
+    quaternion: Quaternion
+    servos: dict[int, ServoHealth]
+
+    @property
+    def joints_deg(self) -> dict[str, float]:
+        """Joint angles in degrees, by joint name."""
+        return {n: math.degrees(a) for n, a in zip(self.names, self.joints, strict=True)}
+
+    def as_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (degrees, quaternion as x, y, z, w, per-servo data)."""
+        return {
+            "joints_deg": self.joints_deg,
+            "quaternion_xyzw": [float(c) for c in self.quaternion.as_xyzw()],
+            "ypr_deg": [float(a) for a in self.quaternion.as_euler("ZYX", degrees=True)],
+            "servos": {
+                str(sid): {
+                    "temperature_c": h.temperature_c,
+                    "voltage_v": round(h.voltage_v, 2),
+                    "hardware_error": h.hardware_error,
+                    "errors": list(h.errors),
+                }
+                for sid, h in self.servos.items()
+            },
+        }
+
+
+def to_quaternion(orientation: Quaternion | ArrayLike, where: str = "orientation") -> Quaternion:
+    """A :class:`Quaternion`, or (yaw, pitch, roll) in rad (intrinsic ZYX), as a Quaternion."""
+    if isinstance(orientation, Quaternion):
+        if not orientation.single:
+            raise InputError(f"{where}: expected one orientation, got {len(orientation)}")
+        return orientation
+    values = np.asarray(orientation, dtype=float)
+    if values.shape != (3,):
+        raise InputError(
+            f"{where}: expected a Quaternion or (yaw, pitch, roll) in rad, got {orientation!r}"
+        )
+    return Quaternion.from_euler("ZYX", values)
+
+
+def geometry_from_config(config: GimbalConfig) -> GimbalGeometry:
+    """The kinematic geometry (axis chain, limits) of a validated config."""
+    joints = config.joints
+    return GimbalGeometry.from_values(
+        config.sequence,
+        max_speeds=[j.max_speed for j in joints],
+        max_accels=[j.max_accel for j in joints],
+        min_angles=[j.min_angle for j in joints],
+        max_angles=[j.max_angle for j in joints],
+        continuous=[j.continuous for j in joints],
+        names=[j.name for j in joints],
+    )
+
+
+class Gimbal:
+    """A configured gimbal; use :func:`open` to make one.
+
+    Parameters
+    ----------
+    config : GimbalConfig
+        The validated configuration.
+    clock : Clock or None
+        The clock to pace moves on; default the wall clock (for ``sim``, the simulator's).
+    """
+
+    def __init__(self, config: GimbalConfig, *, clock: Clock | None = None) -> None:
+        self.config = config
+        self.geometry = geometry_from_config(config)
+        self.servo_map = ServoMap.from_joints(config.joints)
+        self.simulator: Any = None
+        self.connect_report: ConnectReport | None = None
+        self.last_report: MoveReport | None = None
+        self._clock = clock
+        self._bus: DynamixelBus | None = None
+        self._controller: Controller | None = None
+
+    # -- lifecycle -----------------------------------------------------------------------------
+
+    def connect(self) -> ConnectReport:
+        """Open the port, ping and configure every servo, switch torque on."""
+        bus = self._make_bus()
+        try:
+            self.connect_report = bus.connect()
+        except BaseException:
+            bus.close()
+            raise
+        self._bus = bus
+        control = self.config.control
+        self._controller = Controller(
+            bus,
+            self.servo_map,
+            self.clock,
+            rate_hz=control.rate_hz,
+            status_rate_hz=control.status_rate_hz,
+            tolerance=control.position_tolerance,
+            settle_timeout_s=control.settle_timeout_s,
+        )
+        return self.connect_report
+
+    def _make_bus(self) -> DynamixelBus:
+        bus_cfg, control = self.config.bus, self.config.control
+        specs = [
+            ServoSpec(j.servo_id, j.model, int(lo), int(hi))
+            for j, lo, hi in zip(
+                self.config.joints, self.servo_map.tick_min, self.servo_map.tick_max, strict=True
+            )
+        ]
+        port: Any = bus_cfg.port
+        if port == "sim":
+            import simulator  # the in-process simulator, only when asked for
+
+            self.simulator = simulator.SimulatedBus.from_mapping(
+                self.config.raw,
+                source=self.config.source,
+                clock=self._clock or simulator.WallClock(),
+            )
+            self._clock = self.simulator.clock
+            port = simulator.InProcessPort(self.simulator)
+        return DynamixelBus(
+            port,
+            specs,
+            baudrate=bus_cfg.baudrate,
+            protocol=bus_cfg.protocol,
+            latency_ms=bus_cfg.latency_timer_ms,
+            retries=bus_cfg.retries,
+            return_delay_us=round(control.return_delay_s * 1e6),
+            watchdog_ms=round(control.watchdog_s * 1000) if bus_cfg.protocol == 2.0 else 0,
+            clock=self._clock,
+        )
+
+    def close(self) -> None:
+        """Release the port (the servos keep holding their last goal, torque on)."""
+        if self._bus is not None:
+            self._bus.close()
+        self._bus = self._controller = None
+
+    def __enter__(self) -> Gimbal:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def clock(self) -> Clock:
+        """The clock moves are paced on."""
+        if self._clock is None:
+            self._clock = MonotonicClock()
+        return self._clock
+
+    @property
+    def bus(self) -> DynamixelBus:
+        """The connected driver (raises if not connected)."""
+        if self._bus is None:
+            raise InputError("the gimbal is not connected (use gimbalctl.open(...))")
+        return self._bus
+
+    @property
+    def controller(self) -> Controller:
+        """The controller of the connected gimbal."""
+        if self._controller is None:
+            raise InputError("the gimbal is not connected (use gimbalctl.open(...))")
+        return self._controller
+
+    # -- reading -------------------------------------------------------------------------------
+
+    def joints(self) -> NDArray[np.float64]:
+        """Present joint angles, rad, in joint order (one bus read)."""
+        return self.controller.present_joints()
+
+    def status(self) -> GimbalStatus:
+        """Joint angles, camera orientation and every servo's health."""
+        joints = self.joints()
+        return GimbalStatus(
+            self.servo_map.names, joints, fk(self.geometry, joints), self.bus.read_health()
+        )
+
+    def scan(self) -> list[ServoInfo]:
+        """Every servo that answers on the bus (broadcast Ping); needs no connect."""
+        if self._bus is not None:
+            return self._bus.scan()
+        bus = self._make_bus()
+        try:
+            bus.open()
+            return bus.scan()
+        finally:
+            bus.close()
+
+    # -- planning and moving ----------------------------------------------------------------------
+
+    def plan(
+        self,
+        waypoints: Sequence[Waypoint | Quaternion],
+        *,
+        smooth: bool = False,
+        start: ArrayLike | None = None,
+    ) -> Trajectory:
+        """Plan (dry run, no motion) from ``start`` (rad; default the present joints, or home
+        when not connected) through ``waypoints``. Raises PlanError/LimitError."""
+        if start is None:
+            start = self.joints() if self._bus is not None else self.home_joints
+        return plan(
+            self.geometry,
+            np.asarray(start, dtype=float),
+            list(waypoints),
+            rate_hz=self.config.control.rate_hz,
+            max_camera_speed=self.config.control.max_camera_speed,
+            smooth=smooth,
+        )
+
+    def follow(
+        self,
+        waypoints: Sequence[Waypoint | Quaternion],
+        *,
+        smooth: bool = False,
+        on_step: StepCallback | None = None,
+    ) -> MoveReport:
+        """Plan through ``waypoints`` from the present pose and run the move; validated whole
+        before anything moves. Returns the move's report."""
+        traj = self.plan(waypoints, smooth=smooth)
+        self.last_report = self.controller.run(traj, on_step)
+        return self.last_report
+
+    def move_to(
+        self,
+        orientation: Quaternion | ArrayLike,
+        *,
+        duration: float | None = None,
+        speed: float | None = None,
+        on_step: StepCallback | None = None,
+    ) -> MoveReport:
+        """Move the camera to ``orientation`` in ``duration`` s (min-jerk), at most ``speed``
+        rad/s, or as fast as the limits allow."""
+        waypoint = Waypoint(to_quaternion(orientation), duration=duration, speed=speed)
+        return self.follow([waypoint], on_step=on_step)
+
+    def look_at(
+        self, point: ArrayLike, *, duration: float | None = None, speed: float | None = None
+    ) -> MoveReport:
+        """Point the camera's x axis at ``point`` (m, base frame), horizon level."""
+        target = _look_at(np.asarray(point, dtype=float))
+        return self.move_to(target, duration=duration, speed=speed)
+
+    @property
+    def home_orientation(self) -> Quaternion:
+        """The configured home pose (``[gimbal].home_ypr_deg``, intrinsic ZYX)."""
+        return Quaternion.from_euler("ZYX", self.config.home)
+
+    @property
+    def home_joints(self) -> NDArray[np.float64]:
+        """The joint angles of the home pose nearest all-zero joints, rad."""
+        return np.asarray(ik(self.geometry, self.home_orientation, np.zeros(3)))
+
+    def home(self) -> MoveReport:
+        """Move to the configured home pose."""
+        return self.move_to(self.home_orientation)
+
+    def torque(self, on: bool) -> None:
+        """Switch every servo's torque on (holding where it is) or off (free)."""
+        self.bus.torque(on)
+
+
+def open(
+    config: str | Path | GimbalConfig | None = None,
+    port: str | None = None,
+    *,
+    clock: Clock | None = None,
+    connect: bool = True,
+) -> Gimbal:
+    """Open a gimbal from its config file (default: the built-in simulated gimbal).
+
+    Parameters
+    ----------
+    config : path, GimbalConfig or None
+        The TOML file (``config/gimbal.toml`` for hardware) or an already loaded config.
+    port : str or None
+        Overrides the port: ``/dev/ttyUSB0``, ``socket://127.0.0.1:P``, ``sim``.
+    clock : Clock or None
+        The clock to pace moves on (inject a virtual one in tests).
+    connect : bool
+        Connect now (ping, configure, torque on); False for planning only.
+    """
+    if not isinstance(config, GimbalConfig):
+        config = load_config(default_config_path() if config is None else config, port=port)
+    elif port is not None:
+        raise InputError("port: give it to load_config() when passing a loaded GimbalConfig")
+    gimbal = Gimbal(config, clock=clock)
+    if connect:
+        gimbal.connect()
+    return gimbal

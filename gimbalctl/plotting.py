@@ -1,0 +1,79 @@
+"""Write a planned trajectory as CSV, or plot it (matplotlib, the optional ``plot`` extra).
+
+The plot shows the joint angles, the joint speeds against their limits, and the camera path
+(the direction of the camera's x axis as azimuth and elevation). Degrees in both outputs.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from gimbalctl.errors import ConfigError, InputError
+from gimbalctl.trajectory import Trajectory
+
+__all__ = ["camera_direction", "plot_trajectory", "write_csv"]
+
+
+def camera_direction(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """Azimuth and elevation (deg) of the camera's x axis at every sample."""
+    from gimbalctl.quaternion import Quaternion
+
+    x_axis = Quaternion.from_xyzw(traj.quaternions).rotate(np.array([1.0, 0.0, 0.0]))
+    azimuth = np.degrees(np.arctan2(x_axis[:, 1], x_axis[:, 0]))
+    elevation = np.degrees(np.arcsin(np.clip(x_axis[:, 2], -1.0, 1.0)))
+    return azimuth, elevation
+
+
+def write_csv(traj: Trajectory, path: str | Path) -> None:
+    """One row per sample: t (s), quaternion x, y, z, w, joint angles and speeds (deg, deg/s)."""
+    names = traj.geometry.names
+    header = ["t_s", "qx", "qy", "qz", "qw"]
+    header += [f"{n}_deg" for n in names] + [f"{n}_deg_s" for n in names]
+    rows = np.column_stack(
+        [traj.t, traj.quaternions, np.degrees(traj.joints), np.degrees(traj.velocities)]
+    )
+    try:
+        with Path(path).open("w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(header)
+            writer.writerows(np.round(rows, 9).tolist())
+    except OSError as exc:
+        raise InputError(f"--csv {path}: cannot write: {exc.strerror or exc}") from None
+
+
+def plot_trajectory(traj: Trajectory, path: str | Path) -> None:
+    """Save a PNG of joint angles, joint speeds with their limits, and the camera path."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise ConfigError(
+            "plotting needs matplotlib: pip install 'gimbalctl[plot]'", key="--plot"
+        ) from None
+    names, limits = traj.geometry.names, np.degrees(traj.geometry.max_speeds)
+    fig, (ax_q, ax_v, ax_c) = plt.subplots(3, 1, figsize=(9, 10), constrained_layout=True)
+    for k, name in enumerate(names):
+        (line,) = ax_q.plot(traj.t, np.degrees(traj.joints[:, k]), label=name)
+        ax_v.plot(traj.t, np.degrees(traj.velocities[:, k]), color=line.get_color(), label=name)
+        for sign in (1, -1):
+            ax_v.axhline(sign * limits[k], color=line.get_color(), linestyle=":", linewidth=1)
+    ax_q.set(ylabel="joint angle (deg)", title="joint angles")
+    ax_v.set(xlabel="t (s)", ylabel="joint speed (deg/s)", title="joint speeds (dotted: limits)")
+    azimuth, elevation = camera_direction(traj)
+    ax_c.plot(azimuth, elevation, ".-", markersize=2)
+    ax_c.set(xlabel="azimuth (deg)", ylabel="elevation (deg)", title="camera x axis direction")
+    for ax in (ax_q, ax_v):
+        ax.legend(loc="upper right")
+        ax.grid(True, alpha=0.3)
+    ax_c.grid(True, alpha=0.3)
+    try:
+        fig.savefig(path, dpi=100)
+    except OSError as exc:
+        raise InputError(f"--plot {path}: cannot write: {exc.strerror or exc}") from None
+    finally:
+        plt.close(fig)

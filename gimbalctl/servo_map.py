@@ -1,0 +1,99 @@
+"""Joint angles <-> servo ticks for the gimbal's servos, vectorised over whole trajectories.
+
+tick = zero_tick + direction · angle · ticks_per_turn / 2π, per joint (its servo's model gives
+ticks per turn). The tick range of each servo is its joint's angle range mapped through this
+formula (it is also written to the servo's position limits at connect, as a hardware
+backstop). A tick outside the range is a :class:`~gimbalctl.errors.LimitError` naming the
+joint and the sample; nothing is clamped.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gimbalctl.config import JointConfig
+from gimbalctl.errors import LimitError
+from gimbalctl.servo_models import ServoModel, get_model
+
+__all__ = ["ServoMap"]
+
+
+@dataclass(frozen=True)
+class ServoMap:
+    """The servos of the joints, in joint order (base to camera).
+
+    Attributes: ``names`` (joint names), ``models``, ``zero_tick``, ``direction`` (+1/-1),
+    ``tick_min``/``tick_max`` (inclusive, ticks) — each an array with one entry per joint.
+    """
+
+    names: tuple[str, ...]
+    models: tuple[ServoModel, ...]
+    zero_tick: NDArray[np.int64]
+    direction: NDArray[np.int64]
+    tick_min: NDArray[np.int64]
+    tick_max: NDArray[np.int64]
+
+    @classmethod
+    def from_joints(cls, joints: Sequence[JointConfig]) -> ServoMap:
+        """Build the map from validated joint configs (their angle range gives the tick range).
+
+        Raises :class:`LimitError` when a joint's range does not fit its servo's ticks.
+        """
+        models = tuple(get_model(j.model) for j in joints)
+        lows, highs = [], []
+        for j, m in zip(joints, models, strict=True):
+            ends = [
+                j.zero_tick + j.direction * a * m.ticks_per_rad for a in (j.min_angle, j.max_angle)
+            ]
+            lo, hi = int(np.ceil(min(ends) - 1e-9)), int(np.floor(max(ends) + 1e-9))
+            if lo < m.tick_min or hi > m.tick_max:
+                raise LimitError(
+                    f"angle range [{np.degrees(j.min_angle):.1f}, {np.degrees(j.max_angle):.1f}]"
+                    f" deg maps to ticks [{lo}, {hi}], outside {m.name}'s "
+                    f"[{m.tick_min}, {m.tick_max}] (zero_tick {j.zero_tick})",
+                    joint=j.name,
+                )
+            lows.append(lo)
+            highs.append(hi)
+        return cls(
+            names=tuple(j.name for j in joints),
+            models=models,
+            zero_tick=np.array([j.zero_tick for j in joints], dtype=np.int64),
+            direction=np.array([j.direction for j in joints], dtype=np.int64),
+            tick_min=np.array(lows, dtype=np.int64),
+            tick_max=np.array(highs, dtype=np.int64),
+        )
+
+    @property
+    def ticks_per_rad(self) -> NDArray[np.float64]:
+        """Ticks per radian of each joint's servo."""
+        return np.array([m.ticks_per_rad for m in self.models])
+
+    def to_ticks(self, joints: ArrayLike) -> NDArray[np.int64]:
+        """Joint angles (rad), shape (..., n_joints), to ticks (int64, same shape).
+
+        Raises :class:`LimitError` naming the joint, the sample and the numbers for the first
+        tick outside its servo's range.
+        """
+        angles = np.asarray(joints, dtype=np.float64)
+        columns = [
+            model.to_ticks(
+                angles[..., k],
+                self.zero_tick[k],
+                self.direction[k],
+                tick_min=self.tick_min[k],
+                tick_max=self.tick_max[k],
+                what=self.names[k],
+            )
+            for k, model in enumerate(self.models)
+        ]
+        return np.stack(columns, axis=-1)
+
+    def to_rad(self, ticks: ArrayLike) -> NDArray[np.float64]:
+        """Ticks, shape (..., n_joints), to joint angles (rad)."""
+        t = np.asarray(ticks, dtype=np.float64)
+        return (t - self.zero_tick) * self.direction / self.ticks_per_rad

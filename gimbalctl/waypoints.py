@@ -1,0 +1,123 @@
+"""Orientations as users write them (CLI flags, waypoint files) -> quaternions and waypoints.
+
+One orientation is given by exactly one of these keys (degrees at this edge):
+
+============== ======================================= =========================================
+key            value                                   meaning
+============== ======================================= =========================================
+``ypr_deg``    ``[yaw, pitch, roll]``                  intrinsic ZYX: Rz(yaw) · Ry(pitch) · Rx(roll)
+``quat``       ``[x, y, z, w]``                        quaternion, scalar last
+``quat_wxyz``  ``[w, x, y, z]``                        quaternion, scalar first
+``axis_angle`` ``{axis = [x, y, z], angle_deg = a}``   rotation by ``a`` about ``axis``
+``look_at``    ``[x, y, z]``                           camera x axis toward this point, level
+============== ======================================= =========================================
+
+A waypoint file is TOML: optional top-level ``smooth`` (bool), then ``[[waypoint]]`` tables,
+each with one orientation key and optionally ``hold_s`` (s), and ``duration_s`` (s) or
+``speed_deg_s`` (camera speed, deg/s). Quaternions far from unit norm (> 1e-3) warn
+:class:`~gimbalctl.errors.NonUnitQuaternionWarning` (usually a typo or the wrong order), then
+are normalised. Every error names the file and key, e.g. ``tour.toml: waypoint[2].quat``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gimbalctl.errors import ConfigError, InputError
+from gimbalctl.lookat import look_at
+from gimbalctl.planner import Waypoint
+from gimbalctl.quaternion import Quaternion
+from gimbalctl.tomlreader import TableReader, read_toml
+
+__all__ = ["ORIENTATION_KEYS", "WaypointFile", "load_waypoints", "orientation_from_spec"]
+
+ORIENTATION_KEYS = ("ypr_deg", "quat", "quat_wxyz", "axis_angle", "look_at")
+
+
+@dataclass(frozen=True)
+class WaypointFile:
+    """A parsed waypoint file: ``waypoints`` in order and the ``smooth`` path flag."""
+
+    source: str
+    waypoints: tuple[Waypoint, ...]
+    smooth: bool
+
+
+def orientation_from_spec(kind: str, values: Sequence[float], where: str = "") -> Quaternion:
+    """One orientation from a key of the table above and its numbers.
+
+    Parameters
+    ----------
+    kind : str
+        ``ypr_deg``, ``quat``, ``quat_wxyz``, ``axis_angle_deg`` (ax, ay, az, degrees) or
+        ``look_at``.
+    values : sequence of float
+        The numbers, in the key's order; degrees for the ``_deg`` kinds, metres for look-at.
+    where : str
+        Where the value came from, for messages (e.g. ``"--quat"``).
+    """
+    v = [float(x) for x in values]
+    if kind == "ypr_deg":
+        return Quaternion.from_euler("ZYX", v, degrees=True)
+    if kind == "quat":
+        return Quaternion.from_user(v, order="xyzw", where=where)
+    if kind == "quat_wxyz":
+        return Quaternion.from_user(v, order="wxyz", where=where)
+    if kind == "axis_angle_deg":
+        axis = np.asarray(v[:3])
+        if not np.linalg.norm(axis) > 0:
+            raise InputError(f"{where}: the axis {v[:3]} has zero length")
+        return Quaternion.from_axis_angle(axis, math.radians(v[3]))
+    if kind == "look_at":
+        return look_at(np.asarray(v))
+    raise InputError(f"{where}: unknown orientation kind {kind!r}")
+
+
+def _waypoint(t: TableReader, index: int) -> Waypoint:
+    present = [k for k in ORIENTATION_KEYS if t.has(k)]
+    if len(present) != 1:
+        raise t.error(
+            present[1] if len(present) > 1 else "ypr_deg",
+            f"give exactly one of {', '.join(ORIENTATION_KEYS)} (found {present or 'none'})",
+        )
+    key = present[0]
+    where = f"{t.path}: {t.key(key)}"
+    try:
+        if key == "axis_angle":
+            sub = t.table("axis_angle")
+            values = [*sub.numbers("axis", 3), sub.number("angle_deg")]
+            sub.finish()
+            orientation = orientation_from_spec("axis_angle_deg", values, where)
+        else:
+            count = 4 if key.startswith("quat") else 3
+            orientation = orientation_from_spec(key, t.numbers(key, count), where)
+    except InputError as exc:
+        message = str(exc).removeprefix(f"{where}: ")
+        raise ConfigError(message, path=t.path, key=t.key(key)) from None
+    if t.has("duration_s") and t.has("speed_deg_s"):
+        raise t.error("speed_deg_s", "give duration_s or speed_deg_s, not both")
+    hold = t.number("hold_s", 0.0, low=0.0)
+    duration = t.number("duration_s", positive=True) if t.has("duration_s") else None
+    speed = t.number("speed_deg_s", positive=True) if t.has("speed_deg_s") else None
+    t.finish()
+    return Waypoint(
+        orientation,
+        hold=hold,
+        duration=duration,
+        speed=None if speed is None else math.radians(speed),
+    )
+
+
+def load_waypoints(path: str | Path) -> WaypointFile:
+    """Read and validate a waypoint file (see the module docstring for its keys)."""
+    source = str(path)
+    top = TableReader(read_toml(path), source)
+    smooth = top.boolean("smooth", False)
+    waypoints = tuple(_waypoint(t, i) for i, t in enumerate(top.tables("waypoint")))
+    top.finish()
+    return WaypointFile(source, waypoints, smooth)
