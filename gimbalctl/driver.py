@@ -689,10 +689,12 @@ class DynamixelBus:
                     number, firmware = data_list[sid]
                     found.append(ServoInfo(sid, number, model_by_number(number), firmware))
                 return found
+            # Every ID: one try each (a missing ID costs a whole timeout); listed IDs: retried.
+            retries = 0 if ids is None else self.retries
             candidates = range(0, 0xFD if self.protocol == 2.0 else 0xFE) if ids is None else ids
             for sid in candidates:
                 try:
-                    found.append(self._ping_once(sid))
+                    found.append(self._ping_once(sid, retries=retries))
                 except BusTimeoutError:
                     continue
             return found

@@ -35,7 +35,7 @@ import serial
 from dynamixel_sdk import port_handler as _sdk_port_handler
 from dynamixel_sdk.port_handler import PortHandler
 
-from gimbalctl.errors import BusError, InputError, PortInUseError
+from gimbalctl.errors import BusError, ConfigError, InputError, PortInUseError
 
 __all__ = ["SerialPortHandler", "UrlPortHandler", "open_port", "set_latency_timer"]
 
@@ -144,6 +144,8 @@ def open_port(
         The device does not exist, may not be opened, or refuses the baud rate.
     InputError
         A bad name, or ``"sim"`` without ``sim_config``.
+    ConfigError
+        ``sim_config`` is not a valid simulator description (names the key).
     """
     if not isinstance(name, str) or not name.strip():
         raise InputError(f"port name must be a non-empty string, got {name!r}")
@@ -153,7 +155,15 @@ def open_port(
             raise InputError("port 'sim' needs the simulator configuration (sim_config)")
         import simulator  # lazily: only a "sim" port needs the simulator
 
-        port = simulator.InProcessPort(simulator.SimulatedBus.from_mapping(sim_config))
+        try:
+            sim_bus = simulator.SimulatedBus.from_mapping(sim_config)
+        except simulator.SimulatorConfigError as exc:
+            raise ConfigError(
+                str(exc).removeprefix(f"{exc.path}: ").removeprefix(f"{exc.key}: "),
+                path=exc.path,
+                key=exc.key,
+            ) from None
+        port = simulator.InProcessPort(sim_bus)
     elif "://" in name:
         port = UrlPortHandler(name)
     else:
