@@ -119,7 +119,8 @@ def matrix_array(value: Any, name: str = "matrix", atol: float = 1e-6) -> FloatA
             index = int(np.flatnonzero(bad)[0])
             index_txt, m, e, d = f" {index}", arr[index], float(err[index]), float(det[index])
         raise InputError(
-            f"{name}{index_txt} is not a rotation: max|MᵀM − I| = {e:.3g} (tolerance {atol:g}), "
+            f"{name}: matrix{index_txt} is not a rotation: max|MᵀM − I| = {e:.3g} "
+            f"(tolerance {atol:g}), "
             f"det = {d:.6g} (expected +1): {fmt(m)}"
         )
     return arr

@@ -127,12 +127,27 @@ def test_chain_knots_and_default_times(rng, random_unit, rot_angle) -> None:
     assert rot_angle(single.as_xyzw(), slerp(wp[1], wp[2], 0.5).as_xyzw()) < 1e-15
 
 
-def test_chain_with_repeated_waypoint(rng, random_unit) -> None:
+@pytest.mark.parametrize(("n", "shuffle"), [(7, True), (500, True), (500, False)])
+def test_chain_with_repeated_and_tiny_segments(
+    n: int, shuffle: bool, rng, random_unit, rot_angle
+) -> None:
+    """Unsorted t takes the per-sample gather path, long sorted t the slice path."""
     q = random_unit(rng, 1)[0]
-    wp = np.array([q, q, -q])
-    out = slerp_chain(wp, np.linspace(0, 2, 200)).as_xyzw()
-    assert np.all(np.isfinite(out))
-    assert np.allclose(np.abs(out @ q), 1.0, atol=1e-15)
+    near = (Quaternion.from_xyzw(q) * Quaternion.from_rotvec([0.0, 0.0, 1e-9])).as_xyzw()
+    far = (Quaternion.from_xyzw(q) * Quaternion.from_rotvec([0.0, 0.5, 0.0])).as_xyzw()
+    wp = np.array([q, -q, near, far])
+    t = np.linspace(0, 3, n)
+    if shuffle:
+        t = rng.permutation(t)
+    out = slerp_chain(wp, t).as_xyzw()
+    np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-15)
+    qs = np.broadcast_to(q, out.shape)
+    expected = np.where(t <= 1, 0.0, np.where(t <= 2, (t - 1) * 1e-9, 1e-9 + (t - 2) * 0.5))
+    # angle from q: 0 on the repeated segment, then growing linearly
+    np.testing.assert_allclose(rot_angle(qs, out)[t <= 2], expected[t <= 2], atol=1e-15)
+    last = out[t > 2]
+    ref = slerp(near, far, t[t > 2] - 2).as_xyzw()
+    assert rot_angle(last, ref).max() < 1e-15
 
 
 def test_chain_bad_input() -> None:
