@@ -45,7 +45,7 @@ from gimbalctl.euler import euler_to_quat, quat_to_euler
 from gimbalctl.geometry import GimbalGeometry
 from gimbalctl.quaternion import Quaternion
 
-__all__ = ["LOCK_TOL", "axes", "fk", "ik", "ik_path", "joint_rates"]
+__all__ = ["LOCK_TOL", "axes", "fk", "ik", "ik_path", "joint_rates", "path_derivatives"]
 
 FloatArray = NDArray[np.float64]
 
@@ -89,6 +89,44 @@ def axes(geom: GimbalGeometry, joints: FloatArray) -> FloatArray:
         step = qk.from_axis_angle(np.broadcast_to(e, (*j.shape[:-1], 3)), j[..., idx])
         rot = qk.multiply(rot, step)
     return out
+
+
+def path_derivatives(
+    geom: GimbalGeometry, joints: FloatArray, omega: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The IK Jacobian along a path whose world angular velocity per unit s is ``omega``.
+
+    With A(q) the joint axes (:func:`axes`), ω = A q' gives q' = A⁻¹ ω, and differentiating
+    (ω constant, as on a slerp) q'' = −A⁻¹ (dA/ds) q', where column i of dA/ds is
+    Σ_j (a_j × a_i) q'_j over the joints j between the base and joint i.
+
+    Parameters
+    ----------
+    joints : (M, 3) rad.
+    omega : (3,) rad per unit s, world frame.
+
+    Returns
+    -------
+    (dq/ds, d²q/ds², regular) : (M, 3), (M, 3) and a bool mask (M,) of the rows where A is
+    invertible (|det A| > 1e-13); the other rows (at gimbal lock) hold zeros.
+    """
+    a = axes(geom, joints)
+    det = np.linalg.det(a)
+    regular = np.abs(det) > 1e-13
+    eye = np.broadcast_to(np.eye(3), a.shape)
+    a_safe = np.where(regular[:, None, None], a, eye)
+    w = np.broadcast_to(np.asarray(omega, dtype=np.float64), joints.shape)
+    dq = np.linalg.solve(a_safe, w[..., None])[..., 0]
+    order = (0, 1, 2) if geom.intrinsic else (2, 1, 0)
+    da = np.zeros_like(a)
+    for pos, i in enumerate(order):
+        for j in order[:pos]:
+            da[:, :, i] += np.cross(a[:, :, j], a[:, :, i]) * dq[:, j : j + 1]
+    rhs = -np.einsum("mij,mj->mi", da, dq)
+    ddq = np.linalg.solve(a_safe, rhs[..., None])[..., 0]
+    dq[~regular] = 0.0
+    ddq[~regular] = 0.0
+    return dq, ddq, regular
 
 
 def joint_rates(geom: GimbalGeometry, joints: FloatArray, omega: FloatArray) -> FloatArray:

@@ -44,7 +44,14 @@ from numpy.typing import NDArray
 from gimbalctl import qkernels as qk
 from gimbalctl.errors import InputError, LimitError, PlanError
 from gimbalctl.geometry import GimbalGeometry
-from gimbalctl.kinematics import ANGLE_TOL, _decompose, _select, fk_array, ik_path
+from gimbalctl.kinematics import (
+    ANGLE_TOL,
+    _decompose,
+    _select,
+    fk_array,
+    ik_path,
+    path_derivatives,
+)
 from gimbalctl.quaternion import Quaternion
 from gimbalctl.timing import (
     grid_times,
@@ -65,6 +72,8 @@ MAX_JOINT_STEP = math.radians(0.5)
 _INITIAL_STEP = math.radians(1.0)
 #: The joint limits are planned at this fraction of their value (grid discretisation margin).
 LIMIT_SCALE = 0.998
+#: Largest relative change of dq/ds across a grid interval.
+_MAX_REL_CHANGE = 0.1
 #: Grid intervals shorter than this (in s, the path parameter in [0, 1]) are not split further.
 _MIN_DS = 1e-13
 
@@ -112,8 +121,7 @@ class _Path:
     dq: FloatArray
     ddq: FloatArray
     rate: FloatArray
-    q0: FloatArray | None = None  # slerp ends (joint-space paths leave them None)
-    q1: FloatArray | None = None
+    omega: FloatArray | None = None  # slerp: world angular velocity per unit s (rad)
 
 
 @dataclass
@@ -206,33 +214,72 @@ def _derivatives(s: FloatArray, y: FloatArray) -> FloatArray:
     return np.gradient(y, s, axis=0, edge_order=2)
 
 
+def _lock_filled(
+    geom: GimbalGeometry, s: FloatArray, joints: FloatArray, omega: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """dq/ds and d²q/ds² on the grid; rows exactly at gimbal lock take their neighbours'."""
+    dq, ddq, regular = path_derivatives(geom, joints, omega)
+    if not regular.all():
+        good = np.flatnonzero(regular)
+        if good.size == 0:  # pragma: no cover - a slerp cannot stay at the lock
+            raise PlanError("internal: the whole path is at gimbal lock")
+        bad = np.flatnonzero(~regular)
+        dq[bad] = _interp_rows(s[bad], s[good], dq[good])
+        ddq[bad] = _interp_rows(s[bad], s[good], ddq[good])
+    return dq, ddq
+
+
 def _refined_slerp(
-    geom: GimbalGeometry, q0: FloatArray, q1: FloatArray, j0: FloatArray, angle: float
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Grid s, quaternions and continuous joints of the slerp q0 -> q1, refined near lock."""
+    geom: GimbalGeometry, q0: FloatArray, q1: FloatArray, j0: FloatArray, angle: float,
+    omega: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Grid s, quaternions, continuous joints and their s-derivatives along the slerp q0 -> q1.
+
+    An interval is split while a joint moves more than :data:`MAX_JOINT_STEP` across it or a
+    joint's dq/ds changes by more than :data:`_MAX_REL_CHANGE` of its size (near gimbal lock).
+    New points are solved by continuous IK from the interval's left end; if that continuation
+    does not land on the interval's right end (a branch change), the rest is solved again.
+    """
     n = max(4, math.ceil(angle / _INITIAL_STEP)) + 1
     s = np.linspace(0.0, 1.0, n)
     quats = qk.slerp(q0, q1, s)
     joints = ik_path(geom, quats, j0)
+    dq, ddq = _lock_filled(geom, s, joints, omega)
     for _ in range(200):
         step = np.abs(np.diff(joints, axis=0)).max(axis=1)
-        bad = np.flatnonzero(step > MAX_JOINT_STEP)
+        size = np.maximum(np.abs(dq[:-1]).max(axis=1), np.abs(dq[1:]).max(axis=1))
+        rel = np.abs(np.diff(dq, axis=0)).max(axis=1) / (size + 1e-12)
+        ds = np.diff(s)
+        need = np.maximum(step / MAX_JOINT_STEP, rel / _MAX_REL_CHANGE)
+        splittable = ds >= _MIN_DS
+        jump = (step > MAX_JOINT_STEP) & ~splittable
+        if jump.any():
+            raise _jump_error(geom, quats, joints, int(np.flatnonzero(jump)[0]))
+        bad = np.flatnonzero((need > 1.0) & splittable)
         if bad.size == 0:
             break
-        ds = s[bad + 1] - s[bad]
-        if np.any(ds < _MIN_DS):
-            k = int(bad[np.argmin(ds)])
-            raise _jump_error(geom, quats, joints, k)
-        parts = [s]
-        for k, st in zip(bad.tolist(), step[bad].tolist(), strict=True):
-            m = min(256, math.ceil(2.0 * st / MAX_JOINT_STEP))
-            parts.append(np.linspace(s[k], s[k + 1], m + 1)[1:-1])
-        s = np.unique(np.concatenate(parts))
-        quats = qk.slerp(q0, q1, s)
-        joints = ik_path(geom, quats, j0)
+        new_s, new_q, new_j = [s], [quats], [joints]
+        redo = False
+        for k, nk in zip(bad.tolist(), need[bad].tolist(), strict=True):
+            m = min(64, math.ceil(2.0 * nk))
+            sub = np.linspace(s[k], s[k + 1], m + 1)[1:-1]
+            qs = qk.slerp(q0, q1, sub)
+            js = ik_path(geom, qs, joints[k])
+            if not redo:
+                nxt = ik_path(geom, quats[k + 1 : k + 2], js[-1])[0]
+                redo = bool(np.abs(nxt - joints[k + 1]).max() > 1e-9)
+            new_s.append(sub)
+            new_q.append(qs)
+            new_j.append(js)
+        s = np.concatenate(new_s)
+        order = np.argsort(s, kind="stable")
+        s = s[order]
+        quats = np.concatenate(new_q)[order]
+        joints = ik_path(geom, quats, j0) if redo else np.concatenate(new_j)[order]
+        dq, ddq = _lock_filled(geom, s, joints, omega)
     else:  # pragma: no cover - the loop always ends by size or by _MIN_DS
         raise PlanError("path refinement did not converge")
-    return s, quats, joints
+    return s, quats, joints, dq, ddq
 
 
 def _jump_error(geom: GimbalGeometry, quats: FloatArray, joints: FloatArray, k: int) -> LimitError:
@@ -257,10 +304,9 @@ def _slerp_path(
     angle = float(qk.angle_between(q0, q1))
     if angle < 1e-12:
         return None
-    s, quats, joints = _refined_slerp(geom, q0, q1, j0, angle)
-    dq = _derivatives(s, joints)
-    ddq = _derivatives(s, dq)
-    return _Path(s, quats, joints, dq, ddq, np.full(s.shape, angle), q0, q1)
+    omega = qk.to_rotvec(qk.multiply(q1, qk.conjugate(q0)))  # world frame, rad per unit s
+    s, quats, joints, dq, ddq = _refined_slerp(geom, q0, q1, j0, angle, omega)
+    return _Path(s, quats, joints, dq, ddq, np.full(s.shape, angle), omega)
 
 
 # --- timing ----------------------------------------------------------------------------------
@@ -331,19 +377,24 @@ def _eval_piece(
         sig, d1, _ = min_jerk(np.clip(tau / piece.duration, 0.0, 1.0))
         s = path.s[0] + span * sig
         sd = span * d1 / piece.duration
+        i = np.clip(np.searchsorted(path.s, s, side="right") - 1, 0, len(path.s) - 2)
+        delta = s - path.s[i]
     else:
         assert piece.t_grid is not None and piece.x is not None
-        s, sd, _ = sample_profile(path.s, piece.x, piece.t_grid, tau)
-    if path.q0 is not None:
-        quats = qk.slerp(path.q0, path.q1, s)
-        guess = _interp_rows(s, path.s, path.joints)
+        i, delta, sd, _ = sample_profile(path.s, piece.x, piece.t_grid, tau)
+    frac = (delta / (path.s[i + 1] - path.s[i]))[:, None]
+    if path.omega is not None:
+        # q(s_i + δ) = exp(δ ω) q(s_i) on the great arc: exact even where the grid is 1e-13 fine
+        quats = qk.multiply(qk.from_rotvec(delta[:, None] * path.omega), path.quats[i])
+        guess = path.joints[i] + frac * (path.joints[i + 1] - path.joints[i])
         joints, ok = _select(geom, quats, guess)
         if not ok.all():  # pragma: no cover - the grid was admissible around every sample
             raise PlanError("internal: a sample of an admissible path has no admissible IK")
     else:
-        joints = piece.extra["joints_at"](s)
+        joints = piece.extra["joints_at"](i, delta)
         quats = fk_array(geom, joints)
-    vel = _interp_rows(s, path.s, path.dq) * sd[:, None]
+    dq = path.dq[i] + frac * (path.dq[i + 1] - path.dq[i])
+    vel = dq * sd[:, None]
     return quats, joints, vel
 
 

@@ -7,8 +7,9 @@ The path is given on a grid ``s`` (M,) with the joints' first and second derivat
     joint acceleration   q̈ = q'(s) u + q''(s) x     |q̈_j| <= a_j
     grid step            x_{i+1} = x_i + 2 Δs_i u_i   (u constant on each interval)
 
-The constraints are imposed at each grid point with that interval's u (TOPP-RA's collocation
-scheme). :func:`time_optimal` solves this exactly by reachability: a backward pass computes, for
+The acceleration constraints are imposed at both ends of every interval with that interval's u
+(TOPP-RA's "interpolation" discretisation; imposing them only at the left end lets q''·x
+grow unchecked across an interval where x rises fast, e.g. leaving gimbal lock). :func:`time_optimal` solves this exactly by reachability: a backward pass computes, for
 every grid point, the largest x from which the end state is still reachable; a forward pass then
 takes the largest acceleration that stays inside those sets. For a single interval the feasible
 (x_i, x_{i+1}) set is a polygon of linear inequalities, so both passes are closed form (no LP).
@@ -69,45 +70,47 @@ def time_optimal(
     m = s.shape[0]
     if m < 2 or not np.all(np.diff(s) > 0):
         raise PlanError(f"path grid must be strictly increasing with >= 2 points, got {s!r}")
-    ds = np.diff(s)
-    p = dq[:-1]  # (M-1, 3) at each interval's left point
-    r = ddq[:-1]
+    ds = np.diff(s)[:, None]
     a = np.asarray(max_accel, dtype=np.float64)[None, :]
     v = np.asarray(max_speed, dtype=np.float64)[None, :]
-    absp = np.abs(p)
-    moving = absp > _TINY_DERIVATIVE
-    safe_p = np.where(moving, p, 1.0)
-    safe_absp = np.where(moving, absp, 1.0)
-    two_da = 2.0 * ds[:, None] * a
-    # y = x_{i+1} in [l0 + l1 x, u0 + u1 x] per moving joint; l1 = u1.
-    slope = np.where(moving, 1.0 - 2.0 * ds[:, None] * r / safe_p, 0.0)
-    half_width = np.where(moving, two_da / safe_absp, np.inf)  # u0 = +hw, l0 = -hw
+    two_da = 2.0 * ds * a
+    # Each joint gives two strips per interval, |α y − β x| <= 2Δs a with y = x_{i+1}:
+    # at the left point (α, β) = (p_i, p_i − 2Δs r_i), at the right point
+    # (α, β) = (p_{i+1} + 2Δs r_{i+1}, p_{i+1}). With α != 0 the strip is
+    # y in [slope x − hw, slope x + hw], slope = β / α, hw = 2Δs a / |α|; with α = 0 it bounds x.
+    p0, r0, p1, r1 = dq[:-1], ddq[:-1], dq[1:], ddq[1:]
+    alpha = np.concatenate([p0, p1 + 2.0 * ds * r1], axis=1)  # (M-1, 6)
+    beta = np.concatenate([p0 - 2.0 * ds * r0, p1], axis=1)
+    limit = np.concatenate([two_da, two_da], axis=1)
+    moving = np.abs(alpha) > _TINY_DERIVATIVE * np.maximum(1.0, np.abs(beta))
+    safe_alpha = np.where(moving, alpha, 1.0)
+    slope = np.where(moving, beta / safe_alpha, 0.0)
+    half_width = np.where(moving, limit / np.abs(safe_alpha), 0.0)
 
     static = np.full(m - 1, np.inf)
-    # velocity limits at the grid point
+    # velocity limits at the left grid point (the right one is the next interval's left)
+    absp = np.abs(p0)
+    nz = absp > 0
     with np.errstate(divide="ignore"):
-        vel = np.where(moving, (v / safe_absp) ** 2, np.inf).min(axis=1)
+        vel = np.where(nz, (v / np.where(nz, absp, 1.0)) ** 2, np.inf).min(axis=1)
     static = np.minimum(static, vel)
-    # a joint that does not move along the path still accelerates with q'' x
-    absr = np.abs(r)
-    still = ~moving & (absr > 0)
-    still_bound = np.where(still, a / np.where(still, absr, 1.0), np.inf).min(axis=1)
-    static = np.minimum(static, still_bound)
-    # pairs (lower_k, upper_m): (slope_k - slope_m) x <= hw_m + hw_k
-    for k in range(3):
-        for j in range(3):
-            if k == j:
-                continue
-            coef = slope[:, k] - slope[:, j]
-            both = moving[:, k] & moving[:, j] & (coef > 0)
-            rhs = half_width[:, k] + half_width[:, j]
-            bound = np.where(both, rhs / np.where(both, coef, 1.0), np.inf)
-            static = np.minimum(static, bound)
-    # pair (lower 0, upper_m): 0 <= hw_m + slope_m x
-    for j in range(3):
-        neg = moving[:, j] & (slope[:, j] < 0)
-        bound = np.where(neg, half_width[:, j] / np.where(neg, -slope[:, j], 1.0), np.inf)
+    # degenerate strips (α = 0): |β| x <= 2Δs a
+    absb = np.abs(beta)
+    flat = ~moving & (absb > 0)
+    flat_bound = np.where(flat, limit / np.where(flat, absb, 1.0), np.inf).min(axis=1)
+    static = np.minimum(static, flat_bound)
+    # pairs (lower of strip k, upper of strip j): (slope_k − slope_j) x <= hw_k + hw_j
+    n_strips = slope.shape[1]
+    for k in range(n_strips):
+        coef = slope[:, k : k + 1] - slope
+        both = moving[:, k : k + 1] & moving & (coef > 0)
+        rhs = half_width[:, k : k + 1] + half_width
+        bound = np.where(both, rhs / np.where(both, coef, 1.0), np.inf).min(axis=1)
         static = np.minimum(static, bound)
+    # pair (lower 0, upper of strip j): 0 <= hw_j + slope_j x
+    neg = moving & (slope < 0)
+    bound = np.where(neg, half_width / np.where(neg, -slope, 1.0), np.inf).min(axis=1)
+    static = np.minimum(static, bound)
     if max_x is not None:
         static = np.minimum(static, np.asarray(max_x, dtype=np.float64)[:-1])
 
@@ -124,7 +127,7 @@ def time_optimal(
         sl = slope_l[i]
         hw = hw_l[i]
         mv = mov_l[i]
-        for j in range(3):
+        for j in range(n_strips):
             if mv[j] and sl[j] > 0.0:
                 cand = (k_next + hw[j]) / sl[j]
                 if cand < bound:
@@ -139,7 +142,7 @@ def time_optimal(
         sl = slope_l[i]
         hw = hw_l[i]
         mv = mov_l[i]
-        for j in range(3):
+        for j in range(n_strips):
             if mv[j]:
                 cand = hw[j] + sl[j] * xi
                 if cand < nxt:
@@ -167,14 +170,16 @@ def grid_times(s: FloatArray, x: FloatArray) -> FloatArray:
 
 def sample_profile(
     s: FloatArray, x: FloatArray, t_grid: FloatArray, t: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Path parameter, speed and acceleration at times ``t`` (s) of a timed grid.
+) -> tuple[NDArray[np.intp], FloatArray, FloatArray, FloatArray]:
+    """Where a timed grid is at times ``t`` (s).
 
     Each interval has constant s̈ = (x_{i+1} − x_i) / (2 Δs_i), as in :func:`time_optimal`.
 
     Returns
     -------
-    (s, ṡ, s̈) at ``t``, each shaped like ``t``.
+    (i, δ, ṡ, s̈) at ``t``: the interval index, the offset s − s_i inside it (kept apart from
+    s_i so that it stays exact when the grid is refined to 1e-13 near gimbal lock), the path
+    speed and acceleration.
     """
     t = np.clip(np.asarray(t, dtype=np.float64), t_grid[0], t_grid[-1])
     i = np.clip(np.searchsorted(t_grid, t, side="right") - 1, 0, len(s) - 2)
@@ -182,9 +187,9 @@ def sample_profile(
     u = (x[i + 1] - x[i]) / (2.0 * ds)
     v0 = np.sqrt(np.maximum(x[i], 0.0))
     tau = t - t_grid[i]
-    s_t = np.minimum(s[i] + v0 * tau + 0.5 * u * tau * tau, s[i + 1])
+    delta = np.clip(v0 * tau + 0.5 * u * tau * tau, 0.0, ds)
     sd = np.maximum(v0 + u * tau, 0.0)
-    return s_t, sd, u
+    return i, delta, sd, u
 
 
 def min_jerk(tau: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
