@@ -16,7 +16,6 @@ A new goal mid-move re-plans from the present position *and velocity* (velocity 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 __all__ = [
     "ACCEL_UNIT",
@@ -34,7 +33,6 @@ ACCEL_UNIT = 1.0 / 4096.0  # ticks/ms² per Profile Acceleration unit (214.577 r
 NONE, RECTANGULAR, TRIANGULAR, TRAPEZOIDAL = 0x00, 0x10, 0x20, 0x30
 
 
-@dataclass(frozen=True, slots=True)
 class Profile:
     """A planned move: constant-acceleration segments starting at ``t0``.
 
@@ -52,28 +50,25 @@ class Profile:
         Moving Status profile-type bits (0x30 trapezoid, 0x20 triangle, 0x10 rectangle, 0 none).
     """
 
-    t0: float
-    p0: float
-    segments: tuple[tuple[float, float, float], ...]
-    goal: float
-    kind: int
+    __slots__ = ("duration", "goal", "kind", "p0", "segments", "t0", "t_end")
 
-    @property
-    def duration(self) -> float:
-        """Total travel time t3, ms."""
-        return sum(s[0] for s in self.segments)
-
-    @property
-    def t_end(self) -> float:
-        """Time the profile reaches its goal, ms."""
-        return self.t0 + self.duration
+    def __init__(self, t0: float, p0: float, segments: tuple[tuple[float, float, float], ...],
+                 goal: float, kind: int) -> None:
+        self.t0 = t0
+        self.p0 = p0
+        self.segments = segments
+        self.goal = goal
+        self.kind = kind
+        self.duration = sum(s[0] for s in segments)  # travel time t3, ms
+        self.t_end = t0 + self.duration  # time the goal is reached, ms
 
     def at(self, t: float) -> tuple[float, float, bool]:
         """(position ticks, velocity ticks/ms, finished) at time ``t`` (ms)."""
+        if t >= self.t_end:
+            return self.goal, 0.0, True
         tau = t - self.t0
         if tau <= 0.0:
-            v = self.segments[0][1] if self.segments else 0.0
-            return self.p0, v, not self.segments
+            return self.p0, self.segments[0][1], False  # t < t_end: there is a segment
         p = self.p0
         for dur, v0, a in self.segments:
             if tau < dur:
@@ -81,6 +76,10 @@ class Profile:
             p += v0 * dur + 0.5 * a * dur * dur
             tau -= dur
         return self.goal, 0.0, True
+
+    def __repr__(self) -> str:
+        return (f"Profile(t0={self.t0}, p0={self.p0}, goal={self.goal}, kind={self.kind:#x}, "
+                f"duration={self.duration})")
 
 
 def still(t0: float, p: float) -> Profile:

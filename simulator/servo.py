@@ -227,6 +227,12 @@ class EmulatedServo:
         return self.item_value("Present Position")
 
     @property
+    def motor_position(self) -> float:
+        """Where the motor really is, ticks (before Drive Mode reverse and Homing Offset)."""
+        self._eval()
+        return self._pos
+
+    @property
     def present_velocity(self) -> int:
         """Present Velocity (X: 0.229 rev/min units, signed; AX: raw Present Speed)."""
         return self.item_value("Present Velocity" if self.is_x else "Present Speed")
@@ -804,6 +810,7 @@ class EmulatedServo:
         self._eval()
         if not self._done or abs(self._vel) > 0.0:
             return RESULT_FAIL
+        self._freeze()
         raw = self._dir() * self._m
         self._m = self._dir() * (raw % _ONE_TURN)
         self._profile = prof.still(self.t * 1000.0, self._m)
