@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from simulator.errors import SimulatorConfigError
 from simulator.models import MODELS, model_by_name
+from simulator.servo import X_BAUDS
 
 if TYPE_CHECKING:
     from simulator.bus import SimulatedBus
@@ -137,6 +138,12 @@ def _servo_entry(entry: Any, key: str, source: str, pos_key: str) -> tuple[int, 
     return sid, m.name, entry.get(pos_key)
 
 
+def _baud_ok(model: str, baudrate: int) -> bool:
+    if model_by_name(model).protocol == 2.0:
+        return baudrate in X_BAUDS.values()
+    return any(abs(2_000_000 / (n + 1) - baudrate) <= 0.03 * baudrate for n in range(255))
+
+
 def parse_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> BusSpec:
     """Validate the simulator's keys of ``data`` (named ``source`` in errors) -> BusSpec."""
     if not isinstance(data, Mapping):
@@ -178,6 +185,10 @@ def parse_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> BusSpec
             positions[sid] = _number(pos, source, f"{key}.{pos_key}")
     if not servos:
         raise _err(source, "joint", "no servos: give at least one [[joint]] with id and model")
+    for sid, model in servos:
+        if not _baud_ok(model, baudrate):
+            raise _err(source, "bus.baudrate",
+                       f"{baudrate} bps is not a baud rate a {model} (ID {sid}) can be set to")
     init = sim.get("initial_position", {})
     if not isinstance(init, Mapping):
         raise _err(source, "simulator.initial_position", "must be a table of ID = ticks")
