@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 from gimbalctl.errors import BusError, ConfigError, GimbalError, InputError, PlanError, ServoError
 
 if TYPE_CHECKING:
+    from gimbalctl.clock import Clock
     from gimbalctl.gimbal import Gimbal
 
 __all__ = ["main"]
@@ -137,10 +138,19 @@ def _exit_code(exc: BaseException) -> int:
     return EXIT_FAULT
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (see the module docstring)."""
+def main(argv: Sequence[str] | None = None, *, clock: Clock | None = None) -> int:
+    """Run the CLI; returns the exit code (see the module docstring).
+
+    Parameters
+    ----------
+    argv : sequence of str or None
+        The arguments (default ``sys.argv[1:]``).
+    clock : Clock or None
+        Inject a clock (tests: the simulator's virtual clock); default the wall clock.
+    """
     try:
         args = _build_parser().parse_args(_normalise_argv(sys.argv[1:] if argv is None else argv))
+        args.clock = clock
     except UsageError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -171,7 +181,7 @@ def open_gimbal(args: argparse.Namespace, *, connect: bool = True) -> Gimbal:
     """Open the gimbal that ``--config``/``--port`` name (the built-in simulator by default)."""
     from gimbalctl.gimbal import open as open_
 
-    return open_(args.config, port=args.port, connect=connect)
+    return open_(args.config, port=args.port, clock=args.clock, connect=connect)
 
 
 if __name__ == "__main__":  # pragma: no cover

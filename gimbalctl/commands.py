@@ -224,7 +224,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     tour_path = default_config_path().with_name("tour.toml")
     tour = load_waypoints(tour_path)
-    with open_(args.config, port="sim") as gimbal:
+    with open_(args.config, port="sim", clock=args.clock) as gimbal:
         code = _move(args, gimbal, list(tour.waypoints), tour.smooth, "demo tour")
         if not args.json:
             goals = gimbal.simulator.recorder.goals

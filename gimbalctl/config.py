@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gimbalctl.errors import InputError
+from gimbalctl.servo_models import get_model
 from gimbalctl.tomlreader import TableReader, read_toml
 
 __all__ = [
@@ -215,8 +217,32 @@ def _read_joint(t: TableReader) -> JointConfig:
     )
     if not joint.min_angle < joint.max_angle:
         raise t.error("max_deg", "must be greater than min_deg")
+    _check_servo_range(t, joint)
     t.finish()
     return joint
+
+
+def _check_servo_range(t: TableReader, joint: JointConfig) -> None:
+    """The model must exist, and the joint's angle range must map into its tick range."""
+    try:
+        model = get_model(joint.model)
+    except InputError as exc:
+        raise t.error("model", str(exc)) from None
+    if not model.tick_min <= joint.zero_tick <= model.tick_max:
+        raise t.error(
+            "zero_tick",
+            f"{joint.zero_tick} is outside {model.name}'s ticks "
+            f"[{model.tick_min}, {model.tick_max}]",
+        )
+    for key, angle in (("min_deg", joint.min_angle), ("max_deg", joint.max_angle)):
+        tick = joint.zero_tick + joint.direction * angle * model.ticks_per_rad
+        if not model.tick_min - 0.5 <= tick <= model.tick_max + 0.5:
+            raise t.error(
+                key,
+                f"{math.degrees(angle):g} deg is tick {tick:.0f} with zero_tick {joint.zero_tick}"
+                f" and direction {joint.direction:+d}, outside {model.name}'s ticks "
+                f"[{model.tick_min}, {model.tick_max}]",
+            )
 
 
 def _check_joints(top: TableReader, joints: tuple[JointConfig, ...]) -> None:

@@ -31,7 +31,7 @@ from gimbalctl.clock import Clock, MonotonicClock
 from gimbalctl.config import GimbalConfig, default_config_path, load_config
 from gimbalctl.controller import Controller, MoveReport, StepCallback
 from gimbalctl.driver import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
-from gimbalctl.errors import InputError
+from gimbalctl.errors import ConfigError, InputError
 from gimbalctl.geometry import GimbalGeometry
 from gimbalctl.kinematics import fk, ik
 from gimbalctl.lookat import look_at as _look_at
@@ -119,12 +119,24 @@ class Gimbal:
         self.config = config
         self.geometry = geometry_from_config(config)
         self.servo_map = ServoMap.from_joints(config.joints)
-        self.simulator: Any = None
         self.connect_report: ConnectReport | None = None
         self.last_report: MoveReport | None = None
         self._clock = clock
         self._bus: DynamixelBus | None = None
         self._controller: Controller | None = None
+        self.simulator: Any = None
+        """The in-process ``simulator.SimulatedBus`` when the port is ``sim`` (for faults and
+        assertions in tests), else None."""
+        if config.bus.port == "sim":
+            import simulator  # the in-process simulator, only when asked for
+
+            try:
+                self.simulator = simulator.SimulatedBus.from_mapping(
+                    config.raw, source=config.source, clock=clock or simulator.WallClock()
+                )
+            except simulator.SimulatorConfigError as exc:
+                raise ConfigError(str(exc)) from None
+            self._clock = self.simulator.clock
 
     # -- lifecycle -----------------------------------------------------------------------------
 
@@ -158,15 +170,9 @@ class Gimbal:
             )
         ]
         port: Any = bus_cfg.port
-        if port == "sim":
-            import simulator  # the in-process simulator, only when asked for
+        if self.simulator is not None:
+            import simulator
 
-            self.simulator = simulator.SimulatedBus.from_mapping(
-                self.config.raw,
-                source=self.config.source,
-                clock=self._clock or simulator.WallClock(),
-            )
-            self._clock = self.simulator.clock
             port = simulator.InProcessPort(self.simulator)
         return DynamixelBus(
             port,

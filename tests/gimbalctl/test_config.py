@@ -84,6 +84,9 @@ def _mutated(path: list, value=None, delete=False) -> dict:
         (["joint", 0, "max_deg"], -175.0, "joint[0].max_deg", "greater than min_deg"),
         (["joint", 2, "id"], 1, "joint[2].id", "used by two joints"),
         (["joint", 0, "max_accel_deg_s2"], float("nan"), "joint[0].max_accel_deg_s2", "finite"),
+        (["joint", 1, "model"], "XM999", "joint[1].model", "unknown servo model 'XM999'"),
+        (["joint", 1, "zero_tick"], 5000, "joint[1].zero_tick", "outside XM430-W350's ticks"),
+        (["joint", 0, "zero_tick"], 1000, "joint[0].min_deg", "-170 deg is tick -934"),
     ],
 )
 def test_every_bad_value_names_file_key_and_value(path, value, key, words):
