@@ -32,7 +32,7 @@ Kernels
 ``from_axis_angle(axis, angle)``, ``to_axis_angle(q)``
 ``euler_to_quat(seq, angles)``, ``quat_to_euler(q, seq)``  see :mod:`gimbalctl.euler`
 ``slerp(q0, q1, t)``           shortest-arc slerp, q0, q1 (..., 4) broadcast against t (...)
-``slerp_chain(waypoints, times, t)``   piecewise slerp through waypoints (M, 4) at knots (M,)
+``slerp_chain(waypoints, t, times)``   piecewise slerp through waypoints (M, 4) at knots (M,)
 ``unflip(q)``                  sign-continuous copy of a sequence (M, 4): dot(qᵢ, qᵢ₊₁) >= 0
 """
 
@@ -74,6 +74,8 @@ FloatArray = NDArray[np.float64]
 #: Arc half-angle (rad, on the unit 3-sphere) below which slerp uses normalised lerp; the two
 #: differ there by < 1e-19 rad.
 NLERP_ANGLE = 1e-6
+
+_CONJ = np.array([-1.0, -1.0, -1.0, 1.0])
 
 
 def _f(a: ArrayLike) -> FloatArray:
@@ -119,9 +121,7 @@ def _multiply_block(out: FloatArray, p: FloatArray, q: FloatArray) -> None:
 
 def conjugate(q: ArrayLike) -> FloatArray:
     """Conjugate (−x, −y, −z, w); the inverse of a unit quaternion."""
-    out = np.array(q, dtype=np.float64)
-    out[..., :3] *= -1.0
-    return out
+    return _f(q) * _CONJ
 
 
 def norm(q: ArrayLike) -> FloatArray:
@@ -368,16 +368,18 @@ def slerp(q0: ArrayLike, q1: ArrayLike, t: ArrayLike) -> FloatArray:
     q0, q1, t = _f(q0), _f(q1), _f(t)
     if q0.ndim == 1 and q1.ndim == 1:
         return _slerp_pair(q0, q1, t)
+    return _rowwise(_slerp_block, (4,), (q0, (4,)), (q1, (4,)), (t, ()))
+
+
+def _slerp_block(out: FloatArray, q0: FloatArray, q1: FloatArray, t: FloatArray) -> None:
     q1, perp, phi = _arc(q0, q1)
-    shape = np.broadcast_shapes(q0.shape[:-1], q1.shape[:-1], t.shape)
-    cs = np.empty((*shape, 2))
+    cs = np.empty((t.shape[0], 2))
     _cos_sin(t * phi, cs)
-    out = cs[..., :1] * q0 + cs[..., 1:] * perp
-    tiny = np.broadcast_to(phi < NLERP_ANGLE, shape)
+    np.multiply(cs[:, :1], q0, out=out)
+    out += cs[:, 1:] * perp
+    tiny = phi < NLERP_ANGLE
     if tiny.any():
-        qa, qb = np.broadcast_to(q0, (*shape, 4)), np.broadcast_to(q1, (*shape, 4))
-        out[tiny] = _nlerp(qa[tiny], qb[tiny], np.broadcast_to(t, shape)[tiny])
-    return out
+        out[tiny] = _nlerp(q0[tiny], q1[tiny], t[tiny])
 
 
 def _slerp_pair(q0: FloatArray, q1: FloatArray, t: FloatArray) -> FloatArray:
@@ -400,14 +402,14 @@ def unflip(q: ArrayLike) -> FloatArray:
     return q * signs[:, None]
 
 
-def slerp_chain(waypoints: ArrayLike, times: ArrayLike, t: ArrayLike) -> FloatArray:
+def slerp_chain(waypoints: ArrayLike, t: ArrayLike, times: ArrayLike) -> FloatArray:
     """Piecewise shortest-arc slerp through waypoints, sampled at times t.
 
     Parameters
     ----------
     waypoints : (M, 4) unit quaternions, M >= 2.
-    times : (M,) strictly increasing knot times (s, or any unit shared with t).
     t : (N,) or scalar sample times within [times[0], times[-1]]; raises InputError outside.
+    times : (M,) strictly increasing knot times (s, or any unit shared with t); not checked.
 
     Returns
     -------

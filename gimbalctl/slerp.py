@@ -112,4 +112,4 @@ def slerp_chain(
                 f"{knots[i]!r} and times[{i + 1}] = {knots[i + 1]!r}"
             )
     ts = _times(t, "slerp_chain: t")
-    return Quaternion._wrap(qk.slerp_chain(wp._u(), knots, ts))
+    return Quaternion._wrap(qk.slerp_chain(wp._u(), ts, knots))

@@ -162,12 +162,12 @@ def main() -> None:
 
     gwp = Quaternion.from_xyzw(wp)
     refc = spc(tc).as_quat()
-    err_c = _angle(qk.slerp_chain(wp, knots, tc), refc)
+    err_c = _angle(qk.slerp_chain(wp, tc, knots), refc)
     print(f"chain check (max rad from SciPy): kernel {err_c:.1e}")
     summary += run_group(
         "slerp, chain of 10 waypoints",
         {
-            "gimbalctl.qkernels.slerp_chain": lambda: qk.slerp_chain(wp, knots, tc),
+            "gimbalctl.qkernels.slerp_chain": lambda: qk.slerp_chain(wp, tc, knots),
             "gimbalctl.slerp_chain (Quaternion)": lambda: slerp_chain(gwp, tc, knots),
         },
         {

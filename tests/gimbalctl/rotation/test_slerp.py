@@ -170,3 +170,20 @@ def test_kernel_unflip(rng, random_unit) -> None:
     u = qk.unflip(wp)
     assert np.all(np.einsum("ij,ij->i", u[:-1], u[1:]) >= 0)
     np.testing.assert_array_equal(np.abs(u), np.abs(wp))
+
+
+def test_kernels_match_public_functions(rng, random_unit) -> None:
+    from gimbalctl.euler import CHUNK
+
+    wp = random_unit(rng, 5)
+    times = np.array([0.0, 0.5, 2.0, 2.5, 4.0])
+    t = np.sort(rng.uniform(0.0, 4.0, 300))
+    np.testing.assert_array_equal(
+        qk.slerp_chain(wp, t, times), slerp_chain(wp, t, times=times).as_xyzw()
+    )
+    # pairwise kernel across a block boundary equals the one-pair kernel row by row
+    n = CHUNK + 5
+    a, b, u = random_unit(rng, n), random_unit(rng, n), rng.uniform(0, 1, n)
+    out = qk.slerp(a, b, u)
+    for i in (0, CHUNK - 1, CHUNK, n - 1):
+        np.testing.assert_allclose(out[i], qk.slerp(a[i], b[i], u[i]), atol=1e-15)
