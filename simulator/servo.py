@@ -549,7 +549,7 @@ class EmulatedServo:
         else:
             if it.addr < 24 and self.mem[47]:
                 return ACCESS
-            if it.addr == 30:
+            if it.addr == 30 and 0 <= value <= 1023:
                 cw, ccw = self._u(6, 2), self._u(8, 2)
                 if (cw or ccw) and not cw <= value <= ccw:
                     return LIMIT
