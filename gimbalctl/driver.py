@@ -972,6 +972,24 @@ class DynamixelBus:
         self._rx_bytes = len(buf)
         return out
 
+    def _drain(self, tx_bytes: int, rx_bytes: int) -> None:
+        """After a timeout, discard whatever arrives for one more timeout window.
+
+        A reply that comes late would otherwise be taken for the answer to the retry. (One that
+        comes later still can be: the protocol has no sequence numbers.)
+        """
+        port = self._port
+        port.setPacketTimeoutMillis(self._timeout_ms(tx_bytes, rx_bytes))
+        wait = self._wait
+        while True:
+            if port.readPort(packets.MAX_PACKET):
+                continue
+            if port.isPacketTimeout():
+                break
+            if wait is not None:
+                wait(max(0.0, port.packet_timeout - port.getTimeSinceStart()) / 1000.0)
+        port.clearPort()
+
     def _read_block(
         self, reader: Any, action: str, *, alert_ok: bool, isolate: bool = True
     ) -> tuple[list[Any], list[int]]:
@@ -987,6 +1005,8 @@ class DynamixelBus:
                     break
                 if attempt < self.retries:
                     self.stats.retries += 1
+                    if code == COMM_RX_TIMEOUT:
+                        self._drain(len(reader.request), reader.reply_length)
             if code != COMM_SUCCESS:
                 if isolate and code == COMM_RX_TIMEOUT:
                     bad = self._find_silent(bad)
@@ -1028,6 +1048,8 @@ class DynamixelBus:
                 break
             if attempt < self.retries:
                 self.stats.retries += 1
+                if code == COMM_RX_TIMEOUT:
+                    self._drain(len(request), 6 + size)
         self._raise_for(code, error or 0, sid, action, alert_ok=alert_ok)
         if data is None:
             self._raise_for(COMM_RX_CORRUPT, 0, sid, f"{action}: status without data")

@@ -10,6 +10,9 @@ in-process port, whose virtual clock makes bus time free, so what is timed is ho
   gimbalctl.packets), ``DynamixelBus.read_positions`` (Fast Sync Read, CRC, per-servo error byte
   and ID checks, sign conversion, int64 array), then the following-error check.
 - also: ours with plain Sync Read (``fast_sync_read=False``), to separate the two gains.
+- and the real thing: ``Controller.run`` of a planned move (``gimbalctl.open("config/sim.toml")``
+  on a virtual clock, ``Gimbal.plan`` done beforehand), per trajectory sample: pacing, Sync Write,
+  Fast Sync Read, tracking error, 5 Hz health reads, and the final settle reads.
 
 Prints cycles/s per loop and the ratios, medians over interleaved rounds.
 Goal (issue 5): ours >= 1.0x the bare loop.  Run: ``python tests/bench/loop.py [--cycles N]``.
@@ -107,6 +110,21 @@ def our_loop(goals: np.ndarray, *, fast: bool) -> float:
     return elapsed
 
 
+def controller_loop(seconds_of_motion: float) -> tuple[float, int]:
+    """(seconds, samples) of one ``Controller.run`` of a planned move on the simulator."""
+    import gimbalctl
+    from gimbalctl.planner import Waypoint
+    from gimbalctl.quaternion import Quaternion
+
+    with gimbalctl.open(ROOT / "config" / "sim.toml", clock=simulator.VirtualClock()) as g:
+        g.simulator.recorder.enabled = False
+        target = Quaternion.from_euler("ZYX", np.radians([30.0, -10.0, 5.0]))
+        traj = g.plan([Waypoint(target, duration=seconds_of_motion)])
+        t0 = time.perf_counter()
+        g.controller.run(traj)
+        return time.perf_counter() - t0, len(traj.t)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=3000, help="cycles per round")
@@ -125,6 +143,13 @@ def main() -> None:
         for name, run in loops.items():
             gc.collect()
             times[name].append(run())
+    try:
+        ctl = [controller_loop(args.cycles / 100.0) for _ in range(args.rounds)]
+        times["controller: Controller.run of a planned move"] = [
+            elapsed * args.cycles / samples for elapsed, samples in ctl
+        ]
+    except ImportError as exc:  # the controller is another module's; keep the driver numbers
+        print(f"(controller not measured: {exc})")
     base = statistics.median(times[next(iter(loops))])
     print(f"{args.cycles} cycles x {args.rounds} rounds, medians, in-process simulator")
     for name, ts in times.items():

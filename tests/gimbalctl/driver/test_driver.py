@@ -364,3 +364,52 @@ def test_ax12_bus_streams_with_individual_reads():
             dxl.reboot(1)
     finally:
         dxl.close()
+
+
+# --- more wire faults ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("fault", ["truncate", "delay", "corrupt"])
+def test_one_bad_reply_mid_stream_is_retried_with_correct_values(sim, make_bus, fault):
+    dxl = make_bus()
+    dxl.connect()
+    dxl.write_goals([2100, 2000, 2200])
+    sim.clock.sleep(0.5)
+    truth = [sim.servo(i).present_position for i in (1, 2, 3)]
+    if fault == "truncate":
+        sim.faults.truncate_reply(nth=1, keep=12)
+    elif fault == "delay":
+        sim.faults.delay_reply(0.006, nth=1)  # later than the ~4 ms packet timeout
+    else:
+        sim.faults.corrupt_reply(nth=1)
+    assert dxl.read_positions().tolist() == truth
+    assert dxl.stats.retries >= 1
+    assert dxl.read_positions().tolist() == truth  # and the stream carries on
+    assert dxl.stats.retries == 1
+
+
+def test_interrupt_inside_a_streaming_read_leaves_the_bus_usable(sim, make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    port = dxl.port
+    real_read = port.readPort
+
+    def interrupted(length):
+        port.readPort = real_read
+        raise KeyboardInterrupt
+
+    port.readPort = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        dxl.read_positions()
+    assert dxl.stop() == {}
+    assert dxl.read_positions().tolist() == [sim.servo(i).present_position for i in (1, 2, 3)]
+
+
+def test_reboot_waits_for_the_servo_and_leaves_torque_off(sim, make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    info = dxl.reboot(2)
+    assert info.servo_id == 2 and info.model_number == 1020
+    assert sim.servo(2).item_value("Torque Enable") == 0
+    dxl.torque(True)
+    assert sim.servo(2).item_value("Torque Enable") == 1
