@@ -87,6 +87,7 @@ def _move(
     args: argparse.Namespace, gimbal: Gimbal, waypoints: list[Waypoint], smooth: bool, label: str
 ) -> int:
     traj = gimbal.plan(waypoints, smooth=smooth)  # validated whole before anything moves
+    print(f"{label}: moving, {traj.duration:.2f} s planned", file=sys.stderr, flush=True)
     with _progress(args, traj.duration, label) as update:
         on_step = None
         if update is not None:

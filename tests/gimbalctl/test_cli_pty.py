@@ -1,0 +1,134 @@
+"""End to end through a pty: `gimbalctl sim --pty` in one process, the CLI in others.
+
+The stock dynamixel-sdk PortHandler (not our driver) reads back what the simulated servos
+hold. Every wait is on a condition with a bounded timeout; none is a fixed sleep.
+"""
+
+import json
+import math
+import os
+import selectors
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import dynamixel_sdk as sdk
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SIM = str(ROOT / "config" / "sim.toml")
+PRESENT_POSITION, MOVING = 132, 122  # XM430-W350 control table (e-Manual)
+
+pytestmark = [
+    pytest.mark.e2e,
+    pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux ptys"),
+]
+
+
+def first_line(stream, timeout: float) -> str:
+    """The first line a child prints on ``stream``, within ``timeout`` s."""
+    selector = selectors.DefaultSelector()
+    selector.register(stream, selectors.EVENT_READ)
+    deadline, data = time.monotonic() + timeout, b""
+    while b"\n" not in data:
+        left = deadline - time.monotonic()
+        assert left > 0, f"no line within {timeout} s (got {data!r})"
+        if selector.select(left):
+            chunk = os.read(stream.fileno(), 4096)
+            assert chunk, f"stream closed (got {data!r})"
+            data += chunk
+    return data.split(b"\n", 1)[0].decode()
+
+
+@pytest.fixture
+def pty_sim():
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gimbalctl", "--config", SIM, "sim", "--pty"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    try:
+        yield first_line(proc.stdout, 20.0)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+
+
+def cli(device, *argv, timeout=60.0):
+    return subprocess.run(
+        [sys.executable, "-m", "gimbalctl", "--config", SIM, "--port", device, *argv],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def read_with_stock_sdk(device, address):
+    """Read a 4- or 1-byte item of servos 1..3 with the unmodified SDK."""
+    port, handler = sdk.PortHandler(device), sdk.PacketHandler(2.0)
+    assert port.openPort() and port.setBaudRate(1_000_000)
+    try:
+        values = []
+        for servo_id in (1, 2, 3):
+            read = handler.read4ByteTxRx if address == PRESENT_POSITION else handler.read1ByteTxRx
+            value, result, error = read(port, servo_id, address)
+            assert result == sdk.COMM_SUCCESS and error == 0, (servo_id, result, error)
+            values.append(value)
+        return values
+    finally:
+        port.closePort()
+
+
+def test_move_then_status_over_a_pty(pty_sim):
+    moved = cli(pty_sim, "move", "--ypr", "30,20,10")
+    assert moved.returncode == 0, moved.stderr
+    expected = [round(2048 + math.radians(a) * 4096 / (2 * math.pi)) for a in (30, 20, 10)]
+    assert read_with_stock_sdk(pty_sim, PRESENT_POSITION) == expected
+    status = cli(pty_sim, "--json", "status")
+    assert status.returncode == 0, status.stderr
+    joints = json.loads(status.stdout)["status"]["joints_deg"]
+    assert joints == pytest.approx({"yaw": 30.0, "pitch": 20.0, "roll": 10.0}, abs=360 / 4096)
+
+
+def test_sigint_stops_the_servos_exits_130_and_releases_the_port(pty_sim):
+    run = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gimbalctl",
+            "--config",
+            SIM,
+            "--port",
+            pty_sim,
+            "run",
+            str(ROOT / "config" / "tour.toml"),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    try:
+        assert "moving" in first_line(run.stderr, 30.0)
+        run.send_signal(signal.SIGINT)
+        assert run.wait(15) == 130
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.wait(5)
+    assert "interrupted" in run.stderr.read().decode()
+    deadline = time.monotonic() + 5.0
+    while any(read_with_stock_sdk(pty_sim, MOVING)):  # the brake takes < 0.3 s
+        assert time.monotonic() < deadline, "servos still moving 5 s after Ctrl-C"
+    held = read_with_stock_sdk(pty_sim, PRESENT_POSITION)
+    assert not any(read_with_stock_sdk(pty_sim, MOVING))
+    assert read_with_stock_sdk(pty_sim, PRESENT_POSITION) == held
+    again = cli(pty_sim, "--json", "status", timeout=30.0)  # the port is free at once
+    assert again.returncode == 0, again.stderr
