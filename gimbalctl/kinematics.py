@@ -338,11 +338,19 @@ def ik(
     return sol[0] if single else sol
 
 
-def ik_path(geom: GimbalGeometry, quaternions: FloatArray, start: FloatArray) -> FloatArray:
+def ik_path(
+    geom: GimbalGeometry,
+    quaternions: FloatArray,
+    start: FloatArray,
+    restarts: dict[int, FloatArray] | None = None,
+) -> FloatArray:
     """IK along a sequence (N, 4) xyzw, each row nearest the row before (row 0 nearest
-    ``start`` (3,) rad). Array kernel: no validation. Raises LimitError naming the row."""
+    ``start`` (3,) rad). ``restarts`` maps a row index to the joints (3,) that row continues
+    from instead (several runs solved in one call). Array kernel: no validation. Raises
+    LimitError naming the row."""
     q = np.asarray(quaternions, dtype=np.float64)
     n = q.shape[0]
+    restart = {} if restarts is None else {r: [float(v) for v in p] for r, p in restarts.items()}
     ang, other, locked, sigma = _decompose(geom, q)
     lower = geom.lower.tolist()
     upper = geom.upper.tolist()
@@ -355,6 +363,8 @@ def ik_path(geom: GimbalGeometry, quaternions: FloatArray, start: FloatArray) ->
     tp = _TWO_PI
     tol = ANGLE_TOL
     for r in range(n):
+        if r in restart:
+            prev = restart[r]
         if lock_l[r]:
             sol = _locked_one(geom, ang[r], float(sigma[r]), np.array(prev))
             if sol is None:

@@ -34,8 +34,8 @@ anything is produced.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -46,7 +46,6 @@ from gimbalctl.errors import InputError, LimitError, PlanError
 from gimbalctl.geometry import GimbalGeometry
 from gimbalctl.kinematics import (
     ANGLE_TOL,
-    _decompose,
     _select,
     fk_array,
     ik_path,
@@ -69,7 +68,7 @@ FloatArray = NDArray[np.float64]
 #: Largest joint change (rad) between neighbouring points of the path grid.
 MAX_JOINT_STEP = math.radians(0.5)
 #: Initial grid step of a path, rad of camera rotation.
-_INITIAL_STEP = math.radians(1.0)
+_INITIAL_STEP = math.radians(0.25)
 #: The joint limits are planned at this fraction of their value (grid discretisation margin).
 LIMIT_SCALE = 0.998
 #: Largest relative change of dq/ds across a grid interval.
@@ -135,7 +134,10 @@ class _Piece:
     x: FloatArray | None = None
     min_jerk: bool = False
     hold_joints: FloatArray | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
+    # joint-space paths (smooth mode): joints_at(i, δ) -> (n, 3) at s = s_i + δ, and the
+    # waypoint index of every grid interval
+    joints_at: Callable[[NDArray[np.intp], FloatArray], FloatArray] | None = None
+    interval_waypoint: NDArray[np.int64] | None = None
 
 
 # --- validation ------------------------------------------------------------------------------
@@ -258,19 +260,23 @@ def _refined_slerp(
         bad = np.flatnonzero((need > 1.0) & splittable)
         if bad.size == 0:
             break
-        new_s, new_q, new_j = [s], [quats], [joints]
-        redo = False
-        for k, nk in zip(bad.tolist(), need[bad].tolist(), strict=True):
-            m = min(64, math.ceil(2.0 * nk))
-            sub = np.linspace(s[k], s[k + 1], m + 1)[1:-1]
-            qs = qk.slerp(q0, q1, sub)
-            js = ik_path(geom, qs, joints[k])
-            if not redo:
-                nxt = ik_path(geom, quats[k + 1 : k + 2], js[-1])[0]
-                redo = bool(np.abs(nxt - joints[k + 1]).max() > 1e-9)
-            new_s.append(sub)
-            new_q.append(qs)
-            new_j.append(js)
+        counts = np.minimum(64, np.ceil(2.0 * need[bad])).astype(np.int64)  # sub-intervals
+        # per bad interval k: its (counts-1) interior points, then a copy of point k+1
+        run_len = counts  # interior points + the check row
+        owner = np.repeat(bad, run_len)
+        pos = np.arange(owner.size) - np.repeat(np.cumsum(run_len) - run_len, run_len) + 1
+        frac = pos / np.repeat(counts, run_len)
+        sub = s[owner] + frac * (s[owner + 1] - s[owner])
+        is_check = pos == np.repeat(counts, run_len)
+        sub[is_check] = s[owner[is_check]]  # placeholder, replaced by the exact node below
+        qs = qk.slerp(q0, q1, sub)
+        qs[is_check] = quats[owner[is_check] + 1]
+        first = np.cumsum(run_len) - run_len
+        js = ik_path(geom, qs, joints[bad[0]],
+                     {int(f): joints[k] for f, k in zip(first.tolist(), bad.tolist(), strict=True)})
+        redo = bool(np.abs(js[is_check] - joints[owner[is_check] + 1]).max() > 1e-9)
+        keep = ~is_check
+        new_s, new_q, new_j = [s, sub[keep]], [quats, qs[keep]], [joints, js[keep]]
         s = np.concatenate(new_s)
         order = np.argsort(s, kind="stable")
         s = s[order]
@@ -283,17 +289,39 @@ def _refined_slerp(
 
 
 def _jump_error(geom: GimbalGeometry, quats: FloatArray, joints: FloatArray, k: int) -> LimitError:
+    """The error for a path whose continuous joint solution breaks between samples k, k+1."""
+    free = GimbalGeometry.from_values(
+        geom.sequence,
+        max_speeds=geom.max_speeds.tolist(),
+        max_accels=geom.max_accels.tolist(),
+        continuous=(True, True, True),
+        names=geom.names,
+    )
+    onward = ik_path(free, quats[k + 1 : k + 2], joints[k])[0]
+    where = (
+        f"at joints {np.degrees(joints[k]).round(3).tolist()} deg (orientation "
+        f"xyzw={np.round(quats[k], 6).tolist()})"
+    )
+    outside = (onward < geom.lower - ANGLE_TOL) | (onward > geom.upper + ANGLE_TOL)
+    if np.abs(onward - joints[k]).max() <= MAX_JOINT_STEP and outside.any():
+        j = int(np.flatnonzero(outside)[0])
+        spec = geom.joints[j]
+        side, bound = (
+            ("min", spec.min_angle) if onward[j] < geom.lower[j] else ("max", spec.max_angle)
+        )
+        return LimitError(
+            f"the path leaves the joint range {where}: {spec.name} would pass its {side} "
+            f"{math.degrees(bound):.3f} deg and no other joint solution continues the move; "
+            "add a waypoint that goes around",
+            joint=spec.name,
+        )
     delta = np.abs(joints[k + 1] - joints[k])
     j = int(np.argmax(delta / geom.max_speeds))
     spec = geom.joints[j]
-    ypr = np.degrees(_decompose(geom, quats[k : k + 1])[0][0]).round(3).tolist()
     return LimitError(
-        f"the path needs a joint flip at orientation xyzw={np.round(quats[k], 6).tolist()} "
-        f"({geom.sequence} {ypr} deg): {spec.name} would jump from "
-        f"{math.degrees(joints[k, j]):.3f} to {math.degrees(joints[k + 1, j]):.3f} deg "
-        f"(the continuous solution leaves its range [{math.degrees(spec.min_angle):.3f}, "
-        f"{math.degrees(spec.max_angle):.3f}] deg or the path crosses gimbal lock); add a "
-        "waypoint that avoids it",
+        f"the path crosses gimbal lock {where} where {spec.name} would have to jump from "
+        f"{math.degrees(joints[k, j]):.3f} to {math.degrees(joints[k + 1, j]):.3f} deg; "
+        "add a waypoint that passes beside the lock",
         joint=spec.name,
     )
 
@@ -364,13 +392,15 @@ def _interp_rows(x: FloatArray, xp: FloatArray, fp: FloatArray) -> FloatArray:
 
 def _eval_piece(
     geom: GimbalGeometry, piece: _Piece, tau: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Quaternions, joints and joint velocities of a piece at local times ``tau`` (s)."""
+) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
+    """Quaternions, joints, joint velocities and waypoint indices of a piece at local times
+    ``tau`` (s)."""
     n = tau.shape[0]
     if piece.path is None:
         assert piece.hold_joints is not None
         joints = np.broadcast_to(piece.hold_joints, (n, 3)).copy()
-        return fk_array(geom, joints), joints, np.zeros((n, 3))
+        wp = np.full(n, piece.waypoint, dtype=np.int64)
+        return fk_array(geom, joints), joints, np.zeros((n, 3)), wp
     path = piece.path
     if piece.min_jerk:
         span = path.s[-1] - path.s[0]
@@ -391,11 +421,16 @@ def _eval_piece(
         if not ok.all():  # pragma: no cover - the grid was admissible around every sample
             raise PlanError("internal: a sample of an admissible path has no admissible IK")
     else:
-        joints = piece.extra["joints_at"](i, delta)
+        assert piece.joints_at is not None
+        joints = piece.joints_at(i, delta)
         quats = fk_array(geom, joints)
     dq = path.dq[i] + frac * (path.dq[i + 1] - path.dq[i])
     vel = dq * sd[:, None]
-    return quats, joints, vel
+    if piece.interval_waypoint is None:
+        wp = np.full(n, piece.waypoint, dtype=np.int64)
+    else:
+        wp = piece.interval_waypoint[i]
+    return quats, joints, vel, wp
 
 
 # --- the planner -----------------------------------------------------------------------------
@@ -506,9 +541,8 @@ def _sample(
         mask = (t_plan >= t0) & ((t_plan < t1) | last) & ~filled
         if mask.any():
             tau = np.minimum(t_plan[mask] - t0, piece.duration)
-            q, j, v = _eval_piece(geom, piece, tau)
-            quats[mask], joints[mask], vel[mask] = q, j, v / stretch
-            wp_index[mask] = piece.waypoint
+            q, j, v, w = _eval_piece(geom, piece, tau)
+            quats[mask], joints[mask], vel[mask], wp_index[mask] = q, j, v / stretch, w
             filled |= mask
         t0 = t1
     if not pieces:

@@ -9,8 +9,10 @@ The path is given on a grid ``s`` (M,) with the joints' first and second derivat
 
 The acceleration constraints are imposed at both ends of every interval with that interval's u
 (TOPP-RA's "interpolation" discretisation; imposing them only at the left end lets q''·x
-grow unchecked across an interval where x rises fast, e.g. leaving gimbal lock). :func:`time_optimal` solves this exactly by reachability: a backward pass computes, for
-every grid point, the largest x from which the end state is still reachable; a forward pass then
+grow unchecked across an interval where x rises fast, e.g. leaving gimbal lock).
+
+:func:`time_optimal` solves this exactly by reachability: a backward pass computes, for every
+grid point, the largest x from which the end state is still reachable; a forward pass then
 takes the largest acceleration that stays inside those sets. For a single interval the feasible
 (x_i, x_{i+1}) set is a polygon of linear inequalities, so both passes are closed form (no LP).
 Near gimbal lock |q'| grows as 1/cos(pitch) and the path slows down by itself.

@@ -1,0 +1,172 @@
+"""Smooth mode of the planner: one C2 path through every waypoint, without stopping.
+
+The waypoints' joint solutions (each by IK nearest the one before, from the present joints)
+are joined by a natural cubic spline q(s) in joint space, with knots at the cumulative camera
+angle between waypoints (chord-length parametrisation, rad). The camera orientation
+FK(q(s)) is C2 in orientation (FK is smooth), its angular rate and acceleration continuous
+through the waypoints, and, being planned on the joints, it has no speed blow-up near gimbal
+lock. The spline is timed as one path (:func:`gimbalctl.timing.time_optimal`), at rest only at
+both ends. The camera does not follow great arcs between waypoints in this mode.
+
+Per waypoint: ``speed`` caps the camera speed on the stretch that ends at it; ``duration`` and a
+``hold`` before the last waypoint are refused (the path does not stop); a hold at the last
+waypoint is kept.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gimbalctl import qkernels as qk
+from gimbalctl.errors import LimitError, PlanError
+from gimbalctl.geometry import GimbalGeometry
+from gimbalctl.kinematics import ANGLE_TOL, _select, axes, fk_array
+from gimbalctl.planner import MAX_JOINT_STEP, Waypoint, _at_waypoint, _Path, _Piece
+from gimbalctl.timing import grid_times, time_optimal
+
+__all__ = ["natural_cubic", "smooth_pieces"]
+
+FloatArray = NDArray[np.float64]
+
+
+def natural_cubic(u: FloatArray, y: FloatArray) -> FloatArray:
+    """Second derivatives (n, 3) at the knots of the natural cubic spline through (u, y).
+
+    Parameters
+    ----------
+    u : (n,) strictly increasing knots.
+    y : (n, 3) values.
+    """
+    n = u.shape[0]
+    m = np.zeros_like(y)
+    if n < 3:
+        return m
+    h = np.diff(u)
+    a = np.zeros((n - 2, n - 2))
+    idx = np.arange(n - 2)
+    a[idx, idx] = 2.0 * (h[:-1] + h[1:])
+    a[idx[1:], idx[:-1]] = h[1:-1]
+    a[idx[:-1], idx[1:]] = h[1:-1]
+    slope = np.diff(y, axis=0) / h[:, None]
+    rhs = 6.0 * (slope[1:] - slope[:-1])
+    m[1:-1] = np.linalg.solve(a, rhs)
+    return m
+
+
+def _spline_eval(
+    u: FloatArray, y: FloatArray, m: FloatArray, k: NDArray[np.intp], t: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Value, first and second derivative at offsets ``t`` into knot intervals ``k``."""
+    h = (u[k + 1] - u[k])[:, None]
+    mk, mk1 = m[k], m[k + 1]
+    tt = t[:, None]
+    b = (y[k + 1] - y[k]) / h - h * (2.0 * mk + mk1) / 6.0
+    c = 0.5 * mk
+    d = (mk1 - mk) / (6.0 * h)
+    val = y[k] + tt * (b + tt * (c + tt * d))
+    d1 = b + tt * (2.0 * c + 3.0 * tt * d)
+    d2 = 2.0 * c + 6.0 * tt * d
+    return val, d1, d2
+
+
+def smooth_pieces(
+    geom: GimbalGeometry,
+    start: FloatArray,
+    wps: list[Waypoint],
+    cap: float | None,
+    scale: float,
+) -> list[_Piece]:
+    """The pieces (the spline, then an optional final hold) of a smooth plan."""
+    for i, wp in enumerate(wps):
+        if wp.duration is not None:
+            raise PlanError(
+                f"waypoint {i}: duration {wp.duration:g} s is not supported in smooth mode (the "
+                "path does not stop at waypoints); give a speed, or plan without smooth"
+            )
+        if wp.hold > 0 and i < len(wps) - 1:
+            raise PlanError(
+                f"waypoint {i}: hold {wp.hold:g} s is not supported in smooth mode before the "
+                "last waypoint (the path does not stop there)"
+            )
+    quats = np.stack([fk_array(geom, start)] + [wp.orientation.as_xyzw() for wp in wps])
+    knots_j = [np.asarray(start, dtype=np.float64)]
+    for i in range(len(wps)):
+        sol, ok = _select(geom, quats[i + 1][None, :], knots_j[-1][None, :])
+        if not ok[0]:
+            from gimbalctl.kinematics import _limit_error
+
+            raise _at_waypoint(_limit_error(geom, quats[i + 1], knots_j[-1]), i)
+        knots_j.append(sol[0])
+    y = np.stack(knots_j)
+    gaps = qk.angle_between(quats[:-1], quats[1:])
+    for i, gap in enumerate(gaps.tolist()):
+        if gap < 1e-9:
+            raise PlanError(
+                f"waypoint {i}: it repeats the orientation before it; smooth mode needs distinct "
+                "consecutive waypoints"
+            )
+    u = np.concatenate(([0.0], np.cumsum(gaps)))
+    m = natural_cubic(u, y)
+
+    # grid: per knot interval enough points that no joint moves more than MAX_JOINT_STEP
+    probe_k = np.repeat(np.arange(len(wps)), 64)
+    probe_t = np.tile(np.linspace(0.0, 1.0, 64), len(wps)) * np.diff(u)[probe_k]
+    _, d1, _ = _spline_eval(u, y, m, probe_k, probe_t)
+    speed = np.abs(d1).max(axis=1).reshape(len(wps), 64).max(axis=1)  # rad per unit s
+    counts = np.maximum(4, np.ceil(speed * np.diff(u) / (0.5 * MAX_JOINT_STEP))).astype(int)
+    ks = np.repeat(np.arange(len(wps)), counts)
+    local = np.concatenate([np.arange(c) / c for c in counts.tolist()])
+    ts = local * np.diff(u)[ks]
+    ks = np.append(ks, len(wps) - 1)
+    ts = np.append(ts, u[-1] - u[-2])
+    joints, dq, ddq = _spline_eval(u, y, m, ks, ts)
+    s = u[ks] + ts
+
+    below = joints < geom.lower - ANGLE_TOL
+    above = joints > geom.upper + ANGLE_TOL
+    if below.any() or above.any():
+        row, j = np.argwhere(below | above)[0]
+        spec = geom.joints[j]
+        raise LimitError(
+            f"the smooth path overshoots the joint range on its way to this waypoint: "
+            f"{spec.name} reaches {math.degrees(joints[row, j]):.3f} deg, outside "
+            f"[{math.degrees(spec.min_angle):.3f}, {math.degrees(spec.max_angle):.3f}] deg; "
+            "plan without smooth or add a waypoint",
+            joint=spec.name,
+            waypoint=int(ks[row]),
+        )
+    rate = np.linalg.norm(np.einsum("mij,mj->mi", axes(geom, joints), dq), axis=1)
+    caps = np.array([_min_cap(cap, wp.speed) for wp in wps])
+    path = _Path(s, fk_array(geom, joints), joints, dq, ddq, rate, None)
+    max_x = None
+    if np.isfinite(caps).any():
+        with np.errstate(divide="ignore"):
+            max_x = (caps[ks] * scale / np.maximum(rate, 1e-300)) ** 2
+    x = time_optimal(s, dq, ddq, geom.max_speeds * scale, geom.max_accels * scale, max_x)
+    t_grid = grid_times(s, x)
+
+    def joints_at(i: NDArray[np.intp], delta: FloatArray) -> FloatArray:
+        return _spline_eval(u, y, m, ks[i], ts[i] + delta)[0]
+
+    pieces = [
+        _Piece(
+            len(wps) - 1,
+            float(t_grid[-1]),
+            path,
+            t_grid,
+            x,
+            joints_at=joints_at,
+            interval_waypoint=ks[:-1].astype(np.int64),
+        )
+    ]
+    if wps[-1].hold > 0:
+        pieces.append(_Piece(len(wps) - 1, wps[-1].hold, hold_joints=y[-1]))
+    return pieces
+
+
+def _min_cap(cap: float | None, speed: float | None) -> float:
+    caps = [c for c in (cap, speed) if c is not None]
+    return min(caps) if caps else math.inf
