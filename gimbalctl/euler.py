@@ -9,7 +9,7 @@ Conventions
   lecture's worked example; extrinsic ``"xyz"`` with angles (roll, pitch, yaw) is the same
   rotation.
 - Quaternions are (x, y, z, w), scalar last, unit norm (the kernels do not normalise).
-- Angles are radians (``degrees=True`` at the edges only), returned in (−π, π] for the first and
+- Angles are radians (``degrees=True`` at the edges only), returned in [−π, π] for the first and
   third angle, the second in [0, π] (proper Euler, e.g. ``"ZXZ"``) or [−π/2, π/2] (Tait–Bryan).
 
 Gimbal lock

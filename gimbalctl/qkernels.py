@@ -34,6 +34,11 @@ Kernels
 ``slerp(q0, q1, t)``           shortest-arc slerp, q0, q1 (..., 4) broadcast against t (...)
 ``slerp_chain(waypoints, t, times)``   piecewise slerp through waypoints (M, 4) at knots (M,)
 ``unflip(q)``                  sign-continuous copy of a sequence (M, 4): dot(qᵢ, qᵢ₊₁) >= 0
+
+The one check a kernel makes: ``slerp_chain`` raises InputError for t outside the knots (it
+never clamps). Speed: long arrays are processed in blocks of ``CHUNK`` rows so temporaries stay
+in cache, and sin/cos pairs come from one SIMD ``tan`` of the half angle (exact to ~2 ulp);
+figures against SciPy and numpy-quaternion: ``python tests/bench/rotation.py``.
 """
 
 from __future__ import annotations
@@ -192,7 +197,11 @@ def from_matrix(m: ArrayLike) -> FloatArray:
 def _from_matrix_block(out: FloatArray, m: FloatArray) -> None:
     d0, d1, d2 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
     tr = d0 + d1 + d2
-    choice = np.argmax(np.stack([d0, d1, d2, tr], axis=-1), axis=-1)
+    # which of 4x², 4y², 4z², 4w² (∝ d0, d1, d2, tr) is largest; ties go to the earlier one
+    is_y = d1 > d0
+    best = np.maximum(d0, d1)
+    is_z = d2 > best
+    is_w = tr > np.maximum(best, d2)
     s_xy = m[:, 0, 1] + m[:, 1, 0]
     s_xz = m[:, 0, 2] + m[:, 2, 0]
     s_yz = m[:, 1, 2] + m[:, 2, 1]
@@ -200,15 +209,18 @@ def _from_matrix_block(out: FloatArray, m: FloatArray) -> None:
     d_y = m[:, 0, 2] - m[:, 2, 0]
     d_z = m[:, 1, 0] - m[:, 0, 1]
     one_m_tr = 1.0 - tr
-    # cand[:, c] is 4·(largest component)·q when component c (x, y, z, w) is the largest
-    cand = np.empty((m.shape[0], 4, 4))
-    cand[:, 0] = np.stack([one_m_tr + 2.0 * d0, s_xy, s_xz, d_x], axis=-1)
-    cand[:, 1] = np.stack([s_xy, one_m_tr + 2.0 * d1, s_yz, d_y], axis=-1)
-    cand[:, 2] = np.stack([s_xz, s_yz, one_m_tr + 2.0 * d2, d_z], axis=-1)
-    cand[:, 3] = np.stack([d_x, d_y, d_z, 1.0 + tr], axis=-1)
-    q = np.take_along_axis(cand, choice[:, None, None], axis=1)[:, 0]
-    q /= np.sqrt(np.einsum("ij,ij->i", q, q))[:, None]
-    out[:] = q
+    # cand[c] is 4·(component c)·q when component c (x, y, z, w) is the largest
+    cand = (
+        (one_m_tr + 2.0 * d0, s_xy, s_xz, d_x),
+        (s_xy, one_m_tr + 2.0 * d1, s_yz, d_y),
+        (s_xz, s_yz, one_m_tr + 2.0 * d2, d_z),
+        (d_x, d_y, d_z, 1.0 + tr),
+    )
+    for comp in range(4):
+        v = np.where(is_y, cand[1][comp], cand[0][comp])
+        v = np.where(is_z, cand[2][comp], v)
+        out[:, comp] = np.where(is_w, cand[3][comp], v)
+    out /= np.sqrt(np.einsum("ij,ij->i", out, out))[:, None]
 
 
 def angle_between(p: ArrayLike, q: ArrayLike) -> FloatArray:
