@@ -24,6 +24,7 @@ from simulator.bus import SimulatedBus
 __all__ = ["Server", "open_pty", "pty_baudrate", "tcp_listener"]
 
 _MAX_WAIT_S = 0.1  # longest select() wait, s (so a stop request is seen promptly)
+_QUICKACK = getattr(socket, "TCP_QUICKACK", None)  # Linux only
 
 
 def _speed_table() -> dict[int, int]:
@@ -169,6 +170,12 @@ class Server:
                     return
                 if not data:
                     return  # the client closed the connection
+                if _QUICKACK is not None:
+                    # acknowledge at once: a client with Nagle on (pyserial's socket://) holds
+                    # its next packet until our ACK, and a delayed ACK (40 ms) would make it
+                    # miss the SDK's timeout after a packet that gets no reply (Sync Write)
+                    with contextlib.suppress(OSError):
+                        conn.setsockopt(socket.IPPROTO_TCP, _QUICKACK, 1)
                 self._feed(data, baud)
             self._flush_due(write)
 

@@ -128,8 +128,7 @@ class ServerProcess:
             raise
 
 
-@pytest.fixture
-def server_factory() -> Iterator:
+def _factory() -> Iterator:
     started: list[ServerProcess] = []
 
     def start(config: Path, mode: str, *extra: str) -> ServerProcess:
@@ -140,3 +139,15 @@ def server_factory() -> Iterator:
     yield start
     for srv in started:
         srv.stop()
+
+
+@pytest.fixture
+def server_factory() -> Iterator:
+    """start(config, "pty" | "tcp", *args) -> ServerProcess; all are stopped after the test."""
+    yield from _factory()
+
+
+@pytest.fixture(scope="module")
+def module_server_factory() -> Iterator:
+    """Like ``server_factory``, the servers live for the whole test module."""
+    yield from _factory()
