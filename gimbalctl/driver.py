@@ -262,7 +262,8 @@ class DynamixelBus:
     protocol : float
         1.0 (AX-12A) or 2.0 (X series); every servo's model must use it.
     latency_ms : float
-        The USB adapter's latency timer, ms (sets the SDK's ``LATENCY_TIMER``, process-wide).
+        The USB adapter's latency timer, ms: sets the SDK's ``LATENCY_TIMER`` (process-wide)
+        from :meth:`open` until :meth:`close`, which restores the previous value.
     retries : int
         Extra attempts of a failed read (timeout or corrupt reply) before it raises.
     return_delay_us : int or None
@@ -360,6 +361,7 @@ class DynamixelBus:
         self._armed = False
         self._last_tx_ms = 0.0
         self._rx_bytes = 0
+        self._saved_latency: float | None = None
         self._rearm_ms = 0.75 * watchdog_ms
         self._wait: Callable[[float], bool] | None = getattr(self._port, "wait_readable", None)
         self._lo = [s.tick_range[0] for s in self.servos]
@@ -381,9 +383,15 @@ class DynamixelBus:
         return self._clock
 
     def open(self) -> None:
-        """Open the port (if given by name) and set the latency timer; no bus traffic."""
+        """Open the port (if given by name) and set the latency timer; no bus traffic.
+
+        The SDK's ``LATENCY_TIMER`` is a process-wide global: it is set here and restored to
+        its previous value by :meth:`close`.
+        """
         from gimbalctl.ports import open_port, set_latency_timer
 
+        if self._saved_latency is None:
+            self._saved_latency = _sdk_port_handler.LATENCY_TIMER
         if self._port is None:
             self._port = open_port(
                 self.port_name,
@@ -460,6 +468,9 @@ class DynamixelBus:
         port, self._port = self._port, None
         self._connected = False
         self._armed = False
+        if self._saved_latency is not None:
+            _sdk_port_handler.LATENCY_TIMER = self._saved_latency
+            self._saved_latency = None
         if port is None:
             return
         port.is_using = False
@@ -853,6 +864,8 @@ class DynamixelBus:
                 result = COMM_RX_CORRUPT  # the SDK does not check the length
             if result in (COMM_RX_TIMEOUT, COMM_RX_CORRUPT) and attempt + 1 < attempts:
                 self.stats.retries += 1
+                if result == COMM_RX_TIMEOUT:
+                    self._drain(14, 11 + (args[1] if fn == self._ph.readTxRx else 3))
                 continue
             self._raise_for(result, error, servo_id, action, alert_ok=alert_ok)
             if fn == self._ph.readTxRx and (value is None or len(value) != args[1]):

@@ -413,3 +413,14 @@ def test_reboot_waits_for_the_servo_and_leaves_torque_off(sim, make_bus):
     assert sim.servo(2).item_value("Torque Enable") == 0
     dxl.torque(True)
     assert sim.servo(2).item_value("Torque Enable") == 1
+
+
+def test_latency_timer_is_set_while_open_and_restored_on_close(make_bus):
+    from dynamixel_sdk import port_handler
+
+    before = port_handler.LATENCY_TIMER
+    dxl = make_bus(latency_ms=3)
+    dxl.connect()
+    assert port_handler.LATENCY_TIMER == 3
+    dxl.close()
+    assert before == port_handler.LATENCY_TIMER
