@@ -95,6 +95,7 @@ class Quaternion:
     # --- construction ---------------------------------------------------------------------
 
     def _set(self, arr: FloatArray, nrm: FloatArray, normalize: bool) -> None:
+        """Store ``arr`` (owned by this object), normalised unless ``normalize`` is False."""
         if normalize and np.any(np.abs(nrm - 1.0) > _UNIT_EXACT):
             # rows already unit to rounding are kept bit-exact (round trips stay exact)
             arr = arr / np.where(np.abs(nrm - 1.0) > _UNIT_EXACT, nrm, 1.0)[..., None]
@@ -104,9 +105,13 @@ class Quaternion:
 
     @classmethod
     def _wrap(cls, arr: FloatArray, unit: bool = True) -> Quaternion:
-        """Wrap a trusted (4,) or (N, 4) float array without checks."""
+        """Wrap a trusted (4,) or (N, 4) float64 array of unit quaternions without checks.
+
+        For kernels' outputs in hot paths (the planner, kinematics). The array is not copied:
+        the Quaternion holds a read-only view, so the caller must not modify ``arr`` later.
+        """
         obj = object.__new__(cls)
-        obj._q = arr
+        obj._q = arr.view()
         obj._q.flags.writeable = False
         obj._unit = unit
         return obj

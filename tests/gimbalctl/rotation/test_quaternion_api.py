@@ -73,6 +73,12 @@ def test_immutable_and_copies() -> None:
     out = q.as_xyzw()
     out[0] = 9.0
     assert q.as_xyzw()[0] == 0.0
+    with pytest.raises(ValueError, match="read-only"):
+        q._q[0] = 1.0
+    # the trusted fast path leaves the caller's array writeable
+    buf = np.array([[0.0, 0.0, 0.0, 1.0]])
+    Quaternion._wrap(buf)
+    buf[0, 0] = 0.0
 
 
 def test_repr_round_trips() -> None:
