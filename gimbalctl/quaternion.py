@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Iterator
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -255,6 +255,27 @@ class Quaternion:
         """Rotation matrix (3, 3) or (N, 3, 3)."""
         return qk.to_matrix(self._u())
 
+    @overload
+    def as_euler(
+        self,
+        seq: str,
+        degrees: bool = ...,
+        *,
+        return_degenerate: Literal[False] = ...,
+        lock_tol: float = ...,
+        warn: bool = ...,
+    ) -> FloatArray: ...
+    @overload
+    def as_euler(
+        self,
+        seq: str,
+        degrees: bool = ...,
+        *,
+        return_degenerate: Literal[True],
+        lock_tol: float = ...,
+        warn: bool = ...,
+    ) -> tuple[FloatArray, bool | NDArray[np.bool_]]: ...
+
     def as_euler(
         self,
         seq: str,
@@ -263,7 +284,7 @@ class Quaternion:
         return_degenerate: bool = False,
         lock_tol: float = LOCK_TOL,
         warn: bool = False,
-    ) -> Any:
+    ) -> FloatArray | tuple[FloatArray, bool | NDArray[np.bool_]]:
         """Euler angles (3,) or (N, 3) in sequence ``seq`` (rad, or deg if ``degrees``).
 
         The angles always rebuild this rotation to ~1e-15 rad, also at and near gimbal lock.
@@ -298,7 +319,7 @@ class Quaternion:
             return angles, (bool(degenerate) if degenerate.ndim == 0 else degenerate)
         return angles
 
-    def as_axis_angle(self) -> tuple[FloatArray, Any]:
+    def as_axis_angle(self) -> tuple[FloatArray, float | FloatArray]:
         """(unit axis (3,) or (N, 3), angle in [0, π] rad); axis (1, 0, 0) for the identity."""
         axis, angle = qk.to_axis_angle(self._u())
         return axis, (float(angle) if angle.ndim == 0 else angle)
@@ -342,7 +363,7 @@ class Quaternion:
         n2 = np.einsum("...i,...i->...", self._q, self._q)
         return Quaternion._wrap(qk.conjugate(self._q) / n2[..., None], False)
 
-    def norm(self) -> Any:
+    def norm(self) -> float | FloatArray:
         """|q| (float or (N,) array); 1 to rounding unless built with ``normalize=False``."""
         n = qk.norm(self._q)
         return float(n) if n.ndim == 0 else n
@@ -355,7 +376,7 @@ class Quaternion:
         """±q with w >= 0 (same rotation)."""
         return Quaternion._wrap(np.where(self._q[..., 3:4] < 0.0, -self._q, self._q), self._unit)
 
-    def dot(self, other: Quaternion) -> Any:
+    def dot(self, other: Quaternion) -> float | FloatArray:
         """4-D dot product (signed; float or (N,) array)."""
         a, b = self._pair(other, "dot")
         d = np.einsum("...i,...i->...", a, b)
@@ -372,13 +393,13 @@ class Quaternion:
             )
         return qk.rotate(q, arr)
 
-    def angle_to(self, other: Quaternion) -> Any:
+    def angle_to(self, other: Quaternion) -> float | FloatArray:
         """Rotation angle (rad, [0, π]) between the two orientations, the same for ±q."""
         self._pair(other, "angle_to")
         a = qk.angle_between(self._u(), other._u())
         return float(a) if a.ndim == 0 else a
 
-    def isclose(self, other: Quaternion, atol: float = 1e-12) -> Any:
+    def isclose(self, other: Quaternion, atol: float = 1e-12) -> bool | NDArray[np.bool_]:
         """True where the two rotations differ by at most ``atol`` rad (q and −q alike)."""
         a = np.asarray(self.angle_to(other))
         res = a <= atol
