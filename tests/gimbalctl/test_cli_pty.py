@@ -19,6 +19,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 SIM = str(ROOT / "config" / "sim.toml")
+# The host side of the e2e runs with the SDK's default 16 ms latency budget (a 34 ms reply
+# timeout) instead of the 1 ms of a tuned USB adapter: the simulator is a Python process on a
+# loaded 2-core machine, and its scheduling jitter, not the wire, sets how late a reply is.
+HOST = ROOT / "config" / "sim.toml"
 PRESENT_POSITION, MOVING = 132, 122  # XM430-W350 control table (e-Manual)
 
 pytestmark = [
@@ -61,9 +65,17 @@ def pty_sim():
             proc.wait(5)
 
 
-def cli(device, *argv, timeout=60.0):
+@pytest.fixture(scope="module")
+def host_config(tmp_path_factory):
+    path = tmp_path_factory.mktemp("e2e") / "host.toml"
+    path.write_text(HOST.read_text().replace("latency_timer_ms = 1 ", "latency_timer_ms = 16 "))
+    assert "latency_timer_ms = 16" in path.read_text()
+    return str(path)
+
+
+def cli(config, device, *argv, timeout=60.0):
     return subprocess.run(
-        [sys.executable, "-m", "gimbalctl", "--config", SIM, "--port", device, *argv],
+        [sys.executable, "-m", "gimbalctl", "--config", config, "--port", device, *argv],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -87,25 +99,25 @@ def read_with_stock_sdk(device, address):
         port.closePort()
 
 
-def test_move_then_status_over_a_pty(pty_sim):
-    moved = cli(pty_sim, "move", "--ypr", "30,20,10")
+def test_move_then_status_over_a_pty(pty_sim, host_config):
+    moved = cli(host_config, pty_sim, "move", "--ypr", "30,20,10")
     assert moved.returncode == 0, moved.stderr
     expected = [round(2048 + math.radians(a) * 4096 / (2 * math.pi)) for a in (30, 20, 10)]
     assert read_with_stock_sdk(pty_sim, PRESENT_POSITION) == expected
-    status = cli(pty_sim, "--json", "status")
+    status = cli(host_config, pty_sim, "--json", "status")
     assert status.returncode == 0, status.stderr
     joints = json.loads(status.stdout)["status"]["joints_deg"]
     assert joints == pytest.approx({"yaw": 30.0, "pitch": 20.0, "roll": 10.0}, abs=360 / 4096)
 
 
-def test_sigint_stops_the_servos_exits_130_and_releases_the_port(pty_sim):
+def test_sigint_stops_the_servos_exits_130_and_releases_the_port(pty_sim, host_config):
     run = subprocess.Popen(
         [
             sys.executable,
             "-m",
             "gimbalctl",
             "--config",
-            SIM,
+            host_config,
             "--port",
             pty_sim,
             "run",
@@ -130,5 +142,5 @@ def test_sigint_stops_the_servos_exits_130_and_releases_the_port(pty_sim):
     held = read_with_stock_sdk(pty_sim, PRESENT_POSITION)
     assert not any(read_with_stock_sdk(pty_sim, MOVING))
     assert read_with_stock_sdk(pty_sim, PRESENT_POSITION) == held
-    again = cli(pty_sim, "--json", "status", timeout=30.0)  # the port is free at once
+    again = cli(host_config, pty_sim, "--json", "status", timeout=30.0)  # the port is free at once
     assert again.returncode == 0, again.stderr
