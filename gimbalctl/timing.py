@@ -93,7 +93,7 @@ def time_optimal(
     # velocity limits at the left grid point (the right one is the next interval's left)
     absp = np.abs(p0)
     nz = absp > 0
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):
         vel = np.where(nz, (v / np.where(nz, absp, 1.0)) ** 2, np.inf).min(axis=1)
     static = np.minimum(static, vel)
     # degenerate strips (α = 0): |β| x <= 2Δs a

@@ -1,0 +1,52 @@
+"""Shared fixtures of the kinematics/planner tests: the default gimbal and small helpers."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gimbalctl import GimbalGeometry, Quaternion
+
+CONFIG = Path(__file__).resolve().parents[3] / "config" / "gimbal.toml"
+SEQUENCES = [a + b + c for a in "xyz" for b in "xyz" for c in "xyz" if a != b and b != c]
+SEQUENCES = SEQUENCES + [s.upper() for s in SEQUENCES]
+
+
+@pytest.fixture(scope="session")
+def config_tables() -> dict:
+    with CONFIG.open("rb") as f:
+        return tomllib.load(f)
+
+
+@pytest.fixture(scope="session")
+def geom(config_tables: dict) -> GimbalGeometry:
+    """The default gimbal of config/gimbal.toml (ZYX, 180 deg/s, 720 deg/s², pitch ±100)."""
+    return GimbalGeometry.from_config(
+        config_tables["gimbal"], config_tables["joint"], source=str(CONFIG)
+    )
+
+
+def ypr(yaw: float, pitch: float, roll: float) -> Quaternion:
+    """Intrinsic ZYX orientation from degrees."""
+    return Quaternion.from_euler("ZYX", [yaw, pitch, roll], degrees=True)
+
+
+def free_geometry(seq: str = "ZYX") -> GimbalGeometry:
+    """A gimbal whose three joints all turn without limit (1, 2, 3 rad/s; 4 rad/s²)."""
+    return GimbalGeometry.from_values(
+        seq, max_speeds=[1.0, 2.0, 3.0], max_accels=[4.0, 4.0, 4.0], continuous=[True] * 3
+    )
+
+
+def angle_between(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Rotation angle (rad) between quaternions (..., 4) xyzw, by SciPy (the oracle)."""
+    from scipy.spatial.transform import Rotation
+
+    return (Rotation.from_quat(p).inv() * Rotation.from_quat(q)).magnitude()
+
+
+DEG = math.pi / 180.0
