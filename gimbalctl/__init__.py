@@ -3,11 +3,16 @@
 Conventions (see each module's docstring): quaternions are (x, y, z, w), scalar last; the
 product is Hamilton's, ``p * q`` applies q first; Euler sequences are SciPy's strings
 (upper case intrinsic); radians and seconds inside, degrees only at the edges.
+
+Only the error tree is imported eagerly; every other public name is imported on first use
+(PEP 562), so ``gimbalctl --help`` does not pay for numpy, the planner or dynamixel-sdk.
 """
 
 from __future__ import annotations
 
-from gimbalctl.config import GimbalConfig, load_config
+import importlib
+from typing import TYPE_CHECKING
+
 from gimbalctl.errors import (
     BusError,
     BusTimeoutError,
@@ -25,33 +30,54 @@ from gimbalctl.errors import (
     ServoError,
     ServoStatusError,
 )
-from gimbalctl.geometry import GimbalGeometry, Joint
-from gimbalctl.kinematics import fk, ik
-from gimbalctl.lookat import look_at
-from gimbalctl.planner import Waypoint, plan
-from gimbalctl.quaternion import Quaternion
-from gimbalctl.slerp import slerp, slerp_chain
-from gimbalctl.trajectory import Trajectory
+
+if TYPE_CHECKING:
+    from gimbalctl.config import GimbalConfig, load_config
+    from gimbalctl.controller import MoveReport
+    from gimbalctl.geometry import GimbalGeometry, Joint
+    from gimbalctl.gimbal import Gimbal, GimbalStatus, open
+    from gimbalctl.kinematics import fk, ik
+    from gimbalctl.lookat import look_at
+    from gimbalctl.planner import Waypoint, plan
+    from gimbalctl.quaternion import Quaternion
+    from gimbalctl.slerp import slerp, slerp_chain
+    from gimbalctl.trajectory import Trajectory
 
 __version__ = "0.1.0"
 
 _LAZY = {
-    "open": "gimbalctl.gimbal",
+    "GimbalConfig": "gimbalctl.config",
+    "load_config": "gimbalctl.config",
+    "MoveReport": "gimbalctl.controller",
+    "GimbalGeometry": "gimbalctl.geometry",
+    "Joint": "gimbalctl.geometry",
     "Gimbal": "gimbalctl.gimbal",
     "GimbalStatus": "gimbalctl.gimbal",
-    "MoveReport": "gimbalctl.controller",
+    "open": "gimbalctl.gimbal",
+    "fk": "gimbalctl.kinematics",
+    "ik": "gimbalctl.kinematics",
+    "look_at": "gimbalctl.lookat",
+    "Waypoint": "gimbalctl.planner",
+    "plan": "gimbalctl.planner",
+    "Quaternion": "gimbalctl.quaternion",
+    "slerp": "gimbalctl.slerp",
+    "slerp_chain": "gimbalctl.slerp",
+    "Trajectory": "gimbalctl.trajectory",
 }
 
 
 def __getattr__(name: str) -> object:
-    """``open``, ``Gimbal``, ... import the driver (dynamixel-sdk, pyserial) on first use only."""
-    if name in _LAZY:
-        import importlib
+    """Import a public name's module on first use."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'gimbalctl' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
 
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'gimbalctl' has no attribute {name!r}")
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
 
 
 __all__ = [

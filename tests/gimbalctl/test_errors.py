@@ -42,3 +42,10 @@ def test_servo_scoped_errors_name_the_servo(cls):
     err = cls("no status packet", servo_id=7)
     assert str(err) == "servo ID 7: no status packet"
     assert err.servo_id == 7
+
+
+def test_every_public_name_resolves():
+    for name in gimbalctl.__all__:
+        assert getattr(gimbalctl, name) is not None, name
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        gimbalctl.nope  # noqa: B018
