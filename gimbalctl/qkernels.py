@@ -395,13 +395,27 @@ def _slerp_block(out: FloatArray, q0: FloatArray, q1: FloatArray, t: FloatArray)
 
 
 def _slerp_pair(q0: FloatArray, q1: FloatArray, t: FloatArray) -> FloatArray:
-    """One arc, many t: (N, 2) [cos, sin] @ (2, 4) [q0; q⊥], one BLAS call for the output."""
+    """One arc, many t."""
     q1, perp, phi = _arc(q0, q1)
     if float(phi) < NLERP_ANGLE:
         return _nlerp(q0, q1, t)
-    cs = np.empty((*t.shape, 2))
-    _cos_sin(t * float(phi), cs)
-    return cs @ np.stack([q0, perp])
+    out = np.empty((*t.shape, 4))
+    _arc_samples(out.reshape(-1, 4), t.reshape(-1), float(phi), np.stack([q0, perp]))
+    return out
+
+
+def _arc_samples(out: FloatArray, u: FloatArray, phi: float, basis: FloatArray) -> None:
+    """out[i] = cos(u[i]·φ)·basis[0] + sin(u[i]·φ)·basis[1] for u (n,), out (n, 4).
+
+    Per block, a (CHUNK, 2) @ (2, 4) matmul: small enough that BLAS stays on one thread (one
+    big call is multi-threaded and stalls badly on a loaded machine).
+    """
+    cs = np.empty((min(CHUNK, u.shape[0]), 2))
+    for start in range(0, u.shape[0], CHUNK):
+        ub = u[start : start + CHUNK]
+        c = cs[: ub.shape[0]]
+        _cos_sin(ub * phi, c)
+        np.matmul(c, basis, out=out[start : start + CHUNK])
 
 
 def unflip(q: ArrayLike) -> FloatArray:
@@ -456,10 +470,8 @@ def slerp_chain(waypoints: ArrayLike, t: ArrayLike, times: ArrayLike) -> FloatAr
             u = (ts[a:b] - knots[i]) * inv_dt[i]
             if phi[i] < NLERP_ANGLE:
                 out[a:b] = _nlerp(q0[i], q1[i], u)
-                continue
-            cs = np.empty((b - a, 2))
-            _cos_sin(u * phi[i], cs)
-            np.matmul(cs, np.stack([q0[i], perp[i]]), out=out[a:b])
+            else:
+                _arc_samples(out[a:b], u, float(phi[i]), np.stack([q0[i], perp[i]]))
     else:
         seg = np.clip(np.searchsorted(knots, ts, side="right") - 1, 0, segs - 1)
         u = (ts - knots[seg]) * inv_dt[seg]
