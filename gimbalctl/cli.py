@@ -1,7 +1,8 @@
 """The ``gimbalctl`` command line: parse, call the API, print. Degrees at this edge only.
 
 Exit codes: 0 ok, 2 usage or config error, 3 refused plan (limits), 4 bus or servo fault,
-130 interrupted (the servos were stopped first).
+130 interrupted by Ctrl-C, 143 terminated by SIGTERM (in both cases the servos were braked
+and stopped first).
 
 Heavy modules (the SDK, the simulator, rich, matplotlib) are imported inside the commands
 that need them, so ``gimbalctl --help`` costs little more than importing numpy.
@@ -11,11 +12,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any
 
-from gimbalctl.errors import BusError, ConfigError, GimbalError, InputError, PlanError, ServoError
+from gimbalctl.errors import (
+    BusError,
+    ConfigError,
+    GimbalError,
+    InputError,
+    PlanError,
+    ServoError,
+    Terminated,
+    UsageError,
+)
 
 if TYPE_CHECKING:
     from gimbalctl.clock import Clock
@@ -23,15 +36,12 @@ if TYPE_CHECKING:
 
 __all__ = ["main"]
 
-EXIT_OK, EXIT_USAGE, EXIT_REFUSED, EXIT_FAULT, EXIT_INTERRUPTED = 0, 2, 3, 4, 130
+EXIT_OK, EXIT_USAGE, EXIT_REFUSED, EXIT_FAULT = 0, 2, 3, 4
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143  # 128 + SIGINT, 128 + SIGTERM
 
 # Flags whose value may start with '-' (negative degrees): "--ypr -10,5,0" is read as
 # "--ypr=-10,5,0" instead of argparse taking "-10,5,0" for an option.
 _VALUE_FLAGS = ("--ypr", "--quat", "--quat-wxyz", "--axis-angle", "--look-at")
-
-
-class UsageError(GimbalError):
-    """A command-line argument is malformed (exit code 2)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -78,7 +88,7 @@ def _build_parser() -> _Parser:
         prog="gimbalctl",
         description="Move a Dynamixel camera gimbal (or its built-in simulator).",
         epilog="exit codes: 0 ok, 2 usage/config error, 3 plan refused (limits), "
-        "4 bus or servo fault, 130 interrupted (servos stopped first)",
+        "4 bus or servo fault, 130 Ctrl-C, 143 SIGTERM (servos stopped first)",
     )
     parser.add_argument("--config", help="gimbal TOML file (default: the built-in simulator)")
     parser.add_argument("--port", help="override the port: /dev/ttyUSB0, socket://127.0.0.1:P, sim")
@@ -128,6 +138,24 @@ def _normalise_argv(argv: Sequence[str]) -> list[str]:
     return out
 
 
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """While a command runs in the main thread, SIGTERM raises :class:`Terminated` (a
+    KeyboardInterrupt), so the move brakes and the port is released as on Ctrl-C."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminate(signum: int, frame: object) -> None:
+        raise Terminated()
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _exit_code(exc: BaseException) -> int:
     if isinstance(exc, UsageError | ConfigError | InputError):
         return EXIT_USAGE
@@ -160,7 +188,11 @@ def main(argv: Sequence[str] | None = None, *, clock: Clock | None = None) -> in
 
     handler: Callable[[argparse.Namespace], Any] = getattr(commands, f"cmd_{args.command}")
     try:
-        result = handler(args)
+        with _sigterm_as_interrupt():
+            result = handler(args)
+    except Terminated:
+        print("terminated: servos stopped", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print("interrupted: servos stopped", file=sys.stderr)
         return EXIT_INTERRUPTED

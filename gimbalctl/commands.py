@@ -17,8 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from gimbalctl.cli import UsageError, open_gimbal, target_from_args
+from gimbalctl.cli import open_gimbal, target_from_args
 from gimbalctl.controller import MoveReport
+from gimbalctl.errors import UsageError
 from gimbalctl.gimbal import Gimbal
 from gimbalctl.planner import Waypoint
 from gimbalctl.waypoints import load_waypoints, orientation_from_spec

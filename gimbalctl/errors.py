@@ -8,6 +8,7 @@ config, the waypoint and joint that breaks a limit, the servo ID that did not an
 
     GimbalError
     ├── InputError (ValueError)         bad orientation, array shape, NaN, unknown Euler sequence
+    ├── UsageError                      a malformed command-line argument (CLI exit code 2)
     ├── ConfigError (ValueError)        bad config or waypoint file: .path, .key
     ├── PlanError (ValueError)          a plan that cannot be built or timed
     │   └── LimitError                  a joint limit (angle, speed, acceleration) would be broken:
@@ -22,6 +23,8 @@ config, the waypoint and joint that breaks a limit, the servo ID that did not an
         └── ModelMismatchError          the model number is not the configured one
 
 Warnings (not errors): :class:`NonUnitQuaternionWarning`, :class:`DegenerateEulerWarning`.
+:class:`Terminated` is a ``KeyboardInterrupt`` the CLI raises on SIGTERM, so that a
+terminated move brakes and stops exactly as on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -42,6 +45,8 @@ __all__ = [
     "ServoAlarmError",
     "ServoError",
     "ServoStatusError",
+    "Terminated",
+    "UsageError",
 ]
 
 
@@ -51,6 +56,10 @@ class GimbalError(Exception):
 
 class InputError(GimbalError, ValueError):
     """A value handed to the API is not what was expected (shape, NaN, zero norm, sequence)."""
+
+
+class UsageError(GimbalError):
+    """A command-line argument is malformed (CLI exit code 2)."""
 
 
 class ConfigError(GimbalError, ValueError):
@@ -163,3 +172,7 @@ class NonUnitQuaternionWarning(UserWarning):
 
 class DegenerateEulerWarning(UserWarning):
     """Euler angles were taken at or near gimbal lock; the split of the free angle is a policy."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived: handled like Ctrl-C (brake, stop, release the port)."""

@@ -11,7 +11,7 @@ def test_every_public_error_derives_from_gimbal_error():
     exceptions = [c for c in classes if issubclass(c, BaseException)]
     assert len(exceptions) >= 12
     for cls in exceptions:
-        if issubclass(cls, Warning):
+        if issubclass(cls, Warning | KeyboardInterrupt):  # warnings; SIGTERM-as-Ctrl-C
             continue
         assert issubclass(cls, gimbalctl.GimbalError), cls
 
