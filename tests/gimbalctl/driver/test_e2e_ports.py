@@ -54,7 +54,8 @@ def test_connect_stream_and_read_back_over_a_separate_process(served):
     dxl = DynamixelBus(
         served,
         [(i, XM, 1024, 3072) for i in (1, 2, 3)],
-        latency_ms=1,
+        # 16 ms, not 1: a loaded CI machine may not schedule the server within a 4 ms timeout.
+        latency_ms=16,
         return_delay_us=0,
         watchdog_ms=100,
     )
