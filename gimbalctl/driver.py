@@ -351,6 +351,7 @@ class DynamixelBus:
         self.fast_sync_read_option = fast_sync_read
         self._sim_config = sim_config
         self._port: Any = None if isinstance(port, str) else port
+        self._port_given = self._port is not None
         self._clock = clock
         self._ph = PacketHandler(self.protocol)
         self._lock = threading.RLock()
@@ -392,6 +393,8 @@ class DynamixelBus:
 
         if self._saved_latency is None:
             self._saved_latency = _sdk_port_handler.LATENCY_TIMER
+        if self._port is None and self._port_given:
+            raise BusError(f"port {self.port_name!r} was closed; make a new DynamixelBus")
         if self._port is None:
             self._port = open_port(
                 self.port_name,
@@ -510,8 +513,8 @@ class DynamixelBus:
         for v, lo, hi, sid in zip(values, self._lo, self._hi, self.ids, strict=True):
             if not lo <= v <= hi:
                 raise LimitError(f"goal tick {v!r} for servo ID {sid} outside [{lo}, {hi}]")
-        pkt = self._goal_writer.build(values)
         with self._lock:
+            pkt = self._goal_writer.build(values)
             port = self._require_port()
             if self._armed and port.getCurrentTime() - self._last_tx_ms > self._rearm_ms:
                 self._arm_watchdog()
@@ -1156,8 +1159,11 @@ class DynamixelBus:
         if not changes:
             return []
         self.write(sid, "torque_enable", 0, alert_ok=True)
-        # Operating Mode first: changing it resets other items (reference §3.1).
-        order = sorted(changes, key=lambda k: k != "operating_mode")
+        # Operating Mode first: changing it resets other items (reference §3.1). Of the two
+        # limits, the one that keeps min <= max at every step goes first.
+        raise_range = changes.get("min_position_limit", -1) > current.get("max_position_limit", 0)
+        rank = {"operating_mode": 0, "max_position_limit": 1 if raise_range else 2}
+        order = sorted(changes, key=lambda k: rank.get(k, 2 if raise_range else 1))
         for item in order:
             self.write(sid, item, changes[item], alert_ok=True)
         return [f"{item} {current[item]} -> {changes[item]}" for item in order]

@@ -424,3 +424,26 @@ def test_latency_timer_is_set_while_open_and_restored_on_close(make_bus):
     assert port_handler.LATENCY_TIMER == 3
     dxl.close()
     assert before == port_handler.LATENCY_TIMER
+
+
+def test_limits_move_up_past_the_old_range_in_a_safe_order(sim, make_bus):
+    servo = sim.servo(1)
+    servo.poke(52, 4, 0)  # Min Position Limit
+    servo.poke(48, 4, 1000)  # Max Position Limit, below the new minimum
+    sim.recorder.clear()
+    make_bus([(1, XM, 2000, 3000)]).connect()
+    order = [struct.unpack_from("<H", r.params)[0] for r in sim.recorder.instructions_with(WRITE)]
+    assert order.index(48) < order.index(52)  # max raised first, so min <= max throughout
+    assert (servo.item_value("Min Position Limit"), servo.item_value("Max Position Limit")) == (
+        2000,
+        3000,
+    )
+
+
+def test_a_closed_bus_cannot_be_reopened_on_its_old_port_object(make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    dxl.close()
+    dxl.close()  # twice is fine
+    with pytest.raises(BusError, match="was closed"):
+        dxl.connect()
