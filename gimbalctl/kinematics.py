@@ -347,11 +347,78 @@ def ik_path(
     """IK along a sequence (N, 4) xyzw, each row nearest the row before (row 0 nearest
     ``start`` (3,) rad). ``restarts`` maps a row index to the joints (3,) that row continues
     from instead (several runs solved in one call). Array kernel: no validation. Raises
-    LimitError naming the row."""
+    LimitError naming the orientation.
+
+    Vectorised: each run follows the branch chosen at its first row, unwrapped; every row is
+    then verified to be what the row-by-row rule would choose (admissible, not at the lock,
+    nearer than the other branch). From the first row that is not, the run is solved row by
+    row (:func:`_ik_loop`), so the result is exactly the sequential rule's.
+    """
     q = np.asarray(quaternions, dtype=np.float64)
     n = q.shape[0]
-    restart = {} if restarts is None else {r: [float(v) for v in p] for r, p in restarts.items()}
     ang, other, locked, sigma = _decompose(geom, q)
+    starts = {0: np.asarray(start, dtype=np.float64)}
+    if restarts:
+        starts.update({int(r): np.asarray(p, dtype=np.float64) for r, p in restarts.items()})
+    firsts = np.array(sorted(starts))
+    prev0 = np.stack([starts[int(f)] for f in firsts])
+    run = np.searchsorted(firsts, np.arange(n), side="right") - 1
+    lower, upper = geom.lower, geom.upper
+    weight = 1.0 / geom.max_speeds**2
+
+    # branch and turns at each run's first row, by the full rule
+    ca, oka = _nearest_turn(ang[firsts], prev0, lower, upper)
+    cb, okb = _nearest_turn(other[firsts], prev0, lower, upper)
+    cost_a = np.where(oka.all(axis=1), (((ca - prev0) ** 2) * weight).sum(axis=1), np.inf)
+    cost_b = np.where(okb.all(axis=1), (((cb - prev0) ** 2) * weight).sum(axis=1), np.inf)
+    use_b_run = cost_b < cost_a
+    first_sol = np.where(use_b_run[:, None], cb, ca)
+    use_b = use_b_run[run]
+    raw = np.where(use_b[:, None], other, ang)
+    alt = np.where(use_b[:, None], ang, other)
+    step = np.zeros_like(raw)
+    step[1:] = raw[1:] - raw[:-1]
+    step -= _TWO_PI * np.round(step / _TWO_PI)
+    step[firsts] = 0.0
+    cum = np.cumsum(step, axis=0)
+    track = first_sol[run] + cum - cum[firsts][run]
+    track = raw + _TWO_PI * np.round((track - raw) / _TWO_PI)  # exact turns, no drift
+
+    # verify the row-by-row rule
+    prev = np.empty_like(track)
+    prev[1:] = track[:-1]
+    prev[firsts] = prev0
+    stay = ((track - prev) ** 2 * weight).sum(axis=1)
+    cand, ok = _nearest_turn(alt, prev, lower, upper)
+    switch = np.where(ok.all(axis=1), (((cand - prev) ** 2) * weight).sum(axis=1), np.inf)
+    inside = ((track >= lower - ANGLE_TOL) & (track <= upper + ANGLE_TOL)).all(axis=1)
+    good = inside & ~locked & (stay < switch)
+    good[firsts] = np.isfinite(np.minimum(cost_a, cost_b)) & ~locked[firsts]
+    if good.all():
+        return track
+    out = track
+    ends = np.append(firsts[1:], n)
+    for f, e in zip(firsts.tolist(), ends.tolist(), strict=True):
+        bad = np.flatnonzero(~good[f:e])
+        if bad.size == 0:
+            continue
+        r = f + int(bad[0])
+        p = prev0[np.searchsorted(firsts, f)] if r == f else out[r - 1]
+        out[r:e] = _ik_loop(geom, q[r:e], ang[r:e], other[r:e], locked[r:e], sigma[r:e], p)
+    return out
+
+
+def _ik_loop(
+    geom: GimbalGeometry,
+    q: FloatArray,
+    ang: FloatArray,
+    other: FloatArray,
+    locked: NDArray[np.bool_],
+    sigma: FloatArray,
+    start: FloatArray,
+) -> FloatArray:
+    """The row-by-row rule of :func:`ik_path`: each row nearest the one before."""
+    n = q.shape[0]
     lower = geom.lower.tolist()
     upper = geom.upper.tolist()
     w = (1.0 / geom.max_speeds**2).tolist()
@@ -363,12 +430,10 @@ def ik_path(
     tp = _TWO_PI
     tol = ANGLE_TOL
     for r in range(n):
-        if r in restart:
-            prev = restart[r]
         if lock_l[r]:
             sol = _locked_one(geom, ang[r], float(sigma[r]), np.array(prev))
             if sol is None:
-                raise _limit_error(geom, q[r], np.array(prev), f"path sample {r}: ")
+                raise _limit_error(geom, q[r], np.array(prev), "along the path: ")
             prev = sol.tolist()
             out[r] = sol
             continue
@@ -397,7 +462,7 @@ def ik_path(
                 best_cost = cost
                 best = cand
         if best is None:
-            raise _limit_error(geom, q[r], np.array(prev), f"path sample {r}: ")
+            raise _limit_error(geom, q[r], np.array(prev), "along the path: ")
         out[r] = best
         prev = best
     return out

@@ -116,43 +116,49 @@ def time_optimal(
     if max_x is not None:
         static = np.minimum(static, np.asarray(max_x, dtype=np.float64)[:-1])
 
-    # backward pass: K_i = min(static_i, (K_{i+1} + hw_k) / slope_k for slope_k > 0)
-    slope_l = slope.tolist()
-    hw_l = np.where(moving, half_width, 0.0).tolist()
-    mov_l = moving.tolist()
-    static_l = static.tolist()
+    # backward pass: K_i = min(static_i, (K_{i+1} + hw_k) / slope_k for slope_k > 0), written
+    # as min(static_i, a_k K_{i+1} + b_k) with a = 1/slope, b = hw/slope (a = 0, b = inf
+    # for strips that do not bound it); then the forward pass
+    # x_{i+1} = min(K_{i+1}, hw_k + slope_k x_i) over the moving strips.
+    static = np.minimum(static, 1e300)  # finite, so that 0 * K stays 0 below
+    rising = moving & (slope > 0)
+    safe = np.where(rising, slope, 1.0)
+    a_b = np.where(rising, 1.0 / safe, 0.0)
+    b_b = np.where(rising, half_width / safe, np.inf)
+    rows_b = np.column_stack([static, a_b, b_b]).tolist()
     big = [0.0] * m
     k_next = 0.0
-    big[m - 1] = 0.0
     for i in range(m - 2, -1, -1):
-        bound = static_l[i]
-        sl = slope_l[i]
-        hw = hw_l[i]
-        mv = mov_l[i]
-        for j in range(n_strips):
-            if mv[j] and sl[j] > 0.0:
-                cand = (k_next + hw[j]) / sl[j]
-                if cand < bound:
-                    bound = cand
-        k_next = bound
-        big[i] = bound
-    # forward pass: x_{i+1} = min(K_{i+1}, min_j hw_j + slope_j x_i)
+        st, a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5 = rows_b[i]
+        k_next = min(
+            st,
+            a0 * k_next + b0,
+            a1 * k_next + b1,
+            a2 * k_next + b2,
+            a3 * k_next + b3,
+            a4 * k_next + b4,
+            a5 * k_next + b5,
+        )
+        big[i] = k_next
+    c_f = np.where(moving, slope, 0.0)
+    d_f = np.where(moving, half_width, np.inf)
+    rows_f = np.column_stack([c_f, d_f]).tolist()
     x = [0.0] * m
     xi = 0.0
     for i in range(m - 1):
-        nxt = big[i + 1]
-        sl = slope_l[i]
-        hw = hw_l[i]
-        mv = mov_l[i]
-        for j in range(n_strips):
-            if mv[j]:
-                cand = hw[j] + sl[j] * xi
-                if cand < nxt:
-                    nxt = cand
-        if nxt < 0.0:
-            nxt = 0.0
-        x[i + 1] = nxt
-        xi = nxt
+        c0, c1, c2, c3, c4, c5, d0, d1, d2, d3, d4, d5 = rows_f[i]
+        xi = min(
+            big[i + 1],
+            d0 + c0 * xi,
+            d1 + c1 * xi,
+            d2 + c2 * xi,
+            d3 + c3 * xi,
+            d4 + c4 * xi,
+            d5 + c5 * xi,
+        )
+        if xi < 0.0:
+            xi = 0.0
+        x[i + 1] = xi
     out = np.array(x)
     if not np.all(np.isfinite(out)):
         raise PlanError("time-optimal scaling failed: a joint has no speed limit along the path")
