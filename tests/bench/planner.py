@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 import gimbalctl as g  # noqa: E402
 from gimbalctl import qkernels as qk  # noqa: E402
 from gimbalctl.kinematics import _select, path_derivatives  # noqa: E402
-from gimbalctl.planner import _slerp_path  # noqa: E402
+from gimbalctl.planner import _Path, _slerp_path  # noqa: E402
 from gimbalctl.timing import grid_times, time_optimal  # noqa: E402
 
 RATE = 200.0
@@ -82,10 +82,10 @@ class ExactPath:
     """Our geometric path (great arc + continuous IK) as a toppra path: exact values and
     analytic derivatives at any s."""
 
-    def __init__(self, geom: g.GimbalGeometry, path) -> None:  # noqa: ANN001
+    def __init__(self, geom: g.GimbalGeometry, path: _Path) -> None:
         self.geom, self.p = geom, path
 
-    def __call__(self, ss, order: int = 0):  # noqa: ANN001, ANN204
+    def __call__(self, ss, order: int = 0):
         ss = np.atleast_1d(np.asarray(ss, dtype=float))
         p = self.p
         i = np.clip(np.searchsorted(p.s, ss, side="right") - 1, 0, len(p.s) - 2)
@@ -107,24 +107,24 @@ class ExactPath:
         return 3
 
     @property
-    def path_interval(self):  # noqa: ANN201
+    def path_interval(self):
         return np.array([0.0, 1.0])
 
     @property
-    def waypoints(self):  # noqa: ANN201
+    def waypoints(self):
         return None
 
-    def eval(self, ss):  # noqa: ANN001, ANN201
+    def eval(self, ss):
         return self(ss, 0)
 
-    def evald(self, ss):  # noqa: ANN001, ANN201
+    def evald(self, ss):
         return self(ss, 1)
 
-    def evaldd(self, ss):  # noqa: ANN001, ANN201
+    def evaldd(self, ss):
         return self(ss, 2)
 
 
-def toppra_duration(geom: g.GimbalGeometry, path, gridpoints: np.ndarray) -> float:  # noqa: ANN001
+def toppra_duration(geom: g.GimbalGeometry, path: _Path, gridpoints: np.ndarray) -> float:
     import toppra as ta
     import toppra.algorithm as algo
     import toppra.constraint as constraint
