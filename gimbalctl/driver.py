@@ -357,7 +357,7 @@ class DynamixelBus:
         self._lock = threading.RLock()
         self.stats = BusStats()
         self.report: ConnectReport | None = None
-        self.fast = False
+        self.fast = self.protocol == 2.0 and fast_sync_read is True  # None: decided at connect
         self._connected = False
         self._armed = False
         self._last_tx_ms = 0.0

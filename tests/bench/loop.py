@@ -14,7 +14,9 @@ in-process port, whose virtual clock makes bus time free, so what is timed is ho
   on a virtual clock, ``Gimbal.plan`` done beforehand), per trajectory sample: pacing, Sync Write,
   Fast Sync Read, tracking error, 5 Hz health reads, and the final settle reads.
 
-Prints cycles/s per loop and the ratios, medians over interleaved rounds.
+Prints cycles/s per loop and the ratios, medians over interleaved rounds. Then the same bare
+SDK cycle and our write_goals + read_positions on a canned port (fixed replies, no simulator),
+which isolates each side's own host CPU per cycle.
 Goal (issue 5): ours >= 1.0x the bare loop.  Run: ``python tests/bench/loop.py [--cycles N]``.
 """
 
@@ -110,6 +112,93 @@ def our_loop(goals: np.ndarray, *, fast: bool) -> float:
     return elapsed
 
 
+class CannedPort:
+    """Answers (Fast) Sync Read of Present Position for IDs 1-3 with fixed replies at once."""
+
+    def __init__(self) -> None:
+        from gimbalctl import packets
+
+        self.is_open, self.is_using, self.port_name = True, False, "canned"
+        self.baudrate, self.tx_time_per_byte = 1_000_000, 0.01
+        self.packet_start_time = self.packet_timeout = 0.0
+        values = (2048, 2100, 1900)
+        self.plain = b"".join(
+            packets.instruction_packet(i, 0x55, b"\x00" + struct.pack("<i", v))
+            for i, v in zip(IDS, values, strict=True)
+        )
+        fast = bytearray(packets.HEADER + bytes((0xFE, 25, 0, 0x55)))
+        for i, v in zip(IDS, values, strict=True):
+            fast += bytes((0, i)) + struct.pack("<i", v)
+            crc = packets.crc16(fast)
+            fast += bytes((crc & 0xFF, crc >> 8))
+        self.fast, self.rx = bytes(fast), b""
+
+    def clearPort(self) -> None:
+        self.rx = b""
+
+    def writePort(self, packet) -> int:
+        packet = bytes(packet)
+        self.rx = {0x8A: self.fast, 0x82: self.plain}.get(packet[7], self.rx)
+        return len(packet)
+
+    def readPort(self, length: int) -> bytes:
+        out, self.rx = self.rx[:length], self.rx[length:]
+        return out
+
+    def getBytesAvailable(self) -> int:
+        return len(self.rx)
+
+    def getCurrentTime(self) -> float:
+        return time.monotonic() * 1000.0
+
+    def setPacketTimeout(self, packet_length: int) -> None:
+        self.setPacketTimeoutMillis(100.0)
+
+    def setPacketTimeoutMillis(self, msec: float) -> None:
+        self.packet_start_time, self.packet_timeout = self.getCurrentTime(), msec
+
+    def getTimeSinceStart(self) -> float:
+        return self.getCurrentTime() - self.packet_start_time
+
+    def isPacketTimeout(self) -> bool:
+        return self.getTimeSinceStart() > self.packet_timeout
+
+    def closePort(self) -> None:
+        self.is_open = False
+
+
+def canned_sdk(goals: np.ndarray) -> float:
+    port, ph = CannedPort(), PacketHandler(2.0)
+    writer, reader = GroupSyncWrite(port, ph, GOAL, 4), GroupSyncRead(port, ph, PRESENT, 4)
+    for sid in IDS:
+        writer.addParam(sid, [0, 0, 0, 0])
+        reader.addParam(sid)
+    rows = goals.tolist()
+    t0 = time.perf_counter()
+    for row in rows:
+        for k, sid in enumerate(IDS):
+            writer.changeParam(sid, list(struct.pack("<i", row[k])))
+        writer.txPacket()
+        if reader.txRxPacket() != 0:
+            raise RuntimeError("canned Sync Read failed")
+        for sid in IDS:
+            if reader.isAvailable(sid, PRESENT, 4):
+                reader.getData(sid, PRESENT, 4)
+    return time.perf_counter() - t0
+
+
+def canned_ours(goals: np.ndarray) -> float:
+    bus = DynamixelBus(
+        CannedPort(), [(i, "XM430-W350") for i in IDS], latency_ms=1, fast_sync_read=True
+    )
+    bus.open()  # no connect(): a canned port answers only the streaming read
+    t0 = time.perf_counter()
+    for k in range(len(goals)):
+        bus.write_goals(goals[k])
+        bus.read_positions()
+    return time.perf_counter() - t0
+
+
 def controller_loop(seconds_of_motion: float) -> tuple[float, int]:
     """(seconds, samples) of one ``Controller.run`` of a planned move on the simulator."""
     import gimbalctl
@@ -159,6 +248,15 @@ def main() -> None:
             f"  {name:44s} {1e6 * med / args.cycles:7.1f} us/cycle  {rate:8.0f} cycles/s  "
             f"ratio {base / med:4.2f}x"
         )
+
+    canned = {"bare SDK, canned port": canned_sdk, "ours, canned port": canned_ours}
+    ctimes = {
+        name: statistics.median(f(goals) for _ in range(args.rounds)) for name, f in canned.items()
+    }
+    cbase = ctimes["bare SDK, canned port"]
+    print("host CPU only (canned replies, no simulator):")
+    for name, med in ctimes.items():
+        print(f"  {name:44s} {1e6 * med / args.cycles:7.1f} us/cycle  ratio {cbase / med:4.2f}x")
 
 
 if __name__ == "__main__":
