@@ -138,8 +138,9 @@ def toppra_duration(geom: g.GimbalGeometry, path: _Path, gridpoints: np.ndarray)
             alim, discretization_scheme=constraint.DiscretizationType.Interpolation
         ),
     ]
-    inst = algo.TOPPRA(cons, ExactPath(geom, path), gridpoints=gridpoints,
-                       parametrizer="ParametrizeConstAccel")
+    inst = algo.TOPPRA(
+        cons, ExactPath(geom, path), gridpoints=gridpoints, parametrizer="ParametrizeConstAccel"
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         sd = inst.compute_parameterization(0, 0)[1]
@@ -163,28 +164,37 @@ def planning_time() -> None:
         gc.enable()
     med = statistics.median(times)
     print("1. planning time, 10-waypoint tour at 200 Hz (default gimbal)")
-    print(f"   tour duration {traj.duration:.3f} s, {len(traj)} samples; plan() median "
-          f"{med * 1e3:.1f} ms [{min(times) * 1e3:.1f}-{max(times) * 1e3:.1f}] over 9 rounds")
+    print(
+        f"   tour duration {traj.duration:.3f} s, {len(traj)} samples; plan() median "
+        f"{med * 1e3:.1f} ms [{min(times) * 1e3:.1f}-{max(times) * 1e3:.1f}] over 9 rounds"
+    )
     print(f"   ratio plan time / tour duration = {med / traj.duration * 100:.2f} %  (goal <= 1 %)")
 
 
 def compare(name: str, geom: g.GimbalGeometry, start: np.ndarray, q1: g.Quaternion) -> float:
     q0 = g.fk(geom, start).as_xyzw()
     path = _slerp_path(geom, q0, q1.as_xyzw(), start)
-    ours = float(grid_times(path.s, time_optimal(path.s, path.dq, path.ddq, geom.max_speeds,
-                                                 geom.max_accels))[-1])
+    ours = float(
+        grid_times(
+            path.s, time_optimal(path.s, path.dq, path.ddq, geom.max_speeds, geom.max_accels)
+        )[-1]
+    )
     planned = g.plan(geom, start, [q1], rate_hz=RATE).duration
     same = toppra_duration(geom, path, path.s)
     uniform = toppra_duration(geom, path, np.linspace(0.0, 1.0, 1000))
-    print(f"   {name:<28} {len(path.s):>6} {same:8.4f} {uniform:8.4f} {ours:8.4f} {planned:8.3f}"
-          f"   {ours / same:6.4f} {planned / same:6.4f} {planned / uniform:6.4f}")
+    print(
+        f"   {name:<28} {len(path.s):>6} {same:8.4f} {uniform:8.4f} {ours:8.4f} {planned:8.3f}"
+        f"   {ours / same:6.4f} {planned / same:6.4f} {planned / uniform:6.4f}"
+    )
     return planned / same
 
 
 def topp_comparison() -> None:
     print("\n2. planned duration against TOPP-RA (same path, same joint limits, no camera cap)")
-    print(f"   {'path':<28} {'grid':>6} {'TOPPRA':>8} {'uniform':>8} {'ours':>8} {'planned':>8}"
-          f"   {'ours/T':>6} {'plan/T':>6} {'plan/U':>6}")
+    print(
+        f"   {'path':<28} {'grid':>6} {'TOPPRA':>8} {'uniform':>8} {'ours':>8} {'planned':>8}"
+        f"   {'ours/T':>6} {'plan/T':>6} {'plan/U':>6}"
+    )
     geom = default_geometry()
     ratios = []
     joints = np.zeros(3)
