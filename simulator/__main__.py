@@ -12,6 +12,7 @@ import os
 import sys
 
 from simulator.bus import SimulatedBus
+from simulator.checksum import crc16
 from simulator.clock import WallClock
 from simulator.errors import SimulatorConfigError
 from simulator.server import Server, open_pty, tcp_listener
@@ -49,6 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.tcp is not None and not 0 <= args.tcp <= 65535:
         print(f"simulator: --tcp {args.tcp}: not a TCP port number", file=sys.stderr)
         return 2
+    crc16(bytes(8))  # build the CRC table now, not inside the first reply's deadline
     server = Server(bus)
     server.install_signal_handlers()
     if args.pty:

@@ -223,7 +223,7 @@ class SimulatedBus:
                     t_last, pkt.servo_id, pkt.instruction, pkt.params, pkt.ok))
             replies = self._handle(pkt, t_last)
             for servo, reply in replies:
-                t += servo.return_delay
+                t += servo.mem[servo._rdt_addr] * 2e-6  # Return Delay Time
                 if faults.active:
                     sent, extra = faults.on_reply(servo.id, reply)
                     t += extra
@@ -425,14 +425,23 @@ class SimulatedBus:
         body = params[head:]
         if length == 0 or len(body) % stride:
             return  # malformed: no servo can tell where its data is
-        inst = SYNC_WRITE
+        hearing = self._hearing
+        faults = self.faults
+        recorder = self.recorder if self.recorder.enabled else None
+        goal_addr = 116 if two else 30
         for k in range(0, len(body), stride):
-            servo = self._target(body[k])
-            if servo is None:
+            sid = body[k]
+            servo = hearing.get(sid)
+            if servo is None or (faults.active and sid in faults.absent):
                 continue
             servo.sync(t)
-            servo.heard(t)
-            self._write(servo, addr, body[k + 1:k + stride], inst, t)
+            servo._last_comm = t
+            if servo.bus_write(addr, body[k + 1:k + stride]) == OK:
+                if recorder is not None and addr == goal_addr and length == (4 if two else 2):
+                    value = servo._s(116, 4) if two else servo._u(30, 2)
+                    recorder.goals.append(GoalRecord(t, sid, value, SYNC_WRITE))
+                elif recorder is not None or addr < servo.model.eeprom_end:
+                    self._after_write(servo, addr, length, SYNC_WRITE, t)
 
     def _bulk_write(self, params: bytes, t: float) -> None:
         k, n = 0, len(params)
@@ -458,17 +467,26 @@ class SimulatedBus:
 
     def _reads(self, reads: list[tuple[int, int, int]],
                t: float) -> list[tuple[EmulatedServo, bytes]]:
+        """Sync/Bulk Read: one status per listed servo, in the listed order (the hot path)."""
         out = []
+        hearing = self._hearing
+        faults = self.faults
+        checks = faults.active
+        two = self.protocol == 2.0
+        status2 = framing.status2
         for sid, addr, length in reads:
-            servo = self._target(sid)
-            if servo is None:
+            servo = hearing.get(sid)
+            if servo is None or (checks and sid in faults.absent):
                 continue
             servo.sync(t)
-            servo.heard(t)
-            if servo.status_return_level < 1 or not self._may_reply(servo):
+            servo._last_comm = t
+            if servo.mem[servo._srl_addr] < 1 or (checks and not self._may_reply(servo)):
                 continue
             err, data = servo.bus_read(addr, length)
-            out.append((servo, self._status(servo, err, data, sid)))
+            if two:
+                out.append((servo, status2(sid, err | (0x80 if servo.hw_error else 0), data)))
+            else:
+                out.append((servo, self._status(servo, err, data, sid)))
         return out
 
     def _fast_reads(self, reads: list[tuple[int, int, int]],
@@ -481,23 +499,29 @@ class SimulatedBus:
         first: EmulatedServo | None = None
         crc = crc16(pkt)
         complete = True
+        hearing = self._hearing
+        faults = self.faults
+        checks = faults.active
         for sid, addr, n in reads:
-            servo = self._target(sid)
-            if servo is not None:
-                servo.sync(t)
-                servo.heard(t)
-            if (servo is None or servo.status_return_level < 1 or servo.mem[6] < FAST_MIN_FW
-                    or not self._may_reply(servo)):
+            servo = hearing.get(sid)
+            if servo is None or (checks and sid in faults.absent):
+                complete = False
+                break
+            servo.sync(t)
+            servo._last_comm = t
+            if (servo.mem[servo._srl_addr] < 1 or servo.mem[6] < FAST_MIN_FW
+                    or (checks and not self._may_reply(servo))):
                 complete = False
                 break
             err, data = servo.bus_read(addr, n)
             if err:
                 data = bytes(n)
-            seg = bytes((err | (0x80 if servo.alert() else 0), sid)) + data
+            seg = bytes((err | (0x80 if servo.hw_error else 0), sid)) + data
             crc = crc16(seg, crc)
+            tail = bytes((crc & 0xFF, crc >> 8))
             pkt += seg
-            pkt += bytes((crc & 0xFF, crc >> 8))
-            crc = crc16(pkt[-2:], crc)
+            pkt += tail
+            crc = crc16(tail, crc)
             if first is None:
                 first = servo
         if first is None or (not complete and self.fast_read_missing == "silent"):

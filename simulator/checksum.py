@@ -3,9 +3,14 @@
 Protocol 2.0: CRC-16 with polynomial 0x8005 (x^16 + x^15 + x^2 + 1), initial value 0, MSB first,
 no reflection, no final XOR (CRC-16/UMTS; check value of b"123456789" is 0xFEE8).
 Protocol 1.0: checksum = ~(ID + LEN + INST/ERR + params) & 0xFF.
+
+Speed: the CRC is linear, so two bytes can be folded at once through a 65536-entry table
+(``T16[r ^ (b1 << 8 | b2)]``), built on first use (~30 ms); it halves the Python loop.
 """
 
 from __future__ import annotations
+
+import sys
 
 __all__ = ["checksum1", "crc16"]
 
@@ -21,14 +26,51 @@ def _make_table() -> tuple[int, ...]:
 
 
 _TABLE = _make_table()
+_WORDS: list[int] = []  # T16 indexed and valued in native (little-endian) byte order
+_LITTLE = sys.byteorder == "little"
 
 
-def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
-    """CRC-16 (0x8005) of ``data``, continuing from ``crc`` (0 to start)."""
+def _swap(x: int) -> int:
+    return ((x & 0xFF) << 8) | (x >> 8)
+
+
+def _build_words() -> list[int]:
+    t = _TABLE
+    out = []
+    for i in range(65536):
+        x = _swap(i)
+        x = ((x << 8) & 0xFFFF) ^ t[x >> 8]
+        x = ((x << 8) & 0xFFFF) ^ t[x >> 8]
+        out.append(_swap(x))
+    return out
+
+
+def crc16_bytewise(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
+    """CRC-16 (0x8005) of ``data`` one byte at a time (the e-Manual's table algorithm)."""
     table = _TABLE
     for b in data:
         crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ b]
     return crc
+
+
+def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
+    """CRC-16 (0x8005) of ``data``, continuing from ``crc`` (0 to start)."""
+    n = len(data)
+    if n < 8 or not _LITTLE:
+        return crc16_bytewise(data, crc)
+    words = _WORDS or _fill_words()
+    r = _swap(crc)
+    for w in memoryview(data)[:n & ~1].cast("H"):
+        r = words[r ^ w]
+    crc = _swap(r)
+    if n & 1:
+        crc = ((crc << 8) & 0xFFFF) ^ _TABLE[(crc >> 8) ^ data[-1]]
+    return crc
+
+
+def _fill_words() -> list[int]:
+    _WORDS.extend(_build_words())
+    return _WORDS
 
 
 def checksum1(data: bytes | bytearray | memoryview) -> int:

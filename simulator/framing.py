@@ -96,9 +96,22 @@ def instruction2(servo_id: int, instruction: int, params: bytes = b"") -> bytes:
     return _frame2(servo_id, stuff(bytes((instruction,)) + bytes(params)))
 
 
+_STATUS_HEAD: dict[tuple[int, int], tuple[bytes, int]] = {}
+
+
 def status2(servo_id: int, error: int, params: bytes = b"") -> bytes:
     """A Protocol 2.0 status packet (INST 0x55, ERR, params; stuffed, with CRC)."""
-    return _frame2(servo_id, stuff(bytes((0x55, error)) + bytes(params)))
+    body = bytes((error,)) + params
+    if b"\xfd" in body:
+        body = stuff(b"\x55" + body)[1:]
+    key = (servo_id, len(body))
+    head = _STATUS_HEAD.get(key)
+    if head is None:
+        n = len(body) + 3
+        h = b"\xff\xff\xfd\x00" + bytes((servo_id, n & 0xFF, n >> 8, 0x55))
+        head = _STATUS_HEAD[key] = (h, crc16(h))
+    c = crc16(body, head[1])
+    return head[0] + body + bytes((c & 0xFF, c >> 8))
 
 
 def instruction1(servo_id: int, instruction: int, params: bytes = b"") -> bytes:
@@ -113,6 +126,20 @@ def status1(servo_id: int, error: int, params: bytes = b"") -> bytes:
     return b"\xff\xff" + body + bytes((checksum1(body),))
 
 
+_CRC_SEEN: dict[bytes, bool] = {}  # packets already checked (the same Sync Read every cycle)
+
+
+def _crc_ok(pkt: bytes) -> bool:
+    """Whether the packet's last two bytes are the CRC of the rest (memoised, bounded)."""
+    ok = _CRC_SEEN.get(pkt)
+    if ok is None:
+        ok = crc16(pkt[:-2]) == (pkt[-2] | (pkt[-1] << 8))
+        if len(_CRC_SEEN) > 1024:
+            _CRC_SEEN.clear()
+        _CRC_SEEN[pkt] = ok
+    return ok
+
+
 class Parser2:
     """Cuts a Protocol 2.0 byte stream into instruction packets."""
 
@@ -125,6 +152,17 @@ class Parser2:
     def feed(self, data: bytes, t_first: float, t_last: float) -> list[Packet]:
         """Add ``data`` whose first byte arrived at ``t_first`` and last at ``t_last`` (s)."""
         buf = self._buf
+        n = len(data)
+        if (not buf and n >= 10 and data[:4] == b"\xff\xff\xfd\x00"
+                and (data[5] | (data[6] << 8)) + 7 == n):
+            # the usual case: one whole packet in one write (checked as _scan would)
+            self._last_t = t_last
+            if _crc_ok(data):
+                body = data[8:-2]
+                return [Packet(data[4], data[7], unstuff(body) if 0xFD in body else body,
+                               True)]
+            buf += data
+            return self._scan(final=False)
         if buf and t_first - self._last_t > BYTE_GAP_S:
             # byte-to-byte timeout: the pending partial packet is abandoned; rescan after it
             del buf[:1]
@@ -170,7 +208,7 @@ class Parser2:
                     continue
                 return out
             pkt = bytes(buf[:total])
-            ok = crc16(pkt[:-2]) == (pkt[-2] | (pkt[-1] << 8))
+            ok = _crc_ok(pkt)
             if not ok:
                 # maybe a false header inside garbage: resync one byte later
                 del buf[:1]

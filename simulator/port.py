@@ -62,7 +62,7 @@ class InProcessPort:
             wire_timing = isinstance(self.clock, VirtualClock) or bus.wire_timing
         self.wire_timing = wire_timing
         self._byte_s = 0.0
-        # pending reply chunks: [t of first byte's start (s), data, bytes already read]
+        # pending status packets: [t first byte starts (s), data, bytes read, t last byte in]
         self._rx: deque[list[Any]] = deque()
 
     # ---------------------------------------------------------------- open / close
@@ -147,48 +147,64 @@ class InProcessPort:
         t1 = t0 + len(data) * bt
         if bt:
             clock.advance_to(t1)
+        rx = self._rx
         for t_start, pkt in self.bus.receive(data, t0, t1, self.baudrate):
-            self._rx.append([t_start, pkt, 0])
+            rx.append([t_start, pkt, 0, t_start + len(pkt) * bt])
         return len(data)
 
     def readPort(self, length: int) -> bytes:
         """Up to ``length`` bytes that have arrived; waits (in bus time) for the awaited bytes
         as long as the packet timeout allows, then returns what has arrived (maybe b"")."""
         rx = self._rx
+        clock = self.clock
+        if not rx:
+            deadline = (self.packet_start_time + self.packet_timeout) / 1000.0
+            if clock.now() <= deadline:
+                clock.advance_to(deadline + _EPS_S)
+            return b""
         if length <= 0:
             return b""
-        clock = self.clock
-        now = clock.now()
-        bt = self._byte_s
-        deadline = (self.packet_start_time + self.packet_timeout) / 1000.0
-        if rx:
-            chunk = rx[0]
-            got = self._arrived(chunk, now, bt) - chunk[2]
-            if got <= 0:
-                # nothing yet: wait for min(length, rest of this packet) bytes or the timeout
-                want = min(length, len(chunk[1]) - chunk[2])
-                t_ready = chunk[0] + (chunk[2] + want) * bt
-                if t_ready <= deadline or t_ready <= now:
-                    clock.advance_to(t_ready)
-                else:
+        chunk = rx[0]
+        if clock.now() < chunk[3]:
+            # not all there yet: wait for the whole status packet, or the timeout
+            deadline = (self.packet_start_time + self.packet_timeout) / 1000.0
+            if chunk[3] <= deadline:
+                clock.advance_to(chunk[3])
+            else:
+                if clock.now() <= deadline:
                     clock.advance_to(deadline + _EPS_S)
-                now = clock.now()
-            out = bytearray()
-            while rx and len(out) < length:
-                chunk = rx[0]
-                avail = self._arrived(chunk, now, bt) - chunk[2]
-                if avail <= 0:
-                    break
-                take = min(avail, length - len(out))
-                start = chunk[2]
-                out += chunk[1][start:start + take]
-                chunk[2] = start + take
-                if chunk[2] >= len(chunk[1]):
-                    rx.popleft()
-            return bytes(out)
-        if now <= deadline:
-            clock.advance_to(deadline + _EPS_S)
-        return b""
+                return self._take_arrived(length)
+        data, off = chunk[1], chunk[2]
+        n = len(data)
+        if off == 0 and length >= n and len(rx) == 1:
+            rx.popleft()
+            return data
+        out = data[off:off + length]
+        chunk[2] = off + len(out)
+        if chunk[2] >= n:
+            rx.popleft()
+            if len(out) < length and rx:
+                out += self._take_arrived(length - len(out))
+        return out
+
+    def _take_arrived(self, length: int) -> bytes:
+        """Up to ``length`` bytes that have fully arrived by now (partial packets too)."""
+        now = self.clock.now()
+        bt = self._byte_s
+        rx = self._rx
+        out = bytearray()
+        while rx and len(out) < length:
+            chunk = rx[0]
+            avail = self._arrived(chunk, now, bt) - chunk[2]
+            if avail <= 0:
+                break
+            take = min(avail, length - len(out))
+            start = chunk[2]
+            out += chunk[1][start:start + take]
+            chunk[2] = start + take
+            if chunk[2] >= len(chunk[1]):
+                rx.popleft()
+        return bytes(out)
 
     # ---------------------------------------------------------------- timeouts (bus time)
     def _latency(self) -> float:

@@ -12,6 +12,7 @@ maps them onto its bitmask. Host-side helpers (:meth:`read`, :meth:`poke`, the `
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 
 from simulator import profile as prof
@@ -42,6 +43,11 @@ X_BAUDS = {0: 9600, 1: 57600, 2: 115200, 3: 1_000_000, 4: 2_000_000, 5: 3_000_00
            6: 4_000_000, 7: 4_500_000}
 
 _POS_MODES = (3, 4, 5)
+_I32 = struct.Struct("<i")
+_U32 = struct.Struct("<I")
+_U32_2 = struct.Struct("<II")
+_X_HEAD = struct.Struct("<HBB")  # Realtime Tick, Moving, Moving Status (120-123)
+_X_TAIL = struct.Struct("<hiiiiHBB")  # Present Load/Current … Backup Ready (126-147)
 _ONE_TURN = 4096
 
 
@@ -297,8 +303,8 @@ class EmulatedServo:
         """Bring the servo to bus time ``t`` (s): Bus Watchdog, then motion is evaluated there."""
         if t > self.t:
             self.t = t
-        if (self.is_x and not self.watchdog_tripped and self.mem[98]
-                and self.mem[64] == 1):
+        mem = self.mem
+        if self.is_x and mem[98] and not self.watchdog_tripped and mem[64] == 1:
             t_trip = self._last_comm + self.mem[98] * 0.020
             if self.t > t_trip:
                 self._trip_watchdog(t_trip)
@@ -442,31 +448,24 @@ class EmulatedServo:
     def _refresh_x(self) -> None:
         self._eval()
         mem = self.mem
-        d = self._dir()
-        off = self._offset()
+        d = -1 if mem[10] & 1 else 1
+        off = _I32.unpack_from(mem, 20)[0]
         pos = round(d * self._pos + off)
         vel_units = int(d * self._vel * 64.0)
         traj = pos if self._step_goal is None else round(d * self._step_goal + off)
         tick = int((self.t - self.boot_time) * 1000.0) % 32768
         profiled = not self._done
-        threshold = self._u(24, 4)
-        moving = 1 if profiled or abs(vel_units) > threshold else 0
-        kind = self._profile.kind if profiled else 0
-        goal = self._s(116, 4)
-        in_pos = 1 if (not profiled and self.mem[64] and abs(goal - pos) <= 1
-                       and self.mem[11] in _POS_MODES) else 0
-        status = kind | (2 if profiled else 0) | in_pos
-        load = round(self._load * 10)
-        struct = (
-            (120, 2, tick), (122, 1, moving), (123, 1, status),
-            (126, 2, load), (128, 4, vel_units), (132, 4, pos),
-            (136, 4, vel_units), (140, 4, traj),
-            (144, 2, round(self._voltage * 10)),
-            (146, 1, max(0, min(255, round(self._temperature)))),
-            (147, 1, 1 if self._backup is not None else 0),
-        )
-        for addr, size, value in struct:
-            mem[addr:addr + size] = _to_unsigned(value, size).to_bytes(size, "little")
+        if profiled:
+            moving = 1
+            status = self._profile.kind | 2
+        else:
+            moving = 1 if abs(vel_units) > _U32.unpack_from(mem, 24)[0] else 0
+            status = 1 if (mem[64] and mem[11] in _POS_MODES
+                           and abs(_I32.unpack_from(mem, 116)[0] - pos) <= 1) else 0
+        _X_HEAD.pack_into(mem, 120, tick, moving, status)
+        _X_TAIL.pack_into(mem, 126, round(self._load * 10), vel_units, pos, vel_units, traj,
+                          round(self._voltage * 10), max(0, min(255, round(self._temperature))),
+                          1 if self._backup is not None else 0)
 
     def _refresh_ax(self) -> None:
         self._eval()
@@ -499,11 +498,14 @@ class EmulatedServo:
 
         Every byte must belong to a defined item (else Access Error, no data).
         """
-        if length <= 0 or addr + length > self.model.table_size or (
-                0 in self._valid[addr:addr + length]):
+        end = addr + length
+        if self.is_x and addr >= 120 and end <= 148:  # the hot path: present values
+            self._refresh_x()
+            return OK, bytes(self.mem[addr:end])
+        if length <= 0 or end > self.model.table_size or 0 in self._valid[addr:end]:
             return ACCESS, b""
-        self._refresh(addr, addr + length)
-        return OK, bytes(self.mem[addr:addr + length])
+        self._refresh(addr, end)
+        return OK, bytes(self.mem[addr:end])
 
     def check_write(self, addr: int, data: bytes) -> int:
         """Validate a WRITE of ``data`` at ``addr`` (error number, 0 = acceptable)."""
@@ -569,6 +571,8 @@ class EmulatedServo:
 
     def bus_write(self, addr: int, data: bytes) -> int:
         """Validate and apply a WRITE (all or nothing) -> error number."""
+        if addr == 116 and len(data) == 4 and self.is_x:
+            return self._write_goal(_I32.unpack(data)[0])
         err = self.check_write(addr, data)
         if err:
             return err
@@ -643,6 +647,26 @@ class EmulatedServo:
             if addr in (31, 32, 34, 63):
                 self._check_alarms()
 
+    def _write_goal(self, value: int) -> int:
+        """The hot path: a 4-byte WRITE of Goal Position (same rules as the general path)."""
+        mem = self.mem
+        if self.watchdog_tripped:
+            return RANGE
+        if mem[11] == 3:
+            lo, hi = _I32.unpack_from(mem, 52)[0], _I32.unpack_from(mem, 48)[0]
+            if not lo <= value <= hi:
+                if self.goal_limit != "clamp":
+                    return LIMIT
+                value = lo if value < lo else hi
+        elif not -1048575 <= value <= 1048575:
+            return RANGE
+        _I32.pack_into(mem, 116, value)
+        if not mem[64] and mem[10] & 0x08:
+            mem[64] = 1
+            self._freeze()
+        self._goal_position(value)
+        return OK
+
     def _mode_reset(self) -> None:
         """Operating Mode changed: profiles to 0, goals to their limits (e-Manual)."""
         self._set(108, 4, 0)
@@ -653,14 +677,16 @@ class EmulatedServo:
         self._set(104, 4, 0)
 
     def _goal_position(self, goal_present: int) -> None:
-        if not self.mem[64] or self.mem[11] not in _POS_MODES:
+        mem = self.mem
+        if not mem[64] or mem[11] not in _POS_MODES:
             return
         self._eval()
         t_ms = self.t * 1000.0
         p0, v0 = self._pos, self._vel
-        goal = self._phys_from_present(goal_present)
-        vreg, areg = self._u(112, 4), self._u(108, 4)
-        vlimit = self._u(44, 4)
+        off = _I32.unpack_from(mem, 20)[0]
+        goal = -(goal_present - off) if mem[10] & 1 else goal_present - off
+        areg, vreg = _U32_2.unpack_from(mem, 108)
+        vlimit = _U32.unpack_from(mem, 44)[0]
         self._step_goal = None
         if self.mem[10] & 0x04:  # time-based
             if vreg == 0:
