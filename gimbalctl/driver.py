@@ -219,7 +219,8 @@ class ConnectReport:
 
 @dataclass
 class BusStats:
-    """Counters since connect: read retries, timeouts, corrupt replies, watchdog re-arms."""
+    """Counters since connect: ``timeouts`` and ``corrupt`` count every failed attempt (retried
+    or raised), ``retries`` the attempts repeated after one, ``watchdog_rearms`` the re-arms."""
 
     retries: int = 0
     timeouts: int = 0
@@ -277,8 +278,11 @@ class DynamixelBus:
     sim_config : mapping, optional
         The parsed config file, for ``port="sim"`` (see :func:`gimbalctl.ports.open_port`).
     clock : Clock, optional
-        For the waits of :meth:`reboot`; default the port's ``clock`` attribute if it has one
-        (the simulator's virtual clock), else the monotonic clock.
+        For the waits of :meth:`connect` and :meth:`reboot`; default the port's ``clock``
+        attribute if it has one (the simulator's virtual clock), else the monotonic clock.
+    connect_timeout_s : float
+        How long :meth:`connect` keeps pinging the first servo before it gives up, s (a servo
+        just powered up, or a simulator process just started, answers late).
     """
 
     def __init__(
@@ -295,6 +299,7 @@ class DynamixelBus:
         fast_sync_read: bool | None = None,
         sim_config: Mapping[str, Any] | None = None,
         clock: Clock | None = None,
+        connect_timeout_s: float = 0.5,
     ) -> None:
         if protocol not in (1.0, 2.0):
             raise InputError(f"protocol must be 1.0 or 2.0, got {protocol!r}")
@@ -349,6 +354,9 @@ class DynamixelBus:
         self.return_delay_us = return_delay_us
         self.watchdog_ms = watchdog_ms
         self.fast_sync_read_option = fast_sync_read
+        if not (isinstance(connect_timeout_s, int | float) and connect_timeout_s >= 0):
+            raise InputError(f"connect_timeout_s must be >= 0 s, got {connect_timeout_s!r}")
+        self.connect_timeout_s = float(connect_timeout_s)
         self._sim_config = sim_config
         self._port: Any = None if isinstance(port, str) else port
         self._port_given = self._port is not None
@@ -432,8 +440,11 @@ class DynamixelBus:
         with self._lock:
             self.open()
             report = ConnectReport()
-            for spec in self.servos:
-                info = self.ping(spec.servo_id, alert_ok=True)
+            for k, spec in enumerate(self.servos):
+                if k == 0:
+                    info = self._first_contact(spec.servo_id)
+                else:
+                    info = self.ping(spec.servo_id, alert_ok=True)
                 report.servos[spec.servo_id] = info
                 if info.model_number != spec.servo_model.model_number:
                     raise ModelMismatchError(
@@ -775,6 +786,14 @@ class DynamixelBus:
 
     # -- internals: the one place where results become exceptions ------------------------------
 
+    def _retrying(self, code: int) -> None:
+        """Count a failed attempt that will be retried (its kind, and the retry)."""
+        self.stats.retries += 1
+        if code == COMM_RX_TIMEOUT:
+            self.stats.timeouts += 1
+        elif code == COMM_RX_CORRUPT:
+            self.stats.corrupt += 1
+
     def _raise_for(
         self, result: int, error: int, servo_id: int | None, action: str, *, alert_ok: bool = False
     ) -> None:
@@ -866,7 +885,7 @@ class DynamixelBus:
             ):
                 result = COMM_RX_CORRUPT  # the SDK does not check the length
             if result in (COMM_RX_TIMEOUT, COMM_RX_CORRUPT) and attempt + 1 < attempts:
-                self.stats.retries += 1
+                self._retrying(result)
                 if result == COMM_RX_TIMEOUT:
                     self._drain(14, 11 + (args[1] if fn == self._ph.readTxRx else 3))
                 continue
@@ -875,6 +894,26 @@ class DynamixelBus:
                 raise ServoStatusError(f"{action}: status without data", servo_id=servo_id)
             return value, error
         raise AssertionError("unreachable")  # pragma: no cover
+
+    def _first_contact(self, servo_id: int) -> ServoInfo:
+        """Ping ``servo_id`` until it answers or ``connect_timeout_s`` passes on :attr:`clock`.
+
+        A servo just powered up, or a simulator process just started, may need tens of ms
+        before it answers, longer than a packet timeout with a 1 ms latency timer.
+        """
+        clock = self.clock
+        deadline = clock.now() + self.connect_timeout_s
+        while True:
+            try:
+                return self._ping_once(servo_id, retries=0, alert_ok=True)
+            except BusTimeoutError:
+                if clock.now() >= deadline:
+                    raise BusTimeoutError(
+                        f"no answer to Ping within {self.connect_timeout_s:g} s (check the ID, "
+                        f"baud rate {self.baudrate}, Protocol {self.protocol}, wiring and power)",
+                        servo_id=servo_id,
+                    ) from None
+                self._drain(14, 14)
 
     def _ping_once(
         self, servo_id: int, *, retries: int | None = 0, alert_ok: bool = True
@@ -907,7 +946,7 @@ class DynamixelBus:
         for attempt in range(1 + self.retries):
             code, _, _, error = self._exchange(request, parse, 11, 11)
             if code in (COMM_RX_TIMEOUT, COMM_RX_CORRUPT) and attempt < self.retries:
-                self.stats.retries += 1
+                self._retrying(code)
                 continue
             self._raise_for(code, error or 0, servo_id, action, alert_ok=alert_ok)
             return
@@ -1020,7 +1059,7 @@ class DynamixelBus:
                 if code == COMM_SUCCESS or code not in (COMM_RX_TIMEOUT, COMM_RX_CORRUPT):
                     break
                 if attempt < self.retries:
-                    self.stats.retries += 1
+                    self._retrying(code)
                     if code == COMM_RX_TIMEOUT:
                         self._drain(len(reader.request), reader.reply_length)
             if code != COMM_SUCCESS:
@@ -1063,7 +1102,7 @@ class DynamixelBus:
             if code == COMM_SUCCESS or code not in (COMM_RX_TIMEOUT, COMM_RX_CORRUPT):
                 break
             if attempt < self.retries:
-                self.stats.retries += 1
+                self._retrying(code)
                 if code == COMM_RX_TIMEOUT:
                     self._drain(len(request), 6 + size)
         self._raise_for(code, error or 0, sid, action, alert_ok=alert_ok)

@@ -173,7 +173,7 @@ def test_corrupt_replies_raise_after_the_retries(sim, make_bus):
     sim.faults.corrupt_reply(rate=1.0)
     with pytest.raises(CorruptReplyError):
         dxl.read_positions()
-    assert dxl.stats.retries == 2 and dxl.stats.corrupt == 1
+    assert dxl.stats.retries == 2 and dxl.stats.corrupt == 3  # every failed attempt counts
 
 
 def test_overheating_raises_an_alarm_naming_servo_and_cause(sim, make_bus):
@@ -447,3 +447,17 @@ def test_a_closed_bus_cannot_be_reopened_on_its_old_port_object(make_bus):
     dxl.close()  # twice is fine
     with pytest.raises(BusError, match="was closed"):
         dxl.connect()
+
+
+def test_connect_waits_for_a_bus_that_answers_late(sim, make_bus):
+    sim.faults.silence(1, packets=5)  # e.g. still booting: the first five pings go unanswered
+    make_bus().connect()
+    assert sim.servo(1).item_value("Torque Enable") == 1
+
+
+def test_connect_gives_up_on_an_absent_first_servo_after_its_timeout(sim, make_bus):
+    sim.faults.set_absent(1)
+    t0 = sim.clock.now()
+    with pytest.raises(BusTimeoutError, match=r"servo ID 1: no answer to Ping within 0\.2 s"):
+        make_bus(connect_timeout_s=0.2).connect()
+    assert 0.2 <= sim.clock.now() - t0 < 0.3
