@@ -811,14 +811,12 @@ class DynamixelBus:
                 raise CorruptReplyError(
                     f"{action}: incorrect status packet (CRC, length or framing)", servo_id=servo_id
                 )
+            who = f" (servo ID {servo_id})" if servo_id is not None else ""
             if result == COMM_PORT_BUSY:
-                raise BusError(f"{action}: port {self.port_name!r} is busy")
+                raise BusError(f"{action}: port {self.port_name!r} is busy{who}")
             if result == COMM_NOT_AVAILABLE:
-                raise BusError(f"{action}: not available in Protocol {self.protocol}")
-            raise BusError(
-                f"{action}: {self._ph.getTxRxResult(result)} (code {result})"
-                + (f" for servo ID {servo_id}" if servo_id is not None else "")
-            )
+                raise BusError(f"{action}: not available in Protocol {self.protocol}{who}")
+            raise BusError(f"{action}: {self._ph.getTxRxResult(result)} (code {result}){who}")
         if not error:
             return
         if self.protocol == 2.0:

@@ -461,3 +461,73 @@ def test_connect_gives_up_on_an_absent_first_servo_after_its_timeout(sim, make_b
     with pytest.raises(BusTimeoutError, match=r"servo ID 1: no answer to Ping within 0\.2 s"):
         make_bus(connect_timeout_s=0.2).connect()
     assert 0.2 <= sim.clock.now() - t0 < 0.3
+
+
+# --- the one place where results become exceptions -------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("code", "cls"),
+    [
+        (-1000, BusError),  # COMM_PORT_BUSY
+        (-1001, BusError),  # COMM_TX_FAIL
+        (-1002, BusError),  # COMM_RX_FAIL
+        (-2000, BusError),  # COMM_TX_ERROR
+        (-3000, BusError),  # COMM_RX_WAITING
+        (-3001, BusTimeoutError),
+        (-3002, CorruptReplyError),
+        (-9000, BusError),  # COMM_NOT_AVAILABLE
+    ],
+)
+def test_every_sdk_result_code_becomes_our_error_naming_the_servo(make_bus, code, cls):
+    dxl = make_bus()
+    with pytest.raises(cls, match="servo ID 3") as info:
+        dxl._raise_for(code, 0, 3, "read thing")
+    assert type(info.value) is cls
+
+
+@pytest.mark.parametrize(
+    ("number", "name"),
+    [
+        (1, "Result Fail"),
+        (2, "Instruction Error"),
+        (3, "CRC Error"),
+        (4, "Data Range Error"),
+        (5, "Data Length Error"),
+        (6, "Data Limit Error"),
+        (7, "Access Error"),
+    ],
+)
+def test_every_status_error_number_is_named(make_bus, number, name):
+    with pytest.raises(ServoStatusError, match=f"servo ID 2: write x: {name}"):
+        make_bus()._raise_for(0, number, 2, "write x")
+
+
+def test_protocol1_error_bits_split_into_alarms_and_status_errors():
+    sim1 = simulator.SimulatedBus({1: "AX-12A"}, protocol=1.0)
+    dxl = DynamixelBus(simulator.InProcessPort(sim1), [(1, "AX-12A")], protocol=1.0)
+    with pytest.raises(ServoAlarmError, match="overheating error"):
+        dxl._raise_for(0, 0x04, 1, "read")
+    with pytest.raises(ServoStatusError, match="angle limit error"):
+        dxl._raise_for(0, 0x02, 1, "write")
+    dxl._raise_for(0, 0x04, 1, "read", alert_ok=True)  # alarms may be reported, not raised
+
+
+def test_a_goal_outside_the_servo_limits_is_a_data_limit_error(make_bus):
+    dxl = make_bus()
+    dxl.connect()
+    with pytest.raises(ServoStatusError, match=r"servo ID 1: .*Data Limit Error"):
+        dxl.write(1, "goal_position", 4000)  # the servo's Max Position Limit is 3072
+
+
+def test_negative_present_positions_are_sign_converted(sim, make_bus):
+    dxl = make_bus([(1, XM)])
+    dxl.connect()
+    dxl.torque(False)
+    dxl.write(1, "operating_mode", 4)  # extended position
+    dxl.write(1, "torque_enable", 1)
+    dxl.write(1, "goal_position", -700)
+    sim.clock.sleep(2.0)
+    assert sim.servo(1).present_position == -700
+    assert dxl.read_positions().tolist() == [-700]
+    assert dxl.read(1, "present_position") == -700
