@@ -100,6 +100,8 @@ class Controller:
         self.tolerance_ticks = tolerance * servo_map.ticks_per_rad
         self.settle_timeout_s = settle_timeout_s
         self.max_accels: NDArray[np.float64] | None = None
+        self.last_report: MoveReport | None = None
+        """The report of the last move, also when it ended in an exception."""
 
     def present_joints(self) -> NDArray[np.float64]:
         """The joints' present angles, rad (one read of the bus)."""
@@ -120,8 +122,10 @@ class Controller:
         ticks = self.servo_map.to_ticks(traj.joints)
         goals = ticks.tolist()
         report = MoveReport(planned_duration_s=traj.duration)
+        self.last_report = report
         self.max_accels = traj.geometry.max_accels
         start = self.clock.now()
+        stats_before = dict(vars(self.bus.stats))
         step = 0
         with self.bus.streaming():
             try:
@@ -151,7 +155,7 @@ class Controller:
                 raise
             finally:
                 report.elapsed_s = self.clock.now() - start
-                report.bus = dict(vars(self.bus.stats))
+                report.bus = {k: v - stats_before[k] for k, v in vars(self.bus.stats).items()}
         return report
 
     def _pace(self, target: float, report: MoveReport) -> None:
