@@ -278,8 +278,9 @@ class DynamixelBus:
     sim_config : mapping, optional
         The parsed config file, for ``port="sim"`` (see :func:`gimbalctl.ports.open_port`).
     clock : Clock, optional
-        For the waits of :meth:`connect` and :meth:`reboot`; default the port's ``clock``
-        attribute if it has one (the simulator's virtual clock), else the monotonic clock.
+        For the pauses of :meth:`reboot` between pings; default the port's ``clock`` attribute
+        if it has one (the simulator's virtual clock), else the monotonic clock. Deadlines run
+        on the port's own time base, like its packet timeouts.
     connect_timeout_s : float
         How long :meth:`connect` keeps pinging the first servo before it gives up, s (a servo
         just powered up, or a simulator process just started, answers late).
@@ -727,7 +728,8 @@ class DynamixelBus:
     def reboot(self, servo_id: int, *, timeout_s: float = 2.0) -> ServoInfo:
         """Reboot one servo (Protocol 2.0), which clears a latched hardware error.
 
-        Waits (on :attr:`clock`) until it answers a Ping again, then re-applies its RAM settings
+        Waits (up to ``timeout_s``, s) until it answers a Ping again, pausing 50 ms on
+        :attr:`clock` between tries, then re-applies its RAM settings
         (profile, watchdog disarmed). Torque is off afterwards: call :meth:`torque`.
         """
         if self.protocol != 2.0:
@@ -735,19 +737,19 @@ class DynamixelBus:
         with self._lock:
             self._require_port()
             self._sdk(servo_id, "reboot", self._ph.reboot, alert_ok=True, retries=0)
-            clock = self.clock
-            deadline = clock.now() + timeout_s
+            port = self._port
+            deadline_ms = port.getCurrentTime() + 1000.0 * timeout_s  # the port's own time base
             while True:
                 try:
                     info = self._ping_once(servo_id)
                     break
                 except BusTimeoutError:
-                    if clock.now() >= deadline:
+                    if port.getCurrentTime() >= deadline_ms:
                         raise BusTimeoutError(
                             f"no answer to Ping within {timeout_s} s after reboot",
                             servo_id=servo_id,
                         ) from None
-                    clock.sleep(0.05)
+                    self.clock.sleep(0.05)
             for spec in self.servos:
                 if spec.servo_id == servo_id:
                     self._configure_ram(spec)
@@ -894,18 +896,20 @@ class DynamixelBus:
         raise AssertionError("unreachable")  # pragma: no cover
 
     def _first_contact(self, servo_id: int) -> ServoInfo:
-        """Ping ``servo_id`` until it answers or ``connect_timeout_s`` passes on :attr:`clock`.
+        """Ping ``servo_id`` until it answers or ``connect_timeout_s`` passes.
 
         A servo just powered up, or a simulator process just started, may need tens of ms
         before it answers, longer than a packet timeout with a 1 ms latency timer.
         """
-        clock = self.clock
-        deadline = clock.now() + self.connect_timeout_s
+        port = self._port
+        # The port's own time base (the one its timeouts run on), so the loop always ends,
+        # even when an injected clock is virtual and the port is real.
+        deadline_ms = port.getCurrentTime() + 1000.0 * self.connect_timeout_s
         while True:
             try:
                 return self._ping_once(servo_id, retries=0, alert_ok=True)
             except BusTimeoutError:
-                if clock.now() >= deadline:
+                if port.getCurrentTime() >= deadline_ms:
                     raise BusTimeoutError(
                         f"no answer to Ping within {self.connect_timeout_s:g} s (check the ID, "
                         f"baud rate {self.baudrate}, Protocol {self.protocol}, wiring and power)",
