@@ -9,6 +9,7 @@ plus injected delays. Nothing here sleeps; transports decide how to honour the t
 
 from __future__ import annotations
 
+import struct
 import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -34,6 +35,8 @@ from simulator.servo import (
 )
 
 __all__ = ["SimulatedBus"]
+
+_I32 = struct.Struct("<i")
 
 BROADCAST = 0xFE
 # Protocol 2.0 instructions
@@ -136,6 +139,7 @@ class SimulatedBus:
         self._cache_key: tuple[float, int] | None = None
         self._version = 0
         self._hearing: dict[int, EmulatedServo] = {}
+        self._read_lists: dict[bytes, list[tuple[int, int, int]]] = {}  # Sync Read params
         self.packets_handled = 0
 
     # ------------------------------------------------------------------ construction
@@ -369,11 +373,16 @@ class SimulatedBus:
             self._sync_write(params, t, two=True)
             return []
         if inst in (SYNC_READ, FAST_SYNC_READ):
-            if len(params) < 5:
-                return []
-            addr = params[0] | (params[1] << 8)
-            length = params[2] | (params[3] << 8)
-            reads = [(i, addr, length) for i in params[4:]]
+            reads = self._read_lists.get(params)
+            if reads is None:
+                if len(params) < 5:
+                    return []
+                addr = params[0] | (params[1] << 8)
+                length = params[2] | (params[3] << 8)
+                reads = [(i, addr, length) for i in params[4:]]
+                if len(self._read_lists) > 256:
+                    self._read_lists.clear()
+                self._read_lists[params] = reads
             if inst == SYNC_READ:
                 return self._reads(reads, t)
             return self._fast_reads(reads, t)
@@ -429,6 +438,7 @@ class SimulatedBus:
         faults = self.faults
         recorder = self.recorder if self.recorder.enabled else None
         goal_addr = 116 if two else 30
+        goal_fast = two and addr == 116 and length == 4
         for k in range(0, len(body), stride):
             sid = body[k]
             servo = hearing.get(sid)
@@ -436,7 +446,11 @@ class SimulatedBus:
                 continue
             servo.sync(t)
             servo._last_comm = t
-            if servo.bus_write(addr, body[k + 1:k + stride]) == OK:
+            if goal_fast and servo.is_x:
+                err = servo._write_goal(_I32.unpack_from(body, k + 1)[0])
+            else:
+                err = servo.bus_write(addr, body[k + 1:k + stride])
+            if err == OK:
                 if recorder is not None and addr == goal_addr and length == (4 if two else 2):
                     value = servo._s(116, 4) if two else servo._u(30, 2)
                     recorder.goals.append(GoalRecord(t, sid, value, SYNC_WRITE))

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from simulator.checksum import _TABLE as _CRC_TABLE
 from simulator.checksum import checksum1, crc16
 
 __all__ = [
@@ -110,7 +111,13 @@ def status2(servo_id: int, error: int, params: bytes = b"") -> bytes:
         n = len(body) + 3
         h = b"\xff\xff\xfd\x00" + bytes((servo_id, n & 0xFF, n >> 8, 0x55))
         head = _STATUS_HEAD[key] = (h, crc16(h))
-    c = crc16(body, head[1])
+    if len(body) > 8:
+        c = crc16(body, head[1])
+    else:  # short bodies (ERR + up to 7 bytes): the byte loop inline
+        c = head[1]
+        table = _CRC_TABLE
+        for b in body:
+            c = ((c << 8) & 0xFFFF) ^ table[(c >> 8) ^ b]
     return head[0] + body + bytes((c & 0xFF, c >> 8))
 
 

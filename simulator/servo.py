@@ -500,8 +500,16 @@ class EmulatedServo:
         """
         end = addr + length
         if self.is_x and addr >= 120 and end <= 148:  # the hot path: present values
-            self._refresh_x()
-            return OK, bytes(self.mem[addr:end])
+            mem = self.mem
+            if addr >= 132 and end <= 136:  # Present Position alone
+                if self._cache_t != self.t:
+                    self._eval()
+                pos = round((-self._pos if mem[10] & 1 else self._pos)
+                            + _I32.unpack_from(mem, 20)[0])
+                _I32.pack_into(mem, 132, pos)
+            else:
+                self._refresh_x()
+            return OK, bytes(mem[addr:end])
         if length <= 0 or end > self.model.table_size or 0 in self._valid[addr:end]:
             return ACCESS, b""
         self._refresh(addr, end)
