@@ -564,11 +564,11 @@ class DynamixelBus:
         if not self.watchdog_ms:
             yield self
             return
-        with self._lock:
-            self._arm_watchdog()
-            self._armed = True
         ok = False
         try:
+            with self._lock:  # inside the try: an interrupt while arming still disarms
+                self._arm_watchdog()
+                self._armed = True
             yield self
             ok = True
         finally:

@@ -110,7 +110,11 @@ def test_move_then_status_over_a_pty(pty_sim, host_config):
     assert joints == pytest.approx({"yaw": 30.0, "pitch": 20.0, "roll": 10.0}, abs=360 / 4096)
 
 
-def test_sigint_stops_the_servos_exits_130_and_releases_the_port(pty_sim, host_config):
+@pytest.mark.parametrize(
+    ("signum", "code", "word"),
+    [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")],
+)
+def test_a_signal_stops_the_servos_and_releases_the_port(pty_sim, host_config, signum, code, word):
     run = subprocess.Popen(
         [
             sys.executable,
@@ -129,13 +133,13 @@ def test_sigint_stops_the_servos_exits_130_and_releases_the_port(pty_sim, host_c
     )
     try:
         assert "moving" in first_line(run.stderr, 30.0)
-        run.send_signal(signal.SIGINT)
-        assert run.wait(15) == 130
+        run.send_signal(signum)
+        assert run.wait(15) == code
     finally:
         if run.poll() is None:
             run.kill()
             run.wait(5)
-    assert "interrupted" in run.stderr.read().decode()
+    assert word in run.stderr.read().decode()
     deadline = time.monotonic() + 5.0
     while any(read_with_stock_sdk(pty_sim, MOVING)):  # the brake takes < 0.3 s
         assert time.monotonic() < deadline, "servos still moving 5 s after Ctrl-C"
