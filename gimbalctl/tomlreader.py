@@ -40,6 +40,8 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"not UTF-8 text (byte {exc.start})", path=name) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"not valid TOML: {exc}", path=name) from None
+    except RecursionError:  # tomllib recurses once per level of nested arrays/inline tables
+        raise ConfigError("not valid TOML: arrays or tables nested too deeply", path=name) from None
 
 
 def _describe(value: object) -> str:
