@@ -292,6 +292,7 @@ class SyncRead:
             self._stride = 3 + self.nfields
             self.reply_length = total
         else:
+            self._prefix = HEADER
             self._status = struct.Struct("<" + fmt)
             self.reply_length = n * (11 + self.length)
 
@@ -315,7 +316,9 @@ class SyncRead:
         n = len(self.ids)
         values: list[tuple[int, ...] | None] = [None] * n
         errors: list[int | None] = [None] * n
-        start = buf.find(HEADER)
+        # Bytes before the reply (garbage, a stale packet) are skipped: a Fast reply is found by
+        # its whole 8-byte prefix (header, ID 0xFE, LEN, 0x55).
+        start = buf.find(self._prefix)
         if start < 0:
             return COMM_RX_WAITING, self.ids[0], values, errors
         if self.fast:
@@ -329,8 +332,6 @@ class SyncRead:
             got = max(0, len(buf) - start - 8) // (4 + self.length)
             return COMM_RX_WAITING, self.ids[min(got, len(self.ids) - 1)], values, errors
         pkt = memoryview(buf)[start:end]
-        if pkt[:8] != self._prefix:
-            return COMM_RX_CORRUPT, None, values, errors
         fields = self._fast.unpack_from(pkt)
         stride = self._stride
         if crc16(pkt[8:-2], self._prefix_crc) != fields[-1]:
@@ -347,20 +348,28 @@ class SyncRead:
     def _parse_plain(self, buf, start, values, errors):
         pos = start
         status = self._status
-        for k, sid in enumerate(self.ids):
+        ids = self.ids
+        k = 0
+        while k < len(ids):
+            sid = ids[k]
             code, end, rid, error, data = parse_status(buf, pos)
             if code != COMM_SUCCESS:
                 return code, sid, values, errors
             if rid != sid:
-                # Out of instruction order or a stray packet: the SDK times out here (B8).
-                return COMM_RX_CORRUPT, sid, values, errors
-            errors[k] = error
-            if len(data) == self.length:
-                values[k] = status.unpack(data)
-            elif data:
-                return COMM_RX_CORRUPT, sid, values, errors
-            # else: an error status without data (the SDK's IndexError, B3); values[k] = None.
+                if rid in ids[k:]:
+                    # A later servo answered first: out of instruction order (the SDK times
+                    # out here, B8).
+                    return COMM_RX_CORRUPT, sid, values, errors
+                pos = end  # a stale or stray packet (e.g. a late reply to an earlier request)
+                continue
             pos = end
+            if data and len(data) != self.length:
+                continue  # this servo's reply to some other request (stale): not ours
+            errors[k] = error
+            if data:
+                values[k] = status.unpack(data)
+            # else: an error status without data (the SDK's IndexError, B3); values[k] = None.
+            k += 1
         return COMM_SUCCESS, None, values, errors
 
 

@@ -347,3 +347,16 @@ def test_random_sync_replies_round_trip():
     )
     code, _, values, _ = P.SyncRead(132, [(4, True)], ids, fast=False).parse(bytearray(replies))
     assert code == COMM_SUCCESS and [v[0] for v in values] == vals
+
+
+def test_a_stale_packet_before_the_reply_is_skipped():
+    stale_ping = hx("FF FF FD 00 01 07 00 55 00 06 04 26 65 5D")
+    fast = P.SyncRead(132, [(4, True)], [3, 7, 4], fast=True)
+    code, _, values, _ = fast.parse(bytearray(stale_ping + EMANUAL_FAST_REPLY))
+    assert code == COMM_SUCCESS and values == [(166,), (2079,), (1023,)]
+    plain = P.SyncRead(132, [(4, True)], [1, 2], fast=False)
+    stray = P.instruction_packet(9, P.INST_STATUS, b"\x00\x01")  # not a listed ID
+    code, _, values, _ = plain.parse(bytearray(stale_ping + stray + EMANUAL_SYNC_REPLIES))
+    assert code == COMM_SUCCESS and values == [(166,), (2079,)]
+    # Only the stale packets arrived: keep waiting for the real replies.
+    assert plain.parse(bytearray(stale_ping + stray))[:2] == (COMM_RX_WAITING, 1)
