@@ -127,6 +127,7 @@ class SimulatedBus:
             servo = EmulatedServo(model, servo_id, baudrate=self.baudrate,
                                   position=positions.get(servo_id), goal_limit=goal_limit,
                                   on_id_change=self._invalidate)
+            servo.on_goal = self._goal_written
             if model.protocol == 2.0:
                 servo.mem[13] = 2 if self.protocol == 2.0 else 1
             servo.t = servo.boot_time = servo._last_comm = t0
@@ -140,6 +141,7 @@ class SimulatedBus:
         self._version = 0
         self._hearing: dict[int, EmulatedServo] = {}
         self._read_lists: dict[bytes, list[tuple[int, int, int]]] = {}  # Sync Read params
+        self._inst = 0  # instruction being executed (for the goal recorder)
         self.packets_handled = 0
 
     # ------------------------------------------------------------------ construction
@@ -225,6 +227,7 @@ class SimulatedBus:
             if self.recorder.enabled:
                 self.recorder.instructions.append(InstructionRecord(
                     t_last, pkt.servo_id, pkt.instruction, pkt.params, pkt.ok))
+            self._inst = pkt.instruction
             replies = self._handle(pkt, t_last)
             for servo, reply in replies:
                 t += servo.mem[servo._rdt_addr] * 2e-6  # Return Delay Time
@@ -274,11 +277,12 @@ class SimulatedBus:
             return framing.status2(sid, err | (0x80 if servo.alert() else 0), params)
         return framing.status1(sid, _P1_ERR[err] | servo.p1_alarm_bits(), params)
 
+    def _goal_written(self, servo: EmulatedServo, value: int) -> None:
+        """Called by a servo for every Goal Position it accepts (any instruction, any path)."""
+        if self.recorder.enabled:
+            self.recorder.goals.append(GoalRecord(servo.t, servo.id, value, self._inst))
+
     def _after_write(self, servo: EmulatedServo, addr: int, n: int, inst: int, t: float) -> None:
-        goal_addr, size = (116, 4) if servo.is_x else (30, 2)
-        if addr <= goal_addr and addr + n >= goal_addr + size and self.recorder.enabled:
-            value = servo._s(goal_addr, size) if servo.is_x else servo._u(goal_addr, size)
-            self.recorder.goals.append(GoalRecord(t, servo.id, value, inst))
         if addr < servo.model.eeprom_end:
             self._version += 1
 
@@ -436,8 +440,6 @@ class SimulatedBus:
             return  # malformed: no servo can tell where its data is
         hearing = self._hearing
         faults = self.faults
-        recorder = self.recorder if self.recorder.enabled else None
-        goal_addr = 116 if two else 30
         goal_fast = two and addr == 116 and length == 4
         for k in range(0, len(body), stride):
             sid = body[k]
@@ -450,12 +452,8 @@ class SimulatedBus:
                 err = servo._write_goal(_I32.unpack_from(body, k + 1)[0])
             else:
                 err = servo.bus_write(addr, body[k + 1:k + stride])
-            if err == OK:
-                if recorder is not None and addr == goal_addr and length == (4 if two else 2):
-                    value = servo._s(116, 4) if two else servo._u(30, 2)
-                    recorder.goals.append(GoalRecord(t, sid, value, SYNC_WRITE))
-                elif recorder is not None or addr < servo.model.eeprom_end:
-                    self._after_write(servo, addr, length, SYNC_WRITE, t)
+            if err == OK and addr < servo.model.eeprom_end:
+                self._version += 1
 
     def _bulk_write(self, params: bytes, t: float) -> None:
         k, n = 0, len(params)

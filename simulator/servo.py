@@ -86,6 +86,7 @@ class EmulatedServo:
         self.model = model
         self.is_x = model.protocol == 2.0
         self._on_id_change = on_id_change
+        self.on_goal: Callable[[EmulatedServo, int], None] | None = None  # accepted goals
         self.goal_limit = goal_limit
         size = model.table_size
         self.mem = bytearray(size)
@@ -525,6 +526,15 @@ class EmulatedServo:
             return ACCESS
         if not self._starts[addr] or not self._ends[end]:
             return LENGTH
+        if self.is_x and ((addr < 252 and end > 224) or (addr < 662 and end > 634)):
+            items = self._indirect_items(addr, data)
+            if isinstance(items, int):
+                return items
+            for it, raw in items:
+                err = self._check_item(it, raw)
+                if err:
+                    return err
+            return OK
         a = addr
         while a < end:
             it = self._item_at[a]
@@ -534,6 +544,36 @@ class EmulatedServo:
                 return err
             a += it.size
         return OK
+
+    def _indirect_items(self, addr: int, data: bytes) -> list[tuple[Item, int]] | int:
+        """The items a WRITE through Indirect Data reaches -> [(item, raw value)] or an error.
+
+        Each Indirect Data byte stands for the byte at its Indirect Address; every item reached
+        must be written whole in the same packet (else Data Length Error).
+        """
+        targets: dict[int, int] = {}
+        for k, b in enumerate(data):
+            a = addr + k
+            if 224 <= a < 252:
+                a = self._u(168 + 2 * (a - 224), 2)
+            elif 634 <= a < 662:
+                a = self._u(578 + 2 * (a - 634), 2)
+            targets[a] = b
+        out: list[tuple[Item, int]] = []
+        seen: set[int] = set()
+        for a in targets:
+            it = self._item_at[a] if a < self.model.table_size else None
+            if it is None or 224 <= a < 252 or 634 <= a < 662:
+                return ACCESS
+            if it.addr in seen:
+                continue
+            seen.add(it.addr)
+            if any(b not in targets for b in range(it.addr, it.addr + it.size)):
+                return LENGTH
+            raw = int.from_bytes(bytes(targets[b] for b in range(it.addr, it.addr + it.size)),
+                                 "little")
+            out.append((it, raw))
+        return out
 
     def _check_item(self, it: Item, raw: int) -> int:
         if it.access != "RW":
@@ -590,6 +630,12 @@ class EmulatedServo:
     def apply_write(self, addr: int, data: bytes) -> None:
         """Apply an already validated WRITE, with each item's side effects, in address order."""
         end = addr + len(data)
+        if self.is_x and ((addr < 252 and end > 224) or (addr < 662 and end > 634)):
+            items = self._indirect_items(addr, data)
+            assert not isinstance(items, int)
+            for it, raw in items:
+                self._apply_item(it, raw)
+            return
         a = addr
         while a < end:
             it = self._item_at[a]
@@ -639,6 +685,8 @@ class EmulatedServo:
             if self.mem[11] == 3 and self.goal_limit == "clamp":
                 value = max(self._s(52, 4), min(self._s(48, 4), value))
             self._set(116, 4, value)
+            if self.on_goal is not None:
+                self.on_goal(self, value)
             if not self.mem[64] and self.mem[10] & 0x08:
                 self.mem[64] = 1
                 self._freeze()
@@ -669,6 +717,8 @@ class EmulatedServo:
         elif not -1048575 <= value <= 1048575:
             return RANGE
         _I32.pack_into(mem, 116, value)
+        if self.on_goal is not None:
+            self.on_goal(self, value)
         if not mem[64] and mem[10] & 0x08:
             mem[64] = 1
             self._freeze()
@@ -752,6 +802,8 @@ class EmulatedServo:
             if not raw and old:
                 self._torque_off()
         self._set(addr, size, raw)
+        if addr == 30 and self.on_goal is not None:
+            self.on_goal(self, raw)
         if addr == 30 or (addr == 32 and not self._done):
             self._ax_move()
         elif addr == 3 and raw != old and self._on_id_change:

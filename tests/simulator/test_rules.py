@@ -156,3 +156,16 @@ def test_indirect_address_reads_the_target(bus, port, ph):
     assert (result, error) == (OK, 0)
     assert int.from_bytes(bytes(data[:4]), "little") == bus.servo(1).present_position
     assert data[4] == 44
+
+
+def test_indirect_data_writes_reach_the_target(bus, port, ph):
+    for k in range(4):
+        ph.write2ByteTxRx(port, 2, 168 + 2 * k, GOAL + k)  # Indirect 1-4 -> Goal Position
+    ph.write2ByteTxRx(port, 2, 176, 65)  # Indirect 5 -> LED
+    ph.write1ByteTxRx(port, 2, TORQUE, 1)
+    assert ph.writeTxRx(port, 2, 224, 5, [0x00, 0x09, 0, 0, 1]) == (OK, 0)
+    assert bus.servo(2).item_value("Goal Position") == 0x900
+    assert bus.servo(2).item_value("LED") == 1
+    assert [(g.position, g.instruction) for g in bus.recorder.goals_for(2)] == [(0x900, 0x03)]
+    assert ph.writeTxRx(port, 2, 224, 2, [0, 9]) == (OK, 5)  # half of Goal Position
+    assert ph.writeTxRx(port, 2, 224, 4, [0xFF, 0xFF, 0, 0]) == (OK, 6)  # past Max Position
