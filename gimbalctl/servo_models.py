@@ -94,6 +94,11 @@ class ServoModel:
     def __repr__(self) -> str:
         return f"<ServoModel {self.name} (model number {self.model_number})>"
 
+    @property
+    def ticks_per_turn(self) -> float:
+        """Ticks per full turn (4096 for the X series; 1228.8 for the AX-12A's 1024 per 300°)."""
+        return self.ticks_per_rad * 2 * math.pi
+
     def item(self, name: str) -> ControlItem:
         """The control-table item ``name``; :class:`InputError` if this model has none."""
         try:

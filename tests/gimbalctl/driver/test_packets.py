@@ -360,3 +360,27 @@ def test_a_stale_packet_before_the_reply_is_skipped():
     assert code == COMM_SUCCESS and values == [(166,), (2079,)]
     # Only the stale packets arrived: keep waiting for the real replies.
     assert plain.parse(bytearray(stale_ping + stray))[:2] == (COMM_RX_WAITING, 1)
+
+
+@settings(max_examples=60)
+@given(
+    st.sampled_from([1, 2, 4]),
+    st.lists(st.integers(0, 252), min_size=1, max_size=6, unique=True),
+    st.data(),
+)
+def test_sync_write_of_any_size_and_ids_equals_the_sdk_bytes(size, ids, data):
+    values = [data.draw(st.integers(0, 2 ** (8 * size) - 1)) for _ in ids]
+    port, ph = CapturePort(), Protocol2PacketHandler()
+    group = GroupSyncWrite(port, ph, 100, size)
+    for sid, v in zip(ids, values, strict=True):
+        group.addParam(sid, list(v.to_bytes(size, "little")))
+    group.txPacket()
+    sdk_bytes = bytes(port.written)
+    ours = P.SyncWrite(100, size, ids).build(values)
+    if b"\xff\xff\xfd" in sdk_bytes[7:-2]:
+        # The SDK sends such a packet unstuffed (B1); ours is stuffed and self-consistent.
+        assert P.unstuff(ours[7:-2]) == sdk_bytes[7:-2] and P.crc16(ours[:-2]) == int.from_bytes(
+            ours[-2:], "little"
+        )
+    else:
+        assert ours == sdk_bytes

@@ -54,6 +54,11 @@ def test_x_series_ticks_follow_design_formula():
     assert XM430_W350.to_ticks(math.radians(0.088), 2048, 1) == 2049  # e-Manual: 0.088 deg/tick
 
 
+def test_ticks_per_turn():
+    assert XM430_W350.ticks_per_turn == pytest.approx(4096)
+    assert AX_12A.ticks_per_turn == pytest.approx(1024 * 360 / 300)
+
+
 def test_ax12_ticks_are_1024_over_300_degrees():
     assert AX_12A.to_ticks(math.radians(150.0), 0, 1) == 512
     assert AX_12A.to_ticks(math.radians(-150.0), 512, 1) == 0
