@@ -531,3 +531,26 @@ def test_negative_present_positions_are_sign_converted(sim, make_bus):
     assert sim.servo(1).present_position == -700
     assert dxl.read_positions().tolist() == [-700]
     assert dxl.read(1, "present_position") == -700
+
+
+@pytest.mark.parametrize("missing", ["truncate", "silent"])
+def test_the_silent_middle_servo_of_a_fast_read_is_named(make_bus, missing):
+    sim = simulator.SimulatedBus({1: XM, 2: XM, 3: XM}, fast_read_missing=missing)
+    dxl = make_bus(bus=sim)
+    dxl.connect()
+    sim.faults.set_absent(2)
+    with pytest.raises(BusTimeoutError) as info:
+        dxl.read_positions()
+    assert info.value.servo_id == 2
+
+
+def test_old_firmware_falls_back_to_plain_sync_read(sim, make_bus):
+    sim.servo(2).poke(6, 1, 44)  # Fast Sync Read needs firmware 45+
+    dxl = make_bus()
+    report = dxl.connect()
+    assert report.fast_sync_read is False and report.servos[2].firmware == 44
+    sim.recorder.clear()
+    assert dxl.read_positions().tolist() == [2048, 2048, 2048]
+    assert sim.recorder.instructions_with(SYNC_READ) and not sim.recorder.instructions_with(
+        FAST_SYNC_READ
+    )
