@@ -59,8 +59,11 @@ class Profile:
         self.segments = segments
         self.goal = goal
         self.kind = kind
-        self.duration = sum(s[0] for s in segments)  # travel time t3, ms
-        self.t_end = t0 + self.duration  # time the goal is reached, ms
+        duration = 0.0
+        for seg in segments:
+            duration += seg[0]
+        self.duration = duration  # travel time t3, ms
+        self.t_end = t0 + duration  # time the goal is reached, ms
 
     def at(self, t: float) -> tuple[float, float, bool]:
         """(position ticks, velocity ticks/ms, finished) at time ``t`` (ms)."""
