@@ -106,7 +106,8 @@ def _move(
     _emit(
         args,
         {"ok": True, "move": _report_dict(report), "status": status},
-        f"done in {report.elapsed_s:.2f} s ({report.steps} steps, {report.late_steps} late)\n"
+        f"done in {report.elapsed_s:.2f} s ({report.steps} steps, {report.late_steps} late, "
+        f"tracking error <= {math.degrees(report.max_tracking_error):.2f}°)\n"
         + _status_text(status),
     )
     return 0

@@ -141,7 +141,9 @@ class Gimbal:
     # -- lifecycle -----------------------------------------------------------------------------
 
     def connect(self) -> ConnectReport:
-        """Open the port, ping and configure every servo, switch torque on."""
+        """Open the port, ping and configure every servo, switch torque on (reconnects if
+        already connected)."""
+        self.close()
         bus = self._make_bus()
         try:
             self.connect_report = bus.connect()
