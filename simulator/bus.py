@@ -506,6 +506,8 @@ class SimulatedBus:
         """Fast Sync/Bulk Read: one packet (ID 0xFE), segments ERR ID data CRC, the CRC of each
         segment cumulative over the packet so far; no byte stuffing."""
         length = 1 + sum(4 + r[2] for r in reads)
+        if length > framing.MAX_LEN2 or not all(r[2] for r in reads):
+            return []  # a reply no servo could build (zero or oversized data)
         pkt = bytearray(b"\xff\xff\xfd\x00\xfe")
         pkt += bytes((length & 0xFF, length >> 8, STATUS))
         first: EmulatedServo | None = None

@@ -38,6 +38,7 @@ __all__ = [
 BYTE_GAP_S = 1.5e-3  # Protocol 2.0 inter-byte timeout inside an instruction packet, s (e-Manual)
 BYTE_GAP1_S = 0.1  # Protocol 1.0 inter-byte timeout, s (e-Manual "Byte to Byte Time": 100 ms)
 MAX_LEN2 = 1024  # largest LEN accepted (the SDK's packet buffer size)
+MAX_LEN1 = 246  # Protocol 1.0: largest LEN (a 250-byte packet, the SDK's buffer size)
 HEADER2 = b"\xff\xff\xfd"
 
 
@@ -169,20 +170,17 @@ class Parser2:
                 return [Packet(data[4], data[7], unstuff(body) if 0xFD in body else body,
                                True)]
             buf += data
-            return self._scan(final=False)
+            return self._scan()
         if buf and t_first - self._last_t > BYTE_GAP_S:
-            # byte-to-byte timeout: the pending partial packet is abandoned; rescan after it
-            del buf[:1]
-            out = self._scan(final=True)
-        else:
-            out = []
+            # byte-to-byte timeout: the partial packet is abandoned, the servo waits for the
+            # next header (e-Manual)
+            buf.clear()
         self._last_t = t_last
         buf += data
-        out.extend(self._scan(final=False))
-        return out
+        return self._scan()
 
-    def _scan(self, final: bool) -> list[Packet]:
-        """Extract every complete packet; ``final``: drop a trailing incomplete one."""
+    def _scan(self) -> list[Packet]:
+        """Extract every complete packet; an incomplete one stays buffered."""
         buf = self._buf
         out: list[Packet] = []
         while True:
@@ -190,16 +188,11 @@ class Parser2:
             if i < 0:
                 # keep a possible header prefix (FF, FF FF) at the end
                 keep = 2 if buf.endswith(b"\xff\xff") else 1 if buf.endswith(b"\xff") else 0
-                if final:
-                    keep = 0
                 del buf[:len(buf) - keep]
                 return out
             if i:
                 del buf[:i]
             if len(buf) < 8:
-                if final:
-                    del buf[:1]
-                    continue
                 return out
             if buf[3] != 0x00:  # reserved byte (FD would be a stuffed FF FF FD FD)
                 del buf[:1]
@@ -210,9 +203,6 @@ class Parser2:
                 continue
             total = length + 7
             if len(buf) < total:
-                if final:
-                    del buf[:1]
-                    continue
                 return out
             pkt = bytes(buf[:total])
             ok = _crc_ok(pkt)
@@ -238,22 +228,18 @@ class Parser1:
         """Add ``data`` whose first byte arrived at ``t_first`` and last at ``t_last`` (s)."""
         buf = self._buf
         if buf and t_first - self._last_t > BYTE_GAP1_S:
-            del buf[:1]
-            out = self._scan(final=True)
-        else:
-            out = []
+            buf.clear()  # byte-to-byte timeout: wait for the next header
         self._last_t = t_last
         buf += data
-        out.extend(self._scan(final=False))
-        return out
+        return self._scan()
 
-    def _scan(self, final: bool) -> list[Packet]:
+    def _scan(self) -> list[Packet]:
         buf = self._buf
         out: list[Packet] = []
         while True:
             i = buf.find(b"\xff\xff")
             if i < 0:
-                keep = 1 if buf.endswith(b"\xff") and not final else 0
+                keep = 1 if buf.endswith(b"\xff") else 0
                 del buf[:len(buf) - keep]
                 return out
             if i:
@@ -263,19 +249,13 @@ class Parser1:
                 del buf[:1]
                 continue
             if len(buf) < 4:
-                if final:
-                    del buf[:1]
-                    continue
                 return out
             length = buf[3]
-            if length < 2:
+            if length < 2 or length > MAX_LEN1:
                 del buf[:1]
                 continue
             total = length + 4
             if len(buf) < total:
-                if final:
-                    del buf[:1]
-                    continue
                 return out
             pkt = bytes(buf[:total])
             ok = checksum1(pkt[2:-1]) == pkt[-1]
