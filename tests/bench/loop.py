@@ -220,25 +220,29 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=7, help="interleaved rounds")
     args = parser.parse_args()
     goals = trajectory(args.cycles)
+
+    def controller_scaled() -> float:
+        elapsed, samples = controller_loop(args.cycles / 100.0)
+        return elapsed * args.cycles / samples
+
     loops = {
         "bare SDK (GroupSyncWrite + GroupSyncRead)": lambda: bare_sdk_loop(goals),
         "ours, full step, Fast Sync Read": lambda: our_loop(goals, fast=True),
         "ours, full step, Sync Read": lambda: our_loop(goals, fast=False),
+        "controller: Controller.run of a planned move": controller_scaled,
     }
+    try:
+        controller_scaled()  # also the warm-up of the controller's imports
+    except ImportError as exc:  # the controller is another module's; keep the driver numbers
+        print(f"(controller not measured: {exc})")
+        del loops["controller: Controller.run of a planned move"]
     times: dict[str, list[float]] = {name: [] for name in loops}
     for run in loops.values():  # warm-up
         run()
-    for _ in range(args.rounds):
+    for _ in range(args.rounds):  # interleaved, so load changes hit every loop alike
         for name, run in loops.items():
             gc.collect()
             times[name].append(run())
-    try:
-        ctl = [controller_loop(args.cycles / 100.0) for _ in range(args.rounds)]
-        times["controller: Controller.run of a planned move"] = [
-            elapsed * args.cycles / samples for elapsed, samples in ctl
-        ]
-    except ImportError as exc:  # the controller is another module's; keep the driver numbers
-        print(f"(controller not measured: {exc})")
     base = statistics.median(times[next(iter(loops))])
     print(f"{args.cycles} cycles x {args.rounds} rounds, medians, in-process simulator")
     for name, ts in times.items():
