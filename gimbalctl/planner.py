@@ -73,6 +73,11 @@ _INITIAL_STEP = math.radians(0.25)
 LIMIT_SCALE = 0.998
 #: Largest relative change of dq/ds across a grid interval.
 _MAX_REL_CHANGE = 0.1
+#: A joint jump across an interval shorter than this (rad of camera rotation), this close to
+#: gimbal lock (rad), that keeps the camera still is a null move: the aligned joints turn in
+#: place (their split is resolved no finer: closer to the lock it is rounding noise,
+#: ~1e-16 / distance rad).
+_NULL_SPAN = 1e-9
 #: Grid intervals shorter than this (in s, the path parameter in [0, 1]) are not split further.
 _MIN_DS = 1e-13
 
@@ -216,47 +221,86 @@ def _derivatives(s: FloatArray, y: FloatArray) -> FloatArray:
     return np.gradient(y, s, axis=0, edge_order=2)
 
 
-def _lock_filled(
+def _refine_derivatives(
     geom: GimbalGeometry, s: FloatArray, joints: FloatArray, omega: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """dq/ds and d²q/ds² on the grid; rows exactly at gimbal lock take their neighbours'."""
-    dq, ddq, regular = path_derivatives(geom, joints, omega)
+) -> FloatArray:
+    """dq/ds for the refinement test; rows exactly at gimbal lock take their neighbours'."""
+    dq, _, regular = path_derivatives(geom, joints, omega)
     if not regular.all():
         good = np.flatnonzero(regular)
-        if good.size == 0:  # pragma: no cover - a slerp cannot stay at the lock
-            raise PlanError("internal: the whole path is at gimbal lock")
-        bad = np.flatnonzero(~regular)
-        dq[bad] = _interp_rows(s[bad], s[good], dq[good])
-        ddq[bad] = _interp_rows(s[bad], s[good], ddq[good])
+        if good.size:
+            bad = np.flatnonzero(~regular)
+            dq[bad] = _interp_rows(s[bad], s[good], dq[good])
+    return dq
+
+
+def _arc_derivatives(
+    geom: GimbalGeometry, s: FloatArray, joints: FloatArray, omega: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """dq/ds and d²q/ds² on a grid of the arc: the analytic IK Jacobian, and central
+    differences of the (continuous, policy-chosen) joints on rows exactly at gimbal lock."""
+    dq, ddq, regular = path_derivatives(geom, joints, omega)
+    if not regular.all():
+        fd1 = _derivatives(s, joints)
+        dq[~regular] = fd1[~regular]
+        ddq[~regular] = _derivatives(s, dq)[~regular]
     return dq, ddq
+
+
+def _is_null_move(geom: GimbalGeometry, a: FloatArray, b: FloatArray) -> bool:
+    """True if the straight joint-space line a -> b keeps the camera still (within
+    :data:`_NULL_SPAN` rad beyond the distance between its ends): a turn of the aligned outer
+    and inner joints at gimbal lock."""
+    line = a + np.linspace(0.0, 1.0, 9)[:, None] * (b - a)
+    quats = fk_array(geom, line)
+    moved = qk.angle_between(quats[:1], quats)
+    return bool(moved.max() <= _NULL_SPAN + moved[-1])
 
 
 def _refined_slerp(
     geom: GimbalGeometry, q0: FloatArray, q1: FloatArray, j0: FloatArray, angle: float,
     omega: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Grid s, quaternions, continuous joints and their s-derivatives along the slerp q0 -> q1.
+) -> tuple[FloatArray, FloatArray, FloatArray, list[int]]:
+    """Grid s, quaternions and continuous joints along the slerp q0 -> q1, and the grid
+    intervals where the joints turn in place at gimbal lock (null moves).
 
     An interval is split while a joint moves more than :data:`MAX_JOINT_STEP` across it or a
     joint's dq/ds changes by more than :data:`_MAX_REL_CHANGE` of its size (near gimbal lock).
     New points are solved by continuous IK from the interval's left end; if that continuation
-    does not land on the interval's right end (a branch change), the rest is solved again.
+    does not land on the interval's right end (a branch change), the rest is solved again. A
+    jump that survives down to :data:`_MIN_DS` is a null move if the straight joint line keeps
+    the camera still (the path touches the lock and continues with another split of the
+    aligned joints); otherwise the path is refused (:func:`_jump_error`).
     """
     n = max(4, math.ceil(angle / _INITIAL_STEP)) + 1
     s = np.linspace(0.0, 1.0, n)
     quats = qk.slerp(q0, q1, s)
     joints = ik_path(geom, quats, j0)
-    dq, ddq = _lock_filled(geom, s, joints, omega)
+    dq = _refine_derivatives(geom, s, joints, omega)
+    null_at: set[float] = set()  # s at the left end of each null-move interval
     for _ in range(200):
         step = np.abs(np.diff(joints, axis=0)).max(axis=1)
         size = np.maximum(np.abs(dq[:-1]).max(axis=1), np.abs(dq[1:]).max(axis=1))
         rel = np.abs(np.diff(dq, axis=0)).max(axis=1) / (size + 1e-12)
         ds = np.diff(s)
+        # dq/ds changes only matter where the joints move (right at the lock they are
+        # rounding noise of A⁻¹ω)
+        rel = np.where(step > MAX_JOINT_STEP * 1e-3, rel, 0.0)
         need = np.maximum(step / MAX_JOINT_STEP, rel / _MAX_REL_CHANGE)
         splittable = ds >= _MIN_DS
-        jump = (step > MAX_JOINT_STEP) & ~splittable
-        if jump.any():
-            raise _jump_error(geom, quats, joints, int(np.flatnonzero(jump)[0]))
+        # distance (rad, to first order) of each row from gimbal lock
+        lock_dist = np.abs(np.sin(joints[:, 1]) if geom.proper else np.cos(joints[:, 1]))
+        near_lock = np.minimum(lock_dist[:-1], lock_dist[1:]) <= _NULL_SPAN
+        jumps = (step > MAX_JOINT_STEP) & (ds * angle <= _NULL_SPAN) & near_lock
+        for k in np.flatnonzero(jumps).tolist():
+            if float(s[k]) in null_at:
+                continue
+            if _is_null_move(geom, joints[k], joints[k + 1]):
+                null_at.add(float(s[k]))
+            elif not splittable[k]:
+                raise _jump_error(geom, quats, joints, k)
+        if null_at:
+            splittable &= ~np.isin(s[:-1], list(null_at))
         bad = np.flatnonzero((need > 1.0) & splittable)
         if bad.size == 0:
             break
@@ -281,11 +325,16 @@ def _refined_slerp(
         order = np.argsort(s, kind="stable")
         s = s[order]
         quats = np.concatenate(new_q)[order]
-        joints = ik_path(geom, quats, j0) if redo else np.concatenate(new_j)[order]
-        dq, ddq = _lock_filled(geom, s, joints, omega)
+        if redo:
+            joints = ik_path(geom, quats, j0)
+            null_at.clear()
+        else:
+            joints = np.concatenate(new_j)[order]
+        dq = _refine_derivatives(geom, s, joints, omega)
     else:  # pragma: no cover - the loop always ends by size or by _MIN_DS
         raise PlanError("path refinement did not converge")
-    return s, quats, joints, dq, ddq
+    nulls = sorted(int(k) for k in np.flatnonzero(np.isin(s[:-1], list(null_at))))
+    return s, quats, joints, nulls
 
 
 def _jump_error(geom: GimbalGeometry, quats: FloatArray, joints: FloatArray, k: int) -> LimitError:
@@ -326,15 +375,44 @@ def _jump_error(geom: GimbalGeometry, quats: FloatArray, joints: FloatArray, k: 
     )
 
 
-def _slerp_path(
+def _slerp_paths(
     geom: GimbalGeometry, q0: FloatArray, q1: FloatArray, j0: FloatArray
-) -> _Path | None:
+) -> list[_Path]:
+    """The move along the great arc q0 -> q1 from joints j0: arc pieces, and joint-space null
+    moves where the path needs the joints to turn in place at gimbal lock. Empty if q0 = q1."""
     angle = float(qk.angle_between(q0, q1))
     if angle < 1e-12:
-        return None
+        return []
     omega = qk.to_rotvec(qk.multiply(q1, qk.conjugate(q0)))  # world frame, rad per unit s
-    s, quats, joints, dq, ddq = _refined_slerp(geom, q0, q1, j0, angle, omega)
-    return _Path(s, quats, joints, dq, ddq, np.full(s.shape, angle), omega)
+    s, quats, joints, nulls = _refined_slerp(geom, q0, q1, j0, angle, omega)
+    # merge runs of consecutive null intervals [k, m] into one turn in place, if it is one
+    runs: list[tuple[int, int]] = []
+    for k in nulls:
+        if runs and runs[-1][1] == k and _is_null_move(geom, joints[runs[-1][0]], joints[k + 1]):
+            runs[-1] = (runs[-1][0], k + 1)
+        else:
+            runs.append((k, k + 1))
+    paths = []
+    lo = 0
+    for a, b in [*runs, (len(s) - 1, len(s) - 1)]:
+        if a > lo:
+            sl = slice(lo, a + 1)
+            dq, ddq = _arc_derivatives(geom, s[sl], joints[sl], omega)
+            paths.append(
+                _Path(s[sl], quats[sl], joints[sl], dq, ddq, np.full(a + 1 - lo, angle), omega)
+            )
+        if b > a:
+            paths.append(_joint_line(geom, joints[a], joints[b]))
+        lo = b
+    return paths
+
+
+def _joint_line(geom: GimbalGeometry, a: FloatArray, b: FloatArray) -> _Path:
+    """A straight joint-space move a -> b (a null move: the camera stays still)."""
+    s = np.linspace(0.0, 1.0, 33)
+    joints = a + s[:, None] * (b - a)
+    dq = np.broadcast_to(b - a, joints.shape).copy()
+    return _Path(s, fk_array(geom, joints), joints, dq, np.zeros_like(dq), np.zeros_like(s))
 
 
 # --- timing ----------------------------------------------------------------------------------
@@ -421,8 +499,10 @@ def _eval_piece(
         if not ok.all():  # pragma: no cover - the grid was admissible around every sample
             raise PlanError("internal: a sample of an admissible path has no admissible IK")
     else:
-        assert piece.joints_at is not None
-        joints = piece.joints_at(i, delta)
+        if piece.joints_at is not None:
+            joints = piece.joints_at(i, delta)
+        else:  # a straight joint-space line: linear on its grid
+            joints = path.joints[i] + frac * (path.joints[i + 1] - path.joints[i])
         quats = fk_array(geom, joints)
     dq = path.dq[i] + frac * (path.dq[i + 1] - path.dq[i])
     vel = dq * sd[:, None]
@@ -502,16 +582,23 @@ def _stop_pieces(
     for i, wp in enumerate(wps):
         q_next = wp.orientation.as_xyzw()
         try:
-            path = _slerp_path(geom, q_prev, q_next, j_prev)
+            paths = _slerp_paths(geom, q_prev, q_next, j_prev)
         except LimitError as exc:
             raise _at_waypoint(exc, i) from None
-        if path is None:
+        if not paths:
             # already there: the joints stay (IK nearest the present joints is the present joints)
             if wp.duration is not None:
                 pieces.append(_Piece(i, float(wp.duration), hold_joints=j_prev))
+        elif len(paths) > 1 and wp.duration is not None:
+            raise PlanError(
+                f"waypoint {i}: the move touches gimbal lock, where the aligned joints must turn "
+                "in place (the camera stops there); a fixed duration cannot be kept through "
+                "that stop: give a speed instead, or a waypoint beside the lock"
+            )
         else:
-            pieces.append(_time_path(geom, path, i, wp, _cap(cap, wp.speed), scale))
-            j_prev = path.joints[-1]
+            for path in paths:
+                pieces.append(_time_path(geom, path, i, wp, _cap(cap, wp.speed), scale))
+            j_prev = paths[-1].joints[-1]
         if wp.hold > 0:
             pieces.append(_Piece(i, wp.hold, hold_joints=j_prev))
         q_prev = q_next

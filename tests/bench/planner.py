@@ -8,7 +8,8 @@ it prints the figures and the goals they are read against.
    median wall time of ``plan`` over several rounds, as a fraction of the tour's duration
    (goal <= 1 %).
 2. For every segment of that tour and for paths passing 1° ... 1e-6° from gimbal lock (pitch
-   limited to ±90°, so the yaw and roll must swing round there), the time-optimal duration of
+   limited to ±90°, so the yaw and roll must swing round there; at 0° the camera stops at the
+   lock while they turn in place), and from pointing straight down, the time-optimal duration of
    the same geometric path under the same joint limits from TOPP-RA, against
    - ours: :func:`gimbalctl.timing.time_optimal` on our grid at the full limits, and
    - planned: ``plan(...).duration`` (limits at LIMIT_SCALE, rounded up to whole periods).
@@ -36,7 +37,7 @@ sys.path.insert(0, str(ROOT))
 import gimbalctl as g  # noqa: E402
 from gimbalctl import qkernels as qk  # noqa: E402
 from gimbalctl.kinematics import _select, path_derivatives  # noqa: E402
-from gimbalctl.planner import _Path, _slerp_path  # noqa: E402
+from gimbalctl.planner import _Path, _slerp_paths  # noqa: E402
 from gimbalctl.timing import grid_times, time_optimal  # noqa: E402
 
 RATE = 200.0
@@ -90,8 +91,10 @@ class ExactPath:
         p = self.p
         i = np.clip(np.searchsorted(p.s, ss, side="right") - 1, 0, len(p.s) - 2)
         delta = ss - p.s[i]
-        quats = qk.multiply(qk.from_rotvec(delta[:, None] * p.omega), p.quats[i])
         frac = (delta / (p.s[i + 1] - p.s[i]))[:, None]
+        if p.omega is None:  # a turn in place at gimbal lock: a straight joint line
+            return [p.joints[i] + frac * (p.joints[i + 1] - p.joints[i]), p.dq[i], p.ddq[i]][order]
+        quats = qk.multiply(qk.from_rotvec(delta[:, None] * p.omega), p.quats[i])
         guess = p.joints[i] + frac * (p.joints[i + 1] - p.joints[i])
         joints, _ = _select(self.geom, quats, guess)
         if order == 0:
@@ -108,7 +111,7 @@ class ExactPath:
 
     @property
     def path_interval(self):
-        return np.array([0.0, 1.0])
+        return np.array([self.p.s[0], self.p.s[-1]])
 
     @property
     def waypoints(self):
@@ -129,7 +132,7 @@ def toppra_duration(geom: g.GimbalGeometry, path: _Path, gridpoints: np.ndarray)
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
-    ta.setup_logging("WARNING")
+    ta.setup_logging("ERROR")
     vlim = np.stack([-geom.max_speeds, geom.max_speeds], axis=1)
     alim = np.stack([-geom.max_accels, geom.max_accels], axis=1)
     cons = [
@@ -173,17 +176,17 @@ def planning_time() -> None:
 
 def compare(name: str, geom: g.GimbalGeometry, start: np.ndarray, q1: g.Quaternion) -> float:
     q0 = g.fk(geom, start).as_xyzw()
-    path = _slerp_path(geom, q0, q1.as_xyzw(), start)
-    ours = float(
-        grid_times(
-            path.s, time_optimal(path.s, path.dq, path.ddq, geom.max_speeds, geom.max_accels)
-        )[-1]
-    )
+    paths = _slerp_paths(geom, q0, q1.as_xyzw(), start)
+    ours = same = uniform = 0.0
+    for path in paths:  # arcs, and turns in place where the path touches the lock
+        x = time_optimal(path.s, path.dq, path.ddq, geom.max_speeds, geom.max_accels)
+        ours += float(grid_times(path.s, x)[-1])
+        same += toppra_duration(geom, path, path.s)
+        uniform += toppra_duration(geom, path, np.linspace(path.s[0], path.s[-1], 1000))
     planned = g.plan(geom, start, [q1], rate_hz=RATE).duration
-    same = toppra_duration(geom, path, path.s)
-    uniform = toppra_duration(geom, path, np.linspace(0.0, 1.0, 1000))
     print(
-        f"   {name:<28} {len(path.s):>6} {same:8.4f} {uniform:8.4f} {ours:8.4f} {planned:8.3f}"
+        f"   {name:<30} {sum(len(p.s) for p in paths):>6} {same:8.4f} {uniform:8.4f}"
+        f" {ours:8.4f} {planned:8.3f}"
         f"   {ours / same:6.4f} {planned / same:6.4f} {planned / uniform:6.4f}"
     )
     return planned / same
@@ -192,7 +195,7 @@ def compare(name: str, geom: g.GimbalGeometry, start: np.ndarray, q1: g.Quaterni
 def topp_comparison() -> None:
     print("\n2. planned duration against TOPP-RA (same path, same joint limits, no camera cap)")
     print(
-        f"   {'path':<28} {'grid':>6} {'TOPPRA':>8} {'uniform':>8} {'ours':>8} {'planned':>8}"
+        f"   {'path':<30} {'grid':>6} {'TOPPRA':>8} {'uniform':>8} {'ours':>8} {'planned':>8}"
         f"   {'ours/T':>6} {'plan/T':>6} {'plan/U':>6}"
     )
     geom = default_geometry()
@@ -202,7 +205,7 @@ def topp_comparison() -> None:
         ratios.append(compare(f"tour segment {i}", geom, joints, q))
         joints = g.ik(geom, q, joints)
     lock = lock_geometry()
-    for d in (1.0, 0.1, 0.01, 1e-3, 1e-6):
+    for d in (1.0, 0.1, 0.01, 1e-3, 1e-6, 0.0):
         base = ypr(0.0, 90.0 - d, 0.0)
         qa = g.Quaternion.from_rotvec([math.radians(-30.0), 0.0, 0.0]) * base
         qb = g.Quaternion.from_rotvec([math.radians(30.0), 0.0, 0.0]) * base
@@ -210,7 +213,11 @@ def topp_comparison() -> None:
         ratios.append(compare(f"60 deg arc {d:g} deg from lock", lock, start, qb))
     start = np.radians([30.0, 80.0, 10.0])
     ratios.append(compare("pitch 80->100 through lock", geom, start, ypr(30.0, 100.0, 10.0)))
-    print(f"   worst planned / TOPP-RA (same grid) = {max(ratios):.4f}  (goal <= 1.02)")
+    start = np.radians([0.0, 90.0, 0.0])
+    ratios.append(compare("from straight down to 90,60,0", geom, start, ypr(90.0, 60.0, 0.0)))
+    done = [r for r in ratios if math.isfinite(r)]
+    print(f"   worst planned / TOPP-RA (same grid) = {max(done):.4f}  (goal <= 1.02); TOPP-RA "
+          f"failed (nan: 'not controllable, or badly conditioned') on {len(ratios) - len(done)}")
 
 
 if __name__ == "__main__":

@@ -296,3 +296,58 @@ def test_limit_errors_name_waypoint_and_joint(geom: GimbalGeometry) -> None:
         plan(narrow, np.zeros(3), [ypr(10.0, 0.0, 0.0), ypr(0.0, 50.0, 0.0)])
     assert info.value.waypoint == 1 and info.value.joint == "pitch"
     assert "30.000" in str(info.value)
+
+
+def _lock_gimbal() -> GimbalGeometry:
+    """Pitch limited to ±90 deg: at the lock no branch with pitch beyond 90 deg helps."""
+    return GimbalGeometry.from_values(
+        "ZYX",
+        max_speeds=[math.pi] * 3,
+        max_accels=[4 * math.pi] * 3,
+        min_angles=[-math.pi, -90 * DEG, -math.pi],
+        max_angles=[math.pi, 90 * DEG, math.pi],
+        continuous=[True, False, True],
+        names=["yaw", "pitch", "roll"],
+    )
+
+
+def test_leaving_the_lock_turns_the_aligned_joints_in_place_first(geom: GimbalGeometry) -> None:
+    down = np.radians([0.0, 90.0, 0.0])  # straight down, yaw 0
+    traj = plan(geom, down, [ypr(90.0, 60.0, 0.0)], rate_hz=RATE)
+    traj.check()
+    start_q = fk(geom, down).as_xyzw()
+    still = angle_between(traj.quaternions, start_q) <= 1e-9
+    first_move = int(np.argmin(still))  # the camera waits while yaw and roll turn together
+    assert first_move > 10
+    turned = np.degrees(traj.joints[first_move - 1])
+    assert turned[0] == pytest.approx(45.0, abs=0.1) and turned[2] == pytest.approx(45.0, abs=0.1)
+    assert np.allclose(np.degrees(traj.joints[-1]), [90.0, 60.0, 0.0], atol=1e-9)
+    with pytest.raises(PlanError, match="waypoint 0: the move touches gimbal lock"):
+        plan(geom, down, [Waypoint(ypr(90.0, 60.0, 0.0), duration=3.0)])
+
+
+def test_crossing_the_lock_exactly_stops_there_and_turns_in_place() -> None:
+    g = _lock_gimbal()
+    lock = ypr(0.0, 90.0, 0.0)
+    qa = Quaternion.from_rotvec([-30 * DEG, 0.0, 0.0]) * lock
+    qb = Quaternion.from_rotvec([30 * DEG, 0.0, 0.0]) * lock
+    start = ik(g, qa, np.zeros(3))
+    traj = plan(g, start, [qb], rate_hz=RATE)
+    traj.check()
+    at_lock = angle_between(traj.quaternions, lock.as_xyzw()) <= 1e-9
+    assert at_lock.sum() > 0.5 * RATE  # the 180 deg turn in place takes > 1 s
+    yaw = np.degrees(traj.joints[at_lock, 0])
+    assert yaw.max() - yaw.min() == pytest.approx(180.0, abs=0.01)
+    assert _arc_distance(traj.quaternions, qa.as_xyzw(), qb.as_xyzw()).max() <= 1e-9
+    # rest-to-rest: 30 deg of pitch each side, a 180 deg turn of yaw and roll in between
+    v, a = math.pi, 4 * math.pi
+    expect = 2 * textbook(math.radians(30.0), v, a) + textbook(math.pi, v, a)
+    assert expect <= traj.duration <= expect * 1.01 + 1 / RATE
+
+
+def test_spinning_about_the_optical_axis_at_the_lock(geom: GimbalGeometry) -> None:
+    traj = plan(geom, np.radians([0.0, 90.0, 0.0]), [ypr(90.0, 90.0, 0.0)], rate_hz=RATE)
+    traj.check()
+    # the policy holds the outer joint (yaw) and the inner one (roll) takes the whole turn
+    assert np.allclose(traj.joints[:, 0], 0.0, atol=1e-9)
+    assert math.degrees(traj.joints[-1, 2]) == pytest.approx(-90.0, abs=1e-6)
