@@ -86,17 +86,23 @@ class SimulatedBus:
         For wall-clock servers: whether replies wait for their wire time + Return Delay Time.
     seed : int
         Seed of the fault injector's random generator.
+    unstuffed : str
+        An instruction with an unstuffed ``FF FF FD`` in its parameters (what the Python SDK
+        sends, reference §1.6 B1): ``"resync"`` — the servos take it for a new header and the
+        packet is lost, as a real servo would — or ``"accept"`` it by its LEN.
     """
 
     def __init__(self, servos: Mapping[int, str] | Iterable[tuple[int, str]], *,
                  baudrate: int = 1_000_000, protocol: float = 2.0, clock: Any = None,
                  goal_limit: str = "error", fast_read_missing: str = "truncate",
                  positions: Mapping[int, float] | None = None, wire_timing: bool = True,
-                 seed: int = 0) -> None:
+                 seed: int = 0, unstuffed: str = "resync") -> None:
         if protocol not in (1.0, 2.0):
             raise SimulatorConfigError(f"protocol {protocol!r} must be 1.0 or 2.0")
         if goal_limit not in ("error", "clamp"):
             raise SimulatorConfigError(f"goal_limit {goal_limit!r} must be 'error' or 'clamp'")
+        if unstuffed not in ("resync", "accept"):
+            raise SimulatorConfigError(f"unstuffed {unstuffed!r} must be 'resync' or 'accept'")
         if fast_read_missing not in ("truncate", "silent"):
             raise SimulatorConfigError(
                 f"fast_read_missing {fast_read_missing!r} must be 'truncate' or 'silent'")
@@ -135,7 +141,7 @@ class SimulatedBus:
         if not self.servos:
             raise SimulatorConfigError("a bus needs at least one servo")
         self._parser: framing.Parser1 | framing.Parser2 = (
-            framing.Parser2() if self.protocol == 2.0 else framing.Parser1())
+            framing.Parser2(unstuffed) if self.protocol == 2.0 else framing.Parser1())
         self._handle = self._handle2 if self.protocol == 2.0 else self._handle1
         self._cache_key: tuple[float, int] | None = None
         self._version = 0
@@ -166,7 +172,7 @@ class SimulatedBus:
 
         Reads ``[bus].baudrate``, ``[bus].protocol``, every ``[[joint]]``'s ``id`` and
         ``model`` (and ``zero_tick``, the initial position), and the optional ``[simulator]``
-        section: ``wire_timing``, ``goal_limit``, ``fast_read_missing``, ``seed``,
+        section: ``wire_timing``, ``goal_limit``, ``fast_read_missing``, ``unstuffed``, ``seed``,
         ``initial_position`` (table ID -> ticks) and ``[[simulator.faults]]`` rules.
         Bad values raise :class:`SimulatorConfigError` naming ``source`` and the key.
         """
@@ -175,7 +181,8 @@ class SimulatedBus:
         spec = parse_mapping(data, source)
         bus = cls(spec.servos, baudrate=spec.baudrate, protocol=spec.protocol, clock=clock,
                   goal_limit=spec.goal_limit, fast_read_missing=spec.fast_read_missing,
-                  positions=spec.positions, wire_timing=spec.wire_timing, seed=spec.seed)
+                  positions=spec.positions, wire_timing=spec.wire_timing, seed=spec.seed,
+                  unstuffed=spec.unstuffed)
         spec.install_faults(bus)
         return bus
 

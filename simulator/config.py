@@ -5,7 +5,8 @@ Keys read (everything else is left to gimbalctl)::
     [bus]        baudrate (bps), protocol (1.0 or 2.0)
     [[joint]]    id, model, zero_tick (optional: the initial position, ticks)
     [simulator]  wire_timing (bool), goal_limit ("error" | "clamp"),
-                 fast_read_missing ("truncate" | "silent"), seed (int),
+                 fast_read_missing ("truncate" | "silent"), unstuffed ("resync" | "accept"),
+                 seed (int),
                  initial_position = {"<id>" = ticks, ...}
     [[simulator.servo]]   extra servos: id, model, position (optional)
     [[simulator.faults]]  kind = "drop" | "corrupt" | "truncate" | "delay" (replies),
@@ -30,7 +31,7 @@ if TYPE_CHECKING:
 
 __all__ = ["BusSpec", "parse_mapping"]
 
-_SIM_KEYS = frozenset({"wire_timing", "goal_limit", "fast_read_missing", "seed",
+_SIM_KEYS = frozenset({"wire_timing", "goal_limit", "fast_read_missing", "unstuffed", "seed",
                        "initial_position", "faults", "servo"})
 _FAULT_KINDS = ("drop", "corrupt", "truncate", "delay", "corrupt_instruction", "absent",
                 "silent", "overheat", "overload")
@@ -50,6 +51,7 @@ class BusSpec:
     wire_timing: bool = True
     goal_limit: str = "error"
     fast_read_missing: str = "truncate"
+    unstuffed: str = "resync"
     seed: int = 0
     faults: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
 
@@ -211,6 +213,8 @@ def parse_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> BusSpec
                            ("error", "clamp")),
         fast_read_missing=_choice(sim.get("fast_read_missing", "truncate"), source,
                                   "simulator.fast_read_missing", ("truncate", "silent")),
+        unstuffed=_choice(sim.get("unstuffed", "resync"), source, "simulator.unstuffed",
+                          ("resync", "accept")),
         seed=_int(sim.get("seed", 0), source, "simulator.seed"),
     )
     faults = sim.get("faults", [])

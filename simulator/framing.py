@@ -27,6 +27,7 @@ __all__ = [
     "Packet",
     "Parser1",
     "Parser2",
+    "false_header",
     "instruction1",
     "instruction2",
     "status1",
@@ -148,14 +149,36 @@ def _crc_ok(pkt: bytes) -> bool:
     return ok
 
 
+def false_header(pkt: bytes) -> int:
+    """Index of an ``FF FF FD`` inside ``pkt``'s INST…params that is *not* stuffed (not followed
+    by ``FD``), or -1. A servo reading the stream sees a new header there (reference §1.6 B1:
+    the Python SDK sends such packets unstuffed)."""
+    body = pkt[7:-2]
+    i = body.find(HEADER2)
+    while i >= 0:
+        if body[i + 3:i + 4] != b"\xfd":
+            return 7 + i
+        i = body.find(HEADER2, i + 4)
+    return -1
+
+
 class Parser2:
-    """Cuts a Protocol 2.0 byte stream into instruction packets."""
+    """Cuts a Protocol 2.0 byte stream into instruction packets.
 
-    __slots__ = ("_buf", "_last_t")
+    Parameters
+    ----------
+    unstuffed : str
+        What an unstuffed ``FF FF FD`` inside a packet does: ``"resync"`` (the servo takes it
+        for a new header and the packet is lost, as on a real bus) or ``"accept"`` (the packet
+        is taken by its LEN, as if it had been stuffed).
+    """
 
-    def __init__(self) -> None:
+    __slots__ = ("_buf", "_last_t", "_strict")
+
+    def __init__(self, unstuffed: str = "resync") -> None:
         self._buf = bytearray()
         self._last_t = -1.0
+        self._strict = unstuffed == "resync"
 
     def feed(self, data: bytes, t_first: float, t_last: float) -> list[Packet]:
         """Add ``data`` whose first byte arrived at ``t_first`` and last at ``t_last`` (s)."""
@@ -167,8 +190,13 @@ class Parser2:
             self._last_t = t_last
             if _crc_ok(data):
                 body = data[8:-2]
-                return [Packet(data[4], data[7], unstuff(body) if 0xFD in body else body,
-                               True)]
+                if 0xFD not in body:
+                    return [Packet(data[4], data[7], body, True)]
+                j = false_header(data) if self._strict else -1
+                if j < 0:
+                    return [Packet(data[4], data[7], unstuff(body), True)]
+                buf += data[j:]  # the servo restarts at the false header
+                return self._scan()
             buf += data
             return self._scan()
         if buf and t_first - self._last_t > BYTE_GAP_S:
@@ -211,6 +239,11 @@ class Parser2:
                 del buf[:1]
                 out.append(Packet(pkt[4], pkt[7], b"", False))
                 continue
+            if self._strict and 0xFD in pkt[8:-2]:
+                j = false_header(pkt)
+                if j >= 0:
+                    del buf[:j]  # the servo restarts at the false header
+                    continue
             del buf[:total]
             out.append(Packet(pkt[4], pkt[7], unstuff(pkt[8:-2]), True))
 

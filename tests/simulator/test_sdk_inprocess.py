@@ -209,3 +209,21 @@ def test_servo_api_and_unknown_id(bus):
     assert servo.read(65, 1) == 1
     with pytest.raises(simulator.SimulatorConfigError, match="size 3"):
         servo.read(65, 3)
+
+
+def test_unstuffed_instruction_resyncs_or_is_accepted(make_bus, open_port, ph):
+    """The SDK sends FF FF FD in params unstuffed (reference §1.6 B1): by default the servo
+    sees a false header and the write is lost; ``unstuffed="accept"`` takes it by its LEN."""
+    value = (-131073) & 0xFFFFFFFF  # FF FF FD FF
+    strict = make_bus({1: "XM430-W350"})
+    port = open_port(strict)
+    assert ph.write4ByteTxRx(port, 1, 20, value)[0] == sdk.COMM_RX_TIMEOUT
+    assert strict.servo(1).item_value("Homing Offset") == 0
+    assert ph.ping(port, 1)[1] == sdk.COMM_SUCCESS  # and the bus carries on
+    lenient = make_bus({1: "XM430-W350"}, unstuffed="accept")
+    port = open_port(lenient)
+    assert ph.write4ByteTxRx(port, 1, 20, value) == (sdk.COMM_SUCCESS, 0)
+    assert lenient.servo(1).item_value("Homing Offset") == -131073
+    stuffed = framing.instruction2(1, 0x03, bytes([20, 0]) + value.to_bytes(4, "little"))
+    assert strict.exchange(stuffed) == framing.status2(1, 0)  # stuffed properly: accepted
+    assert strict.servo(1).item_value("Homing Offset") == -131073

@@ -139,12 +139,35 @@ def test_crc_error_on_a_corrupted_instruction(link):
     assert (rx[4], rx[8]) == (2, 0x03)  # ID 2 answers CRC Error
 
 
+def _stuffed_write_homing_offset(port, ph, servo_id: int, raw: bytes) -> None:
+    """WRITE ``raw`` (4 bytes) to Homing Offset in a packet stuffed by hand (the SDK's txPacket
+    sends FF FF FD unstuffed, reference §1.6 B1); CRC from the SDK's own updateCRC."""
+    body = bytes([0x03, 20, 0]) + raw.replace(b"\xff\xff\xfd", b"\xff\xff\xfd\xfd")
+    head = bytes([0xFF, 0xFF, 0xFD, 0x00, servo_id, (len(body) + 2) & 0xFF, 0])
+    pkt = list(head + body)
+    crc = ph.updateCRC(0, pkt, len(pkt))
+    pkt += [crc & 0xFF, crc >> 8]
+    port.clearPort()
+    port.is_using = True
+    assert port.writePort(pkt) == len(pkt)
+    port.setPacketTimeout(11)
+    rx, result = ph.rxPacket(port, False)
+    assert (result, rx[8]) == (OK, 0)
+
+
 def test_status_that_needs_byte_stuffing_arrives_intact(link):
     port, ph = link
     value = (-131073) & 0xFFFFFFFF  # Homing Offset: bytes FF FF FD FF
-    assert ph.write4ByteTxRx(port, 3, 20, value) == (OK, 0)
-    assert ph.read4ByteTxRx(port, 3, 20) == (value, OK, 0)
+    _stuffed_write_homing_offset(port, ph, 3, value.to_bytes(4, "little"))
+    assert ph.read4ByteTxRx(port, 3, 20) == (value, OK, 0)  # the status is stuffed, SDK undoes it
     assert ph.write4ByteTxRx(port, 3, 20, 0) == (OK, 0)
+
+
+def test_the_sdks_unstuffed_write_is_lost_like_on_a_real_bus(link, monkeypatch):
+    port, ph = link
+    monkeypatch.setattr(sdk.port_handler, "LATENCY_TIMER", 4)
+    assert ph.write4ByteTxRx(port, 3, 20, (-131073) & 0xFFFFFFFF)[0] == TIMEOUT
+    assert ph.read4ByteTxRx(port, 3, 20) == (0, OK, 0)
 
 
 def test_replies_take_wire_time_and_return_delay_time(link):
