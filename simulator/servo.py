@@ -392,7 +392,14 @@ class EmulatedServo:
         return -1 if self.is_x and self.mem[10] & 1 else 1
 
     def _offset(self) -> int:
-        return self._s(20, 4) if self.is_x else 0
+        """Homing Offset in effect: in Position Control Mode only -1024..1024 count, any other
+        value is ignored (e-Manual, Homing Offset note)."""
+        if not self.is_x:
+            return 0
+        off = _I32.unpack_from(self.mem, 20)[0]
+        if self.mem[11] == 3 and not -1024 <= off <= 1024:
+            return 0
+        return off
 
     def _eval(self) -> None:
         if self._cache_t == self.t:
@@ -450,7 +457,7 @@ class EmulatedServo:
         self._eval()
         mem = self.mem
         d = -1 if mem[10] & 1 else 1
-        off = _I32.unpack_from(mem, 20)[0]
+        off = self._offset()
         pos = round(d * self._pos + off)
         vel_units = int(d * self._vel * 64.0)
         traj = pos if self._step_goal is None else round(d * self._step_goal + off)
@@ -505,8 +512,7 @@ class EmulatedServo:
             if addr >= 132 and end <= 136:  # Present Position alone
                 if self._cache_t != self.t:
                     self._eval()
-                pos = round((-self._pos if mem[10] & 1 else self._pos)
-                            + _I32.unpack_from(mem, 20)[0])
+                pos = round((-self._pos if mem[10] & 1 else self._pos) + self._offset())
                 _I32.pack_into(mem, 132, pos)
             else:
                 self._refresh_x()
@@ -741,7 +747,7 @@ class EmulatedServo:
         self._eval()
         t_ms = self.t * 1000.0
         p0, v0 = self._pos, self._vel
-        off = _I32.unpack_from(mem, 20)[0]
+        off = self._offset()
         goal = -(goal_present - off) if mem[10] & 1 else goal_present - off
         areg, vreg = _U32_2.unpack_from(mem, 108)
         vlimit = _U32.unpack_from(mem, 44)[0]

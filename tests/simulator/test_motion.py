@@ -199,3 +199,11 @@ def test_realtime_tick_counts_ms_and_wraps(bus):
     assert bus.servo(1).item_value("Realtime Tick") == 1234
     bus.clock.advance(32.768)
     assert bus.servo(1).item_value("Realtime Tick") == 1234
+
+
+def test_large_homing_offset_is_ignored_in_position_mode(bus, port, ph):
+    start = bus.servo(1).present_position
+    ph.write4ByteTxRx(port, 1, 20, 5000)  # beyond ±1024: ignored in Position Control Mode
+    assert bus.servo(1).present_position == start
+    ph.write1ByteTxRx(port, 1, 11, 4)  # extended position: it counts
+    assert bus.servo(1).present_position == start + 5000

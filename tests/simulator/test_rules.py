@@ -169,3 +169,16 @@ def test_indirect_data_writes_reach_the_target(bus, port, ph):
     assert [(g.position, g.instruction) for g in bus.recorder.goals_for(2)] == [(0x900, 0x03)]
     assert ph.writeTxRx(port, 2, 224, 2, [0, 9]) == (OK, 5)  # half of Goal Position
     assert ph.writeTxRx(port, 2, 224, 4, [0xFF, 0xFF, 0, 0]) == (OK, 6)  # past Max Position
+
+
+def test_control_table_backup_store_and_restore(bus, port, ph):
+    backup = bytes([0x01, 0x43, 0x54, 0x52, 0x4C])
+    restore = bytes([0x02, 0x43, 0x54, 0x52, 0x4C])
+    ph.write1ByteTxRx(port, 1, 9, 12)
+    assert bus.exchange(framing.instruction2(1, 0x20, backup)) == framing.status2(1, 0)
+    assert bus.servo(1).item_value("Backup Ready") == 1
+    ph.write1ByteTxRx(port, 1, 9, 99)
+    assert bus.exchange(framing.instruction2(1, 0x20, restore)) == framing.status2(1, 0)
+    assert ph.read1ByteTxRx(port, 1, 9) == (12, OK, 0)
+    ph.write1ByteTxRx(port, 1, TORQUE, 1)
+    assert bus.exchange(framing.instruction2(1, 0x20, backup)) == framing.status2(1, 0x01)
