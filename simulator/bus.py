@@ -497,9 +497,13 @@ class SimulatedBus:
             servo = hearing.get(sid)
             if servo is None or (checks and sid in faults.absent):
                 continue
-            servo.sync(t)
+            mem = servo.mem
+            if servo.is_x and mem[98]:
+                servo.sync(t)  # the Bus Watchdog may trip first
+            elif t > servo.t:
+                servo.t = t
             servo._last_comm = t
-            if servo.mem[servo._srl_addr] < 1 or (checks and not self._may_reply(servo)):
+            if mem[servo._srl_addr] < 1 or (checks and not self._may_reply(servo)):
                 continue
             err, data = servo.bus_read(addr, length)
             if two:

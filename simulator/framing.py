@@ -102,8 +102,24 @@ def instruction2(servo_id: int, instruction: int, params: bytes = b"") -> bytes:
 _STATUS_HEAD: dict[tuple[int, int], tuple[bytes, int]] = {}
 
 
+_STATUS_SEEN: dict[tuple[int, int, bytes], bytes] = {}  # a servo at rest repeats its replies
+
+
 def status2(servo_id: int, error: int, params: bytes = b"") -> bytes:
     """A Protocol 2.0 status packet (INST 0x55, ERR, params; stuffed, with CRC)."""
+    if type(params) is not bytes:
+        params = bytes(params)
+    key3 = (servo_id, error, params)
+    pkt = _STATUS_SEEN.get(key3)
+    if pkt is None:
+        pkt = _build_status2(servo_id, error, params)
+        if len(_STATUS_SEEN) > 4096:
+            _STATUS_SEEN.clear()
+        _STATUS_SEEN[key3] = pkt
+    return pkt
+
+
+def _build_status2(servo_id: int, error: int, params: bytes) -> bytes:
     body = bytes((error,)) + params
     if b"\xfd" in body:
         body = stuff(b"\x55" + body)[1:]
