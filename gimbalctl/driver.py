@@ -706,6 +706,8 @@ class DynamixelBus:
             if ids is None and self.protocol == 2.0:
                 try:
                     data_list, result = self._ph.broadcastPing(self._port)
+                except (IndexError, KeyError, UnboundLocalError):  # its parser on odd bytes
+                    data_list, result = {}, COMM_RX_CORRUPT
                 finally:
                     self._port.is_using = False
                 if result == COMM_RX_TIMEOUT and not data_list:
