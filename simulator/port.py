@@ -49,6 +49,10 @@ class InProcessPort:
                  wire_timing: bool | None = None) -> None:
         self.bus = bus
         self.clock = bus.clock
+        clock = bus.clock
+        # a clock with only now() and sleep() (gimbalctl's Clock protocol) waits by sleeping
+        self._advance_to = getattr(clock, "advance_to", None) or (
+            lambda t: clock.sleep(t - clock.now()))
         self.port_name = port_name
         self.is_open = False
         self.baudrate = 1_000_000  # the SDK's DEFAULT_BAUDRATE
@@ -146,7 +150,7 @@ class InProcessPort:
         bt = self._byte_s
         t1 = t0 + len(data) * bt
         if bt:
-            clock.advance_to(t1)
+            self._advance_to(t1)
         rx = self._rx
         for t_start, pkt in self.bus.receive(data, t0, t1, self.baudrate):
             rx.append([t_start, pkt, 0, t_start + len(pkt) * bt])
@@ -160,7 +164,7 @@ class InProcessPort:
         if not rx:
             deadline = (self.packet_start_time + self.packet_timeout) / 1000.0
             if clock.now() <= deadline:
-                clock.advance_to(deadline + _EPS_S)
+                self._advance_to(deadline + _EPS_S)
             return b""
         if length <= 0:
             return b""
@@ -169,10 +173,10 @@ class InProcessPort:
             # not all there yet: wait for the whole status packet, or the timeout
             deadline = (self.packet_start_time + self.packet_timeout) / 1000.0
             if chunk[3] <= deadline:
-                clock.advance_to(chunk[3])
+                self._advance_to(chunk[3])
             else:
                 if clock.now() <= deadline:
-                    clock.advance_to(deadline + _EPS_S)
+                    self._advance_to(deadline + _EPS_S)
                 return self._take_arrived(length)
         data, off = chunk[1], chunk[2]
         n = len(data)

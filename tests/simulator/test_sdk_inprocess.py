@@ -227,3 +227,23 @@ def test_unstuffed_instruction_resyncs_or_is_accepted(make_bus, open_port, ph):
     stuffed = framing.instruction2(1, 0x03, bytes([20, 0]) + value.to_bytes(4, "little"))
     assert strict.exchange(stuffed) == framing.status2(1, 0)  # stuffed properly: accepted
     assert strict.servo(1).item_value("Homing Offset") == -131073
+
+
+def test_a_clock_with_only_now_and_sleep_works(ph):
+    class SleepOnly:
+        def __init__(self):
+            self.t = 0.0
+
+        def now(self):
+            return self.t
+
+        def sleep(self, seconds):
+            self.t += max(0.0, seconds)
+
+    clock = SleepOnly()
+    bus = simulator.SimulatedBus({1: "XM430-W350"}, clock=clock)
+    port = simulator.InProcessPort(bus)
+    port.openPort()
+    assert ph.ping(port, 1) == (1020, sdk.COMM_SUCCESS, 0)
+    assert ph.ping(port, 2)[1] == sdk.COMM_RX_TIMEOUT
+    assert clock.t > 0.034
