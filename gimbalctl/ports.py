@@ -39,6 +39,12 @@ from gimbalctl.errors import BusError, ConfigError, InputError, PortInUseError
 
 __all__ = ["SerialPortHandler", "UrlPortHandler", "open_port", "set_latency_timer"]
 
+try:  # POSIX: pyserial's tcflush on a vanished tty raises termios.error (not an OSError)
+    from termios import error as _termios_error
+except ImportError:  # pragma: no cover - Windows
+    _termios_error = OSError
+_IO_ERRORS = (serial.SerialException, OSError, _termios_error)
+
 
 def set_latency_timer(latency_ms: float) -> None:
     """Set the SDK's ``LATENCY_TIMER`` (ms, 0..255) used in every packet timeout of this process."""
@@ -79,14 +85,47 @@ class SerialPortHandler(PortHandler):
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
         return True
 
+    # I/O: an unplugged adapter raises SerialException, OSError (EIO) or termios.error;
+    # they become BusError, so callers that stop on bus faults stop on these too.
+    def _lost(self, exc: Exception) -> BusError:
+        return BusError(f"port {self.port_name!r}: I/O failed (adapter unplugged?): {exc}")
+
+    def readPort(self, length: int) -> bytes:
+        """Up to ``length`` bytes that have arrived (non-blocking)."""
+        try:
+            return self.ser.read(length)
+        except _IO_ERRORS as exc:
+            raise self._lost(exc) from exc
+
+    def writePort(self, packet: bytes | list[int]) -> int:
+        """Write ``packet``; the number of bytes written."""
+        try:
+            return self.ser.write(packet)
+        except _IO_ERRORS as exc:
+            raise self._lost(exc) from exc
+
+    def clearPort(self) -> None:
+        """Discard the input buffer."""
+        try:
+            self.ser.reset_input_buffer()
+        except _IO_ERRORS as exc:
+            raise self._lost(exc) from exc
+
+    def getBytesAvailable(self) -> int:
+        """Bytes waiting in the input buffer."""
+        try:
+            return self.ser.in_waiting
+        except _IO_ERRORS as exc:
+            raise self._lost(exc) from exc
+
     def wait_readable(self, timeout_s: float) -> bool:
         """Block until input is available or ``timeout_s`` (s) passes; True if readable."""
         if timeout_s <= 0:
             return False
         try:
             ready, _, _ = select.select([self.ser.fileno()], [], [], timeout_s)
-        except InterruptedError:  # pragma: no cover - PEP 475 retries; kept for clarity
-            return False
+        except (OSError, ValueError) as exc:  # closed or lost descriptor
+            raise self._lost(exc) from exc
         return bool(ready)
 
 

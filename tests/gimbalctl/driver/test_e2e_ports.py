@@ -110,3 +110,17 @@ def test_sim_port_from_the_config_mapping():
     with dxl:
         assert dxl.read_positions().tolist() == [2048, 2048, 2048]
         assert dxl.clock is dxl.port.clock  # the simulator's virtual clock
+
+
+def test_a_vanished_device_is_a_bus_error_not_a_serial_exception():
+    master, slave = os.openpty()
+    path = os.ttyname(slave)
+    port = open_port(path, 1_000_000, latency_ms=1)
+    dxl = DynamixelBus(port, [(1, XM)], latency_ms=1, connect_timeout_s=0.0)
+    os.close(master)  # the far end goes away, like an unplugged adapter
+    os.close(slave)
+    try:
+        with pytest.raises(BusError):
+            dxl.connect()
+    finally:
+        dxl.close()
