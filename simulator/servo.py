@@ -480,8 +480,9 @@ class EmulatedServo:
         mem = self.mem
         pos = max(0, min(1023, round(self._pos)))
         speed = abs(self._vel) / AX_SPEED_UNIT
-        speed_reg = min(1023, round(speed)) | (1024 if self._vel > 0 else 0)
-        load = min(1023, round(abs(self._load) * 10.23)) | (1024 if self._load > 0 else 0)
+        # bit 10: CW (decreasing position); 0..1023 CCW (e-Manual AX-12A Present Speed / Load)
+        speed_reg = min(1023, round(speed)) | (1024 if self._vel < 0 else 0)
+        load = min(1023, round(abs(self._load) * 10.23)) | (1024 if self._load < 0 else 0)
         mem[36:38] = pos.to_bytes(2, "little")
         mem[38:40] = speed_reg.to_bytes(2, "little")
         mem[40:42] = load.to_bytes(2, "little")

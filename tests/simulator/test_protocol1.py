@@ -45,7 +45,7 @@ def test_read_write_and_motion_at_moving_speed(ax):
     assert ph.read2ByteTxRx(port, 1, PRESENT)[0] == pytest.approx(612, abs=1)
     assert ph.read1ByteTxRx(port, 1, MOVING)[0] == 1
     speed = ph.read2ByteTxRx(port, 1, 38)[0]
-    assert speed & 0x3FF == 100
+    assert speed == 100  # 0..1023: CCW, towards higher positions (bit 10 would mean CW)
     bus.clock.advance_to(t_goal + duration + 0.001)
     assert ph.read2ByteTxRx(port, 1, PRESENT) == (712, OK, 0)
     assert ph.read1ByteTxRx(port, 1, MOVING)[0] == 0
