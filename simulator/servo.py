@@ -80,6 +80,15 @@ class EmulatedServo:
         Called with no argument after the ID changed, so the bus can re-index.
     """
 
+    __slots__ = (
+        "_backup", "_baud_addr", "_cache_t", "_done", "_dyn_hi", "_dyn_lo", "_ends", "_id_addr",
+        "_injected_hw",
+        "_item_at", "_last_comm", "_load", "_m", "_on_id_change", "_pos", "_profile",
+        "_rdt_addr", "_registered", "_srl_addr", "_starts", "_step_goal", "_temperature",
+        "_torque_addr", "_valid", "_vel", "_voltage", "boot_time", "goal_limit", "hw_error",
+        "is_x", "mem", "model", "on_goal", "t", "watchdog_tripped",
+    )
+
     def __init__(self, model: ServoModel, servo_id: int, *, baudrate: int,
                  position: float | None = None, goal_limit: str = "error",
                  on_id_change: Callable[[], None] | None = None) -> None:
