@@ -207,3 +207,32 @@ def test_large_homing_offset_is_ignored_in_position_mode(bus, port, ph):
     assert bus.servo(1).present_position == start
     ph.write1ByteTxRx(port, 1, 11, 4)  # extended position: it counts
     assert bus.servo(1).present_position == start + 5000
+
+
+def test_streaming_goals_at_100_hz_through_the_gimbal_config(ph):
+    """The controller's pattern: Sync Write goals + Fast Sync Read positions every 10 ms."""
+    import simulator
+
+    bus = simulator.SimulatedBus.from_toml("config/sim.toml")
+    port = simulator.InProcessPort(bus)
+    port.openPort()
+    for i in (1, 2, 3):
+        ph.write4ByteTxRx(port, i, PROF_VEL, 0)  # step response: follow each goal
+        ph.write1ByteTxRx(port, i, TORQUE, 1)
+    gw = sdk.GroupSyncWrite(port, ph, GOAL, 4)
+    gr = sdk.GroupSyncRead(port, ph, PRESENT, 4)
+    for i in (1, 2, 3):
+        gw.addParam(i, list((2048).to_bytes(4, "little")))
+        gr.addParam(i)
+    t0 = bus.clock.now()
+    for k in range(200):
+        target = 2048 + round(300 * math.sin(k / 40))
+        for i in (1, 2, 3):
+            gw.changeParam(i, list((target + i).to_bytes(4, "little")))
+        assert gw.txPacket() == sdk.COMM_SUCCESS
+        assert gr.fastSyncRead() == sdk.COMM_SUCCESS
+        bus.clock.advance_to(t0 + (k + 1) * 0.010)
+    assert len(bus.recorder.goals) == 600
+    bus.clock.advance(0.5)
+    assert gr.fastSyncRead() == sdk.COMM_SUCCESS
+    assert [gr.getData(i, PRESENT, 4) for i in (1, 2, 3)] == [target + i for i in (1, 2, 3)]
