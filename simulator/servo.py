@@ -411,13 +411,17 @@ class EmulatedServo:
         return off
 
     def _eval(self) -> None:
-        if self._cache_t == self.t:
+        t = self.t
+        if self._cache_t == t:
             return
-        p, v, done = self._profile.at(self.t * 1000.0)
-        self._pos, self._vel, self._done = p, v, done
-        self._cache_t = self.t
-        if done and self._step_goal is not None:
+        profile = self._profile
+        t_ms = t * 1000.0
+        if t_ms >= profile.t_end:  # arrived (the common case between goals)
+            self._pos, self._vel, self._done = profile.goal, 0.0, True
             self._step_goal = None
+        else:
+            self._pos, self._vel, self._done = profile.at(t_ms)
+        self._cache_t = t
 
     def _freeze(self) -> None:
         """Stop the motor where it is now (torque off, watchdog, mode change)."""
@@ -522,7 +526,10 @@ class EmulatedServo:
             if addr >= 132 and end <= 136:  # Present Position alone
                 if self._cache_t != self.t:
                     self._eval()
-                pos = round((-self._pos if mem[10] & 1 else self._pos) + self._offset())
+                off = _I32.unpack_from(mem, 20)[0]
+                if off and mem[11] == 3 and not -1024 <= off <= 1024:
+                    off = 0  # ignored in Position Control Mode (see _offset)
+                pos = round((-self._pos if mem[10] & 1 else self._pos) + off)
                 _I32.pack_into(mem, 132, pos)
             else:
                 self._refresh_x()
@@ -754,10 +761,13 @@ class EmulatedServo:
         mem = self.mem
         if not mem[64] or mem[11] not in _POS_MODES:
             return
-        self._eval()
+        if self._cache_t != self.t:
+            self._eval()
         t_ms = self.t * 1000.0
         p0, v0 = self._pos, self._vel
-        off = self._offset()
+        off = _I32.unpack_from(mem, 20)[0]
+        if off and mem[11] == 3 and not -1024 <= off <= 1024:
+            off = 0  # ignored in Position Control Mode (see _offset)
         goal = -(goal_present - off) if mem[10] & 1 else goal_present - off
         areg, vreg = _U32_2.unpack_from(mem, 108)
         vlimit = _U32.unpack_from(mem, 44)[0]
