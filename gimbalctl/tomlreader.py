@@ -34,6 +34,8 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raw = Path(path).read_bytes()
     except OSError as exc:
         raise ConfigError(f"cannot read the file: {exc.strerror or exc}", path=name) from None
+    except ValueError:  # "embedded null byte": no file can have this name
+        raise ConfigError("cannot read the file: its name contains a NUL byte", path=name) from None
     try:
         return tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError as exc:
