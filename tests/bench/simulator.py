@@ -209,9 +209,10 @@ def main() -> None:
         ratio = statistics.median(ratios)
         label = "Fast Sync Read" if fast else "Sync Read"
         verdict = "meets" if ratio <= 2.0 else "MISSES"
-        print(f"{label:>15}: sim {sim_t * 1e6:7.1f} us/cycle, stub (SDK alone) "
-              f"{stub_t * 1e6:7.1f} us/cycle; simulator cost {(sim_t - stub_t) * 1e6:6.1f} us "
-              f"= {ratio - 1.0:4.2f} x SDK cost; sim/stub = {ratio:4.2f} ({verdict} goal <= 2.0)")
+        print(f"{label:>15}: sim {sim_t * 1e6:6.1f} us/cycle, stub (the SDK alone) "
+              f"{stub_t * 1e6:6.1f} us/cycle (medians); sim/stub = {ratio:4.2f} (median of "
+              f"{args.rounds} rounds) -> simulator cost = {ratio - 1.0:4.2f} x the SDK's "
+              f"({verdict} the goal sim/stub <= 2.0)")
     rate = bench_receive(args.cycles * 2)
     print(f"SimulatedBus.receive alone: {rate:,.0f} instruction packets/s "
           "(Sync Write 29 B + Sync Read 17 B with 3 replies)")
