@@ -521,7 +521,7 @@ class EmulatedServo:
         Every byte must belong to a defined item (else Access Error, no data).
         """
         end = addr + length
-        if self.is_x and addr >= 120 and end <= 148:  # the hot path: present values
+        if self.is_x and addr >= 120 and end <= 148 and length > 0:  # hot path: present values
             mem = self.mem
             if addr >= 132 and end <= 136:  # Present Position alone
                 if self._cache_t != self.t:

@@ -118,6 +118,7 @@ def test_write_errors(port, ph, addr, size, value, error):
 
 def test_read_of_undefined_address_is_access_error_without_params(bus, port, ph):
     assert bus.exchange(framing.instruction2(1, 2, bytes([14, 0, 2, 0]))) == framing.status2(1, 7)
+    assert bus.exchange(framing.instruction2(1, 2, bytes([132, 0, 0, 0]))) == framing.status2(1, 7)
     _data, result, error = ph.readTxRx(port, 1, 14, 2)
     assert (result, error) == (sdk.COMM_SUCCESS, 7)
 
