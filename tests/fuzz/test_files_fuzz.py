@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import simulator
@@ -560,3 +560,48 @@ def test_cli_plan_with_a_huge_time(scratch, line):
     except Exception as exc:  # the bug: MemoryError / OverflowError escape main()
         pytest.fail(f"{type(exc).__name__}: {exc}")
     assert code in (2, 3) and err.startswith("error: ")
+
+
+_SIM_KEYS = ["wire_timing", "goal_limit", "fast_read_missing", "seed", "initial_position",
+             "faults", "servo"]
+_FAULT_KEYS = ["kind", "nth", "rate", "servo_id", "count", "keep", "seconds", "packets",
+               "celsius"]
+_FAULT_KINDS = ["drop", "corrupt", "truncate", "delay", "corrupt_instruction", "absent",
+                "silent", "overheat", "overload"]
+_SIM_VALUES = VALUES | st.sampled_from(SPECIAL_NUMBERS) | st.sampled_from([1, 2, 3, "1"])
+_FAULTS = st.lists(
+    st.dictionaries(st.sampled_from(_FAULT_KEYS), _SIM_VALUES, max_size=4).flatmap(
+        lambda rule: st.sampled_from(_FAULT_KINDS).map(lambda kind: {"kind": kind, **rule})
+        | st.just(rule)),
+    max_size=3)
+_SERVOS = st.lists(st.fixed_dictionaries(
+    {"id": st.integers(-2, 300) | _SIM_VALUES,
+     "model": st.sampled_from(["XM430-W350", "XL430-W250", "AX-12A", "nope"]) | _SIM_VALUES},
+    optional={"position": _SIM_VALUES}), max_size=2)
+SIM_SECTIONS = st.fixed_dictionaries(
+    {}, optional={"faults": _FAULTS, "servo": _SERVOS,
+                  "initial_position": st.dictionaries(st.sampled_from(["1", "2", "3", "x", "9"]),
+                                                      _SIM_VALUES, max_size=3),
+                  **{k: _SIM_VALUES for k in ("wire_timing", "goal_limit", "fast_read_missing",
+                                               "seed")}})
+
+
+# Known bugs (report BUG-SIMCONFIG, simulator/config.py): see test_cli_with_a_bad_simulator_section;
+# the @example rows are the minimal reproductions, so the test fails (XFAIL) deterministically.
+@pytest.mark.xfail(strict=True, reason="BUG-SIMCONFIG: simulator section raises non-config errors")
+@fuzz_settings(200)
+@given(section=SIM_SECTIONS)
+@example(section={"faults": [{"kind": "drop", "servo_id": [1]}]})
+@example(section={"initial_position": {"1": math.nan}})
+@example(section={"initial_position": {"1": 1e308}})
+def test_simulator_section_mutations_raise_only_simulator_config_errors(section):
+    """``SimulatedBus.from_mapping`` on a config with a random [simulator] section (faults,
+    extra servos, initial positions, options): SimulatorConfigError or a working bus."""
+    doc = tomllib.loads(CONFIGS["sim.toml"].decode())
+    doc["simulator"] = section
+    try:
+        bus = simulator.SimulatedBus.from_mapping(doc, source="sim.toml")
+    except simulator.SimulatorConfigError as exc:
+        assert "sim.toml" in str(exc)
+        return
+    assert bus.servo(1).present_position == bus.servo(1).present_position  # not NaN
