@@ -39,6 +39,13 @@ position = 3000
 """
 
 
+@pytest.fixture(autouse=True)
+def generous_timeouts(monkeypatch):
+    """A loaded CI machine can delay the server process by tens of ms: give the SDK a 102 ms
+    budget (it only matters when a reply is late; tests that expect a timeout set their own)."""
+    monkeypatch.setattr(sdk.port_handler, "LATENCY_TIMER", 50)
+
+
 @pytest.fixture(scope="module")
 def config(tmp_path_factory):
     path = tmp_path_factory.mktemp("sim") / "bus.toml"
