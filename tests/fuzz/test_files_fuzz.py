@@ -459,8 +459,8 @@ def _check_cli_error(code: int, err: str, expected: GimbalError | None) -> None:
         assert err == f"error: {expected}\n"
         return
     if code:
-        lines = [line for line in err.splitlines() if line.startswith("error: ")]
-        assert len(lines) == 1 and err.endswith(lines[0] + "\n"), err
+        lines = [line for line in err.split("\n") if line.startswith("error: ")]
+        assert len(lines) == 1 and err.endswith("\n"), err
 
 
 @fuzz_settings(40)

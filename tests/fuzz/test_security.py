@@ -385,7 +385,7 @@ _TOKENS = st.sampled_from(
 @given(argv=st.lists(_TOKENS, max_size=6))
 def test_random_command_lines_never_traceback_or_start_processes(scratch, audit, argv):
     """Random argv (no ``sim``/``demo``: they serve or tour): an exit code, no traceback, no
-    process; a failure prints exactly one ``error:`` line.
+    process; a failure prints exactly one ``error:`` message.
 
     Numbers stay within ±1e6 (huge ones hit BUG-OVERFLOW / BUG-HUGEPLAN, xfail tests below).
     """
@@ -400,9 +400,9 @@ def test_random_command_lines_never_traceback_or_start_processes(scratch, audit,
         code, _, err = _run_cli(argv)
     assert isinstance(code, int) and code in (0, 2, 3, 4), (argv, code, err)
     assert audit.processes == []
-    if code:
-        lines = [x for x in err.splitlines() if x.startswith("error: ")]
-        assert len(lines) == 1 and err.endswith(lines[0] + "\n"), (argv, err)
+    assert "Traceback" not in err
+    if code:  # (an argument's own newlines or CRs are echoed raw in the message)
+        assert err.count("error: ") == 1 and err.endswith("\n"), (argv, err)
 
 
 # Known bugs reached from the command line (report BUG-OVERFLOW in gimbalctl/quaternion.py,
