@@ -172,8 +172,9 @@ def test_status_that_needs_byte_stuffing_arrives_intact(link):
 
 def test_the_sdks_unstuffed_write_is_lost_like_on_a_real_bus(link, monkeypatch):
     port, ph = link
-    monkeypatch.setattr(sdk.port_handler, "LATENCY_TIMER", 4)
+    monkeypatch.setattr(sdk.port_handler, "LATENCY_TIMER", 4)  # no answer is expected
     assert ph.write4ByteTxRx(port, 3, 20, (-131073) & 0xFFFFFFFF)[0] == TIMEOUT
+    monkeypatch.setattr(sdk.port_handler, "LATENCY_TIMER", 50)
     assert ph.read4ByteTxRx(port, 3, 20) == (0, OK, 0)
 
 
