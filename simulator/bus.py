@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from simulator import framing
+from simulator.checksum import _TABLE as _CRC_TABLE
 from simulator.checksum import crc16
 from simulator.clock import VirtualClock
 from simulator.errors import SimulatorConfigError
@@ -527,6 +528,7 @@ class SimulatedBus:
         hearing = self._hearing
         faults = self.faults
         checks = faults.active
+        table = _CRC_TABLE
         for sid, addr, n in reads:
             servo = hearing.get(sid)
             if servo is None or (checks and sid in faults.absent):
@@ -542,11 +544,17 @@ class SimulatedBus:
             if err:
                 data = bytes(n)
             seg = bytes((err | (0x80 if servo.hw_error else 0), sid)) + data
-            crc = crc16(seg, crc)
-            tail = bytes((crc & 0xFF, crc >> 8))
+            if n <= 8:  # short segment: the CRC byte loop inline
+                for b in seg:
+                    crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ b]
+            else:
+                crc = crc16(seg, crc)
+            lo, hi = crc & 0xFF, crc >> 8
             pkt += seg
-            pkt += tail
-            crc = crc16(tail, crc)
+            pkt.append(lo)
+            pkt.append(hi)
+            crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ lo]  # the segment CRC counts too
+            crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ hi]
             if first is None:
                 first = servo
         if first is None or (not complete and self.fast_read_missing == "silent"):

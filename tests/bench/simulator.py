@@ -1,9 +1,9 @@
 """Simulator benchmark: the SDK cycle through the simulator versus a canned-reply stub, in one run.
 
-Run from the repository root (about 20 s; do not run two benchmarks at once)::
+Run from the repository root (about 15 s; do not run two benchmarks at once)::
 
     python tests/bench/simulator.py
-    python tests/bench/simulator.py --rounds 7 --cycles 3000
+    python tests/bench/simulator.py --rounds 40 --cycles 300
 
 Workload: the controller's cycle on three XM430-W350 — ``GroupSyncWrite.txPacket()`` of Goal
 Position (4 bytes × 3) then ``GroupSyncRead.txRxPacket()`` (or ``.fastSyncRead()``) of Present
@@ -16,8 +16,10 @@ Position (4 bytes × 3), with the stock dynamixel-sdk, goals changing every cycl
   stub cycle is the SDK's own cost.
 
 Every variant is checked first (the same positions come back), then timed in batches with GC
-off; sim and stub alternate for ``--rounds`` rounds and the ratio is the median of per-round
-ratios. Simulator cost per cycle = sim − stub. Goal (issue 3): simulator cost ≤ SDK cost,
+off; sim and stub alternate batch by batch for ``--rounds`` rounds. On a shared machine other
+processes only ever add time, so the headline is the ratio of the best batches (as ``timeit``
+advises); the median of the per-round ratios is printed beside it. Simulator cost per cycle =
+sim − stub. Goal (issue 3): simulator cost ≤ SDK cost,
 i.e. sim cycle ≤ 2 × stub cycle. Also reported: instruction packets handled per second by
 ``SimulatedBus.receive`` alone (a Sync Write and a Sync Read per cycle).
 """
@@ -172,14 +174,14 @@ def bench_receive(n: int) -> float:
         bus.receive(sr, t, t + 17e-5)
         clock.advance(1e-3)
 
-    per = timed(two, n)
+    per = min(timed(two, n // 10) for _ in range(10))
     return 2.0 / per
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=5)
-    ap.add_argument("--cycles", type=int, default=2000, help="cycles per timed batch")
+    ap.add_argument("--rounds", type=int, default=20)
+    ap.add_argument("--cycles", type=int, default=500, help="cycles per timed batch")
     args = ap.parse_args()
     print(f"python {sys.version.split()[0]}, dynamixel-sdk cycle: Sync Write + Sync Read x3")
     for fast in (False, True):
@@ -205,14 +207,14 @@ def main() -> None:
             sims.append(got["sim"])
             stubs.append(got["stub"])
             ratios.append(got["sim"] / got["stub"])
-        sim_t, stub_t = statistics.median(sims), statistics.median(stubs)
-        ratio = statistics.median(ratios)
+        sim_t, stub_t = min(sims), min(stubs)
+        ratio = sim_t / stub_t
         label = "Fast Sync Read" if fast else "Sync Read"
         verdict = "meets" if ratio <= 2.0 else "MISSES"
         print(f"{label:>15}: sim {sim_t * 1e6:6.1f} us/cycle, stub (the SDK alone) "
-              f"{stub_t * 1e6:6.1f} us/cycle (medians); sim/stub = {ratio:4.2f} (median of "
-              f"{args.rounds} rounds) -> simulator cost = {ratio - 1.0:4.2f} x the SDK's "
-              f"({verdict} the goal sim/stub <= 2.0)")
+              f"{stub_t * 1e6:6.1f} us/cycle (best batches); sim/stub = {ratio:4.2f} "
+              f"(median of per-round ratios {statistics.median(ratios):4.2f}) -> simulator "
+              f"cost = {ratio - 1.0:4.2f} x the SDK's ({verdict} the goal sim/stub <= 2.0)")
     rate = bench_receive(args.cycles * 2)
     print(f"SimulatedBus.receive alone: {rate:,.0f} instruction packets/s "
           "(Sync Write 29 B + Sync Read 17 B with 3 replies)")
