@@ -157,7 +157,8 @@ def _containers(doc: Any, kind: type) -> list[tuple]:
 
 
 @st.composite
-def mutated_docs(draw, raw: bytes, exclude: tuple[str, ...] = ()) -> dict[str, Any]:
+def mutated_docs(draw, raw: bytes, exclude: tuple[str, ...] = (), values=VALUES,
+                 keys=KEYS) -> dict[str, Any]:
     """The parsed ``raw`` file with 1-4 structural mutations (none under ``exclude`` keys)."""
     doc = tomllib.loads(raw.decode())
     for _ in range(draw(st.integers(1, 4))):
@@ -167,7 +168,7 @@ def mutated_docs(draw, raw: bytes, exclude: tuple[str, ...] = ()) -> dict[str, A
         if op == "unknown":
             tables = [p for p in _containers(doc, dict) if not p or p[0] not in exclude]
             table = _get(doc, draw(st.sampled_from(tables)))
-            table[draw(KEYS)] = draw(VALUES)
+            table[draw(keys)] = draw(values)
             continue
         if op == "resize":
             arrays = [p for p in _containers(doc, list) if p and p[0] not in exclude]
@@ -179,7 +180,7 @@ def mutated_docs(draw, raw: bytes, exclude: tuple[str, ...] = ()) -> dict[str, A
             else:
                 array.insert(draw(st.integers(0, len(array))),
                              copy.deepcopy(array[0]) if array and draw(st.booleans())
-                             else draw(VALUES))
+                             else draw(values))
             continue
         if not paths:
             continue
@@ -188,7 +189,7 @@ def mutated_docs(draw, raw: bytes, exclude: tuple[str, ...] = ()) -> dict[str, A
         if op == "delete":
             del parent[key]
         elif op == "replace":
-            parent[key] = draw(VALUES)
+            parent[key] = draw(values)
         elif op == "special":
             parent[key] = draw(st.sampled_from(SPECIAL_NUMBERS))
         elif op == "string":
@@ -196,7 +197,7 @@ def mutated_docs(draw, raw: bytes, exclude: tuple[str, ...] = ()) -> dict[str, A
         elif op == "nest":
             value = parent[key]
             for _ in range(draw(st.integers(1, 60))):
-                value = [value] if draw(st.booleans()) else {draw(KEYS): value}
+                value = [value] if draw(st.booleans()) else {draw(keys): value}
             parent[key] = value
     return doc
 
@@ -332,6 +333,20 @@ def test_config_structural_mutations_raise_only_config_errors(scratch, name, dat
     _check_config_outcome(_expect_gimbal_error(parse_config, doc, env={}))
     path = _write(scratch, "config.toml", to_toml(doc))
     _check_config_outcome(_expect_gimbal_error(load_config, path, env={}, path=path))
+
+
+PY_VALUES = VALUES | st.none() | st.binary(max_size=4) | st.tuples(SCALARS, SCALARS) | st.sets(
+    st.integers(0, 3), max_size=2) | st.complex_numbers(max_magnitude=10) | st.builds(object)
+PY_KEYS = KEYS | st.integers(-1, 3) | st.none()
+
+
+@fuzz_settings(200)
+@given(name=st.sampled_from(sorted(CONFIGS)), data=st.data())
+def test_parse_config_with_python_values(name, data):
+    """The API's ``parse_config(mapping)`` with values TOML cannot hold: None, bytes, tuples,
+    sets, complex, bare objects, non-string keys."""
+    doc = data.draw(mutated_docs(CONFIGS[name], values=PY_VALUES, keys=PY_KEYS))
+    _check_config_outcome(_expect_gimbal_error(parse_config, doc, env={}))
 
 
 @fuzz_settings(300)
