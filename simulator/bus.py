@@ -149,6 +149,7 @@ class SimulatedBus:
         self._hearing: dict[int, EmulatedServo] = {}
         self._read_lists: dict[bytes, list[tuple[int, int, int]]] = {}  # Sync Read params
         self._inst = 0  # instruction being executed (for the goal recorder)
+        self._fast_heads: dict[tuple[int, int], tuple[bytes, int]] = {}  # header, its CRC
         self.packets_handled = 0
 
     # ------------------------------------------------------------------ construction
@@ -397,7 +398,7 @@ class SimulatedBus:
                 self._read_lists[params] = reads
             if inst == SYNC_READ:
                 return self._reads(reads, t)
-            return self._fast_reads(reads, t)
+            return self._fast_reads(reads, t, same_length=True)
         if inst in (BULK_READ, FAST_BULK_READ):
             if len(params) % 5 or not params:
                 return []
@@ -449,18 +450,22 @@ class SimulatedBus:
         hearing = self._hearing
         faults = self.faults
         goal_fast = two and addr == 116 and length == 4
+        record = self.recorder.enabled
         for k in range(0, len(body), stride):
             sid = body[k]
             servo = hearing.get(sid)
             if servo is None or (faults.active and sid in faults.absent):
                 continue
-            servo.sync(t)
+            if servo.is_x and servo.mem[98]:
+                servo.sync(t)  # the Bus Watchdog may trip first
+            elif t > servo.t:
+                servo.t = t
             servo._last_comm = t
             if goal_fast and servo.is_x:
-                err = servo._write_goal(_I32.unpack_from(body, k + 1)[0])
-            else:
-                err = servo.bus_write(addr, body[k + 1:k + stride])
-            if err == OK and addr < servo.model.eeprom_end:
+                if servo._write_goal(_I32.unpack_from(body, k + 1)[0]) == OK and record:
+                    self._goal_written(servo, _I32.unpack_from(servo.mem, 116)[0])
+            elif servo.bus_write(addr, body[k + 1:k + stride]) == OK and (
+                    addr < servo.model.eeprom_end):
                 self._version += 1
 
     def _bulk_write(self, params: bytes, t: float) -> None:
@@ -513,17 +518,26 @@ class SimulatedBus:
                 out.append((servo, self._status(servo, err, data, sid)))
         return out
 
-    def _fast_reads(self, reads: list[tuple[int, int, int]],
-                    t: float) -> list[tuple[EmulatedServo, bytes]]:
+    def _fast_reads(self, reads: list[tuple[int, int, int]], t: float,
+                    same_length: bool = False) -> list[tuple[EmulatedServo, bytes]]:
         """Fast Sync/Bulk Read: one packet (ID 0xFE), segments ERR ID data CRC, the CRC of each
         segment cumulative over the packet so far; no byte stuffing."""
-        length = 1 + sum(4 + r[2] for r in reads)
-        if length > framing.MAX_LEN2 or not all(r[2] for r in reads):
-            return []  # a reply no servo could build (zero or oversized data)
-        pkt = bytearray(b"\xff\xff\xfd\x00\xfe")
-        pkt += bytes((length & 0xFF, length >> 8, STATUS))
+        # Sync Read: every segment has the same length, so the header can be cached
+        key = (len(reads), reads[0][2]) if same_length else None
+        head = self._fast_heads.get(key) if key else None
+        if head is None:
+            length = 1 + sum(4 + r[2] for r in reads)
+            if length > framing.MAX_LEN2 or not all(r[2] for r in reads):
+                return []  # a reply no servo could build (zero or oversized data)
+            h = b"\xff\xff\xfd\x00\xfe" + bytes((length & 0xFF, length >> 8, STATUS))
+            head = (h, crc16(h))
+            if key:
+                if len(self._fast_heads) > 256:
+                    self._fast_heads.clear()
+                self._fast_heads[key] = head
+        pkt = bytearray(head[0])
+        crc = head[1]
         first: EmulatedServo | None = None
-        crc = crc16(pkt)
         complete = True
         hearing = self._hearing
         faults = self.faults

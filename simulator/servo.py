@@ -643,7 +643,10 @@ class EmulatedServo:
     def bus_write(self, addr: int, data: bytes) -> int:
         """Validate and apply a WRITE (all or nothing) -> error number."""
         if addr == 116 and len(data) == 4 and self.is_x:
-            return self._write_goal(_I32.unpack(data)[0])
+            err = self._write_goal(_I32.unpack(data)[0])
+            if err == OK and self.on_goal is not None:
+                self.on_goal(self, _I32.unpack_from(self.mem, 116)[0])
+            return err
         err = self.check_write(addr, data)
         if err:
             return err
@@ -727,7 +730,8 @@ class EmulatedServo:
                 self._check_alarms()
 
     def _write_goal(self, value: int) -> int:
-        """The hot path: a 4-byte WRITE of Goal Position (same rules as the general path)."""
+        """The hot path: a 4-byte WRITE of Goal Position (same rules as the general path;
+        the caller reports the accepted goal to ``on_goal``)."""
         mem = self.mem
         if self.watchdog_tripped:
             return RANGE
@@ -740,8 +744,6 @@ class EmulatedServo:
         elif not -1048575 <= value <= 1048575:
             return RANGE
         _I32.pack_into(mem, 116, value)
-        if self.on_goal is not None:
-            self.on_goal(self, value)
         if not mem[64] and mem[10] & 0x08:
             mem[64] = 1
             self._freeze()
