@@ -154,14 +154,19 @@ def status1(servo_id: int, error: int, params: bytes = b"") -> bytes:
 _CRC_SEEN: dict[bytes, bool] = {}  # packets already checked (the same Sync Read every cycle)
 
 
+_REPEATED = frozenset({0x01, 0x02, 0x82, 0x8A, 0x92, 0x9A})  # requests sent again and again
+
+
 def _crc_ok(pkt: bytes) -> bool:
-    """Whether the packet's last two bytes are the CRC of the rest (memoised, bounded)."""
+    """Whether the packet's last two bytes are the CRC of the rest (memoised for requests
+    that repeat, like the Sync Read of every cycle; bounded)."""
     ok = _CRC_SEEN.get(pkt)
     if ok is None:
         ok = crc16(pkt[:-2]) == (pkt[-2] | (pkt[-1] << 8))
-        if len(_CRC_SEEN) > 1024:
-            _CRC_SEEN.clear()
-        _CRC_SEEN[pkt] = ok
+        if len(pkt) > 7 and pkt[7] in _REPEATED:
+            if len(_CRC_SEEN) > 1024:
+                _CRC_SEEN.clear()
+            _CRC_SEEN[pkt] = ok
     return ok
 
 

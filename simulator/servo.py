@@ -783,10 +783,17 @@ class EmulatedServo:
             if vreg == 0:
                 self._step(t_ms, p0, goal, vlimit)
                 return
-            if vlimit:
-                vreg = min(vreg, vlimit)
-            self._profile = prof.plan_velocity_based(
-                t_ms, p0, v0, goal, vreg * prof.VELOCITY_UNIT, areg * prof.ACCEL_UNIT)
+            if vlimit and vreg > vlimit:
+                vreg = vlimit
+            if areg == 0 and goal != p0:  # rectangular: constant velocity, no planning
+                vmax = vreg * prof.VELOCITY_UNIT
+                d = goal - p0
+                self._profile = prof.Profile(t_ms, p0, ((abs(d) / vmax,
+                                                         vmax if d > 0 else -vmax, 0.0),),
+                                             goal, prof.RECTANGULAR)
+            else:
+                self._profile = prof.plan_velocity_based(
+                    t_ms, p0, v0, goal, vreg * prof.VELOCITY_UNIT, areg * prof.ACCEL_UNIT)
         self._cache_t = -1.0
 
     def _step(self, t_ms: float, p0: float, goal: float, vlimit: int) -> None:

@@ -7,7 +7,10 @@ Run from the repository root (about 15 s; do not run two benchmarks at once)::
 
 Workload: the controller's cycle on three XM430-W350 — ``GroupSyncWrite.txPacket()`` of Goal
 Position (4 bytes × 3) then ``GroupSyncRead.txRxPacket()`` (or ``.fastSyncRead()``) of Present
-Position (4 bytes × 3), with the stock dynamixel-sdk, goals changing every cycle.
+Position (4 bytes × 3), with the stock dynamixel-sdk. Goals change every cycle and never
+repeat (extended position mode, a ramp), so every packet and every position is new: the
+simulator's memo caches (repeated requests, a servo at rest) cannot help; this is its worst
+case, not its typical one.
 
 * *sim*: through :class:`simulator.InProcessPort` on a :class:`simulator.SimulatedBus`
   (virtual clock, wire timing, servos moving).
@@ -103,6 +106,7 @@ def make_sim() -> tuple[simulator.SimulatedBus, simulator.InProcessPort]:
     ph = sdk.PacketHandler(2.0)
     for i in IDS:
         ph.write1ByteTxRx(port, i, 9, 0)  # Return Delay Time 0, as gimbalctl configures it
+        ph.write1ByteTxRx(port, i, 11, 4)  # extended position: goals may grow without bound
         ph.write4ByteTxRx(port, i, 112, 300)  # Profile Velocity: the servos really move
         ph.write1ByteTxRx(port, i, 64, 1)
     return bus, port
@@ -118,9 +122,9 @@ def make_cycle(port, fast: bool) -> tuple[Callable[[], list[int]], sdk.GroupSync
     state = {"k": 0}
 
     def cycle() -> list[int]:
-        k = state["k"] = (state["k"] + 1) % 1000
-        goal = 2048 + k
-        data = [goal & 0xFF, goal >> 8, 0, 0]
+        k = state["k"] = state["k"] + 1
+        goal = 2048 + 3 * k  # never the same goal or position twice: no cache can help
+        data = list(goal.to_bytes(4, "little"))
         for i in IDS:
             gw.changeParam(i, data)
         gw.txPacket()
@@ -192,9 +196,9 @@ def main() -> None:
         stub_cycle, _ = make_cycle(stub, fast)
         # check: both paths return the positions the simulated servos report
         positions = sim_cycle()
-        expected = [bus.servo(i).present_position for i in IDS]
-        if positions != expected:
-            raise SystemExit(f"sim check failed: {positions} != {expected}")
+        expected = [bus.servo(i).present_position for i in IDS]  # a little later: still moving
+        if any(abs(p - e) > 3 for p, e in zip(positions, expected, strict=True)):
+            raise SystemExit(f"sim check failed: {positions} vs {expected}")
         canned = stub_cycle()
         if len(canned) != 3:
             raise SystemExit("stub check failed")
