@@ -220,3 +220,15 @@ def test_bad_config_fails_at_start_naming_file_and_key(tmp_path):
     assert done.returncode == 2
     assert done.stdout == ""
     assert f"{bad}: simulator.servo[0].model: unknown servo model 'XL999'" in done.stderr
+
+
+@pytest.mark.parametrize("mode", ["pty", "tcp"])
+def test_a_client_can_close_and_come_back(server_factory, config, mode):
+    server = server_factory(config, mode)
+    ph = sdk.PacketHandler(2.0)
+    for _ in range(2):
+        port = server.port()
+        assert port.openPort()
+        assert ph.ping(port, 2) == (1020, OK, 0)
+        port.closePort()
+    assert server.stop() == 0
