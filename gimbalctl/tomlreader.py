@@ -18,7 +18,9 @@ from typing import Any
 
 from gimbalctl.errors import ConfigError
 
-__all__ = ["TableReader", "read_toml"]
+__all__ = ["MAX_FILE_BYTES", "TableReader", "read_toml"]
+
+MAX_FILE_BYTES = 16 << 20  # a config or waypoint file larger than this is refused, bytes
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
@@ -31,11 +33,17 @@ def read_toml(path: str | Path) -> dict[str, Any]:
     """
     name = str(path)
     try:
-        raw = Path(path).read_bytes()
+        with Path(path).open("rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)  # bounded: the path may name /dev/zero
     except OSError as exc:
         raise ConfigError(f"cannot read the file: {exc.strerror or exc}", path=name) from None
     except ValueError:  # "embedded null byte": no file can have this name
         raise ConfigError("cannot read the file: its name contains a NUL byte", path=name) from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ConfigError(
+            f"larger than {MAX_FILE_BYTES >> 20} MiB, too large for a config or waypoint file",
+            path=name,
+        )
     try:
         return tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError as exc:

@@ -165,8 +165,8 @@ def test_the_tcp_server_process_listens_on_loopback_only():
 # ------------------------------------------------------------------------------ files: data only
 def test_config_modules_read_files_only_through_read_toml():
     """config, tomlreader and waypoints have no eval/exec/import tricks and one file read."""
-    banned_calls = {"eval", "exec", "compile", "__import__", "open", "import_module",
-                    "read_text", "load", "system", "popen", "expanduser", "expandvars"}
+    banned_calls = {"eval", "exec", "compile", "__import__", "import_module", "read_text",
+                    "read_bytes", "load", "system", "popen", "expanduser", "expandvars"}
     reads = []
     for name in ("config.py", "tomlreader.py", "waypoints.py"):
         tree = ast.parse((ROOT / "gimbalctl" / name).read_text(encoding="utf-8"))
@@ -179,9 +179,9 @@ def test_config_modules_read_files_only_through_read_toml():
                 func = node.func
                 called = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
                 assert called not in banned_calls, f"{name}:{node.lineno}: {ast.unparse(node)}"
-                if called == "read_bytes":
+                if called == "open":
                     reads.append(name)
-    assert reads == ["tomlreader.py"]
+    assert reads == ["tomlreader.py"]  # read_toml's one bounded read
 
 
 PATH_VALUES = ["../../etc/passwd", "/etc/passwd", "~/.ssh/id_rsa", "file:///etc/passwd",
@@ -255,6 +255,31 @@ def test_waypoint_strings_that_look_like_paths_or_code_are_never_used(scratch, a
     assert audit.outside({path}) == []
     assert audit.processes == []
     assert not pwned.exists()
+
+
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="needs /dev/zero")
+@pytest.mark.parametrize("command", [["status"], ["plan", "/dev/zero"]])
+def test_an_endless_file_is_refused_not_read_into_memory(command):
+    """``--config /dev/zero`` or ``plan /dev/zero``: exit 2, too large (was MemoryError)."""
+    argv = ["--config", "/dev/zero", *command] if command == ["status"] else [
+        "--config", str(SIM), *command]
+    code, _, err = _run_cli(argv)
+    assert code == 2 and err == "error: /dev/zero: larger than 16 MiB, too large for a config " \
+        "or waypoint file\n"
+
+
+def test_the_size_limit_is_exact(scratch, monkeypatch):
+    """A file of MAX_FILE_BYTES loads; one byte more is a ConfigError naming the file."""
+    import gimbalctl.tomlreader as tomlreader
+
+    path = scratch / "sized.toml"
+    path.write_bytes(b"smooth = true\n[[waypoint]]\nypr_deg = [0, 0, 0]\n")
+    monkeypatch.setattr(tomlreader, "MAX_FILE_BYTES", path.stat().st_size)
+    assert load_waypoints(path).smooth is True
+    path.write_bytes(path.read_bytes() + b" ")
+    with pytest.raises(ConfigError, match="too large") as info:
+        load_waypoints(path)
+    assert str(path) in str(info.value)
 
 
 def test_plan_opens_only_the_config_and_the_waypoint_file(scratch, audit):
