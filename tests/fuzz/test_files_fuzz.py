@@ -501,8 +501,11 @@ def _plannable(doc: Any) -> bool:
     """A loaded tour whose times and speeds stay small enough to plan quickly.
 
     Huge hold_s / duration_s or tiny speed_deg_s make the planner allocate one sample per
-    control step without a bound (BUG-HUGEPLAN, xfail test below).
+    control step without a bound (BUG-HUGEPLAN, xfail test below); numbers beyond ±1e150
+    overflow into a NaN plan (BUG-OVERFLOW, xfail test below).
     """
+    if any(m > 1e150 or 0 < m < 1e-150 for m in _magnitudes(doc)):
+        return False
     for wp in doc.get("waypoint", []) if isinstance(doc, dict) else []:
         if not isinstance(wp, dict):
             continue
@@ -516,10 +519,11 @@ def _plannable(doc: Any) -> bool:
     return True
 
 
-@fuzz_settings(40)
-@given(data=st.data(), structural=st.booleans())
-def test_cli_with_mutated_waypoint_files(scratch, data, structural):
-    """``gimbalctl plan BAD``: a bad file exits 2 with one ``error:`` line naming file and key."""
+@fuzz_settings(60)
+@given(data=st.data(), structural=st.booleans(), command=st.sampled_from(["plan", "run"]))
+def test_cli_with_mutated_waypoint_files(scratch, data, structural, command):
+    """``gimbalctl plan|run FILE``: a bad file exits 2 with one ``error:`` line naming file and
+    key; a good one is planned (and run on the simulator) or refused with one error line."""
     if structural:
         doc = data.draw(mutated_docs(WAYPOINTS["tour.toml"]))
         raw = to_toml(doc)
@@ -534,8 +538,21 @@ def test_cli_with_mutated_waypoint_files(scratch, data, structural):
     if not isinstance(outcome, GimbalError) and not _plannable(doc):
         return
     expected = outcome if isinstance(outcome, GimbalError) else None
-    code, _, err = _run_cli(["--config", SIM, "plan", str(path)])
+    code, _, err = _run_cli(["--config", SIM, command, str(path)])
     _check_cli_error(code, err, expected)
+
+
+@pytest.mark.xfail(strict=True, reason="BUG-OVERFLOW: a NaN quaternion reaches the planner")
+@pytest.mark.parametrize("line", ["quat = [1e308, 0.0, 0.0, 1.0]",
+                                  "quat_wxyz = [0.0, 1e200, 1e200, 0.0]"])
+def test_cli_plan_with_huge_orientation_numbers(scratch, line):
+    """A quaternion scaled by 1e200 is planned (or refused) with at most one error line."""
+    path = _write(scratch, "huge-quat.toml", f"[[waypoint]]\n{line}\n".encode())
+    try:
+        code, _, err = _run_cli(["--config", SIM, "plan", str(path)])
+    except Exception as exc:  # the bug: ValueError (NaN to int) escapes main()
+        pytest.fail(f"{type(exc).__name__}: {exc}")
+    assert code in (0, 2, 3) and (code == 0 or err.count("error: ") == 1)
 
 
 # Known bugs (report BUG-SIMCONFIG, in simulator/config.py): the [simulator] section of a
