@@ -2,7 +2,10 @@
 
 The first line of stdout is the device path alone (``--pty``) or ``socket://127.0.0.1:PORT``
 (``--tcp``); the server then runs on the wall clock until SIGINT or SIGTERM. A bad config fails
-at start with exit status 2 and a message naming the file and key.
+at start with exit status 2 and a message naming the file and key. With ``--events``, later
+stdout lines report Bus Watchdog and motion events (``watchdog armed id=N t=T``, ``watchdog
+tripped id=N t=T last_heard=T0 position=P``, ``moving``/``stopped id=N t=T position=P``; times in
+``time.monotonic()`` seconds), for dead-man tests.
 """
 
 from __future__ import annotations
@@ -29,6 +32,9 @@ def _parser() -> argparse.ArgumentParser:
                        help="serve on a new pseudo-terminal; prints its device path")
     where.add_argument("--tcp", type=int, metavar="PORT",
                        help="serve on 127.0.0.1:PORT (0: a free port); prints socket://…")
+    p.add_argument("--events", action="store_true",
+                   help="after the first line, print Bus Watchdog (armed, tripped) and "
+                   "motion (moving, stopped) events with their times on stdout")
     timing = p.add_mutually_exclusive_group()
     timing.add_argument("--wire-timing", dest="wire_timing", action="store_true", default=None,
                         help="delay replies by wire time + Return Delay Time (default)")
@@ -51,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"simulator: --tcp {args.tcp}: not a TCP port number", file=sys.stderr)
         return 2
     crc16(bytes(8))  # build the CRC table now, not inside the first reply's deadline
-    server = Server(bus)
+    server = Server(bus, events=sys.stdout if args.events else None)
     server.install_signal_handlers()
     if args.pty:
         master, slave, path = open_pty()

@@ -17,7 +17,7 @@ import socket
 import termios
 import tty
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TextIO
 
 from simulator.bus import SimulatedBus
 
@@ -65,11 +65,15 @@ class Server:
         The bus, normally on a :class:`simulator.WallClock`.
     """
 
-    def __init__(self, bus: SimulatedBus) -> None:
+    def __init__(self, bus: SimulatedBus, events: TextIO | None = None) -> None:
         self.bus = bus
         self.stopping = False
+        self.events = events
         self._pending: list[tuple[float, int, bytes]] = []
         self._seq = 0
+        self._armed: dict[int, bool] = {}
+        self._tripped: dict[int, float | None] = {}
+        self._moving: dict[int, bool] = {}
 
     def stop(self, *_args: Any) -> None:
         """Ask the loop to finish (safe from a signal handler)."""
@@ -90,6 +94,33 @@ class Server:
             due = t_start + len(pkt) * bt if bus.wire_timing else now
             self._seq += 1
             heapq.heappush(self._pending, (due, self._seq, pkt))
+
+    def _report_events(self) -> None:
+        """With ``events``: bring every servo to now and print one line per change:
+        ``watchdog armed id=N t=T``, ``watchdog tripped id=N t=T last_heard=T0 position=P``,
+        ``moving id=N t=T position=P``, ``stopped id=N t=T position=P`` (times on the
+        server's clock, s; positions in ticks)."""
+        if self.events is None:
+            return
+        now = self.bus.clock.now()
+        for servo in self.bus.servos:
+            servo.sync(now)
+            sid = servo.id
+            armed = bool(servo.mem[98]) and not servo.watchdog_tripped
+            if armed and not self._armed.get(sid, False):
+                print(f"watchdog armed id={sid} t={now:.6f}", file=self.events, flush=True)
+            self._armed[sid] = armed
+            moving = servo.moving
+            if moving != self._moving.get(sid, False):
+                word = "moving" if moving else "stopped"
+                print(f"{word} id={sid} t={now:.6f} position={servo.present_position}",
+                      file=self.events, flush=True)
+            self._moving[sid] = moving
+            trip = servo.watchdog_trip_time
+            if trip is not None and trip != self._tripped.get(sid):
+                print(f"watchdog tripped id={sid} t={trip:.6f} last_heard={servo.last_heard:.6f}"
+                      f" position={servo.present_position}", file=self.events, flush=True)
+            self._tripped[sid] = trip
 
     def _flush_due(self, write: Callable[[bytes], None]) -> None:
         now = self.bus.clock.now()
@@ -129,6 +160,7 @@ class Server:
                 if data:
                     self._feed(data, baud_of())
             self._flush_due(write)
+            self._report_events()
 
     def serve_pty(self, master: int, slave: int) -> None:
         """Serve a pty pair until stopped; the client opens the slave path."""
@@ -178,6 +210,7 @@ class Server:
                         conn.setsockopt(socket.IPPROTO_TCP, _QUICKACK, 1)
                 self._feed(data, baud)
             self._flush_due(write)
+            self._report_events()
 
 
 def tcp_listener(port: int) -> socket.socket:

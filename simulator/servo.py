@@ -86,7 +86,7 @@ class EmulatedServo:
         "_item_at", "_last_comm", "_load", "_m", "_on_id_change", "_pos", "_profile",
         "_rdt_addr", "_registered", "_srl_addr", "_starts", "_step_goal", "_temperature",
         "_torque_addr", "_valid", "_vel", "_voltage", "boot_time", "goal_limit", "hw_error",
-        "is_x", "mem", "model", "on_goal", "t", "watchdog_tripped",
+        "is_x", "mem", "model", "on_goal", "t", "watchdog_trip_time", "watchdog_tripped",
     )
 
     def __init__(self, model: ServoModel, servo_id: int, *, baudrate: int,
@@ -139,6 +139,7 @@ class EmulatedServo:
         self._last_comm = 0.0
         self.hw_error = 0
         self.watchdog_tripped = False
+        self.watchdog_trip_time: float | None = None  # bus time (s) of the last trip
         self._registered: tuple[int, bytes] | None = None
         self._backup: bytes | None = None
         self._step_goal: float | None = None  # trajectory register value during a step move
@@ -319,6 +320,11 @@ class EmulatedServo:
             if self.t > t_trip:
                 self._trip_watchdog(t_trip)
 
+    @property
+    def last_heard(self) -> float:
+        """Bus time (s) of the last instruction this servo heard (what the watchdog times)."""
+        return self._last_comm
+
     def heard(self, t: float) -> None:
         """An instruction for this servo arrived at ``t`` (s): restart the Bus Watchdog."""
         self._last_comm = t
@@ -329,6 +335,7 @@ class EmulatedServo:
         self._profile = prof.still(t_trip * 1000.0, p)
         self._step_goal = None
         self.watchdog_tripped = True
+        self.watchdog_trip_time = t_trip
         self.mem[98] = 0xFF  # reads -1
         self._cache_t = -1.0
 
