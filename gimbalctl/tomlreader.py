@@ -81,7 +81,7 @@ class TableReader:
 
     def key(self, name: str) -> str:
         """The full dotted key of ``name`` in this table."""
-        return f"{self.prefix}.{name}" if self.prefix else name
+        return f"{self.prefix}.{name}" if self.prefix else str(name)  # (non-str keys: API)
 
     def error(self, name: str, message: str) -> ConfigError:
         """A :class:`ConfigError` for key ``name`` of this table."""

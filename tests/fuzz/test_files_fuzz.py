@@ -349,6 +349,16 @@ def test_parse_config_with_python_values(name, data):
     _check_config_outcome(_expect_gimbal_error(parse_config, doc, env={}))
 
 
+@pytest.mark.parametrize("key", [1, None, 2.5, ("a",)])
+def test_parse_config_with_a_key_that_is_not_a_string(key):
+    """An unknown non-string top-level key is a ConfigError naming it (was a TypeError while
+    building the message; found by the test above)."""
+    doc = tomllib.loads(CONFIGS["sim.toml"].decode()) | {key: False}
+    with pytest.raises(ConfigError, match="unknown key") as info:
+        parse_config(doc, env={})
+    assert str(key) in str(info.value)
+
+
 @fuzz_settings(300)
 @given(name=st.sampled_from(sorted(CONFIGS)), data=st.data())
 def test_config_byte_mutations_raise_only_config_errors(scratch, name, data):
