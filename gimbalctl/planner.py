@@ -43,9 +43,11 @@ from numpy.typing import NDArray
 
 from gimbalctl import qkernels as qk
 from gimbalctl.errors import InputError, LimitError, PlanError
-from gimbalctl.geometry import GimbalGeometry
+from gimbalctl.geometry import GimbalGeometry, Joint
 from gimbalctl.kinematics import (
     ANGLE_TOL,
+    _decompose,
+    _locked_one,
     _select,
     fk_array,
     ik_path,
@@ -78,6 +80,8 @@ _MAX_REL_CHANGE = 0.1
 #: place (their split is resolved no finer: closer to the lock it is rounding noise,
 #: ~1e-16 / distance rad).
 _NULL_SPAN = 1e-9
+#: Most grid points of one segment (a guard against paths that hug gimbal lock).
+_MAX_GRID = 100_000
 #: Grid intervals shorter than this (in s, the path parameter in [0, 1]) are not split further.
 _MIN_DS = 1e-13
 
@@ -221,29 +225,39 @@ def _derivatives(s: FloatArray, y: FloatArray) -> FloatArray:
     return np.gradient(y, s, axis=0, edge_order=2)
 
 
-def _refine_derivatives(
-    geom: GimbalGeometry, s: FloatArray, joints: FloatArray, omega: FloatArray
-) -> FloatArray:
-    """dq/ds for the refinement test; rows exactly at gimbal lock take their neighbours'."""
-    dq, _, regular = path_derivatives(geom, joints, omega)
-    if not regular.all():
-        good = np.flatnonzero(regular)
-        if good.size:
-            bad = np.flatnonzero(~regular)
-            dq[bad] = _interp_rows(s[bad], s[good], dq[good])
-    return dq
+#: Closer than this to gimbal lock (rad) dq/ds is taken from central differences of the joints:
+#: there A⁻¹ω amplifies the rounding of the joints' split (~1e-16 / distance) once more.
+_FD_NEAR_LOCK = 1e-6
 
 
-def _arc_derivatives(
-    geom: GimbalGeometry, s: FloatArray, joints: FloatArray, omega: FloatArray
+def _piecewise_gradient(s: FloatArray, y: FloatArray, cuts: list[int]) -> FloatArray:
+    """d y / d s by central differences, separately on the runs between the cut intervals."""
+    out = np.zeros_like(y)
+    lo = 0
+    for k in [*cuts, len(s) - 1]:
+        if k > lo:
+            out[lo : k + 1] = _derivatives(s[lo : k + 1], y[lo : k + 1])
+        lo = k + 1
+    return out
+
+
+def _grid_derivatives(
+    geom: GimbalGeometry,
+    s: FloatArray,
+    joints: FloatArray,
+    omega: FloatArray,
+    cuts: list[int] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """dq/ds and d²q/ds² on a grid of the arc: the analytic IK Jacobian, and central
-    differences of the (continuous, policy-chosen) joints on rows exactly at gimbal lock."""
+    differences of the (continuous, policy-chosen) joints at and near gimbal lock; ``cuts``
+    are grid intervals (null moves) the differences must not straddle."""
     dq, ddq, regular = path_derivatives(geom, joints, omega)
-    if not regular.all():
-        fd1 = _derivatives(s, joints)
-        dq[~regular] = fd1[~regular]
-        ddq[~regular] = _derivatives(s, dq)[~regular]
+    lock_dist = np.abs(np.sin(joints[:, 1]) if geom.proper else np.cos(joints[:, 1]))
+    near = ~regular | (lock_dist < _FD_NEAR_LOCK)
+    if near.any():
+        fd1 = _piecewise_gradient(s, joints, cuts or [])
+        dq[near] = fd1[near]
+        ddq[near] = _piecewise_gradient(s, dq, cuts or [])[near]
     return dq, ddq
 
 
@@ -255,6 +269,44 @@ def _is_null_move(geom: GimbalGeometry, a: FloatArray, b: FloatArray) -> bool:
     quats = fk_array(geom, line)
     moved = qk.angle_between(quats[:1], quats)
     return bool(moved.max() <= _NULL_SPAN + moved[-1])
+
+
+def _extend_through_lock(
+    geom: GimbalGeometry, s: FloatArray, quats: FloatArray, joints: FloatArray
+) -> FloatArray:
+    """Rows exactly at gimbal lock: choose the free split so the joints move smoothly.
+
+    IK at the lock holds the outer joint at the previous row's value; along a path the better
+    choice is a smooth one. For each run of locked rows the outer joint is interpolated
+    linearly between the rows around the run; a run that ends the path continues the two rows
+    before it (or, if there are none, runs linearly to IK's own choice at the last row). The
+    inner joint takes the rest. Row 0 (the present joints) is never changed.
+    """
+    ang, _, locked, sigma = _decompose(geom, quats)
+    locked = locked.copy()
+    locked[0] = False
+    if not locked.any():
+        return joints
+    out = joints.copy()
+    o, n = geom.outer, len(s)
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], locked.astype(np.int8), [0]))))
+    for r0, r1 in zip(edges[::2].tolist(), (edges[1::2] - 1).tolist(), strict=True):
+        left = r0 - 1
+        if r1 + 1 < n:
+            right_s, right_o = s[r1 + 1], out[r1 + 1, o]
+        elif r0 >= 2 and not locked[r0 - 2]:
+            slope = (out[left, o] - out[left - 1, o]) / (s[left] - s[left - 1])
+            right_s, right_o = s[r1], out[left, o] + slope * (s[r1] - s[left])
+        else:
+            right_s, right_o = s[r1], out[r1, o]
+        for r in range(r0, r1 + 1):
+            f = (s[r] - s[left]) / (right_s - s[left]) if right_s > s[left] else 1.0
+            prev = out[r - 1].copy()
+            prev[o] = out[left, o] + f * (right_o - out[left, o])
+            sol = _locked_one(geom, ang[r], float(sigma[r]), prev)
+            if sol is not None:
+                out[r] = sol
+    return out
 
 
 def _refined_slerp(
@@ -275,35 +327,47 @@ def _refined_slerp(
     n = max(4, math.ceil(angle / _INITIAL_STEP)) + 1
     s = np.linspace(0.0, 1.0, n)
     quats = qk.slerp(q0, q1, s)
-    joints = ik_path(geom, quats, j0)
-    dq = _refine_derivatives(geom, s, joints, omega)
+    joints = _extend_through_lock(geom, s, quats, ik_path(geom, quats, j0))
+    dq = _grid_derivatives(geom, s, joints, omega)[0]
     null_at: set[float] = set()  # s at the left end of each null-move interval
     for _ in range(200):
         step = np.abs(np.diff(joints, axis=0)).max(axis=1)
         size = np.maximum(np.abs(dq[:-1]).max(axis=1), np.abs(dq[1:]).max(axis=1))
         rel = np.abs(np.diff(dq, axis=0)).max(axis=1) / (size + 1e-12)
         ds = np.diff(s)
-        # dq/ds changes only matter where the joints move (right at the lock they are
-        # rounding noise of A⁻¹ω)
-        rel = np.where(step > MAX_JOINT_STEP * 1e-3, rel, 0.0)
-        need = np.maximum(step / MAX_JOINT_STEP, rel / _MAX_REL_CHANGE)
-        splittable = ds >= _MIN_DS
         # distance (rad, to first order) of each row from gimbal lock
         lock_dist = np.abs(np.sin(joints[:, 1]) if geom.proper else np.cos(joints[:, 1]))
+        # dq/ds changes only matter where the joints move, on intervals not much finer than
+        # the scale of the features near the lock (the distance to it), and not right at the
+        # lock, where they are rounding noise of A⁻¹ω (relative size ~1e-16 / distance²)
+        feature = np.maximum(lock_dist[:-1], lock_dist[1:])
+        rel = np.where(
+            (step > MAX_JOINT_STEP * 1e-3) & (ds * angle > 1e-3 * feature) & (feature > 1e-7),
+            rel,
+            0.0,
+        )
+        need = np.maximum(step / MAX_JOINT_STEP, rel / _MAX_REL_CHANGE)
+        splittable = ds >= _MIN_DS
         near_lock = np.minimum(lock_dist[:-1], lock_dist[1:]) <= _NULL_SPAN
         jumps = (step > MAX_JOINT_STEP) & (ds * angle <= _NULL_SPAN) & near_lock
         for k in np.flatnonzero(jumps).tolist():
-            if float(s[k]) in null_at:
-                continue
-            if _is_null_move(geom, joints[k], joints[k + 1]):
+            if float(s[k]) not in null_at and _is_null_move(geom, joints[k], joints[k + 1]):
                 null_at.add(float(s[k]))
-            elif not splittable[k]:
+        for k in np.flatnonzero((step > MAX_JOINT_STEP) & ~splittable).tolist():
+            if float(s[k]) not in null_at:
                 raise _jump_error(geom, quats, joints, k)
         if null_at:
             splittable &= ~np.isin(s[:-1], list(null_at))
         bad = np.flatnonzero((need > 1.0) & splittable)
         if bad.size == 0:
             break
+        if s.size > _MAX_GRID:
+            lock_min = float(lock_dist.min())
+            raise PlanError(
+                f"the great arc runs within {math.degrees(lock_min):.3g} deg of gimbal lock "
+                f"where the joints cannot follow it smoothly (more than {_MAX_GRID} grid "
+                "points); add a waypoint away from the lock"
+            )
         counts = np.minimum(64, np.ceil(2.0 * need[bad])).astype(np.int64)  # sub-intervals
         # per bad interval k: its (counts-1) interior points, then a copy of point k+1
         run_len = counts  # interior points + the check row
@@ -330,7 +394,9 @@ def _refined_slerp(
             null_at.clear()
         else:
             joints = np.concatenate(new_j)[order]
-        dq = _refine_derivatives(geom, s, joints, omega)
+        joints = _extend_through_lock(geom, s, quats, joints)
+        cuts = np.flatnonzero(np.isin(s[:-1], list(null_at))).tolist() if null_at else []
+        dq = _grid_derivatives(geom, s, joints, omega, cuts)[0]
     else:  # pragma: no cover - the loop always ends by size or by _MIN_DS
         raise PlanError("path refinement did not converge")
     nulls = sorted(int(k) for k in np.flatnonzero(np.isin(s[:-1], list(null_at))))
@@ -383,8 +449,52 @@ def _slerp_paths(
     angle = float(qk.angle_between(q0, q1))
     if angle < 1e-12:
         return []
-    omega = qk.to_rotvec(qk.multiply(q1, qk.conjugate(q0)))  # world frame, rad per unit s
-    s, quats, joints, nulls = _refined_slerp(geom, q0, q1, j0, angle, omega)
+    # world angular velocity per unit s, taken from the slerp itself (at a half turn the
+    # shortest arc is ambiguous: the axis must be the one the slerp kernel goes round)
+    half = qk.slerp(q0, q1, 0.5)
+    omega = 2.0 * qk.to_rotvec(qk.multiply(half, qk.conjugate(q0)))
+    try:
+        s, quats, joints, nulls = _refined_slerp(geom, q0, q1, j0, angle, omega)
+    except LimitError:
+        # Past the lock the nearest continuation keeps the outer joint and takes the middle
+        # joint beyond ±90 deg; if that runs out of range, follow the principal branch instead
+        # (the outer and inner joints swing round at the lock), when the start allows it.
+        principal = _principal(geom)
+        if principal is None or not principal.lower[1] <= j0[1] <= principal.upper[1]:
+            raise
+        try:
+            s, quats, joints, nulls = _refined_slerp(principal, q0, q1, j0, angle, omega)
+        except LimitError:
+            pass
+        else:
+            return _split_paths(geom, s, quats, joints, nulls, angle, omega)
+        raise
+    return _split_paths(geom, s, quats, joints, nulls, angle, omega)
+
+
+def _principal(geom: GimbalGeometry) -> GimbalGeometry | None:
+    """The geometry with the middle joint limited to its principal range ([−90, 90] deg
+    Tait–Bryan, [0, 180] deg proper), or None if that changes nothing or leaves no range."""
+    lo, hi = (0.0, math.pi) if geom.proper else (-math.pi / 2, math.pi / 2)
+    mid = geom.joints[1]
+    new_lo, new_hi = max(mid.lower, lo), min(mid.upper, hi)
+    if (new_lo, new_hi) == (mid.lower, mid.upper) or not new_lo < new_hi:
+        return None
+    joints = list(geom.joints)
+    joints[1] = Joint(mid.name, mid.max_speed, mid.max_accel, new_lo, new_hi, False)
+    return GimbalGeometry(geom.sequence, tuple(joints), geom.home)  # type: ignore[arg-type]
+
+
+def _split_paths(
+    geom: GimbalGeometry,
+    s: FloatArray,
+    quats: FloatArray,
+    joints: FloatArray,
+    nulls: list[int],
+    angle: float,
+    omega: FloatArray,
+) -> list[_Path]:
+    """Cut the refined grid into arc paths and null moves (merged runs of null intervals)."""
     # merge runs of consecutive null intervals [k, m] into one turn in place, if it is one
     runs: list[tuple[int, int]] = []
     for k in nulls:
@@ -397,7 +507,7 @@ def _slerp_paths(
     for a, b in [*runs, (len(s) - 1, len(s) - 1)]:
         if a > lo:
             sl = slice(lo, a + 1)
-            dq, ddq = _arc_derivatives(geom, s[sl], joints[sl], omega)
+            dq, ddq = _grid_derivatives(geom, s[sl], joints[sl], omega)
             paths.append(
                 _Path(s[sl], quats[sl], joints[sl], dq, ddq, np.full(a + 1 - lo, angle), omega)
             )
@@ -432,9 +542,9 @@ def _time_path(
     if wp.duration is None:
         max_x = None
         if wmax is not None:
-            with np.errstate(divide="ignore"):
-                max_x = np.where(path.rate > 0, (wmax / np.maximum(path.rate, 1e-300)) ** 2,
-                                 np.inf)
+            moving = path.rate > 0
+            max_x = np.full(path.s.shape, np.inf)
+            max_x[moving] = (wmax / path.rate[moving]) ** 2
         x = time_optimal(path.s, path.dq, path.ddq, vmax, amax, max_x)
         t_grid = grid_times(path.s, x)
         return _Piece(index, float(t_grid[-1]), path, t_grid, x)
@@ -553,7 +663,8 @@ def plan(
         raise PlanError(f"smooth: expected True or False, got {smooth!r}")
 
     scale = LIMIT_SCALE
-    for _attempt in range(4):
+    failure: LimitError | None = None
+    for _attempt in range(6):
         if smooth:
             from gimbalctl.smooth import smooth_pieces
 
@@ -564,13 +675,32 @@ def plan(
         try:
             traj.check()
         except LimitError as exc:
+            # overshoots between grid points (a few tenths of a percent; up to tens of percent
+            # on arcs that hug gimbal lock, where dq/ds is known less well) are re-planned with
+            # the limits scaled down; anything larger is a bug, reported as such
             ratio = _worst_ratio(traj)
-            if ratio <= 1.0 or any(p.min_jerk for p in pieces):
-                raise PlanError(f"internal: the planned trajectory fails its check: {exc}") from exc
+            if not 1.0 < ratio < 2.0 or any(p.min_jerk for p in pieces):
+                raise _check_failure(traj, exc) from exc
             scale = scale / ratio * 0.999
+            failure = exc
             continue
         return traj
-    raise PlanError("internal: the planned trajectory keeps failing its check")  # pragma: no cover
+    assert failure is not None
+    raise _check_failure(traj, failure)
+
+
+def _check_failure(traj: Trajectory, exc: LimitError) -> PlanError:
+    """The error for a planned trajectory that fails its own check (refused, never returned)."""
+    g = traj.geometry
+    mid = traj.joints[:, 1]
+    dist = np.abs(np.sin(mid) if g.proper else np.cos(mid))
+    if float(dist.min()) < 1e-6:
+        return PlanError(
+            f"waypoint {exc.waypoint}: the move runs within "
+            f"{math.degrees(float(dist.min())):.2g} deg of gimbal lock, along it, where the "
+            f"joint path cannot be timed reliably ({exc}); add a waypoint away from the lock"
+        )
+    return PlanError(f"internal: the planned trajectory fails its check: {exc}")
 
 
 def _stop_pieces(
@@ -585,6 +715,8 @@ def _stop_pieces(
             paths = _slerp_paths(geom, q_prev, q_next, j_prev)
         except LimitError as exc:
             raise _at_waypoint(exc, i) from None
+        except PlanError as exc:
+            raise PlanError(f"waypoint {i}: {exc}") from None
         if not paths:
             # already there: the joints stay (IK nearest the present joints is the present joints)
             if wp.duration is not None:

@@ -143,8 +143,9 @@ def smooth_pieces(
     path = _Path(s, fk_array(geom, joints), joints, dq, ddq, rate, None)
     max_x = None
     if np.isfinite(caps).any():
-        with np.errstate(divide="ignore"):
-            max_x = (caps[ks] * scale / np.maximum(rate, 1e-300)) ** 2
+        moving = rate > 0
+        max_x = np.full(s.shape, np.inf)
+        max_x[moving] = (caps[ks][moving] * scale / rate[moving]) ** 2
     x = time_optimal(s, dq, ddq, geom.max_speeds * scale, geom.max_accels * scale, max_x)
     t_grid = grid_times(s, x)
 

@@ -47,6 +47,7 @@ FloatArray = NDArray[np.float64]
 _TINY_DERIVATIVE = 1e-12  # |dq/ds| below this (rad per unit s) counts as zero
 
 
+@np.errstate(over="ignore", divide="ignore")  # huge |dq/ds| near the lock: bounds go to inf
 def time_optimal(
     s: FloatArray,
     dq: FloatArray,
@@ -93,8 +94,7 @@ def time_optimal(
     # velocity limits at the left grid point (the right one is the next interval's left)
     absp = np.abs(p0)
     nz = absp > 0
-    with np.errstate(divide="ignore", over="ignore"):
-        vel = np.where(nz, (v / np.where(nz, absp, 1.0)) ** 2, np.inf).min(axis=1)
+    vel = np.where(nz, (v / np.where(nz, absp, 1.0)) ** 2, np.inf).min(axis=1)
     static = np.minimum(static, vel)
     # degenerate strips (α = 0): |β| x <= 2Δs a
     absb = np.abs(beta)

@@ -351,3 +351,23 @@ def test_spinning_about_the_optical_axis_at_the_lock(geom: GimbalGeometry) -> No
     # the policy holds the outer joint (yaw) and the inner one (roll) takes the whole turn
     assert np.allclose(traj.joints[:, 0], 0.0, atol=1e-9)
     assert math.degrees(traj.joints[-1, 2]) == pytest.approx(-90.0, abs=1e-6)
+
+
+def test_a_half_turn_follows_one_consistent_arc(geom: GimbalGeometry) -> None:
+    # straight up to straight down: 180 deg, the shortest arc is ambiguous; the samples must
+    # still follow one arc with the joints moving one way
+    traj = plan(geom, np.radians([20.0, -90.0, 0.0]), [ypr(20.0, 90.0, 0.0)], rate_hz=RATE)
+    traj.check()
+    pitch = traj.joints[:, 1]
+    assert np.all(np.diff(pitch) >= -1e-9) or np.all(np.diff(pitch) <= 1e-9)
+    assert abs(pitch[-1] - pitch[0]) == pytest.approx(math.pi, abs=1e-9)
+
+
+def test_ending_exactly_at_the_lock_keeps_the_joints_smooth(geom: GimbalGeometry) -> None:
+    target = ypr(34.7, -90.0, 101.2)  # only yaw − roll is defined there
+    traj = plan(geom, np.zeros(3), [target], rate_hz=RATE)
+    traj.check()
+    assert float(angle_between(traj.quaternions[-1], target.as_xyzw())) < 1e-9
+    # the last step continues the approach (no kink from the free split at the lock)
+    step = np.abs(np.diff(traj.joints[-4:], axis=0)).max(axis=0)
+    assert np.all(step <= geom.max_speeds / RATE)
