@@ -319,8 +319,9 @@ def test_without_mutations_everything_works():
         assert not [o for o in outcomes if isinstance(o, GimbalError)], outcomes
 
 
-def test_a_port_that_always_answers_garbage_fails_fast():
-    """Random bytes for every reply: connect fails with a GimbalError within a bounded time."""
+def test_a_port_that_always_answers_half_a_packet_fails_fast():
+    """Every reply is a header that never completes: connect fails with a GimbalError within
+    one virtual second (timeouts and retries are bounded)."""
     servos, _ = _servos(2.0)
     bus = simulator.SimulatedBus(servos)
     port = FuzzPort(bus, lambda s: 0, 100)
