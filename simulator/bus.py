@@ -17,7 +17,7 @@ from typing import Any
 
 from simulator import framing
 from simulator.checksum import _TABLE as _CRC_TABLE
-from simulator.checksum import crc16
+from simulator.checksum import crc16, position_tables, register_tables, zero_run
 from simulator.clock import VirtualClock
 from simulator.errors import SimulatorConfigError
 from simulator.faults import Faults
@@ -38,6 +38,11 @@ from simulator.servo import (
 __all__ = ["SimulatedBus"]
 
 _I32 = struct.Struct("<i")
+# Fast Sync Read segments of 4 data bytes (ERR ID D0-D3, then their CRC): see checksum.py
+_SEG4 = struct.Struct("<BB4sH").pack
+_SEG4_P = position_tables(6)
+_SEG4_RUN = register_tables(lambda r: zero_run(r, 6))
+_CRC_FEEDBACK = register_tables(lambda r: crc16(bytes((r & 0xFF, r >> 8)), r))
 
 BROADCAST = 0xFE
 # Protocol 2.0 instructions
@@ -498,7 +503,7 @@ class SimulatedBus:
         faults = self.faults
         checks = faults.active
         two = self.protocol == 2.0
-        status2 = framing.status2
+        status2, status2_4 = framing.status2, framing.status2_4
         for sid, addr, length in reads:
             servo = hearing.get(sid)
             if servo is None or (checks and sid in faults.absent):
@@ -513,7 +518,10 @@ class SimulatedBus:
                 continue
             err, data = servo.bus_read(addr, length)
             if two:
-                out.append((servo, status2(sid, err | (0x80 if servo.hw_error else 0), data)))
+                if servo.hw_error:
+                    err |= 0x80
+                out.append((servo, status2_4(sid, err, data) if len(data) == 4
+                            else status2(sid, err, data)))
             else:
                 out.append((servo, self._status(servo, err, data, sid)))
         return out
@@ -543,21 +551,37 @@ class SimulatedBus:
         faults = self.faults
         checks = faults.active
         table = _CRC_TABLE
+        p0, p1, p2, p3, p4, p5 = _SEG4_P
+        (z6hi, z6lo), (fb_hi, fb_lo) = _SEG4_RUN, _CRC_FEEDBACK
         for sid, addr, n in reads:
             servo = hearing.get(sid)
             if servo is None or (checks and sid in faults.absent):
                 complete = False
                 break
-            servo.sync(t)
+            mem = servo.mem
+            if servo.is_x and mem[98]:
+                servo.sync(t)  # the Bus Watchdog may trip first
+            elif t > servo.t:
+                servo.t = t
             servo._last_comm = t
-            if (servo.mem[servo._srl_addr] < 1 or servo.mem[6] < FAST_MIN_FW
+            if (mem[servo._srl_addr] < 1 or mem[6] < FAST_MIN_FW
                     or (checks and not self._may_reply(servo))):
                 complete = False
                 break
             err, data = servo.bus_read(addr, n)
             if err:
                 data = bytes(n)
-            seg = bytes((err | (0x80 if servo.hw_error else 0), sid)) + data
+            if servo.hw_error:
+                err |= 0x80
+            if first is None:
+                first = servo
+            if n == 4:  # ERR ID and 4 bytes (Present Position): the CRC without a loop
+                crc = (z6hi[crc >> 8] ^ z6lo[crc & 0xFF] ^ p5[err] ^ p4[sid] ^ p3[data[0]]
+                       ^ p2[data[1]] ^ p1[data[2]] ^ p0[data[3]])
+                pkt += _SEG4(err, sid, data, crc)
+                crc = fb_hi[crc >> 8] ^ fb_lo[crc & 0xFF]  # the segment CRC counts too
+                continue
+            seg = bytes((err, sid)) + data
             if n <= 8:  # short segment: the CRC byte loop inline
                 for b in seg:
                     crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ b]
@@ -569,8 +593,6 @@ class SimulatedBus:
             pkt.append(hi)
             crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ lo]  # the segment CRC counts too
             crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ hi]
-            if first is None:
-                first = servo
         if first is None or (not complete and self.fast_read_missing == "silent"):
             return []
         return [(first, bytes(pkt))]

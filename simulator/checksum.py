@@ -5,14 +5,19 @@ no reflection, no final XOR (CRC-16/UMTS; check value of b"123456789" is 0xFEE8)
 Protocol 1.0: checksum = ~(ID + LEN + INST/ERR + params) & 0xFF.
 
 Speed: the CRC is linear, so two bytes can be folded at once through a 65536-entry table
-(``T16[r ^ (b1 << 8 | b2)]``), built on first use (~30 ms); it halves the Python loop.
+(``T16[r ^ (b1 << 8 | b2)]``), built on first use (~30 ms); it halves the Python loop. Linearity
+also lets a short message of fixed length be checked without a loop: the CRC from register r of
+bytes b0..b(n-1) is ``Z_n(r) ^ P_(n-1)[b0] ^ … ^ P_0[b(n-1)]``, where ``P_k[b]`` is the CRC of b
+followed by k zero bytes and ``Z_n`` runs n zero bytes through the register
+(:func:`position_tables`, :func:`zero_run`, :func:`register_tables`).
 """
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 
-__all__ = ["checksum1", "crc16"]
+__all__ = ["checksum1", "crc16", "position_tables", "register_tables", "zero_run"]
 
 
 def _make_table() -> tuple[int, ...]:
@@ -76,3 +81,23 @@ def _fill_words() -> list[int]:
 def checksum1(data: bytes | bytearray | memoryview) -> int:
     """Protocol 1.0 checksum of ``data`` (the bytes from ID to the last parameter)."""
     return ~sum(data) & 0xFF
+
+
+def zero_run(crc: int, k: int) -> int:
+    """The register after ``k`` zero bytes, from ``crc``."""
+    table = _TABLE
+    for _ in range(k):
+        crc = ((crc << 8) & 0xFFFF) ^ table[crc >> 8]
+    return crc
+
+
+def position_tables(n: int) -> tuple[tuple[int, ...], ...]:
+    """``P_0 … P_(n-1)``: ``P_k[b]`` is the CRC (from 0) of byte b followed by k zero bytes."""
+    return tuple(tuple(zero_run(_TABLE[b], k) for b in range(256)) for k in range(n))
+
+
+def register_tables(update: Callable[[int], int]) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """(hi, lo) tables of a map ``update`` that is linear over GF(2) on the 16-bit register
+    (a run of zero bytes; the register's own bytes fed back in): ``update(r) ==
+    hi[r >> 8] ^ lo[r & 0xFF]``."""
+    return (tuple(update(h << 8) for h in range(256)), tuple(update(lo) for lo in range(256)))

@@ -16,10 +16,11 @@ CRC Error as the e-Manual says).
 
 from __future__ import annotations
 
+import struct
 from typing import NamedTuple
 
 from simulator.checksum import _TABLE as _CRC_TABLE
-from simulator.checksum import checksum1, crc16
+from simulator.checksum import checksum1, crc16, position_tables, zero_run
 
 __all__ = [
     "BYTE_GAP1_S",
@@ -32,6 +33,7 @@ __all__ = [
     "instruction2",
     "status1",
     "status2",
+    "status2_4",
     "stuff",
     "unstuff",
 ]
@@ -117,6 +119,24 @@ def status2(servo_id: int, error: int, params: bytes = b"") -> bytes:
             _STATUS_SEEN.clear()
         _STATUS_SEEN[key3] = pkt
     return pkt
+
+
+_P0, _P1, _P2, _P3 = position_tables(4)
+_HEAD4: dict[int, tuple[bytes, int]] = {}  # ID << 8 | ERR -> (header + ERR, its CRC run on)
+_PACK4 = struct.Struct("<9s4sH").pack
+
+
+def status2_4(servo_id: int, error: int, data: bytes) -> bytes:
+    """``status2(servo_id, error, data)`` for exactly 4 data bytes (a Present Position reply,
+    the Sync Read hot path): the CRC from byte-position tables, nothing memoised."""
+    head = _HEAD4.get(servo_id << 8 | error)
+    if head is None:
+        h = b"\xff\xff\xfd\x00" + bytes((servo_id, 8, 0, 0x55, error))
+        head = _HEAD4[servo_id << 8 | error] = (h, zero_run(crc16(h), 4))
+    if 0xFD in data:  # may need stuffing: the general path
+        return _build_status2(servo_id, error, data)
+    c = head[1] ^ _P3[data[0]] ^ _P2[data[1]] ^ _P1[data[2]] ^ _P0[data[3]]
+    return _PACK4(head[0], data, c)
 
 
 def _build_status2(servo_id: int, error: int, params: bytes) -> bytes:

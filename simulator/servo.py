@@ -427,7 +427,15 @@ class EmulatedServo:
             self._pos, self._vel, self._done = profile.goal, 0.0, True
             self._step_goal = None
         else:
-            self._pos, self._vel, self._done = profile.at(t_ms)
+            # inside the first segment (the common case mid-move): Profile.at's sums, inline
+            tau = t_ms - profile.t0
+            dur, v0, a = profile.segments[0]
+            if 0.0 < tau < dur:
+                self._pos = profile.p0 + v0 * tau + 0.5 * a * tau * tau
+                self._vel = v0 + a * tau
+                self._done = False
+            else:
+                self._pos, self._vel, self._done = profile.at(t_ms)
         self._cache_t = t
 
     def _freeze(self) -> None:
