@@ -92,7 +92,7 @@ def axes(geom: GimbalGeometry, joints: FloatArray) -> FloatArray:
 
 
 def path_derivatives(
-    geom: GimbalGeometry, joints: FloatArray, omega: FloatArray
+    geom: GimbalGeometry, joints: FloatArray, omega: FloatArray, second: bool = True
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The IK Jacobian along a path whose world angular velocity per unit s is ``omega``.
 
@@ -104,6 +104,7 @@ def path_derivatives(
     ----------
     joints : (M, 3) rad.
     omega : (3,) rad per unit s, world frame.
+    second : also compute d²q/ds² (zeros otherwise).
 
     Returns
     -------
@@ -117,6 +118,9 @@ def path_derivatives(
     a_safe = np.where(regular[:, None, None], a, eye)
     w = np.broadcast_to(np.asarray(omega, dtype=np.float64), joints.shape)
     dq = np.linalg.solve(a_safe, w[..., None])[..., 0]
+    if not second:
+        dq[~regular] = 0.0
+        return dq, np.zeros_like(dq), regular
     order = (0, 1, 2) if geom.intrinsic else (2, 1, 0)
     da = np.zeros_like(a)
     for pos, i in enumerate(order):

@@ -8,17 +8,33 @@ Path (in SO(3), then followed in joint space):
 - ``smooth=True``: one C2 curve through all waypoints that does not stop at them (see
   :mod:`gimbalctl.smooth`).
 
-Each path is sampled on a grid in its parameter s, refined until no joint moves more than
-:data:`MAX_JOINT_STEP` between neighbours (near gimbal lock the grid gets as fine as 1e-13), and
-followed by continuous IK (:func:`gimbalctl.kinematics.ik_path`); dq/ds and d²q/ds² are central
-differences on that grid (the IK Jacobian). Timing (:mod:`gimbalctl.timing`):
+Each arc is sampled on a grid in its parameter s, refined until no joint moves more than
+:data:`MAX_JOINT_STEP` between neighbours and no dq/ds changes by more than 10 % (near gimbal
+lock the grid gets as fine as 1e-13), and followed by continuous IK
+(:func:`gimbalctl.kinematics.ik_path`). dq/ds and d²q/ds² come from the IK Jacobian
+(:func:`gimbalctl.kinematics.path_derivatives`), and from central differences within 1e-6 rad
+of the lock. Samples between grid points are exact: q(s_i + δ) = exp(δω) q(s_i), then IK.
+
+At gimbal lock (the middle joint at ±90°):
+
+- rows exactly at the lock get the free split of the aligned joints that continues the joints
+  smoothly (:func:`_extend_through_lock`);
+- where the arc touches the lock and goes on with another split (it starts there, or crosses it
+  and the limits forbid the middle joint past 90°), the camera stops at the lock while the outer
+  and inner joints turn in place (a *null move*, a straight joint-space line), then goes on;
+- if the nearest continuation past the lock runs out of the middle joint's range, the arc is
+  followed on the principal branch instead (the outer and inner joints swing round);
+- an arc that runs along the lock (within ~1e-7 rad of it for a long stretch) cannot be timed
+  reliably there and is refused with a message asking for a waypoint away from the lock.
+
+Timing (:mod:`gimbalctl.timing`):
 
 - no duration: time-optimal under every joint's speed and acceleration limit and the camera
   speed cap (the lesser of ``max_camera_speed`` and ``Waypoint.speed``, rad/s), which slows the
   camera down by itself where the joints need it (near gimbal lock);
 - ``Waypoint.duration`` (s): minimum-jerk scaling over exactly that time, refused with a
   :class:`~gimbalctl.errors.LimitError` stating the shortest feasible duration if it breaks a
-  limit.
+  limit (and with a PlanError if the move needs a null move, which stops the camera).
 
 The limits are used scaled by :data:`LIMIT_SCALE` so that the continuous motion between grid
 points stays inside them; the result is always verified by :meth:`Trajectory.check` before it is
@@ -247,17 +263,19 @@ def _grid_derivatives(
     joints: FloatArray,
     omega: FloatArray,
     cuts: list[int] | None = None,
+    second: bool = True,
 ) -> tuple[FloatArray, FloatArray]:
     """dq/ds and d²q/ds² on a grid of the arc: the analytic IK Jacobian, and central
     differences of the (continuous, policy-chosen) joints at and near gimbal lock; ``cuts``
     are grid intervals (null moves) the differences must not straddle."""
-    dq, ddq, regular = path_derivatives(geom, joints, omega)
+    dq, ddq, regular = path_derivatives(geom, joints, omega, second)
     lock_dist = np.abs(np.sin(joints[:, 1]) if geom.proper else np.cos(joints[:, 1]))
     near = ~regular | (lock_dist < _FD_NEAR_LOCK)
     if near.any():
         fd1 = _piecewise_gradient(s, joints, cuts or [])
         dq[near] = fd1[near]
-        ddq[near] = _piecewise_gradient(s, dq, cuts or [])[near]
+        if second:
+            ddq[near] = _piecewise_gradient(s, dq, cuts or [])[near]
     return dq, ddq
 
 
@@ -328,7 +346,7 @@ def _refined_slerp(
     s = np.linspace(0.0, 1.0, n)
     quats = qk.slerp(q0, q1, s)
     joints = _extend_through_lock(geom, s, quats, ik_path(geom, quats, j0))
-    dq = _grid_derivatives(geom, s, joints, omega)[0]
+    dq = _grid_derivatives(geom, s, joints, omega, second=False)[0]
     null_at: set[float] = set()  # s at the left end of each null-move interval
     for _ in range(200):
         step = np.abs(np.diff(joints, axis=0)).max(axis=1)
@@ -396,7 +414,7 @@ def _refined_slerp(
             joints = np.concatenate(new_j)[order]
         joints = _extend_through_lock(geom, s, quats, joints)
         cuts = np.flatnonzero(np.isin(s[:-1], list(null_at))).tolist() if null_at else []
-        dq = _grid_derivatives(geom, s, joints, omega, cuts)[0]
+        dq = _grid_derivatives(geom, s, joints, omega, cuts, second=False)[0]
     else:  # pragma: no cover - the loop always ends by size or by _MIN_DS
         raise PlanError("path refinement did not converge")
     nulls = sorted(int(k) for k in np.flatnonzero(np.isin(s[:-1], list(null_at))))
