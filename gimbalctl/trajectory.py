@@ -91,7 +91,11 @@ class Trajectory:
         """The state at time ``t`` (s): joints and velocities interpolated linearly, the
         quaternion by slerp between the neighbouring samples. After the end the gimbal rests at
         the last sample; a negative or non-finite ``t`` raises InputError."""
-        if not isinstance(t, int | float) or not math.isfinite(t) or t < 0:
+        try:
+            t = float(t)
+        except (TypeError, ValueError):
+            raise InputError(f"Trajectory.at: t must be a time in s, got {t!r}") from None
+        if not math.isfinite(t) or t < 0:
             raise InputError(f"Trajectory.at: t must be a finite time >= 0 s, got {t!r}")
         ts = self.t
         if t >= ts[-1] or len(ts) == 1:
