@@ -38,9 +38,7 @@ _SEQUENCES = tuple(
 
 
 def _finite(value: Any) -> bool:
-    return (
-        isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-    )
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass(frozen=True)
@@ -254,8 +252,13 @@ class GimbalGeometry:
             if not isinstance(table, Mapping):
                 raise bad(f"joint[{i}]", f"expected a table, got {table!r}")
 
-            def number(key: str, default: float | None, positive: bool = False,
-                       table: Mapping[str, Any] = table, i: int = i) -> float:
+            def number(
+                key: str,
+                default: float | None,
+                positive: bool = False,
+                table: Mapping[str, Any] = table,
+                i: int = i,
+            ) -> float:
                 value = table.get(key, default)
                 if value is None:
                     raise bad(f"joint[{i}].{key}", "missing (required)")

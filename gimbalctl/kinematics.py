@@ -191,9 +191,7 @@ def _nearest_turn(
     return value + _TWO_PI * k, ok
 
 
-def _select(
-    geom: GimbalGeometry, q: FloatArray, prev: FloatArray
-) -> tuple[FloatArray, FloatArray]:
+def _select(geom: GimbalGeometry, q: FloatArray, prev: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Vectorised IK: rows (N, 4), prev (N, 3) -> joints (N, 3), admissible mask (N,)."""
     lower, upper = geom.lower, geom.upper
     weight = 1.0 / geom.max_speeds**2
@@ -280,8 +278,9 @@ def _limit_error(
     joint = None
     detail = ""
     for j, spec in enumerate(geom.joints):
-        _value, _ok = _nearest_turn(sol[j : j + 1], sol[j : j + 1], geom.lower[j : j + 1],
-                                   geom.upper[j : j + 1])
+        _value, _ok = _nearest_turn(
+            sol[j : j + 1], sol[j : j + 1], geom.lower[j : j + 1], geom.upper[j : j + 1]
+        )
         if not _ok[0]:
             joint = spec.name
             detail = (
@@ -327,8 +326,11 @@ def ik(
     single = q.ndim == 1
     q2 = q.reshape(-1, 4)
     prev = stack_array(previous_joints, "previous_joints", 3, "joint angles (rad)")
-    prev2 = np.broadcast_to(prev.reshape(-1, 3), (q2.shape[0], 3)) if prev.ndim == 1 or \
-        prev.shape[0] == q2.shape[0] else None
+    prev2 = (
+        np.broadcast_to(prev.reshape(-1, 3), (q2.shape[0], 3))
+        if prev.ndim == 1 or prev.shape[0] == q2.shape[0]
+        else None
+    )
     if prev2 is None:
         raise InputError(
             f"previous_joints: expected (3,) or ({q2.shape[0]}, 3), got shape {prev.shape}"

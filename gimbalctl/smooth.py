@@ -21,10 +21,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gimbalctl import qkernels as qk
+from gimbalctl.arcpath import MAX_JOINT_STEP, GridPath
 from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.geometry import GimbalGeometry
 from gimbalctl.kinematics import ANGLE_TOL, _select, axes, fk_array
-from gimbalctl.planner import MAX_JOINT_STEP, Waypoint, _at_waypoint, _Path, _Piece
+from gimbalctl.planner import Waypoint, _at_waypoint, _Piece
 from gimbalctl.timing import grid_times, time_optimal
 
 __all__ = ["natural_cubic", "smooth_pieces"]
@@ -140,7 +141,7 @@ def smooth_pieces(
         )
     rate = np.linalg.norm(np.einsum("mij,mj->mi", axes(geom, joints), dq), axis=1)
     caps = np.array([_min_cap(cap, wp.speed) for wp in wps])
-    path = _Path(s, fk_array(geom, joints), joints, dq, ddq, rate, None)
+    path = GridPath(s, fk_array(geom, joints), joints, dq, ddq, rate, None)
     max_x = None
     if np.isfinite(caps).any():
         moving = rate > 0

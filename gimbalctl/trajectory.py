@@ -99,8 +99,12 @@ class Trajectory:
             raise InputError(f"Trajectory.at: t must be a finite time >= 0 s, got {t!r}")
         ts = self.t
         if t >= ts[-1] or len(ts) == 1:
-            return Sample(float(t), self.quaternions[-1].copy(), self.joints[-1].copy(),
-                          np.zeros(3) if t > ts[-1] else self.velocities[-1].copy())
+            return Sample(
+                float(t),
+                self.quaternions[-1].copy(),
+                self.joints[-1].copy(),
+                np.zeros(3) if t > ts[-1] else self.velocities[-1].copy(),
+            )
         i = int(np.searchsorted(ts, t, side="right") - 1)
         f = (t - ts[i]) / (ts[i + 1] - ts[i])
         q = qk.slerp(self.quaternions[i], self.quaternions[i + 1], f)

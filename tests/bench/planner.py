@@ -36,8 +36,8 @@ sys.path.insert(0, str(ROOT))
 
 import gimbalctl as g  # noqa: E402
 from gimbalctl import qkernels as qk  # noqa: E402
+from gimbalctl.arcpath import GridPath, slerp_paths  # noqa: E402
 from gimbalctl.kinematics import _select, path_derivatives  # noqa: E402
-from gimbalctl.planner import _Path, _slerp_paths  # noqa: E402
 from gimbalctl.timing import grid_times, time_optimal  # noqa: E402
 
 RATE = 200.0
@@ -83,7 +83,7 @@ class ExactPath:
     """Our geometric path (great arc + continuous IK) as a toppra path: exact values and
     analytic derivatives at any s."""
 
-    def __init__(self, geom: g.GimbalGeometry, path: _Path) -> None:
+    def __init__(self, geom: g.GimbalGeometry, path: GridPath) -> None:
         self.geom, self.p = geom, path
 
     def __call__(self, ss, order: int = 0):
@@ -127,7 +127,7 @@ class ExactPath:
         return self(ss, 2)
 
 
-def toppra_duration(geom: g.GimbalGeometry, path: _Path, gridpoints: np.ndarray) -> float:
+def toppra_duration(geom: g.GimbalGeometry, path: GridPath, gridpoints: np.ndarray) -> float:
     import toppra as ta
     import toppra.algorithm as algo
     import toppra.constraint as constraint
@@ -176,7 +176,7 @@ def planning_time() -> None:
 
 def compare(name: str, geom: g.GimbalGeometry, start: np.ndarray, q1: g.Quaternion) -> float:
     q0 = g.fk(geom, start).as_xyzw()
-    paths = _slerp_paths(geom, q0, q1.as_xyzw(), start)
+    paths = slerp_paths(geom, q0, q1.as_xyzw(), start)
     ours = same = uniform = 0.0
     for path in paths:  # arcs, and turns in place where the path touches the lock
         x = time_optimal(path.s, path.dq, path.ddq, geom.max_speeds, geom.max_accels)
