@@ -488,6 +488,15 @@ def _check_cli_error(code: int, err: str, expected: GimbalError | None) -> None:
         assert len(lines) == 1 and err.endswith("\n"), err
 
 
+def _slow_limits(config: Any) -> bool:
+    """Joint or camera speed/acceleration limits below 1 deg/s (s²): every move would take
+    hours, planned as one sample per step without a bound (BUG-HUGEPLAN, xfail test below)."""
+    one = math.radians(1.0)
+    cap = config.control.max_camera_speed
+    return (cap is not None and cap < one) or any(
+        j.max_speed < one or j.max_accel < one for j in config.joints)
+
+
 @fuzz_settings(40)
 @given(data=st.data(), structural=st.booleans())
 def test_cli_with_mutated_config_files(scratch, data, structural):
@@ -502,6 +511,8 @@ def test_cli_with_mutated_config_files(scratch, data, structural):
         raw = data.draw(mutated_bytes(CONFIGS["sim.toml"]))
     path = _write(scratch, "cli-config.toml", raw)
     outcome = _expect_gimbal_error(load_config, path, env={}, path=path)
+    if not isinstance(outcome, GimbalError) and _slow_limits(outcome):
+        return
     expected = outcome if isinstance(outcome, GimbalError) else None
     code, _, err = _run_cli(["--config", str(path), "plan", ZENITH])
     _check_cli_error(code, err, expected)
@@ -592,13 +603,26 @@ def test_cli_with_a_bad_simulator_section(scratch, section):
 # planned as one sample per control step, without a bound: MemoryError / OverflowError, or
 # minutes of work, instead of a PlanError.
 @pytest.mark.xfail(strict=True, reason="BUG-HUGEPLAN: huge hold/duration is not refused")
-@pytest.mark.parametrize("line", ["hold_s = 1e308", "hold_s = 1e12", "duration_s = 1e12"])
+@pytest.mark.parametrize("line", ["hold_s = 1e308", "hold_s = 1e12", "duration_s = 1e12",
+                                  "max_speed_deg_s = 1e-20", "max_accel_deg_s2 = 1e-20",
+                                  "max_camera_speed_deg_s = 1e-20"])
 def test_cli_plan_with_a_huge_time(scratch, line):
-    """A 30,000-year hold is refused with one error line, quickly."""
-    path = _write(scratch, "huge-time.toml", f"[[waypoint]]\nypr_deg = [10, 0, 0]\n{line}\n"
-                  .encode())
+    """A 30,000-year hold, or limits that make a move take that long: refused with one error
+    line, quickly (not MemoryError, or gigabytes for limits like 0.001 deg/s)."""
+    key = line.partition(" = ")[0]
+    if key.startswith("max_"):  # a config limit
+        old = {"max_speed_deg_s": "max_speed_deg_s = 180.0",
+               "max_accel_deg_s2": "max_accel_deg_s2 = 720.0",
+               "max_camera_speed_deg_s": "max_camera_speed_deg_s = 120"}[key]
+        config = _write(scratch, "huge-time-config.toml",
+                        CONFIGS["sim.toml"].replace(old.encode(), line.encode()))
+        argv = ["--config", str(config), "plan", ZENITH]
+    else:
+        path = _write(scratch, "huge-time.toml",
+                      f"[[waypoint]]\nypr_deg = [10, 0, 0]\n{line}\n".encode())
+        argv = ["--config", SIM, "plan", str(path)]
     try:
-        code, _, err = _run_cli(["--config", SIM, "plan", str(path)])
+        code, _, err = _run_cli(argv)
     except Exception as exc:  # the bug: MemoryError / OverflowError escape main()
         pytest.fail(f"{type(exc).__name__}: {exc}")
     assert code in (2, 3) and err.startswith("error: ")

@@ -421,6 +421,11 @@ def test_random_command_lines_never_traceback_or_start_processes(scratch, audit,
     for i, a in enumerate(argv):  # a NUL in a port name: BUG-NULPORT, below
         if (i and argv[i - 1] == "--port") or a.startswith("--port="):
             argv[i] = a.replace("\x00", "")
+        if i and argv[i - 1] in ("--duration", "--speed"):  # hours-long moves: BUG-HUGEPLAN
+            with contextlib.suppress(ValueError):
+                value = abs(float(a))
+                if (argv[i - 1] == "--duration" and value > 100) or value < 1:
+                    argv[i] = "2"
     with recording(audit):
         code, _, err = _run_cli(argv)
     assert isinstance(code, int) and code in (0, 2, 3, 4), (argv, code, err)
