@@ -74,21 +74,39 @@ def fk_array(geom: GimbalGeometry, joints: FloatArray) -> FloatArray:
 
 def axes(geom: GimbalGeometry, joints: FloatArray) -> FloatArray:
     """World-frame unit axes of the three joints at ``joints`` (..., 3): (..., 3, 3), column j
-    is joint j's axis, so the camera's world angular velocity is ω = axes @ q̇ (rad/s)."""
-    seq = geom.sequence
+    is joint j's axis, so the camera's world angular velocity is ω = axes @ q̇ (rad/s).
+
+    The base joint's axis is fixed; each later axis is the previous rotations applied to its
+    basis vector (elementary rotation matrices, built from cos and sin)."""
     j = np.asarray(joints, dtype=np.float64)
-    basis = np.eye(3)
-    out = np.empty((*j.shape[:-1], 3, 3))
-    letters = seq.lower()
+    letters = geom.sequence.lower()
     order = (0, 1, 2) if geom.intrinsic else (2, 1, 0)  # base -> camera
-    rot = np.zeros((*j.shape[:-1], 4))
-    rot[..., 3] = 1.0
-    for idx in order:
-        e = basis[_AXIS[letters[idx]]]
-        out[..., :, idx] = qk.rotate(rot, np.broadcast_to(e, (*j.shape[:-1], 3)))
-        step = qk.from_axis_angle(np.broadcast_to(e, (*j.shape[:-1], 3)), j[..., idx])
-        rot = qk.multiply(rot, step)
+    out = np.empty((*j.shape[:-1], 3, 3))
+    rot: FloatArray | None = None
+    for pos, idx in enumerate(order):
+        axis = _AXIS[letters[idx]]
+        if rot is None:
+            out[..., :, idx] = 0.0
+            out[..., axis, idx] = 1.0
+        else:
+            out[..., :, idx] = rot[..., :, axis]
+        if pos < 2:
+            step = _elementary(axis, j[..., idx])
+            rot = step if rot is None else rot @ step
     return out
+
+
+def _elementary(axis: int, angle: FloatArray) -> FloatArray:
+    """Rotation matrices (..., 3, 3) about basis axis 0, 1 or 2 by ``angle`` (rad)."""
+    c, s = np.cos(angle), np.sin(angle)
+    m = np.zeros((*np.shape(angle), 3, 3))
+    i, k = (axis + 1) % 3, (axis + 2) % 3
+    m[..., axis, axis] = 1.0
+    m[..., i, i] = c
+    m[..., k, k] = c
+    m[..., i, k] = -s
+    m[..., k, i] = s
+    return m
 
 
 def path_derivatives(
