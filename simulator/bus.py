@@ -38,6 +38,7 @@ from simulator.servo import (
 __all__ = ["SimulatedBus"]
 
 _I32 = struct.Struct("<i")
+_GOAL_PAIRS: dict[int, struct.Struct] = {}  # Sync Write body length -> "<BiBi…"
 # Fast Sync Read segments of 4 data bytes (ERR ID D0-D3, then their CRC): see checksum.py
 _SEG4 = struct.Struct("<BB4sH").pack
 _SEG4_P = position_tables(6)
@@ -149,7 +150,7 @@ class SimulatedBus:
         self._parser: framing.Parser1 | framing.Parser2 = (
             framing.Parser2(unstuffed) if self.protocol == 2.0 else framing.Parser1())
         self._handle = self._handle2 if self.protocol == 2.0 else self._handle1
-        self._cache_key: tuple[float, int] | None = None
+        self._hearing_baud, self._hearing_version = -1.0, -1  # what _hearing was built for
         self._version = 0
         self._hearing: dict[int, EmulatedServo] = {}
         self._read_lists: dict[bytes, list[tuple[int, int, int]]] = {}  # Sync Read params
@@ -233,8 +234,7 @@ class SimulatedBus:
         bt = 10.0 / baud
         out: list[tuple[float, bytes]] = []
         t = t_last
-        key = (baud, self._version)
-        if key != self._cache_key:
+        if baud != self._hearing_baud or self._version != self._hearing_version:
             self._rebuild(baud)
         for pkt in packets:
             self.packets_handled += 1
@@ -263,7 +263,7 @@ class SimulatedBus:
         proto = self.protocol
         self._hearing = {s.id: s for s in self.servos
                          if s.hears(baud) and s.protocol_type == proto}
-        self._cache_key = (baud, self._version)
+        self._hearing_baud, self._hearing_version = baud, self._version
 
     def _target(self, servo_id: int) -> EmulatedServo | None:
         servo = self._hearing.get(servo_id)
@@ -452,26 +452,50 @@ class SimulatedBus:
         body = params[head:]
         if length == 0 or len(body) % stride:
             return  # malformed: no servo can tell where its data is
+        if two and addr == 116 and length == 4:  # Goal Position: the hot path
+            self._sync_write_goals(body, t)
+            return
         hearing = self._hearing
         faults = self.faults
-        goal_fast = two and addr == 116 and length == 4
-        record = self.recorder.enabled
+        checks = faults.active
         for k in range(0, len(body), stride):
             sid = body[k]
             servo = hearing.get(sid)
-            if servo is None or (faults.active and sid in faults.absent):
+            if servo is None or (checks and sid in faults.absent):
                 continue
             if servo.is_x and servo.mem[98]:
                 servo.sync(t)  # the Bus Watchdog may trip first
             elif t > servo.t:
                 servo.t = t
             servo._last_comm = t
-            if goal_fast and servo.is_x:
-                if servo._write_goal(_I32.unpack_from(body, k + 1)[0]) == OK and record:
-                    self._goal_written(servo, _I32.unpack_from(servo.mem, 116)[0])
-            elif servo.bus_write(addr, body[k + 1:k + stride]) == OK and (
+            if servo.bus_write(addr, body[k + 1:k + stride]) == OK and (
                     addr < servo.model.eeprom_end):
                 self._version += 1
+
+    def _sync_write_goals(self, body: bytes, t: float) -> None:
+        """Sync Write of Goal Position (4 bytes): (ID, goal) pairs unpacked in one go."""
+        pairs = _GOAL_PAIRS.get(len(body))
+        if pairs is None:
+            pairs = _GOAL_PAIRS[len(body)] = struct.Struct("<" + "Bi" * (len(body) // 5))
+        values = pairs.unpack(body)
+        hearing = self._hearing
+        faults = self.faults
+        checks = faults.active
+        record = self.recorder.enabled
+        for sid, value in zip(values[0::2], values[1::2], strict=True):
+            servo = hearing.get(sid)
+            if servo is None or (checks and sid in faults.absent):
+                continue
+            if servo.is_x and servo.mem[98]:
+                servo.sync(t)  # the Bus Watchdog may trip first
+            elif t > servo.t:
+                servo.t = t
+            servo._last_comm = t
+            if servo.is_x:
+                if servo._write_goal(value) == OK and record:
+                    self._goal_written(servo, _I32.unpack_from(servo.mem, 116)[0])
+            else:
+                self._write(servo, 116, _I32.pack(value), SYNC_WRITE, t)
 
     def _bulk_write(self, params: bytes, t: float) -> None:
         k, n = 0, len(params)

@@ -5,7 +5,9 @@ no reflection, no final XOR (CRC-16/UMTS; check value of b"123456789" is 0xFEE8)
 Protocol 1.0: checksum = ~(ID + LEN + INST/ERR + params) & 0xFF.
 
 Speed: the CRC is linear, so two bytes can be folded at once through a 65536-entry table
-(``T16[r ^ (b1 << 8 | b2)]``), built on first use (~30 ms); it halves the Python loop. Linearity
+(``T16[r ^ (b1 << 8 | b2)]``), built on first use (~30 ms); it halves the Python loop, but it is
+big (~2.5 MB with its ints) and its lookups miss the CPU caches when other code (the SDK's) runs
+in between, so packets shorter than ``_LONG`` bytes use the 256-entry table. Linearity
 also lets a short message of fixed length be checked without a loop: the CRC from register r of
 bytes b0..b(n-1) is ``Z_n(r) ^ P_(n-1)[b0] ^ … ^ P_0[b(n-1)]``, where ``P_k[b]`` is the CRC of b
 followed by k zero bytes and ``Z_n`` runs n zero bytes through the register
@@ -33,6 +35,7 @@ def _make_table() -> tuple[int, ...]:
 _TABLE = _make_table()
 _WORDS: list[int] = []  # T16 indexed and valued in native (little-endian) byte order
 _LITTLE = sys.byteorder == "little"
+_LONG = 64  # from this length on, crc16 folds two bytes at a time
 
 
 def _swap(x: int) -> int:
@@ -61,8 +64,11 @@ def crc16_bytewise(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
 def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
     """CRC-16 (0x8005) of ``data``, continuing from ``crc`` (0 to start)."""
     n = len(data)
-    if n < 8 or not _LITTLE:
-        return crc16_bytewise(data, crc)
+    if n < _LONG or not _LITTLE:
+        table = _TABLE
+        for b in data:
+            crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ b]
+        return crc
     words = _WORDS or _fill_words()
     r = _swap(crc)
     for w in memoryview(data)[:n & ~1].cast("H"):

@@ -171,6 +171,9 @@ def status1(servo_id: int, error: int, params: bytes = b"") -> bytes:
     return b"\xff\xff" + body + bytes((checksum1(body),))
 
 
+_new_packet = tuple.__new__  # Packet(...) without its Python-level __new__ (the hot path)
+
+
 _CRC_SEEN: dict[bytes, bool] = {}  # packets already checked (the same Sync Read every cycle)
 
 
@@ -232,7 +235,7 @@ class Parser2:
             if _crc_ok(data):
                 body = data[8:-2]
                 if 0xFD not in body:
-                    return [Packet(data[4], data[7], body, True)]
+                    return [_new_packet(Packet, (data[4], data[7], body, True))]
                 j = false_header(data) if self._strict else -1
                 if j < 0:
                     return [Packet(data[4], data[7], unstuff(body), True)]

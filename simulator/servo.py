@@ -46,6 +46,9 @@ _POS_MODES = (3, 4, 5)
 _I32 = struct.Struct("<i")
 _U32 = struct.Struct("<I")
 _U32_2 = struct.Struct("<II")
+# from address 10: Drive Mode, Operating Mode, Homing Offset (20), Velocity Limit (44), Torque
+# Enable (64), Profile Acceleration (108), Profile Velocity (112): what a new goal depends on
+_GOAL_REGS = struct.Struct("<BB8xi20xI16xB43xII")
 _X_HEAD = struct.Struct("<HBB")  # Realtime Tick, Moving, Moving Status (120-123)
 _X_TAIL = struct.Struct("<hiiiiHBB")  # Present Load/Current … Backup Ready (126-147)
 _ONE_TURN = 4096
@@ -775,29 +778,37 @@ class EmulatedServo:
         self._set(104, 4, 0)
 
     def _goal_position(self, goal_present: int) -> None:
-        mem = self.mem
-        if not mem[64] or mem[11] not in _POS_MODES:
+        """Re-plan for a new Goal Position (ticks, Present Position frame) from where the motor
+        is now and how fast it moves (the hot path of every Sync Write: one register unpack, the
+        profile evaluated inline as in :meth:`_eval`, without storing the evaluation)."""
+        drive, mode, off, vlimit, torque, areg, vreg = _GOAL_REGS.unpack_from(self.mem, 10)
+        if not torque or mode not in _POS_MODES:
             return
-        if self._cache_t != self.t:
-            self._eval()
-        t_ms = self.t * 1000.0
-        p0, v0 = self._pos, self._vel
-        off = _I32.unpack_from(mem, 20)[0]
-        if off and mem[11] == 3 and not -1024 <= off <= 1024:
+        t = self.t
+        t_ms = t * 1000.0
+        if self._cache_t == t:
+            p0, v0 = self._pos, self._vel
+        else:
+            profile = self._profile
+            if t_ms >= profile.t_end:
+                p0, v0 = profile.goal, 0.0
+            else:
+                tau = t_ms - profile.t0
+                dur, v, a = profile.segments[0]
+                if 0.0 < tau < dur:
+                    p0, v0 = profile.p0 + v * tau + 0.5 * a * tau * tau, v + a * tau
+                else:
+                    p0, v0, _done = profile.at(t_ms)
+        if off and mode == 3 and not -1024 <= off <= 1024:
             off = 0  # ignored in Position Control Mode (see _offset)
-        goal = -(goal_present - off) if mem[10] & 1 else goal_present - off
-        areg, vreg = _U32_2.unpack_from(mem, 108)
-        vlimit = _U32.unpack_from(mem, 44)[0]
+        goal = -(goal_present - off) if drive & 1 else goal_present - off
         self._step_goal = None
-        if self.mem[10] & 0x04:  # time-based
-            if vreg == 0:
-                self._step(t_ms, p0, goal, vlimit)
-                return
+        self._cache_t = -1.0
+        if vreg == 0:
+            self._step(t_ms, p0, goal, vlimit)
+        elif drive & 0x04:  # time-based
             self._profile = prof.plan_time_based(t_ms, p0, v0, goal, float(vreg), float(areg))
         else:
-            if vreg == 0:
-                self._step(t_ms, p0, goal, vlimit)
-                return
             if vlimit and vreg > vlimit:
                 vreg = vlimit
             if areg == 0 and goal != p0:  # rectangular: constant velocity, no planning
@@ -809,7 +820,6 @@ class EmulatedServo:
             else:
                 self._profile = prof.plan_velocity_based(
                     t_ms, p0, v0, goal, vreg * prof.VELOCITY_UNIT, areg * prof.ACCEL_UNIT)
-        self._cache_t = -1.0
 
     def _step(self, t_ms: float, p0: float, goal: float, vlimit: int) -> None:
         """Profile Velocity 0: the trajectory steps to the goal; the motor follows at the
