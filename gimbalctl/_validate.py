@@ -62,6 +62,15 @@ def check_finite(arr: FloatArray, name: str, item: str) -> None:
     )
 
 
+def safe_norm(arr: FloatArray) -> FloatArray:
+    """Euclidean norm over the last axis that cannot overflow: components up to 1.8e308 give
+    the right norm (the largest component is factored out first), zero rows give 0."""
+    scale = np.abs(arr).max(axis=-1)
+    unit = np.where(scale > 0.0, scale, 1.0)
+    scaled = arr / unit[..., None]
+    return scale * np.sqrt(np.einsum("...i,...i->...", scaled, scaled))
+
+
 def quat_array(value: Any, name: str = "quaternion") -> tuple[FloatArray, FloatArray]:
     """Validate a quaternion (4,) or a stack (N, 4), components (x, y, z, w).
 
@@ -74,7 +83,7 @@ def quat_array(value: Any, name: str = "quaternion") -> tuple[FloatArray, FloatA
     if arr.ndim not in (1, 2) or arr.shape[-1] != 4:
         raise InputError(f"{name}: expected {expected}, got shape {arr.shape}: {fmt(arr)}")
     check_finite(arr, name, "quaternion")
-    norm = np.sqrt(np.einsum("...i,...i->...", arr, arr))
+    norm = safe_norm(arr)
     zero = norm == 0.0
     if zero.any():
         if arr.ndim == 1:

@@ -191,10 +191,10 @@ def main(argv: Sequence[str] | None = None, *, clock: Clock | None = None) -> in
         with _sigterm_as_interrupt():
             result = handler(args)
     except Terminated:
-        print("terminated: servos stopped", file=sys.stderr)
+        print("terminated (a move in progress was braked and stopped)", file=sys.stderr)
         return EXIT_TERMINATED
     except KeyboardInterrupt:
-        print("interrupted: servos stopped", file=sys.stderr)
+        print("interrupted (a move in progress was braked and stopped)", file=sys.stderr)
         return EXIT_INTERRUPTED
     except GimbalError as exc:
         if args.json:

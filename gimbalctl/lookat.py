@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from gimbalctl import qkernels as qk
-from gimbalctl._validate import fmt, stack_array
+from gimbalctl._validate import fmt, safe_norm, stack_array
 from gimbalctl.errors import InputError
 from gimbalctl.quaternion import Quaternion
 
@@ -48,12 +48,15 @@ def look_at(target: Any, origin: Any = (0.0, 0.0, 0.0), up: Any = (0.0, 0.0, 1.0
     upv = stack_array(up, "look_at up", 3, "a direction (x, y, z)")
     if org.ndim != 1 or upv.ndim != 1:
         raise InputError("look_at: origin and up must each be one vector of shape (3,)")
-    up_n = float(np.linalg.norm(upv))
+    up_n = float(safe_norm(upv))
     if up_n == 0.0:
         raise InputError(f"look_at up: {fmt(upv)} has zero length")
     upv = upv / up_n
-    d = np.atleast_2d(tgt - org)
-    dist = np.linalg.norm(d, axis=1)
+    with np.errstate(over="ignore"):
+        d = np.atleast_2d(tgt - org)
+    if not np.all(np.isfinite(d)):
+        raise InputError(f"look_at: target {fmt(tgt)} - origin {fmt(org)} overflows")
+    dist = safe_norm(d)
     if np.any(dist == 0.0):
         i = int(np.flatnonzero(dist == 0.0)[0])
         where = "" if tgt.ndim == 1 else f" {i}"

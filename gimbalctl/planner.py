@@ -68,6 +68,9 @@ FloatArray = NDArray[np.float64]
 
 #: The joint limits are planned at this fraction of their value (grid discretisation margin).
 LIMIT_SCALE = 0.998
+#: The most samples one plan may hold (2.8 h at 100 Hz, ~80 MB of arrays); a longer plan is
+#: refused before anything is allocated: split it into shorter moves.
+MAX_SAMPLES = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -400,6 +403,14 @@ def _sample(
     geom: GimbalGeometry, pieces: list[_Piece], rate: float, cap: float | None
 ) -> Trajectory:
     total = sum(p.duration for p in pieces)
+    if not total * rate < MAX_SAMPLES:  # also catches inf and NaN
+        longest = max(pieces, key=lambda p: p.duration)
+        raise PlanError(
+            f"waypoint {longest.waypoint}: the plan lasts {total:.6g} s, {total * rate:.3g} "
+            f"samples at {rate:g} Hz, more than the {MAX_SAMPLES:,} one plan may hold (its "
+            f"longest piece, {longest.duration:.6g} s, goes to waypoint {longest.waypoint}); "
+            "split it into shorter moves or check the limits"
+        )
     periods = max(0, math.ceil(total * rate - 1e-9))
     n = periods + 1
     t = np.arange(n) / rate

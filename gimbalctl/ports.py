@@ -186,8 +186,8 @@ def open_port(
     ConfigError
         ``sim_config`` is not a valid simulator description (names the key).
     """
-    if not isinstance(name, str) or not name.strip():
-        raise InputError(f"port name must be a non-empty string, got {name!r}")
+    if not isinstance(name, str) or not name.strip() or "\x00" in name:
+        raise InputError(f"port name must be a non-empty string without NUL, got {name!r}")
     set_latency_timer(latency_ms)
     if name == "sim":
         if sim_config is None:

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gimbalctl import qkernels as qk
-from gimbalctl._validate import fmt, matrix_array, quat_array, stack_array
+from gimbalctl._validate import fmt, matrix_array, quat_array, safe_norm, stack_array
 from gimbalctl.errors import DegenerateEulerWarning, InputError, NonUnitQuaternionWarning
 from gimbalctl.euler import LOCK_TOL, parse_seq
 
@@ -209,7 +209,7 @@ class Quaternion:
     ) -> Quaternion:
         """Rotation by ``angle`` (rad, or deg) about ``axis`` (3,) or (N, 3), axes normalised."""
         ax = stack_array(axis, "Quaternion.from_axis_angle: axis", 3, "an axis")
-        nrm = np.linalg.norm(ax, axis=-1)
+        nrm = safe_norm(ax)
         if np.any(nrm == 0.0):
             raise InputError(
                 f"Quaternion.from_axis_angle: axis {fmt(ax)} has zero length: expected a "

@@ -18,6 +18,7 @@ Every bad value raises :class:`SimulatorConfigError` naming the source and the d
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -111,7 +112,17 @@ def _int(value: Any, source: str, key: str, lo: int | None = None,
 def _number(value: Any, source: str, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise _err(source, key, f"{value!r} must be a number")
+    if not math.isfinite(value):
+        raise _err(source, key, f"{value!r} must be a finite number")
     return float(value)
+
+
+def _position(value: Any, source: str, key: str) -> float:
+    """A start position, ticks: finite and inside a 4-byte signed register."""
+    ticks = _number(value, source, key)
+    if not -(2**31) <= ticks < 2**31:
+        raise _err(source, key, f"{value!r} ticks does not fit the 4-byte position register")
+    return ticks
 
 
 def _choice(value: Any, source: str, key: str, choices: tuple[str, ...]) -> str:
@@ -184,7 +195,7 @@ def parse_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> BusSpec
         seen[sid] = key
         servos.append((sid, model))
         if pos is not None:
-            positions[sid] = _number(pos, source, f"{key}.{pos_key}")
+            positions[sid] = _position(pos, source, f"{key}.{pos_key}")
     if not servos:
         raise _err(source, "joint", "no servos: give at least one [[joint]] with id and model")
     for sid, model in servos:
@@ -202,7 +213,7 @@ def parse_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> BusSpec
             raise _err(source, key, f"{k!r} is not a servo ID") from None
         if sid not in seen:
             raise _err(source, key, f"no servo with ID {sid}")
-        positions[sid] = _number(v, source, key)
+        positions[sid] = _position(v, source, key)
     wire = sim.get("wire_timing", True)
     if not isinstance(wire, bool):
         raise _err(source, "simulator.wire_timing", f"{wire!r} must be true or false")
@@ -229,7 +240,7 @@ def parse_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> BusSpec
                 raise _err(source, f"{key}.{k}",
                            f"unknown key; known: {', '.join(sorted(_FAULT_KEYS))}")
         _choice(rule.get("kind"), source, f"{key}.kind", _FAULT_KINDS)
-        if "servo_id" in rule and rule["servo_id"] not in seen:
+        if "servo_id" in rule and _int(rule["servo_id"], source, f"{key}.servo_id") not in seen:
             raise _err(source, f"{key}.servo_id", f"no servo with ID {rule['servo_id']!r}")
         spec.faults.append((key, dict(rule)))
     return spec

@@ -312,10 +312,6 @@ def _check_waypoints_outcome(out: Any, doc: Any = None) -> None:
         assert isinstance(out, ConfigError), f"{type(out).__name__}: {out}"
         return
     assert out.waypoints
-    # Orientation maths overflows for |numbers| >= ~1e154 (BUG-OVERFLOW, xfail tests below);
-    # check the unit-quaternion invariant where it is expected to hold.
-    if doc is not None and any(m > 1e150 or 0 < m < 1e-150 for m in _magnitudes(doc)):
-        return
     for i, wp in enumerate(out.waypoints):
         q = np.asarray(wp.orientation.as_xyzw(), dtype=float)
         assert np.isfinite(q).all() and abs(np.linalg.norm(q) - 1) < 1e-9, f"waypoint {i}: {q}"
@@ -441,10 +437,9 @@ def test_waypoint_numbers_of_every_kind(scratch, key, numbers, angle, extra):
     _check_waypoints_outcome(_expect_gimbal_error(load_waypoints, path, path=path), doc)
 
 
-# Known bug (report BUG-OVERFLOW, in gimbalctl/quaternion.py and gimbalctl/lookat.py): the
-# norm of a vector with components >= ~1e154 overflows to inf, so a valid direction becomes a
-# zero or non-unit quaternion, or a wrong rotation, instead of the right one or an error.
-@pytest.mark.xfail(strict=True, reason="BUG-OVERFLOW: quaternion/axis/look-at norms overflow")
+# Regression (BUG-OVERFLOW, found by these fuzzers, fixed with _validate.safe_norm): the norm
+# of a vector with components >= ~1e154 overflowed to inf, so a valid direction became a zero
+# or non-unit quaternion, or a wrong rotation.
 @pytest.mark.parametrize(
     ("line", "expected_xyzw"),
     [
@@ -489,8 +484,9 @@ def _check_cli_error(code: int, err: str, expected: GimbalError | None) -> None:
 
 
 def _slow_limits(config: Any) -> bool:
-    """Joint or camera speed/acceleration limits below 1 deg/s (s²): every move would take
-    hours, planned as one sample per step without a bound (BUG-HUGEPLAN, xfail test below)."""
+    """Joint or camera speed/acceleration limits below 1 deg/s (s²): every move takes hours,
+    and planning up to the 1,000,000-sample cap costs seconds a case: left out for time (the
+    refusal of huge plans is tested by test_cli_plan_with_a_huge_time)."""
     one = math.radians(1.0)
     cap = config.control.max_camera_speed
     return (cap is not None and cap < one) or any(
@@ -502,11 +498,9 @@ def _slow_limits(config: Any) -> bool:
 def test_cli_with_mutated_config_files(scratch, data, structural):
     """``gimbalctl --config BAD plan``: exit 2 and one ``error:`` line, never a traceback.
 
-    The ``[simulator]`` section is left out of the structural mutations: the simulator
-    validates it and has known bugs there (BUG-SIMCONFIG, xfail test below).
     """
     if structural:
-        raw = to_toml(data.draw(mutated_docs(CONFIGS["sim.toml"], exclude=("simulator",))))
+        raw = to_toml(data.draw(mutated_docs(CONFIGS["sim.toml"])))
     else:
         raw = data.draw(mutated_bytes(CONFIGS["sim.toml"]))
     path = _write(scratch, "cli-config.toml", raw)
@@ -521,12 +515,9 @@ def test_cli_with_mutated_config_files(scratch, data, structural):
 def _plannable(doc: Any) -> bool:
     """A loaded tour whose times and speeds stay small enough to plan quickly.
 
-    Huge hold_s / duration_s or tiny speed_deg_s make the planner allocate one sample per
-    control step without a bound (BUG-HUGEPLAN, xfail test below); numbers beyond ±1e150
-    overflow into a NaN plan (BUG-OVERFLOW, xfail test below).
+    Long holds and durations or tiny speeds make plans of up to the 1,000,000-sample cap,
+    seconds of work a case: left out for time (test_cli_plan_with_a_huge_time covers the cap).
     """
-    if any(m > 1e150 or 0 < m < 1e-150 for m in _magnitudes(doc)):
-        return False
     for wp in doc.get("waypoint", []) if isinstance(doc, dict) else []:
         if not isinstance(wp, dict):
             continue
@@ -563,7 +554,6 @@ def test_cli_with_mutated_waypoint_files(scratch, data, structural, command):
     _check_cli_error(code, err, expected)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG-OVERFLOW: a NaN quaternion reaches the planner")
 @pytest.mark.parametrize("line", ["quat = [1e308, 0.0, 0.0, 1.0]",
                                   "quat_wxyz = [0.0, 1e200, 1e200, 0.0]"])
 def test_cli_plan_with_huge_orientation_numbers(scratch, line):
@@ -576,10 +566,9 @@ def test_cli_plan_with_huge_orientation_numbers(scratch, line):
     assert code in (0, 2, 3) and (code == 0 or err.count("error: ") == 1)
 
 
-# Known bugs (report BUG-SIMCONFIG, in simulator/config.py): the [simulator] section of a
-# config is validated by the simulator, which lets these escape as TypeError / ValueError /
-# struct.error, so `gimbalctl --config FILE ...` prints a traceback.
-@pytest.mark.xfail(strict=True, reason="BUG-SIMCONFIG: simulator section raises non-config errors")
+# Regression (BUG-SIMCONFIG, found by these fuzzers, fixed in simulator/config.py): these
+# [simulator] values escaped the simulator's validation as TypeError / ValueError /
+# struct.error, so `gimbalctl --config FILE ...` printed a traceback.
 @pytest.mark.parametrize(
     "section",
     [
@@ -599,10 +588,9 @@ def test_cli_with_a_bad_simulator_section(scratch, section):
     assert code == 2 and err.startswith("error: ") and err.count("\n") == 1
 
 
-# Known bug (report BUG-HUGEPLAN, planner/trajectory): a finite but huge hold or duration is
-# planned as one sample per control step, without a bound: MemoryError / OverflowError, or
-# minutes of work, instead of a PlanError.
-@pytest.mark.xfail(strict=True, reason="BUG-HUGEPLAN: huge hold/duration is not refused")
+# Regression (BUG-HUGEPLAN, found by these fuzzers, fixed by planner.MAX_SAMPLES): a finite
+# but huge hold or duration was planned as one sample per control step without a bound
+# (MemoryError / OverflowError, or minutes of work) instead of a PlanError.
 @pytest.mark.parametrize("line", ["hold_s = 1e308", "hold_s = 1e12", "duration_s = 1e12",
                                   "max_speed_deg_s = 1e-20", "max_accel_deg_s2 = 1e-20",
                                   "max_camera_speed_deg_s = 1e-20"])
@@ -652,9 +640,8 @@ SIM_SECTIONS = st.fixed_dictionaries(
                                                "seed")}})
 
 
-# Known bugs (report BUG-SIMCONFIG, simulator/config.py): see test_cli_with_a_bad_simulator_section;
-# the @example rows are the minimal reproductions, so the test fails (XFAIL) deterministically.
-@pytest.mark.xfail(strict=True, reason="BUG-SIMCONFIG: simulator section raises non-config errors")
+# Regression (BUG-SIMCONFIG): see test_cli_with_a_bad_simulator_section; the @example rows
+# are the minimal reproductions of the bugs that were fixed.
 @fuzz_settings(200)
 @given(section=SIM_SECTIONS)
 @example(section={"faults": [{"kind": "drop", "servo_id": [1]}]})

@@ -361,7 +361,7 @@ SHELLISH = ["$(touch {pwned})", "`touch {pwned}`", "; touch {pwned}", "| touch {
 
 
 def _shell_argvs(pwned: Path) -> list[list[str]]:
-    """Command lines with ``pwned`` in shell syntax (a NUL in --port: BUG-NULPORT, below)."""
+    """Command lines with ``pwned`` in shell syntax."""
     out = []
     for raw in SHELLISH:
         s = raw.format(pwned=pwned)
@@ -411,17 +411,14 @@ _TOKENS = st.sampled_from(
 def test_random_command_lines_never_traceback_or_start_processes(scratch, audit, argv):
     """Random argv (no ``sim``/``demo``: they serve or tour): an exit code, no traceback, no
     process; a failure prints exactly one ``error:`` message.
-
-    Numbers stay within ±1e6 (huge ones hit BUG-OVERFLOW / BUG-HUGEPLAN, xfail tests below).
+    Hours-long moves are shortened (planning them to the 1,000,000-sample cap costs seconds).
     """
     if {"sim", "demo", "--csv", "--plot", "-h", "--help"} & set(argv):
         argv = [a for a in argv if a not in {"sim", "demo", "--csv", "--plot", "-h", "--help"}]
     if "--config" not in argv:
         argv = ["--config", str(SIM), *argv]
-    for i, a in enumerate(argv):  # a NUL in a port name: BUG-NULPORT, below
-        if (i and argv[i - 1] == "--port") or a.startswith("--port="):
-            argv[i] = a.replace("\x00", "")
-        if i and argv[i - 1] in ("--duration", "--speed"):  # hours-long moves: BUG-HUGEPLAN
+    for i, a in enumerate(argv):
+        if i and argv[i - 1] in ("--duration", "--speed"):  # hours-long moves: for time
             with contextlib.suppress(ValueError):
                 value = abs(float(a))
                 if (argv[i - 1] == "--duration" and value > 100) or value < 1:
@@ -435,9 +432,8 @@ def test_random_command_lines_never_traceback_or_start_processes(scratch, audit,
         assert err.count("error: ") == 1 and err.endswith("\n"), (argv, err)
 
 
-# Known bugs reached from the command line (report BUG-OVERFLOW in gimbalctl/quaternion.py,
-# BUG-HUGEPLAN in the planner): a NaN quaternion or an unbounded sample count escapes main().
-@pytest.mark.xfail(strict=True, reason="BUG-OVERFLOW / BUG-HUGEPLAN reach the CLI")
+# Regression (BUG-OVERFLOW, BUG-HUGEPLAN, found by these fuzzers, fixed): a NaN quaternion or
+# an unbounded sample count escaped main().
 @pytest.mark.parametrize("argv", [["move", "--quat", "1e200,0,0,0"],
                                   ["move", "--quat-wxyz", "0,1e308,1e308,0"],
                                   ["move", "--ypr", "1,2,3", "--duration", "1e12"]])
@@ -451,13 +447,12 @@ def test_huge_numbers_on_the_command_line(argv):
     assert code == 0 or err.count("error: ") == 1
 
 
-# Known bug (report BUG-NULPORT, gimbalctl/ports.py open_port): a port name with a NUL byte
-# makes pyserial raise ValueError ("embedded null byte"), which open_port does not translate.
-@pytest.mark.xfail(strict=True, reason="BUG-NULPORT: ValueError from pyserial escapes")
+# Regression (BUG-NULPORT, found by these fuzzers, fixed in ports.open_port): a port name
+# with a NUL byte made pyserial raise ValueError ("embedded null byte").
 def test_a_port_name_with_a_nul_byte():
-    """``--port "\\x00"``: exit 4 with one error line."""
+    """``--port "\\x00"``: a bad argument, exit 2 with one error line naming the port."""
     try:
         code, _, err = _run_cli(["--config", str(SIM), "--port", "/dev/tty\x00S0", "status"])
     except Exception as exc:
         pytest.fail(f"{type(exc).__name__}: {exc}")
-    assert code == 4 and err.startswith("error: port ")
+    assert code == 2 and err.startswith("error: port name") and err.count("error: ") == 1
