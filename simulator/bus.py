@@ -540,13 +540,17 @@ class SimulatedBus:
             servo._last_comm = t
             if mem[servo._srl_addr] < 1 or (checks and not self._may_reply(servo)):
                 continue
-            err, data = servo.bus_read(addr, length)
             if two:
+                if addr == 132 and length == 4 and servo.is_x:  # Present Position, unchecked
+                    err, data = OK, servo._present_position_bytes()
+                else:
+                    err, data = servo.bus_read(addr, length)
                 if servo.hw_error:
                     err |= 0x80
                 out.append((servo, status2_4(sid, err, data) if len(data) == 4
                             else status2(sid, err, data)))
             else:
+                err, data = servo.bus_read(addr, length)
                 out.append((servo, self._status(servo, err, data, sid)))
         return out
 
@@ -592,9 +596,12 @@ class SimulatedBus:
                     or (checks and not self._may_reply(servo))):
                 complete = False
                 break
-            err, data = servo.bus_read(addr, n)
-            if err:
-                data = bytes(n)
+            if addr == 132 and n == 4 and servo.is_x:  # Present Position, unchecked
+                err, data = OK, servo._present_position_bytes()
+            else:
+                err, data = servo.bus_read(addr, n)
+                if err:
+                    data = bytes(n)
             if servo.hw_error:
                 err |= 0x80
             if first is None:

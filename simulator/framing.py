@@ -177,6 +177,8 @@ _new_packet = tuple.__new__  # Packet(...) without its Python-level __new__ (the
 _CRC_SEEN: dict[bytes, bool] = {}  # packets already checked (the same Sync Read every cycle)
 
 
+_HEAD_CRC: dict[bytes, int] = {}  # the CRC register after a packet's first 12 bytes
+
 _REPEATED = frozenset({0x01, 0x02, 0x82, 0x8A, 0x92, 0x9A})  # requests sent again and again
 
 
@@ -185,7 +187,17 @@ def _crc_ok(pkt: bytes) -> bool:
     that repeat, like the Sync Read of every cycle; bounded)."""
     ok = _CRC_SEEN.get(pkt)
     if ok is None:
-        ok = crc16(pkt[:-2]) == (pkt[-2] | (pkt[-1] << 8))
+        if len(pkt) > 14:  # header, INST and 4 params (address, length) recur: their CRC too
+            head = pkt[:12]
+            crc = _HEAD_CRC.get(head)
+            if crc is None:
+                if len(_HEAD_CRC) > 256:
+                    _HEAD_CRC.clear()
+                crc = _HEAD_CRC[head] = crc16(head)
+            crc = crc16(pkt[12:-2], crc)
+        else:
+            crc = crc16(pkt[:-2])
+        ok = crc == (pkt[-2] | (pkt[-1] << 8))
         if len(pkt) > 7 and pkt[7] in _REPEATED:
             if len(_CRC_SEEN) > 1024:
                 _CRC_SEEN.clear()

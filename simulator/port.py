@@ -81,8 +81,10 @@ class InProcessPort:
 
     def clearPort(self) -> None:
         """Discard every byte that has arrived by now (later bytes still arrive)."""
-        now = self.clock.now()
         rx = self._rx
+        if not rx:
+            return
+        now = self.clock.now()
         bt = self._byte_s
         while rx:
             chunk = rx[0]
@@ -160,32 +162,31 @@ class InProcessPort:
         """Up to ``length`` bytes that have arrived; waits (in bus time) for the awaited bytes
         as long as the packet timeout allows, then returns what has arrived (maybe b"")."""
         rx = self._rx
-        clock = self.clock
         if not rx:
             deadline = (self.packet_start_time + self.packet_timeout) / 1000.0
-            if clock.now() <= deadline:
+            if self.clock.now() <= deadline:
                 self._advance_to(deadline + _EPS_S)
             return b""
         if length <= 0:
             return b""
-        chunk = rx[0]
-        if clock.now() < chunk[3]:
+        _t_start, data, off, t_end = chunk = rx[0]
+        if self.clock.now() < t_end:
             # not all there yet: wait for the whole status packet, or the timeout
             deadline = (self.packet_start_time + self.packet_timeout) / 1000.0
-            if chunk[3] <= deadline:
-                self._advance_to(chunk[3])
+            if t_end <= deadline:
+                self._advance_to(t_end)
             else:
-                if clock.now() <= deadline:
+                if self.clock.now() <= deadline:
                     self._advance_to(deadline + _EPS_S)
                 return self._take_arrived(length)
-        data, off = chunk[1], chunk[2]
         n = len(data)
         if off == 0 and length >= n and len(rx) == 1:
             rx.popleft()
             return data
         out = data[off:off + length]
-        chunk[2] = off + len(out)
-        if chunk[2] >= n:
+        off += len(out)
+        chunk[2] = off
+        if off >= n:
             rx.popleft()
             if len(out) < length and rx:
                 out += self._take_arrived(length - len(out))
@@ -211,17 +212,14 @@ class InProcessPort:
         return bytes(out)
 
     # ---------------------------------------------------------------- timeouts (bus time)
-    def _latency(self) -> float:
-        if self.latency_timer_ms is not None:
-            return self.latency_timer_ms
-        mod = sys.modules.get("dynamixel_sdk.port_handler")
-        return float(getattr(mod, "LATENCY_TIMER", 16)) if mod else 16.0
-
     def setPacketTimeout(self, packet_length: int) -> None:
         """Start a wait for ``packet_length`` bytes (the SDK's formula, ms on bus time)."""
-        self.packet_start_time = self.getCurrentTime()
-        self.packet_timeout = (self.tx_time_per_byte * packet_length
-                               + self._latency() * 2.0 + 2.0)
+        self.packet_start_time = self.clock.now() * 1000.0
+        latency = self.latency_timer_ms
+        if latency is None:
+            mod = sys.modules.get("dynamixel_sdk.port_handler")
+            latency = float(getattr(mod, "LATENCY_TIMER", 16)) if mod else 16.0
+        self.packet_timeout = (self.tx_time_per_byte * packet_length + latency * 2.0 + 2.0)
 
     def setPacketTimeoutMillis(self, msec: float) -> None:
         """Start a wait of ``msec`` ms (bus time)."""

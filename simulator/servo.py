@@ -533,6 +533,19 @@ class EmulatedServo:
                         self.mem[a] = self.mem[target]
 
     # ------------------------------------------------------------------ bus access
+    def _present_position_bytes(self) -> bytes:
+        """``bus_read(132, 4)``'s data on an X servo (never an error): Present Position at the
+        last sync time, also stored in ``mem`` (the Sync Read hot path, without the checks)."""
+        if self._cache_t != self.t:
+            self._eval()
+        mem = self.mem
+        off = _I32.unpack_from(mem, 20)[0]
+        if off and mem[11] == 3 and not -1024 <= off <= 1024:
+            off = 0  # ignored in Position Control Mode (see _offset)
+        data = _I32.pack(round((-self._pos if mem[10] & 1 else self._pos) + off))
+        mem[132:136] = data
+        return data
+
     def bus_read(self, addr: int, length: int) -> tuple[int, bytes]:
         """READ of ``length`` bytes at ``addr`` at the last sync time -> (error, data).
 
@@ -540,18 +553,11 @@ class EmulatedServo:
         """
         end = addr + length
         if self.is_x and addr >= 120 and end <= 148 and length > 0:  # hot path: present values
-            mem = self.mem
             if addr >= 132 and end <= 136:  # Present Position alone
-                if self._cache_t != self.t:
-                    self._eval()
-                off = _I32.unpack_from(mem, 20)[0]
-                if off and mem[11] == 3 and not -1024 <= off <= 1024:
-                    off = 0  # ignored in Position Control Mode (see _offset)
-                pos = round((-self._pos if mem[10] & 1 else self._pos) + off)
-                _I32.pack_into(mem, 132, pos)
-            else:
-                self._refresh_x()
-            return OK, bytes(mem[addr:end])
+                data = self._present_position_bytes()
+                return OK, data if length == 4 else data[addr - 132:end - 132]
+            self._refresh_x()
+            return OK, bytes(self.mem[addr:end])
         if length <= 0 or end > self.model.table_size or 0 in self._valid[addr:end]:
             return ACCESS, b""
         self._refresh(addr, end)
