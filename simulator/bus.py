@@ -231,18 +231,21 @@ class SimulatedBus:
         packets = self._parser.feed(data, t_first, t_last)
         if not packets:
             return []
-        bt = 10.0 / baud
-        out: list[tuple[float, bytes]] = []
-        t = t_last
         if baud != self._hearing_baud or self._version != self._hearing_version:
             self._rebuild(baud)
+        recorder = self.recorder
+        out: list[tuple[float, bytes]] = []
+        t = t_last
         for pkt in packets:
             self.packets_handled += 1
-            if self.recorder.enabled:
-                self.recorder.instructions.append(InstructionRecord(
+            if recorder.enabled:
+                recorder.instructions.append(InstructionRecord(
                     t_last, pkt.servo_id, pkt.instruction, pkt.params, pkt.ok))
             self._inst = pkt.instruction
             replies = self._handle(pkt, t_last)
+            if not replies:  # a write: nothing to time
+                continue
+            bt = 10.0 / baud
             for servo, reply in replies:
                 t += servo.mem[servo._rdt_addr] * 2e-6  # Return Delay Time
                 if faults.active:
@@ -403,7 +406,7 @@ class SimulatedBus:
                 self._read_lists[params] = reads
             if inst == SYNC_READ:
                 return self._reads(reads, t)
-            return self._fast_reads(reads, t, same_length=True)
+            return self._fast_reads(reads, t, True)
         if inst in (BULK_READ, FAST_BULK_READ):
             if len(params) % 5 or not params:
                 return []

@@ -185,7 +185,8 @@ _REPEATED = frozenset({0x01, 0x02, 0x82, 0x8A, 0x92, 0x9A})  # requests sent aga
 def _crc_ok(pkt: bytes) -> bool:
     """Whether the packet's last two bytes are the CRC of the rest (memoised for requests
     that repeat, like the Sync Read of every cycle; bounded)."""
-    ok = _CRC_SEEN.get(pkt)
+    repeated = len(pkt) > 7 and pkt[7] in _REPEATED
+    ok = _CRC_SEEN.get(pkt) if repeated else None
     if ok is None:
         if len(pkt) > 14:  # header, INST and 4 params (address, length) recur: their CRC too
             head = pkt[:12]
@@ -198,7 +199,7 @@ def _crc_ok(pkt: bytes) -> bool:
         else:
             crc = crc16(pkt[:-2])
         ok = crc == (pkt[-2] | (pkt[-1] << 8))
-        if len(pkt) > 7 and pkt[7] in _REPEATED:
+        if repeated:
             if len(_CRC_SEEN) > 1024:
                 _CRC_SEEN.clear()
             _CRC_SEEN[pkt] = ok
