@@ -99,7 +99,6 @@ class Controller:
         self.status_every = max(1, round(rate_hz / status_rate_hz))
         self.tolerance_ticks = tolerance * servo_map.ticks_per_rad
         self.settle_timeout_s = settle_timeout_s
-        self.max_accels: NDArray[np.float64] | None = None
         self.last_report: MoveReport | None = None
         """The report of the last move, also when it ended in an exception."""
 
@@ -123,25 +122,26 @@ class Controller:
         goals = ticks.tolist()
         report = MoveReport(planned_duration_s=traj.duration)
         self.last_report = report
-        self.max_accels = traj.geometry.max_accels
+        times = traj.t.tolist()
+        lag = [0] * len(goals[0])  # largest |present - previous goal| per joint, ticks
         start = self.clock.now()
         stats_before = dict(vars(self.bus.stats))
         step = 0
         with self.bus.streaming():
             try:
                 for step in range(len(goals)):
-                    self._pace(start + float(traj.t[step]), report)
+                    self._pace(start + times[step], report)
                     self.bus.write_goals(goals[step])
                     present = self.bus.read_positions()
                     if step:
-                        error = np.abs(present - ticks[step - 1]) / self.servo_map.ticks_per_rad
-                        worst = float(error.max())
-                        report.max_tracking_error = max(report.max_tracking_error, worst)
+                        pairs = zip(present.tolist(), goals[step - 1], strict=True)
+                        for k, (p, g) in enumerate(pairs):
+                            lag[k] = max(lag[k], abs(p - g))
                     if step % self.status_every == 0:
                         self._check_health(report)
                     report.steps = step + 1
                     if on_step is not None:
-                        on_step(step, float(traj.t[step]), present)
+                        on_step(step, times[step], present)
                 self._settle(ticks[-1], report)
             except KeyboardInterrupt:
                 report.stopped = True
@@ -154,6 +154,7 @@ class Controller:
                 exc.add_note(f"during the move, at step {step} (t = {traj.t[step]:.3f} s)")
                 raise
             finally:
+                report.max_tracking_error = float(np.max(lag / self.servo_map.ticks_per_rad))
                 report.elapsed_s = self.clock.now() - start
                 report.bus = {k: v - stats_before[k] for k, v in vars(self.bus.stats).items()}
         return report
@@ -197,7 +198,7 @@ class Controller:
         """From sample ``step``, brake every joint at its acceleration limit, then hold."""
         try:
             q0, v0 = traj.joints[step], traj.velocities[step]
-            accel = np.asarray(self.max_accels, dtype=float)
+            accel = traj.geometry.max_accels
             t_stop = np.abs(v0) / accel
             times = np.arange(1, int(np.ceil(t_stop.max() / self.period)) + 1) * self.period
             tt = np.minimum(times[:, None], t_stop[None, :])
