@@ -41,7 +41,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, overload
+from typing import overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -160,7 +160,7 @@ def euler_to_quat(seq: str | EulerSeq, angles: ArrayLike, degrees: bool = False)
     out = np.empty((flat.shape[0], 4))
     # intrinsic: q = e(a1) ⊗ e(a2) ⊗ e(a3); extrinsic: q = e(a3) ⊗ e(a2) ⊗ e(a1)
     order = (0, 1, 2) if parsed.intrinsic else (2, 1, 0)
-    plan = _compose_plan(tuple(parsed.axes[i] for i in order))  # type: ignore[arg-type]
+    plan = _compose_plan(tuple(parsed.axes[i] for i in order))
     scale = (np.pi / 720.0) if degrees else 0.25
     for start in range(0, flat.shape[0], CHUNK):
         stop = start + CHUNK
@@ -237,7 +237,7 @@ def quat_to_euler(
 
 def quat_to_euler(
     q: ArrayLike, seq: str | EulerSeq, degrees: bool = False, lock_tol: float | None = None
-) -> Any:
+) -> FloatArray | tuple[FloatArray, BoolArray]:
     """Euler angles (..., 3) of unit quaternions (..., 4) xyzw, in the order written in ``seq``.
 
     Parameters
@@ -259,7 +259,7 @@ def quat_to_euler(
     n = flat.shape[0]
     out = np.empty((n, 3))
     degenerate = None if lock_tol is None else np.empty(n, dtype=bool)
-    tau2 = None if lock_tol is None else float(np.tan(0.5 * lock_tol)) ** 2
+    tau2 = 0.0 if lock_tol is None else float(np.tan(0.5 * lock_tol)) ** 2  # used with the mask
     plan = _extract_plan(parsed)
     for start in range(0, n, CHUNK):
         stop = start + CHUNK
@@ -278,7 +278,7 @@ def _q2e_block(
     out: FloatArray,
     parsed: EulerSeq,
     plan: tuple[int, int, int, int, bool],
-    tau2: float | None,
+    tau2: float,
     degenerate: BoolArray | None,
 ) -> None:
     """One cache-sized block of :func:`quat_to_euler`, written into ``out`` (and the mask)."""

@@ -302,10 +302,9 @@ class Quaternion:
         """
         parsed = parse_seq(seq)
         need = return_degenerate or warn
-        res = qk.quat_to_euler(self._u(), parsed, degrees, lock_tol if need else None)
         if not need:
-            return res
-        angles, degenerate = res
+            return qk.quat_to_euler(self._u(), parsed, degrees)
+        angles, degenerate = qk.quat_to_euler(self._u(), parsed, degrees, lock_tol=lock_tol)
         if warn and np.any(degenerate):
             count = int(np.count_nonzero(degenerate))
             warnings.warn(
