@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -48,6 +47,7 @@ from gimbalctl.quaternion import Quaternion
 __all__ = ["LOCK_TOL", "axes", "fk", "ik", "ik_path", "joint_rates", "path_derivatives"]
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 
 #: Window (rad) of the middle angle around gimbal lock where the singularity policy applies.
 LOCK_TOL = 1e-13
@@ -111,7 +111,7 @@ def _elementary(axis: int, angle: FloatArray) -> FloatArray:
 
 def path_derivatives(
     geom: GimbalGeometry, joints: FloatArray, omega: FloatArray, second: bool = True
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, BoolArray]:
     """The IK Jacobian along a path whose world angular velocity per unit s is ``omega``.
 
     With A(q) the joint axes (:func:`axes`), ω = A q' gives q' = A⁻¹ ω, and differentiating
@@ -135,7 +135,8 @@ def path_derivatives(
     eye = np.broadcast_to(np.eye(3), a.shape)
     a_safe = np.where(regular[:, None, None], a, eye)
     w = np.broadcast_to(np.asarray(omega, dtype=np.float64), joints.shape)
-    dq = np.linalg.solve(a_safe, w[..., None])[..., 0]
+    # linalg.solve of float64 is float64 (the stubs say floating[Any]); asarray returns it as is
+    dq = np.asarray(np.linalg.solve(a_safe, w[..., None])[..., 0], dtype=np.float64)
     if not second:
         dq[~regular] = 0.0
         return dq, np.zeros_like(dq), regular
@@ -145,7 +146,7 @@ def path_derivatives(
         for j in order[:pos]:
             da[:, :, i] += np.cross(a[:, :, j], a[:, :, i]) * dq[:, j : j + 1]
     rhs = -np.einsum("mij,mj->mi", da, dq)
-    ddq = np.linalg.solve(a_safe, rhs[..., None])[..., 0]
+    ddq = np.asarray(np.linalg.solve(a_safe, rhs[..., None])[..., 0], dtype=np.float64)
     dq[~regular] = 0.0
     ddq[~regular] = 0.0
     return dq, ddq, regular
@@ -159,7 +160,8 @@ def joint_rates(geom: GimbalGeometry, joints: FloatArray, omega: FloatArray) -> 
     joints : (..., 3) rad, away from gimbal lock (the matrix is singular there).
     omega : (..., 3) camera angular velocity in the world frame, rad/s.
     """
-    return np.linalg.solve(axes(geom, joints), np.asarray(omega)[..., None])[..., 0]
+    rates = np.linalg.solve(axes(geom, joints), np.asarray(omega)[..., None])[..., 0]
+    return np.asarray(rates, dtype=np.float64)  # no copy: solve's stubs say floating[Any]
 
 
 # --- inverse --------------------------------------------------------------------------------
@@ -181,7 +183,9 @@ def _lock_constants(seq: str) -> tuple[float, float, float, float]:
     return lo, hi, sig[0], sig[1]
 
 
-def _decompose(geom: GimbalGeometry, q: FloatArray) -> tuple[FloatArray, FloatArray, Any, Any]:
+def _decompose(
+    geom: GimbalGeometry, q: FloatArray
+) -> tuple[FloatArray, FloatArray, BoolArray, FloatArray]:
     """Principal angles (N, 3), second branch (N, 3), lock mask (N,), σ per row (N,)."""
     seq = geom.sequence
     ang, locked = quat_to_euler(q, seq, lock_tol=LOCK_TOL)
@@ -197,7 +201,7 @@ def _decompose(geom: GimbalGeometry, q: FloatArray) -> tuple[FloatArray, FloatAr
 
 def _nearest_turn(
     value: FloatArray, prev: FloatArray, lower: FloatArray, upper: FloatArray
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, BoolArray]:
     """value + 2πk nearest ``prev`` with lower <= value + 2πk <= upper; (best, admissible)."""
     k0 = np.round((prev - value) / _TWO_PI)
     with np.errstate(invalid="ignore"):
@@ -209,7 +213,7 @@ def _nearest_turn(
     return value + _TWO_PI * k, ok
 
 
-def _select(geom: GimbalGeometry, q: FloatArray, prev: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _select(geom: GimbalGeometry, q: FloatArray, prev: FloatArray) -> tuple[FloatArray, BoolArray]:
     """Vectorised IK: rows (N, 4), prev (N, 3) -> joints (N, 3), admissible mask (N,)."""
     lower, upper = geom.lower, geom.upper
     weight = 1.0 / geom.max_speeds**2
