@@ -63,7 +63,7 @@ from dynamixel_sdk.robotis_def import (
     COMM_SUCCESS,
     COMM_TX_FAIL,
 )
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from gimbalctl import packets
 from gimbalctl.clock import Clock, MonotonicClock
@@ -507,7 +507,7 @@ class DynamixelBus:
 
     # -- streaming ----------------------------------------------------------------------------
 
-    def write_goals(self, ticks: ArrayLike) -> None:
+    def write_goals(self, ticks: NDArray[np.integer[Any]] | Iterable[int]) -> None:
         """Write one goal per servo (ticks, in ``servos`` order) in one Sync Write (no reply).
 
         Raises
@@ -517,7 +517,7 @@ class DynamixelBus:
         InputError
             Wrong count, or a value that is not an integer.
         """
-        values = ticks.tolist() if isinstance(ticks, np.ndarray) else list(ticks)  # type: ignore[union-attr]
+        values = ticks.tolist() if isinstance(ticks, np.ndarray) else list(ticks)
         if len(values) != len(self.ids):
             raise InputError(
                 f"expected {len(self.ids)} goals for IDs {list(self.ids)}, got {len(values)}"
@@ -655,8 +655,8 @@ class DynamixelBus:
                     self._write_goals_subset(held)
                 except GimbalError as exc:
                     failed.update(dict.fromkeys(held, exc))
-        for sid, exc in failed.items():
-            log.error("stop: servo ID %d not held: %s", sid, exc)
+        for sid, err in failed.items():
+            log.error("stop: servo ID %d not held: %s", sid, err)
         return failed
 
     def torque(self, on: bool) -> None:
@@ -883,7 +883,7 @@ class DynamixelBus:
                 result == COMM_SUCCESS
                 and fn == self._ph.readTxRx
                 and not error
-                and len(value) != args[1]
+                and (value is None or len(value) != args[1])
             ):
                 result = COMM_RX_CORRUPT  # the SDK does not check the length
             if result in (COMM_RX_TIMEOUT, COMM_RX_CORRUPT) and attempt + 1 < attempts:
