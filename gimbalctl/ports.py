@@ -39,8 +39,11 @@ from gimbalctl.errors import BusError, ConfigError, InputError, PortInUseError
 
 __all__ = ["SerialPortHandler", "UrlPortHandler", "open_port", "set_latency_timer"]
 
+_termios_error: type[Exception]
 try:  # POSIX: pyserial's tcflush on a vanished tty raises termios.error (not an OSError)
-    from termios import error as _termios_error
+    import termios
+
+    _termios_error = termios.error
 except ImportError:  # pragma: no cover - Windows
     _termios_error = OSError
 _IO_ERRORS = (serial.SerialException, OSError, _termios_error)
@@ -61,6 +64,8 @@ class SerialPortHandler(PortHandler):
     port_name : str
         Device path, e.g. ``/dev/ttyUSB0``.
     """
+
+    is_open: bool  # set by the SDK's PortHandler.__init__ (an untyped base class)
 
     def getCurrentTime(self) -> float:
         """Milliseconds on the monotonic clock (the SDK uses ``time.time``)."""
