@@ -311,10 +311,10 @@ class SimulatedBus:
 
     # ------------------------------------------------------------------ Protocol 2.0
     def _handle2(self, pkt: framing.Packet, t: float) -> list[tuple[EmulatedServo, bytes]]:
-        sid, inst, params = pkt.servo_id, pkt.instruction, pkt.params
+        sid, inst, params, ok = pkt
         if inst == STATUS:
             return []
-        if not pkt.ok:
+        if not ok:
             servo = self._target(sid)
             if servo is None:
                 return []
@@ -323,6 +323,9 @@ class SimulatedBus:
                 return [(servo, self._status(servo, CRC))]
             return []
         if sid == BROADCAST:
+            if inst == SYNC_WRITE:  # the controller's every cycle: straight there
+                self._sync_write(params, t, True)
+                return []
             return self._broadcast2(inst, params, t)
         servo = self._target(sid)
         if servo is None:
@@ -391,7 +394,7 @@ class SimulatedBus:
 
     def _broadcast2(self, inst: int, params: bytes, t: float) -> list[tuple[EmulatedServo, bytes]]:
         if inst == SYNC_WRITE:
-            self._sync_write(params, t, two=True)
+            self._sync_write(params, t, True)
             return []
         if inst in (SYNC_READ, FAST_SYNC_READ):
             reads = self._read_lists.get(params)
@@ -443,7 +446,7 @@ class SimulatedBus:
                 self._version += 1
         return []
 
-    def _sync_write(self, params: bytes, t: float, *, two: bool) -> None:
+    def _sync_write(self, params: bytes, t: float, two: bool) -> None:
         head = 4 if two else 2
         if len(params) < head + 1:
             return
@@ -644,7 +647,7 @@ class SimulatedBus:
             return []
         if sid == BROADCAST:
             if inst == SYNC_WRITE:
-                self._sync_write(params, t, two=False)
+                self._sync_write(params, t, False)
                 return []
             if inst == BULK_READ:
                 return self._bulk_read1(params, t)
