@@ -190,9 +190,9 @@ def _read_control(t: TableReader) -> ControlConfig:
         rate_hz=t.number("rate_hz", 100, low=1, high=1000),
         watchdog_s=watchdog_ms / 1000,
         return_delay_s=return_delay_us / 1e6,
-        position_tolerance=math.radians(t.number("position_tolerance_deg", 0.5, positive=True)),
+        position_tolerance=_positive_radians(t, "position_tolerance_deg", 0.5),
         settle_timeout_s=t.number("settle_timeout_s", 2.0, positive=True),
-        max_camera_speed=math.radians(cap) if cap > 0 else None,
+        max_camera_speed=_positive_radians(t, "max_camera_speed_deg_s") if cap > 0 else None,
         status_rate_hz=t.number("status_rate_hz", 5, positive=True),
     )
     t.finish()
@@ -212,8 +212,8 @@ def _read_joint(t: TableReader) -> JointConfig:
         min_angle=math.radians(t.number("min_deg", -180.0)),
         max_angle=math.radians(t.number("max_deg", 180.0)),
         continuous=t.boolean("continuous", False),
-        max_speed=math.radians(t.number("max_speed_deg_s", positive=True)),
-        max_accel=math.radians(t.number("max_accel_deg_s2", positive=True)),
+        max_speed=_positive_radians(t, "max_speed_deg_s"),
+        max_accel=_positive_radians(t, "max_accel_deg_s2"),
     )
     if not joint.min_angle < joint.max_angle:
         raise t.error("max_deg", "must be greater than min_deg")
@@ -243,6 +243,15 @@ def _check_servo_range(t: TableReader, joint: JointConfig) -> None:
                 f" and direction {joint.direction:+d}, outside {model.name}'s ticks "
                 f"[{model.tick_min}, {model.tick_max}]",
             )
+
+
+def _positive_radians(t: TableReader, key: str, default: float | None = None) -> float:
+    """A positive number of degrees (per s or s²) as radians; one that underflows is refused."""
+    degrees = t.number(key, default, positive=True)
+    radians = math.radians(degrees)
+    if radians == 0.0:
+        raise t.error(key, f"{degrees!r} is too small (it is 0 in radians)")
+    return radians
 
 
 def _check_joints(top: TableReader, joints: tuple[JointConfig, ...]) -> None:

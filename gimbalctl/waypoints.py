@@ -104,13 +104,11 @@ def _waypoint(t: TableReader, index: int) -> Waypoint:
     hold = t.number("hold_s", 0.0, low=0.0)
     duration = t.number("duration_s", positive=True) if t.has("duration_s") else None
     speed = t.number("speed_deg_s", positive=True) if t.has("speed_deg_s") else None
+    speed_rad = None if speed is None else math.radians(speed)
+    if speed_rad == 0.0:  # a subnormal speed in deg/s underflows to 0 rad/s
+        raise t.error("speed_deg_s", f"{speed!r} is too small to be a speed")
     t.finish()
-    return Waypoint(
-        orientation,
-        hold=hold,
-        duration=duration,
-        speed=None if speed is None else math.radians(speed),
-    )
+    return Waypoint(orientation, hold=hold, duration=duration, speed=speed_rad)
 
 
 def load_waypoints(path: str | Path) -> WaypointFile:
