@@ -194,6 +194,12 @@ class ServoHealth:
     temperature_c: float
     voltage_v: float
 
+    @classmethod
+    def of(cls, model: ServoModel, servo_id: int, bits: int, temp: int, volt: int) -> ServoHealth:
+        """From raw register values: error bits, temperature (°C), voltage (model units)."""
+        names = tuple(model.hardware_error_names(bits))
+        return cls(servo_id, bits, names, float(temp), volt * model.voltage_unit_v)
+
 
 @dataclass
 class ConnectReport:
@@ -598,14 +604,8 @@ class DynamixelBus:
                     self._env_reader, "read voltage and temperature", alert_ok=True
                 )
                 for spec, bits, (volt, temp) in zip(self.servos, hw, env, strict=True):
-                    m = spec.servo_model
-                    out[spec.servo_id] = ServoHealth(
-                        spec.servo_id,
-                        bits,
-                        tuple(m.hardware_error_names(bits)),
-                        float(temp),
-                        volt * m.voltage_unit_v,
-                    )
+                    out[spec.servo_id] = ServoHealth.of(spec.servo_model, spec.servo_id, bits,
+                                                        temp, volt)
                 return out
             for spec in self.servos:
                 m = spec.servo_model
@@ -617,13 +617,7 @@ class DynamixelBus:
                     alert_ok=True,
                 )
                 bits = error & _P1_ALARM_BITS
-                out[spec.servo_id] = ServoHealth(
-                    spec.servo_id,
-                    bits,
-                    tuple(m.hardware_error_names(bits)),
-                    float(temp),
-                    volt * m.voltage_unit_v,
-                )
+                out[spec.servo_id] = ServoHealth.of(m, spec.servo_id, bits, temp, volt)
             return out
 
     def stop(self) -> dict[int, GimbalError]:

@@ -271,7 +271,9 @@ def _log_block(out: FloatArray, q: FloatArray, canonical: bool = False) -> None:
         w = np.abs(w)
     s = np.sqrt(np.einsum("ij,ij->i", v, v))
     half = np.arctan2(s, w)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # np.where evaluates both branches: 1/w overflows for a subnormal w on rows where s > 0,
+    # whose result it then discards
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         scale = np.where(s > 0.0, half / s, 1.0 / w)
     if canonical:
         scale *= sign

@@ -16,6 +16,7 @@ outside the allowed range instead of clamping it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -291,19 +292,8 @@ XM430_W350 = ServoModel(
     items=_X430_ITEMS,
 )
 
-XL430_W250 = ServoModel(
-    name="XL430-W250",
-    model_number=1060,
-    protocol=2.0,
-    ticks_per_rad=4096 / (2 * math.pi),
-    tick_min=0,
-    tick_max=4095,
-    velocity_unit_rad_s=0.229 * _RPM,
-    accel_unit_rad_s2=214.577 * _RPM / 60.0,
-    voltage_unit_v=0.1,
-    fast_sync_read_firmware=45,
-    items=_X430_ITEMS,
-)
+# The XL430-W250 has the XM430-W350's control table and units (reference §3.1).
+XL430_W250 = dataclasses.replace(XM430_W350, name="XL430-W250", model_number=1060)
 
 AX_12A = ServoModel(
     name="AX-12A",
