@@ -38,7 +38,8 @@ from simulator.servo import (
 __all__ = ["SimulatedBus"]
 
 _I32 = struct.Struct("<i")
-_GOAL_PAIRS: dict[int, struct.Struct] = {}  # Sync Write body length -> "<BiBi…"
+_GOAL_PAIRS: dict[int, struct.Struct] = {}  # Sync Write params length -> "<4xBiBi…"
+_GOAL_HEAD = b"\x74\x00\x04\x00"  # Sync Write params: Goal Position (116), 4 bytes
 # Fast Sync Read segments of 4 data bytes (ERR ID D0-D3, then their CRC): see checksum.py
 _SEG4 = struct.Struct("<BB4sH").pack
 _SEG4_P = position_tables(6)
@@ -324,7 +325,10 @@ class SimulatedBus:
             return []
         if sid == BROADCAST:
             if inst == SYNC_WRITE:  # the controller's every cycle: straight there
-                self._sync_write(params, t, True)
+                if params[:4] == _GOAL_HEAD and len(params) % 5 == 4 and len(params) > 4:
+                    self._sync_write_goals(params, t)
+                else:
+                    self._sync_write(params, t, True)
                 return []
             return self._broadcast2(inst, params, t)
         servo = self._target(sid)
@@ -459,7 +463,7 @@ class SimulatedBus:
         if length == 0 or len(body) % stride:
             return  # malformed: no servo can tell where its data is
         if two and addr == 116 and length == 4:  # Goal Position: the hot path
-            self._sync_write_goals(body, t)
+            self._sync_write_goals(params, t)
             return
         hearing = self._hearing
         faults = self.faults
@@ -478,12 +482,14 @@ class SimulatedBus:
                     addr < servo.model.eeprom_end):
                 self._version += 1
 
-    def _sync_write_goals(self, body: bytes, t: float) -> None:
-        """Sync Write of Goal Position (4 bytes): (ID, goal) pairs unpacked in one go."""
-        pairs = _GOAL_PAIRS.get(len(body))
+    def _sync_write_goals(self, params: bytes, t: float) -> None:
+        """Sync Write of Goal Position (4 bytes; ``params`` from the address on, well formed):
+        the (ID, goal) pairs unpacked in one go."""
+        pairs = _GOAL_PAIRS.get(len(params))
         if pairs is None:
-            pairs = _GOAL_PAIRS[len(body)] = struct.Struct("<" + "Bi" * (len(body) // 5))
-        values = pairs.unpack(body)
+            pairs = _GOAL_PAIRS[len(params)] = struct.Struct(
+                "<4x" + "Bi" * (len(params) // 5))
+        values = pairs.unpack(params)
         hearing = self._hearing
         faults = self.faults
         checks = faults.active

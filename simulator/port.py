@@ -53,6 +53,9 @@ class InProcessPort:
         # a clock with only now() and sleep() (gimbalctl's Clock protocol) waits by sleeping
         self._advance_to = getattr(clock, "advance_to", None) or (
             lambda t: clock.sleep(t - clock.now()))
+        # a VirtualClock is read and moved without a call on the hot paths (writePort,
+        # readPort, setPacketTimeout): the same values as now() and advance_to(), cheaper
+        self._vclock = clock if type(clock) is VirtualClock else None
         self.port_name = port_name
         self.is_open = False
         self.baudrate = 1_000_000  # the SDK's DEFAULT_BAUDRATE
@@ -66,8 +69,10 @@ class InProcessPort:
             wire_timing = isinstance(self.clock, VirtualClock) or bus.wire_timing
         self.wire_timing = wire_timing
         self._byte_s = 0.0
-        # pending status packets: [t first byte starts (s), data, bytes read, t last byte in]
-        self._rx: deque[list[Any]] = deque()
+        # pending status packets as the bus returns them: (t first byte starts (s), data);
+        # only the first can be partly read: _off of its bytes are gone
+        self._rx: deque[tuple[float, bytes]] = deque()
+        self._off = 0
 
     # ---------------------------------------------------------------- open / close
     def openPort(self) -> bool:
@@ -77,6 +82,7 @@ class InProcessPort:
     def closePort(self) -> None:
         """Close the port (pending bytes are lost)."""
         self._rx.clear()
+        self._off = 0
         self.is_open = False
 
     def clearPort(self) -> None:
@@ -87,12 +93,13 @@ class InProcessPort:
         now = self.clock.now()
         bt = self._byte_s
         while rx:
-            chunk = rx[0]
-            arrived = self._arrived(chunk, now, bt)
-            if arrived >= len(chunk[1]):
+            t_start, data = rx[0]
+            arrived = self._arrived(t_start, data, now, bt)
+            if arrived >= len(data):
                 rx.popleft()
+                self._off = 0
                 continue
-            chunk[2] = max(chunk[2], arrived)
+            self._off = max(self._off, arrived)
             break
 
     def setPortName(self, port_name: str) -> None:
@@ -123,39 +130,48 @@ class InProcessPort:
         """Open the simulated line at ``self.baudrate``; the input buffer is emptied."""
         self.is_open = True
         self._rx.clear()
+        self._off = 0
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
         self._byte_s = 10.0 / self.baudrate if self.wire_timing else 0.0
         return True
 
     # ---------------------------------------------------------------- bytes
     @staticmethod
-    def _arrived(chunk: list[Any], now: float, bt: float) -> int:
-        """How many bytes of ``chunk`` have fully arrived at ``now`` (s)."""
+    def _arrived(t_start: float, data: bytes, now: float, bt: float) -> int:
+        """How many bytes of ``data`` (first byte from ``t_start``, s) have fully arrived at
+        ``now`` (s)."""
         if bt <= 0.0:
-            return len(chunk[1]) if now >= chunk[0] else 0
-        k = int((now - chunk[0]) / bt + 1e-9)
-        return 0 if k < 0 else min(k, len(chunk[1]))
+            return len(data) if now >= t_start else 0
+        k = int((now - t_start) / bt + 1e-9)
+        return 0 if k < 0 else min(k, len(data))
 
     def getBytesAvailable(self) -> int:
         """Bytes that have arrived and not been read."""
         now = self.clock.now()
         bt = self._byte_s
-        return sum(max(0, self._arrived(c, now, bt) - c[2]) for c in self._rx)
+        off = self._off
+        total = 0
+        for t_start, data in self._rx:
+            total += max(0, self._arrived(t_start, data, now, bt) - off)
+            off = 0
+        return total
 
     def writePort(self, packet: Any) -> int:
         """Send ``packet`` (bytes or list of ints) to the bus -> bytes written."""
         if not self.is_open:
             return 0
         data = bytes(packet)
-        clock = self.clock
-        t0 = clock.now()
-        bt = self._byte_s
-        t1 = t0 + len(data) * bt
-        if bt:
-            self._advance_to(t1)
-        rx = self._rx
-        for t_start, pkt in self.bus.receive(data, t0, t1, self.baudrate):
-            rx.append([t_start, pkt, 0, t_start + len(pkt) * bt])
+        vc = self._vclock
+        t0 = self.clock.now() if vc is None else vc._t
+        t1 = t0 + len(data) * self._byte_s
+        if self._byte_s:
+            if vc is None:
+                self._advance_to(t1)
+            elif t1 > vc._t:
+                vc._t = t1
+        replies = self.bus.receive(data, t0, t1, self.baudrate)
+        if replies:
+            self._rx.extend(replies)
         return len(data)
 
     def readPort(self, length: int) -> bytes:
@@ -169,27 +185,34 @@ class InProcessPort:
             return b""
         if length <= 0:
             return b""
-        _t_start, data, off, t_end = chunk = rx[0]
-        if self.clock.now() < t_end:
+        t_start, data = rx[0]
+        n = len(data)
+        t_end = t_start + n * self._byte_s
+        vc = self._vclock
+        if (self.clock.now() if vc is None else vc._t) < t_end:
             # not all there yet: wait for the whole status packet, or the timeout
             deadline = (self.packet_start_time + self.packet_timeout) / 1000.0
-            if t_end <= deadline:
-                self._advance_to(t_end)
-            else:
+            if t_end > deadline:
                 if self.clock.now() <= deadline:
                     self._advance_to(deadline + _EPS_S)
                 return self._take_arrived(length)
-        n = len(data)
+            if vc is None:
+                self._advance_to(t_end)
+            else:
+                vc._t = t_end  # later than now: advance_to(t_end)
+        off = self._off
         if off == 0 and length >= n and len(rx) == 1:
             rx.popleft()
             return data
         out = data[off:off + length]
         off += len(out)
-        chunk[2] = off
-        if off >= n:
-            rx.popleft()
-            if len(out) < length and rx:
-                out += self._take_arrived(length - len(out))
+        if off < n:
+            self._off = off
+            return out
+        rx.popleft()
+        self._off = 0
+        if len(out) < length and rx:
+            out += self._take_arrived(length - len(out))
         return out
 
     def _take_arrived(self, length: int) -> bytes:
@@ -199,22 +222,25 @@ class InProcessPort:
         rx = self._rx
         out = bytearray()
         while rx and len(out) < length:
-            chunk = rx[0]
-            avail = self._arrived(chunk, now, bt) - chunk[2]
+            t_start, data = rx[0]
+            start = self._off
+            avail = self._arrived(t_start, data, now, bt) - start
             if avail <= 0:
                 break
             take = min(avail, length - len(out))
-            start = chunk[2]
-            out += chunk[1][start:start + take]
-            chunk[2] = start + take
-            if chunk[2] >= len(chunk[1]):
+            out += data[start:start + take]
+            if start + take >= len(data):
                 rx.popleft()
+                self._off = 0
+            else:
+                self._off = start + take
         return bytes(out)
 
     # ---------------------------------------------------------------- timeouts (bus time)
     def setPacketTimeout(self, packet_length: int) -> None:
         """Start a wait for ``packet_length`` bytes (the SDK's formula, ms on bus time)."""
-        self.packet_start_time = self.clock.now() * 1000.0
+        vc = self._vclock
+        self.packet_start_time = (self.clock.now() if vc is None else vc._t) * 1000.0
         latency = self.latency_timer_ms
         if latency is None:
             mod = sys.modules.get("dynamixel_sdk.port_handler")

@@ -60,8 +60,11 @@ class Profile:
         self.goal = goal
         self.kind = kind
         duration = 0.0
-        for seg in segments:
-            duration += seg[0]
+        if len(segments) == 1:  # a rectangular move (a re-plan every cycle): no loop
+            duration += segments[0][0]
+        else:
+            for seg in segments:
+                duration += seg[0]
         self.duration = duration  # travel time t3, ms
         self.t_end = t0 + duration  # time the goal is reached, ms
 
