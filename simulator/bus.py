@@ -330,6 +330,12 @@ class SimulatedBus:
                 else:
                     self._sync_write(params, t, True)
                 return []
+            if inst in (SYNC_READ, FAST_SYNC_READ):  # and the same read every cycle
+                reads = self._read_lists.get(params)
+                if reads is not None:
+                    if inst == SYNC_READ:
+                        return self._reads(reads, t)
+                    return self._fast_reads(reads, t, True)
             return self._broadcast2(inst, params, t)
         servo = self._target(sid)
         if servo is None:
@@ -554,9 +560,10 @@ class SimulatedBus:
                 continue
             if two:
                 if addr == 132 and length == 4 and servo.is_x:  # Present Position, unchecked
-                    err, data = OK, servo._present_position_bytes()
-                else:
-                    err, data = servo.bus_read(addr, length)
+                    data = servo._present_position_bytes()
+                    out.append((servo, status2_4(sid, 0x80 if servo.hw_error else OK, data)))
+                    continue
+                err, data = servo.bus_read(addr, length)
                 if servo.hw_error:
                     err |= 0x80
                 out.append((servo, status2_4(sid, err, data) if len(data) == 4

@@ -250,7 +250,8 @@ class Parser2:
                 and (data[5] | (data[6] << 8)) + 7 == n):
             # the usual case: one whole packet in one write (checked as _scan would)
             self._last_t = t_last
-            if _crc_ok(data):
+            ok = _CRC_SEEN.get(data)  # a request checked before (_crc_ok's memo, inline)
+            if ok or (ok is None and _crc_ok(data)):
                 body = data[8:-2]
                 if 0xFD not in body:
                     return [_new_packet(Packet, (data[4], data[7], body, True))]

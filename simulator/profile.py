@@ -23,6 +23,7 @@ __all__ = [
     "Profile",
     "plan_time_based",
     "plan_velocity_based",
+    "rectangular",
     "still",
 ]
 
@@ -86,6 +87,19 @@ class Profile:
     def __repr__(self) -> str:
         return (f"Profile(t0={self.t0}, p0={self.p0}, goal={self.goal}, kind={self.kind:#x}, "
                 f"duration={self.duration})")
+
+
+_new_profile = object.__new__
+
+
+def rectangular(t0: float, p0: float, duration: float, v: float, goal: float) -> Profile:
+    """``Profile(t0, p0, ((duration, v, 0.0),), goal, RECTANGULAR)``, the same object built
+    without the call to ``__init__`` (a Sync Write re-plans every servo with one of these)."""
+    p = _new_profile(Profile)
+    p.t0, p.p0, p.segments, p.goal, p.kind = t0, p0, ((duration, v, 0.0),), goal, RECTANGULAR
+    p.duration = d = 0.0 + duration  # as __init__ sums it
+    p.t_end = t0 + d
+    return p
 
 
 def still(t0: float, p: float) -> Profile:

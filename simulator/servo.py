@@ -535,14 +535,28 @@ class EmulatedServo:
     # ------------------------------------------------------------------ bus access
     def _present_position_bytes(self) -> bytes:
         """``bus_read(132, 4)``'s data on an X servo (never an error): Present Position at the
-        last sync time, also stored in ``mem`` (the Sync Read hot path, without the checks)."""
-        if self._cache_t != self.t:
-            self._eval()
+        last sync time, also stored in ``mem`` (the Sync Read hot path, without the checks;
+        the profile evaluated inline as in :meth:`_eval`, without storing the evaluation)."""
+        t = self.t
+        if self._cache_t == t:
+            pos = self._pos
+        else:
+            profile = self._profile
+            t_ms = t * 1000.0
+            if t_ms >= profile.t_end:
+                pos = profile.goal
+            else:
+                tau = t_ms - profile.t0
+                dur, v, a = profile.segments[0]
+                if 0.0 < tau < dur:
+                    pos = profile.p0 + v * tau + 0.5 * a * tau * tau
+                else:
+                    pos = profile.at(t_ms)[0]
         mem = self.mem
         off = _I32.unpack_from(mem, 20)[0]
         if off and mem[11] == 3 and not -1024 <= off <= 1024:
             off = 0  # ignored in Position Control Mode (see _offset)
-        data = _I32.pack(round((-self._pos if mem[10] & 1 else self._pos) + off))
+        data = _I32.pack(round((-pos if mem[10] & 1 else pos) + off))
         mem[132:136] = data
         return data
 
@@ -820,9 +834,8 @@ class EmulatedServo:
             if areg == 0 and goal != p0:  # rectangular: constant velocity, no planning
                 vmax = vreg * prof.VELOCITY_UNIT
                 d = goal - p0
-                self._profile = prof.Profile(t_ms, p0, ((abs(d) / vmax,
-                                                         vmax if d > 0 else -vmax, 0.0),),
-                                             goal, prof.RECTANGULAR)
+                self._profile = prof.rectangular(t_ms, p0, abs(d) / vmax,
+                                                 vmax if d > 0 else -vmax, goal)
             else:
                 self._profile = prof.plan_velocity_based(
                     t_ms, p0, v0, goal, vreg * prof.VELOCITY_UNIT, areg * prof.ACCEL_UNIT)
