@@ -164,3 +164,17 @@ def test_home_returns_to_the_configured_pose():
 def test_orientation_arguments_are_checked():
     with open_sim() as g, pytest.raises(gimbalctl.InputError, match="yaw, pitch, roll"):
         g.move_to([1.0, 2.0])
+
+
+def test_an_ax12a_gimbal_on_protocol_1_moves_to_its_ticks():
+    data = tomllib.loads(SIM.read_text())
+    data["bus"]["protocol"] = 1.0
+    for joint in data["joint"]:
+        joint.update(model="AX-12A", zero_tick=512, min_deg=-140.0, max_deg=140.0)
+    cfg = parse_config(data, source="ax.toml", env={})
+    with open_sim(cfg) as g:
+        g.move_to(np.radians([30.0, 20.0, 10.0]))
+        ticks_per_deg = 1024 / 300  # AX-12A: 1024 ticks over 300° (e-Manual)
+        expected = [round(512 + a * ticks_per_deg) for a in (30, 20, 10)]
+        held = [g.simulator.servo(i).read(36, 2) for i in (1, 2, 3)]  # AX Present Position
+        assert held == expected
