@@ -16,8 +16,10 @@ followed by k zero bytes and ``Z_n`` runs n zero bytes through the register
 
 from __future__ import annotations
 
+import struct
 import sys
 from collections.abc import Callable
+from typing import Any
 
 __all__ = ["checksum1", "crc16", "position_tables", "register_tables", "zero_run"]
 
@@ -65,9 +67,21 @@ def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
     """CRC-16 (0x8005) of ``data``, continuing from ``crc`` (0 to start)."""
     n = len(data)
     if n < _LONG or not _LITTLE:
-        table = _TABLE
-        for b in data:
-            crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ b]
+        if n < 4:
+            table = _TABLE
+            for b in data:
+                crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ b]
+            return crc
+        # two bytes at a time through two 256-entry tables (see _FOLD_HI)
+        words = _BE_WORDS.get(n >> 1)
+        if words is None:
+            words = _BE_WORDS[n >> 1] = struct.Struct(f">{n >> 1}H").unpack_from
+        hi, lo = _FOLD_HI, _FOLD_LO
+        for w in words(data):
+            x = crc ^ w
+            crc = hi[x >> 8] ^ lo[x & 0xFF]
+        if n & 1:
+            crc = ((crc << 8) & 0xFFFF) ^ _TABLE[(crc >> 8) ^ data[-1]]
         return crc
     words = _WORDS or _fill_words()
     r = _swap(crc)
@@ -107,3 +121,10 @@ def register_tables(update: Callable[[int], int]) -> tuple[tuple[int, ...], tupl
     (a run of zero bytes; the register's own bytes fed back in): ``update(r) ==
     hi[r >> 8] ^ lo[r & 0xFF]``."""
     return (tuple(update(h << 8) for h in range(256)), tuple(update(lo) for lo in range(256)))
+
+
+# Two bytes b1 b2 fed to register r leave zero_run(r ^ (b1 << 8 | b2), 2), a map linear in its
+# 16-bit argument x, so it splits into a table for x's high byte and one for its low byte.
+_FOLD_HI = tuple(zero_run(h << 8, 2) for h in range(256))
+_FOLD_LO = tuple(zero_run(lo, 2) for lo in range(256))
+_BE_WORDS: dict[int, Callable[[Any], tuple[int, ...]]] = {}  # word count -> ">nH" unpack_from

@@ -195,12 +195,7 @@ def _crc_ok(pkt: bytes) -> bool:
                 if len(_HEAD_CRC) > 256:
                     _HEAD_CRC.clear()
                 crc = _HEAD_CRC[head] = crc16(head)
-            if len(pkt) < 64:  # crc16's byte loop, inline (a Sync Write of a few goals)
-                table = _CRC_TABLE
-                for b in pkt[12:-2]:
-                    crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ b]
-            else:
-                crc = crc16(pkt[12:-2], crc)
+            crc = crc16(pkt[12:-2], crc)
         else:
             crc = crc16(pkt[:-2])
         ok = crc == (pkt[-2] | (pkt[-1] << 8))
