@@ -201,19 +201,15 @@ class InProcessPort:
             else:
                 vc._t = t_end  # later than now: advance_to(t_end)
         off = self._off
-        if off == 0 and length >= n and len(rx) == 1:
-            rx.popleft()
-            return data
-        out = data[off:off + length]
-        off += len(out)
-        if off < n:
-            self._off = off
-            return out
+        end = off + length
+        if end < n:  # part of the packet (the SDK first reads the header)
+            self._off = end
+            return data[off:end]
         rx.popleft()
         self._off = 0
-        if len(out) < length and rx:
-            out += self._take_arrived(length - len(out))
-        return out
+        if end == n or not rx:
+            return data[off:] if off else data
+        return data[off:] + self._take_arrived(end - n)  # and from the next packets
 
     def _take_arrived(self, length: int) -> bytes:
         """Up to ``length`` bytes that have fully arrived by now (partial packets too)."""
