@@ -63,12 +63,21 @@ def check_finite(arr: FloatArray, name: str, item: str) -> None:
 
 
 def safe_norm(arr: FloatArray) -> FloatArray:
-    """Euclidean norm over the last axis that cannot overflow: components up to 1.8e308 give
-    the right norm (the largest component is factored out first), zero rows give 0."""
+    """Euclidean norm over the last axis, with the largest component factored out first, so it
+    overflows only when the norm itself exceeds the float range (then inf); zero rows give 0."""
     scale = np.abs(arr).max(axis=-1)
     unit = np.where(scale > 0.0, scale, 1.0)
     scaled = arr / unit[..., None]
-    return scale * np.sqrt(np.einsum("...i,...i->...", scaled, scaled))
+    with np.errstate(over="ignore"):  # a norm beyond the float range is inf, as documented
+        return scale * np.sqrt(np.einsum("...i,...i->...", scaled, scaled))
+
+
+def unit_rows(arr: FloatArray) -> FloatArray:
+    """Rows scaled to unit norm without overflow, even when the norm itself exceeds the float
+    range (components near 1.8e308); rows must be non-zero."""
+    scale = np.abs(arr).max(axis=-1, keepdims=True)
+    scaled = arr / np.where(scale > 0.0, scale, 1.0)
+    return scaled / np.sqrt(np.einsum("...i,...i->...", scaled, scaled))[..., None]
 
 
 def quat_array(value: Any, name: str = "quaternion") -> tuple[FloatArray, FloatArray]:

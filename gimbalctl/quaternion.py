@@ -39,7 +39,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gimbalctl import qkernels as qk
-from gimbalctl._validate import fmt, matrix_array, quat_array, safe_norm, stack_array
+from gimbalctl._validate import (
+    fmt,
+    matrix_array,
+    quat_array,
+    safe_norm,
+    stack_array,
+    unit_rows,
+)
 from gimbalctl.errors import DegenerateEulerWarning, InputError, NonUnitQuaternionWarning
 from gimbalctl.euler import LOCK_TOL, parse_seq
 
@@ -96,9 +103,10 @@ class Quaternion:
 
     def _set(self, arr: FloatArray, nrm: FloatArray, normalize: bool) -> None:
         """Store ``arr`` (owned by this object), normalised unless ``normalize`` is False."""
-        if normalize and np.any(np.abs(nrm - 1.0) > _UNIT_EXACT):
+        off = np.abs(nrm - 1.0) > _UNIT_EXACT
+        if normalize and np.any(off):
             # rows already unit to rounding are kept bit-exact (round trips stay exact)
-            arr = arr / np.where(np.abs(nrm - 1.0) > _UNIT_EXACT, nrm, 1.0)[..., None]
+            arr = np.where(off[..., None], unit_rows(arr), arr)
         self._q = arr
         self._q.flags.writeable = False
         self._unit = normalize
@@ -228,7 +236,7 @@ class Quaternion:
             )
         if degrees:
             ang = np.deg2rad(ang)
-        q = qk.from_axis_angle(ax / nrm[..., None], ang)
+        q = qk.from_axis_angle(unit_rows(ax), ang)
         return cls._wrap(q)
 
     @classmethod

@@ -143,5 +143,5 @@ def test_rotvec_round_trip(q: np.ndarray) -> None:
     assert np.allclose(rv, ref, rtol=0, atol=3e-15) or (
         half_turn and np.allclose(rv, -ref, rtol=0, atol=3e-15)
     )
-    assert np.linalg.norm(rv) <= np.pi + 4e-16
+    assert np.linalg.norm(rv) <= np.pi + 2 * np.spacing(np.pi)
     assert Quaternion.from_rotvec(rv).angle_to(quat) < 3e-15
