@@ -45,6 +45,10 @@ _SEG4 = struct.Struct("<BB4sH").pack
 _SEG4_P = position_tables(6)
 _SEG4_RUN = register_tables(lambda r: zero_run(r, 6))
 _CRC_FEEDBACK = register_tables(lambda r: crc16(bytes((r & 0xFF, r >> 8)), r))
+# a segment's CRC fed back, then the next segment's six bytes as zeros: what the running CRC
+# does between two Present Position segments, one (hi, lo) table pair
+_SEG4_NEXT = register_tables(lambda r: zero_run(crc16(bytes((r & 0xFF, r >> 8)), r), 6))
+_POSITION_HEAD = b"\x84\x00\x04\x00"  # Sync Read params: Present Position (132), 4 bytes
 
 BROADCAST = 0xFE
 # Protocol 2.0 instructions
@@ -157,6 +161,8 @@ class SimulatedBus:
         self._read_lists: dict[bytes, list[tuple[int, int, int]]] = {}  # Sync Read params
         self._inst = 0  # instruction being executed (for the goal recorder)
         self._fast_heads: dict[tuple[int, int], tuple[bytes, int]] = {}  # header, its CRC
+        # Fast Sync Read of Present Position: params length -> (header, CRC six bytes on)
+        self._position_heads: dict[int, tuple[bytes, int]] = {}
         self.packets_handled = 0
 
     # ------------------------------------------------------------------ construction
@@ -335,6 +341,8 @@ class SimulatedBus:
                 if reads is not None:
                     if inst == SYNC_READ:
                         return self._reads(reads, t)
+                    if params[:4] == _POSITION_HEAD:
+                        return self._fast_positions(params, t)
                     return self._fast_reads(reads, t, True)
             return self._broadcast2(inst, params, t)
         servo = self._target(sid)
@@ -646,6 +654,54 @@ class SimulatedBus:
         if first is None or (not complete and self.fast_read_missing == "silent"):
             return []
         return [(first, bytes(pkt))]
+
+    def _fast_positions(self, params: bytes, t: float) -> list[tuple[EmulatedServo, bytes]]:
+        """``_fast_reads`` of Present Position (4 bytes) from every ID in ``params[4:]`` (the
+        controller's Fast Sync Read, every cycle): the same packet, each segment's CRC from
+        byte-position tables, with the previous segment's CRC fed back through one table pair.
+        Every servo of a Protocol 2.0 bus is an X series servo."""
+        head = self._position_heads.get(len(params))
+        if head is None:
+            length = 1 + 8 * (len(params) - 4)
+            if length > framing.MAX_LEN2:
+                return []  # a reply no servo could build
+            h = b"\xff\xff\xfd\x00\xfe" + bytes((length & 0xFF, length >> 8, STATUS))
+            head = self._position_heads[len(params)] = (h, zero_run(crc16(h), 6))
+        parts = [head[0]]
+        run = head[1]  # the CRC register after the bytes so far and six zero bytes
+        first: EmulatedServo | None = None
+        complete = True
+        hearing = self._hearing
+        faults = self.faults
+        checks = faults.active
+        p0, p1, p2, p3, p4, p5 = _SEG4_P
+        next_hi, next_lo = _SEG4_NEXT
+        for sid in params[4:]:
+            servo = hearing.get(sid)
+            if servo is None or (checks and sid in faults.absent):
+                complete = False
+                break
+            mem = servo.mem
+            if mem[98]:
+                servo.sync(t)  # the Bus Watchdog may trip first
+            elif t > servo.t:
+                servo.t = t
+            servo._last_comm = t
+            if (mem[servo._srl_addr] < 1 or mem[6] < FAST_MIN_FW
+                    or (checks and not self._may_reply(servo))):
+                complete = False
+                break
+            data = servo._present_position_bytes()
+            err = 0x80 if servo.hw_error else OK
+            if first is None:
+                first = servo
+            crc = (run ^ p5[err] ^ p4[sid] ^ p3[data[0]] ^ p2[data[1]] ^ p1[data[2]]
+                   ^ p0[data[3]])
+            parts.append(_SEG4(err, sid, data, crc))
+            run = next_hi[crc >> 8] ^ next_lo[crc & 0xFF]
+        if first is None or (not complete and self.fast_read_missing == "silent"):
+            return []
+        return [(first, b"".join(parts))]
 
     # ------------------------------------------------------------------ Protocol 1.0
     def _handle1(self, pkt: framing.Packet, t: float) -> list[tuple[EmulatedServo, bytes]]:

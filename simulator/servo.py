@@ -49,6 +49,8 @@ _U32_2 = struct.Struct("<II")
 # from address 10: Drive Mode, Operating Mode, Homing Offset (20), Velocity Limit (44), Torque
 # Enable (64), Profile Acceleration (108), Profile Velocity (112): what a new goal depends on
 _GOAL_REGS = struct.Struct("<BB8xi20xI16xB43xII")
+# the same and Max / Min Position Limit (48, 52): what a goal write checks too
+_GOAL_WRITE_REGS = struct.Struct("<BB8xi20xIii8xB43xII")
 _X_HEAD = struct.Struct("<HBB")  # Realtime Tick, Moving, Moving Status (120-123)
 _X_TAIL = struct.Struct("<hiiiiHBB")  # Present Load/Current … Backup Ready (126-147)
 _ONE_TURN = 4096
@@ -769,23 +771,59 @@ class EmulatedServo:
 
     def _write_goal(self, value: int) -> int:
         """The hot path: a 4-byte WRITE of Goal Position (same rules as the general path;
-        the caller reports the accepted goal to ``on_goal``)."""
-        mem = self.mem
+        the caller reports the accepted goal to ``on_goal``). Every Sync Write re-plans each
+        servo here, so the common re-plan (torque on, a position mode, velocity-based
+        rectangular profile: Profile Velocity set, Profile Acceleration 0) is done inline, as
+        :meth:`_goal_position` would do it: one register unpack, the profile evaluated as in
+        :meth:`_eval` without storing the evaluation."""
         if self.watchdog_tripped:
             return RANGE
-        if mem[11] == 3:
-            lo, hi = _I32.unpack_from(mem, 52)[0], _I32.unpack_from(mem, 48)[0]
-            if not lo <= value <= hi:
+        mem = self.mem
+        (drive, mode, off, vlimit, pmax, pmin, torque, areg,
+         vreg) = _GOAL_WRITE_REGS.unpack_from(mem, 10)
+        if mode == 3:
+            if not pmin <= value <= pmax:
                 if self.goal_limit != "clamp":
                     return LIMIT
-                value = lo if value < lo else hi
+                value = pmin if value < pmin else pmax
         elif not -1048575 <= value <= 1048575:
             return RANGE
         _I32.pack_into(mem, 116, value)
-        if not mem[64] and mem[10] & 0x08:
-            mem[64] = 1
-            self._freeze()
-        self._goal_position(value)
+        if not torque or areg or not vreg or drive & 0x04 or mode not in _POS_MODES:
+            if not torque and drive & 0x08:
+                mem[64] = 1
+                self._freeze()
+            self._goal_position(value)  # the general re-plan
+            return OK
+        t = self.t
+        t_ms = t * 1000.0
+        if self._cache_t == t:
+            p0 = self._pos
+        else:
+            profile = self._profile
+            if t_ms >= profile.t_end:
+                p0 = profile.goal
+            else:
+                tau = t_ms - profile.t0
+                dur, v, a = profile.segments[0]
+                if 0.0 < tau < dur:
+                    p0 = profile.p0 + v * tau + 0.5 * a * tau * tau
+                else:
+                    p0 = profile.at(t_ms)[0]
+        if off and mode == 3 and not -1024 <= off <= 1024:
+            off = 0  # ignored in Position Control Mode (see _offset)
+        goal = -(value - off) if drive & 1 else value - off
+        self._step_goal = None
+        self._cache_t = -1.0
+        if vlimit and vreg > vlimit:
+            vreg = vlimit
+        vmax = vreg * prof.VELOCITY_UNIT
+        d = goal - p0
+        if d:  # rectangular: constant velocity, no planning
+            self._profile = prof.rectangular(t_ms, p0, abs(d) / vmax, vmax if d > 0 else -vmax,
+                                             goal)
+        else:
+            self._profile = prof.still(t_ms, goal)
         return OK
 
     def _mode_reset(self) -> None:
