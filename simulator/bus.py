@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import struct
 import tomllib
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -348,12 +348,7 @@ class SimulatedBus:
         servo = self._target(sid)
         if servo is None:
             return []
-        servo.sync(t)
-        servo.heard(t)
-        err, data = self._unicast2(servo, inst, params, t)
-        out = []
-        if err is not None and _replies(servo, inst) and self._may_reply(servo):
-            out.append((servo, self._status(servo, err, data, sid)))
+        err, out = self._unicast(servo, sid, inst, params, t, self._unicast2)
         if inst == REBOOT and err == OK:
             servo.reboot()
             self._version += 1
@@ -730,16 +725,25 @@ class SimulatedBus:
         servo = self._target(sid)
         if servo is None:
             return []
-        servo.sync(t)
-        servo.heard(t)
-        err, data = self._unicast1(servo, inst, params, t)
-        out = []
-        if err is not None and _replies(servo, inst) and self._may_reply(servo):
-            out.append((servo, self._status(servo, err, data, sid)))
+        err, out = self._unicast(servo, sid, inst, params, t, self._unicast1)
         if inst == FACTORY_RESET and err == OK:
             servo.factory_reset(0xFF)  # after the status: it still carries the old ID
             self._version += 1
         return out
+
+    def _unicast(self, servo: EmulatedServo, sid: int, inst: int, params: bytes, t: float,
+                 handler: Callable[[EmulatedServo, int, bytes, float],
+                                   tuple[int | None, bytes]],
+                 ) -> tuple[int | None, list[tuple[EmulatedServo, bytes]]]:
+        """One instruction addressed to ``servo`` (either protocol's ``handler``): its error
+        number, and its status packet when the servo answers this instruction."""
+        servo.sync(t)
+        servo.heard(t)
+        err, data = handler(servo, inst, params, t)
+        out = []
+        if err is not None and _replies(servo, inst) and self._may_reply(servo):
+            out.append((servo, self._status(servo, err, data, sid)))
+        return err, out
 
     def _unicast1(self, servo: EmulatedServo, inst: int, params: bytes,
                   t: float) -> tuple[int | None, bytes]:
