@@ -54,7 +54,7 @@ class TracingPort(simulator.InProcessPort):
 
 def _p2_step(rng: random.Random, ph: Any, port: Any, ids: list[int], log: list[str]) -> None:
     op = rng.randrange(11)
-    sid = rng.choice(ids + [99, 254])
+    sid = rng.choice([*ids, 99, 254])
     if op == 0:
         log.append(f"ping {ph.ping(port, sid)}")
     elif op == 1:
@@ -102,7 +102,7 @@ def _p2_step(rng: random.Random, ph: Any, port: Any, ids: list[int], log: list[s
 
 def _p1_step(rng: random.Random, ph: Any, port: Any, ids: list[int], log: list[str]) -> None:
     op = rng.randrange(5)
-    sid = rng.choice(ids + [99, 254])
+    sid = rng.choice([*ids, 99, 254])
     if op == 0:
         log.append(f"ping {ph.ping(port, sid)}")
     elif op == 1:
