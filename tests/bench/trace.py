@@ -10,6 +10,8 @@ printed. Run it before and after a change that must not change behaviour, and co
     python tests/bench/trace.py --out after.txt     # on the new tree
     cmp before.txt after.txt
 
+``--gimbal`` adds one session through the public gimbalctl API (planner, controller, driver).
+
 It uses only the simulator's public API and the SDK, so it survives moves inside either.
 """
 
@@ -150,11 +152,44 @@ def session(seed: int) -> list[str]:
     return log
 
 
+def gimbal_session() -> list[str]:
+    """The public gimbalctl API on the built-in simulator: a tour, a look-at, faults, status."""
+    import gimbalctl  # only here: the SDK sessions above must not depend on gimbalctl
+
+    root = _HERE.parents[1]
+    log: list[str] = ["# gimbal session"]
+    clock = simulator.VirtualClock()
+    with gimbalctl.open(root / "config" / "sim.toml", clock=clock) as g:
+        sim = g.simulator
+        tour = [gimbalctl.Waypoint(gimbalctl.Quaternion.from_euler("ZYX", a, degrees=True))
+                for a in ([30, 10, 0], [-40, -20, 5], [0, 60, -10], [90, 0, 0])]
+        for smooth in (False, True):
+            report = g.follow(tour, smooth=smooth)
+            log.append(f"follow {report}")
+        log.append(f"look_at {g.look_at([1.0, 1.0, -0.5])}")
+        log.append(f"status {g.status().as_dict()}")
+        sim.faults.drop_reply(nth=3)
+        try:
+            g.move_to(gimbalctl.Quaternion.from_euler("ZYX", [10, 5, 0], degrees=True))
+        except gimbalctl.GimbalError as exc:
+            log.append(f"fault {type(exc).__name__}: {exc}")
+        log.append(f"home {g.home()}")
+        log.append(f"status {g.status().as_dict()}")
+        for rec in sim.recorder.instructions:
+            log.append(f"{rec.t:.9f} {rec.servo_id} {rec.instruction} {rec.params.hex()} {rec.ok}")
+    return log
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", help="write the trace here")
+    parser.add_argument("--gimbal", action="store_true",
+                        help="add a session through the public gimbalctl API")
     args = parser.parse_args()
-    text = "\n".join(line for seed in range(SESSIONS) for line in session(seed)) + "\n"
+    lines = [line for seed in range(SESSIONS) for line in session(seed)]
+    if args.gimbal:
+        lines += gimbal_session()
+    text = "\n".join(lines) + "\n"
     if args.out:
         with open(args.out, "w") as fh:
             fh.write(text)
