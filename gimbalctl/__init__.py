@@ -32,37 +32,37 @@ from gimbalctl.errors import (
 )
 
 if TYPE_CHECKING:
-    from gimbalctl.config import GimbalConfig, load_config
     from gimbalctl.controller import MoveReport
-    from gimbalctl.geometry import GimbalGeometry, Joint
+    from gimbalctl.formats.config import GimbalConfig, load_config
     from gimbalctl.gimbal import Gimbal, GimbalStatus, open
-    from gimbalctl.kinematics import fk, ik
-    from gimbalctl.lookat import look_at
-    from gimbalctl.planner import Waypoint, plan
-    from gimbalctl.quaternion import Quaternion
-    from gimbalctl.slerp import slerp, slerp_chain
-    from gimbalctl.trajectory import Trajectory
+    from gimbalctl.planning.geometry import GimbalGeometry, Joint
+    from gimbalctl.planning.kinematics import fk, ik
+    from gimbalctl.planning.lookat import look_at
+    from gimbalctl.planning.planner import Waypoint, plan
+    from gimbalctl.planning.trajectory import Trajectory
+    from gimbalctl.rotation.quaternion import Quaternion
+    from gimbalctl.rotation.slerp import slerp, slerp_chain
 
 __version__ = "0.1.0"
 
 _LAZY = {
-    "GimbalConfig": "gimbalctl.config",
-    "load_config": "gimbalctl.config",
+    "GimbalConfig": "gimbalctl.formats.config",
+    "load_config": "gimbalctl.formats.config",
     "MoveReport": "gimbalctl.controller",
-    "GimbalGeometry": "gimbalctl.geometry",
-    "Joint": "gimbalctl.geometry",
+    "GimbalGeometry": "gimbalctl.planning.geometry",
+    "Joint": "gimbalctl.planning.geometry",
     "Gimbal": "gimbalctl.gimbal",
     "GimbalStatus": "gimbalctl.gimbal",
     "open": "gimbalctl.gimbal",
-    "fk": "gimbalctl.kinematics",
-    "ik": "gimbalctl.kinematics",
-    "look_at": "gimbalctl.lookat",
-    "Waypoint": "gimbalctl.planner",
-    "plan": "gimbalctl.planner",
-    "Quaternion": "gimbalctl.quaternion",
-    "slerp": "gimbalctl.slerp",
-    "slerp_chain": "gimbalctl.slerp",
-    "Trajectory": "gimbalctl.trajectory",
+    "fk": "gimbalctl.planning.kinematics",
+    "ik": "gimbalctl.planning.kinematics",
+    "look_at": "gimbalctl.planning.lookat",
+    "Waypoint": "gimbalctl.planning.planner",
+    "plan": "gimbalctl.planning.planner",
+    "Quaternion": "gimbalctl.rotation.quaternion",
+    "slerp": "gimbalctl.rotation.slerp",
+    "slerp_chain": "gimbalctl.rotation.slerp",
+    "Trajectory": "gimbalctl.planning.trajectory",
 }
 
 

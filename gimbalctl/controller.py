@@ -1,7 +1,8 @@
 """Stream a planned trajectory to the servos on a clock, check every reply, stop safely.
 
-The only module that joins the maths side (a :class:`~gimbalctl.trajectory.Trajectory` of joint
-angles) to the bus (a :class:`~gimbalctl.driver.DynamixelBus` of ticks). The whole move is
+The only module that joins the maths side (a
+:class:`~gimbalctl.planning.trajectory.Trajectory` of joint angles) to the bus (a
+:class:`~gimbalctl.dynamixel.bus.DynamixelBus` of ticks). The whole move is
 converted to ticks and validated before the first byte goes out; the loop then only indexes
 the precomputed array, paces on the injected clock, Sync Writes the goals and (Fast) Sync
 Reads the present positions, and reads servo health at a lower rate.
@@ -23,10 +24,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gimbalctl.clock import Clock
-from gimbalctl.driver import DynamixelBus
+from gimbalctl.dynamixel.bus import DynamixelBus
 from gimbalctl.errors import GimbalError, ServoAlarmError, ServoError
+from gimbalctl.planning.trajectory import Trajectory
 from gimbalctl.servo_map import ServoMap
-from gimbalctl.trajectory import Trajectory
 
 __all__ = ["Controller", "MoveReport", "StepCallback"]
 

@@ -9,7 +9,7 @@
         g.look_at([2.0, 1.0, 0.5])                         # camera x axis toward the point
         print(g.status().joints_deg)
 
-Orientations are a :class:`~gimbalctl.quaternion.Quaternion`, or three numbers read as yaw,
+Orientations are a :class:`~gimbalctl.rotation.quaternion.Quaternion`, or three numbers read as yaw,
 pitch, roll in radians (intrinsic ZYX, whatever the gimbal's own axis chain is). With
 ``port="sim"`` (the config's, ``GIMBALCTL_PORT`` or the argument) the built-in simulator is
 used in-process; ``clock=`` injects a clock (the simulator's ``VirtualClock`` in tests: a
@@ -28,17 +28,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gimbalctl.clock import Clock, MonotonicClock
-from gimbalctl.config import GimbalConfig, default_config_path, load_config
 from gimbalctl.controller import Controller, MoveReport, StepCallback
-from gimbalctl.driver import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
+from gimbalctl.dynamixel.bus import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
 from gimbalctl.errors import ConfigError, InputError
-from gimbalctl.geometry import GimbalGeometry
-from gimbalctl.kinematics import fk, ik
-from gimbalctl.lookat import look_at as _look_at
-from gimbalctl.planner import Waypoint, plan
-from gimbalctl.quaternion import Quaternion
+from gimbalctl.formats.config import GimbalConfig, default_config_path, load_config
+from gimbalctl.planning.geometry import GimbalGeometry
+from gimbalctl.planning.kinematics import fk, ik
+from gimbalctl.planning.lookat import look_at as _look_at
+from gimbalctl.planning.planner import Waypoint, plan
+from gimbalctl.planning.trajectory import Trajectory
+from gimbalctl.rotation.quaternion import Quaternion
 from gimbalctl.servo_map import ServoMap
-from gimbalctl.trajectory import Trajectory
 
 __all__ = ["Gimbal", "GimbalStatus", "geometry_from_config", "open", "to_quaternion"]
 
@@ -46,7 +46,7 @@ __all__ = ["Gimbal", "GimbalStatus", "geometry_from_config", "open", "to_quatern
 @dataclass(frozen=True)
 class GimbalStatus:
     """A snapshot: ``joints`` (rad, joint order), ``quaternion`` (camera, xyzw), ``servos``
-    (servo ID -> :class:`~gimbalctl.driver.ServoHealth`), ``names`` (joint names)."""
+    (servo ID -> :class:`~gimbalctl.dynamixel.bus.ServoHealth`), ``names`` (joint names)."""
 
     names: tuple[str, ...]
     joints: NDArray[np.float64]

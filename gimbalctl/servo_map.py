@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gimbalctl.config import JointConfig
+from gimbalctl.dynamixel.models import ServoModel, get_model
 from gimbalctl.errors import LimitError
-from gimbalctl.servo_models import ServoModel, get_model
+from gimbalctl.formats.config import JointConfig
 
 __all__ = ["ServoMap"]
 

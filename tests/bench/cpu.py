@@ -35,7 +35,7 @@ from dynamixel_sdk import port_handler as sdk_port_handler
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from gimbalctl.driver import DynamixelBus  # noqa: E402
+from gimbalctl.dynamixel.bus import DynamixelBus  # noqa: E402
 
 IDS = (1, 2, 3)
 RATE_HZ = 100.0
@@ -126,8 +126,8 @@ def controller(path: str, seconds: float, goals: np.ndarray) -> tuple[float, int
 
     import gimbalctl
     from gimbalctl.clock import MonotonicClock
-    from gimbalctl.planner import Waypoint
-    from gimbalctl.quaternion import Quaternion
+    from gimbalctl.planning.planner import Waypoint
+    from gimbalctl.rotation.quaternion import Quaternion
 
     text = (ROOT / "config" / "sim.toml").read_text()
     text = text.replace("return_delay_us = 0 ", "return_delay_us = 500 ")

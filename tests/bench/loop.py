@@ -7,8 +7,8 @@ in-process port, whose virtual clock makes bus time free, so what is timed is ho
   ``isAvailable``/``getData`` x3 (the idiom of the ROBOTIS examples; no sign conversion).
 - ours: one control step as the controller runs it: look up the step's goal ticks in the
   precomputed trajectory array, ``DynamixelBus.write_goals`` (limit-checked Sync Write built by
-  gimbalctl.packets), ``DynamixelBus.read_positions`` (Fast Sync Read, CRC, per-servo error byte
-  and ID checks, sign conversion, int64 array), then the following-error check.
+  gimbalctl.dynamixel.packets), ``DynamixelBus.read_positions`` (Fast Sync Read, CRC, per-servo
+  error byte and ID checks, sign conversion, int64 array), then the following-error check.
 - also: ours with plain Sync Read (``fast_sync_read=False``), to separate the two gains.
 - and the real thing: ``Controller.run`` of a planned move (``gimbalctl.open("config/sim.toml")``
   on a virtual clock, ``Gimbal.plan`` done beforehand), per trajectory sample: pacing, Sync Write,
@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import simulator  # noqa: E402
-from gimbalctl.driver import DynamixelBus  # noqa: E402
+from gimbalctl.dynamixel.bus import DynamixelBus  # noqa: E402
 
 IDS = (1, 2, 3)
 GOAL, PRESENT = 116, 132
@@ -116,7 +116,7 @@ class CannedPort:
     """Answers (Fast) Sync Read of Present Position for IDs 1-3 with fixed replies at once."""
 
     def __init__(self) -> None:
-        from gimbalctl import packets
+        from gimbalctl.dynamixel import packets as packets
 
         self.is_open, self.is_using, self.port_name = True, False, "canned"
         self.baudrate, self.tx_time_per_byte = 1_000_000, 0.01
@@ -202,8 +202,8 @@ def canned_ours(goals: np.ndarray) -> float:
 def controller_loop(seconds_of_motion: float) -> tuple[float, int]:
     """(seconds, samples) of one ``Controller.run`` of a planned move on the simulator."""
     import gimbalctl
-    from gimbalctl.planner import Waypoint
-    from gimbalctl.quaternion import Quaternion
+    from gimbalctl.planning.planner import Waypoint
+    from gimbalctl.rotation.quaternion import Quaternion
 
     with gimbalctl.open(ROOT / "config" / "sim.toml", clock=simulator.VirtualClock()) as g:
         g.simulator.recorder.enabled = False

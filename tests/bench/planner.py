@@ -11,7 +11,7 @@ it prints the figures and the goals they are read against.
    limited to ±90°, so the yaw and roll must swing round there; at 0° the camera stops at the
    lock while they turn in place), and from pointing straight down, the time-optimal duration of
    the same geometric path under the same joint limits from TOPP-RA, against
-   - ours: :func:`gimbalctl.timing.time_optimal` on our grid at the full limits, and
+   - ours: :func:`gimbalctl.planning.timing.time_optimal` on our grid at the full limits, and
    - planned: ``plan(...).duration`` (limits at LIMIT_SCALE, rounded up to whole periods).
    TOPP-RA gets the path as an exact evaluator (our IK of the great arc and the analytic IK
    Jacobian) on our grid ("same grid"), and on a uniform grid of 1000 points ("uniform").
@@ -35,10 +35,10 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import gimbalctl as g  # noqa: E402
-from gimbalctl import qkernels as qk  # noqa: E402
-from gimbalctl.arcpath import GridPath, slerp_paths  # noqa: E402
-from gimbalctl.kinematics import _select, path_derivatives  # noqa: E402
-from gimbalctl.timing import grid_times, time_optimal  # noqa: E402
+from gimbalctl.planning.arcpath import GridPath, slerp_paths  # noqa: E402
+from gimbalctl.planning.kinematics import _select, path_derivatives  # noqa: E402
+from gimbalctl.planning.timing import grid_times, time_optimal  # noqa: E402
+from gimbalctl.rotation import kernels as qk  # noqa: E402
 
 RATE = 200.0
 

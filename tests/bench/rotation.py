@@ -40,7 +40,7 @@ except ModuleNotFoundError:  # run from a checkout without installing
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from gimbalctl import Quaternion, slerp, slerp_chain
-from gimbalctl import qkernels as qk
+from gimbalctl.rotation import kernels as qk
 
 
 def _time_batch(fn: Callable[[], object], min_batch: float) -> float:
@@ -134,8 +134,8 @@ def main() -> None:
     summary += run_group(
         "slerp, pair",
         {
-            "gimbalctl.qkernels.slerp": lambda: qk.slerp(q0, q1, t),
-            "gimbalctl.slerp (Quaternion in/out)": lambda: slerp(g0, g1, t),
+            "gimbalctl.rotation.kernels.slerp": lambda: qk.slerp(q0, q1, t),
+            "gimbalctl.rotation.slerp (Quaternion in/out)": lambda: slerp(g0, g1, t),
         },
         {
             "SciPy Slerp(t)": lambda: sp(t),
@@ -167,7 +167,7 @@ def main() -> None:
     summary += run_group(
         "slerp, chain of 10 waypoints",
         {
-            "gimbalctl.qkernels.slerp_chain": lambda: qk.slerp_chain(wp, tc, knots),
+            "gimbalctl.rotation.kernels.slerp_chain": lambda: qk.slerp_chain(wp, tc, knots),
             "gimbalctl.slerp_chain (Quaternion)": lambda: slerp_chain(gwp, tc, knots),
         },
         {
@@ -192,7 +192,7 @@ def main() -> None:
     summary += run_group(
         "quaternion -> ZYX Euler",
         {
-            "gimbalctl.qkernels.quat_to_euler": lambda: qk.quat_to_euler(qs, "ZYX"),
+            "gimbalctl.rotation.kernels.quat_to_euler": lambda: qk.quat_to_euler(qs, "ZYX"),
             "Quaternion.as_euler": lambda: gq.as_euler("ZYX"),
             "Quaternion.as_euler(return_degenerate=True)": lambda: gq.as_euler(
                 "ZYX", return_degenerate=True
@@ -209,7 +209,7 @@ def main() -> None:
     summary += run_group(
         "ZYX Euler -> quaternion",
         {
-            "gimbalctl.qkernels.euler_to_quat": lambda: qk.euler_to_quat("ZYX", angles),
+            "gimbalctl.rotation.kernels.euler_to_quat": lambda: qk.euler_to_quat("ZYX", angles),
             "Quaternion.from_euler": lambda: Quaternion.from_euler("ZYX", angles),
         },
         {"SciPy Rotation.from_euler": lambda: Rotation.from_euler("ZYX", angles)},
@@ -219,8 +219,8 @@ def main() -> None:
     )
 
     goals = {
-        ("gimbalctl.slerp (Quaternion in/out)", "SciPy Slerp(t)"): 8.0,
-        ("gimbalctl.slerp (Quaternion in/out)", "numpy-quaternion slerp"): 1.5,
+        ("gimbalctl.rotation.slerp (Quaternion in/out)", "SciPy Slerp(t)"): 8.0,
+        ("gimbalctl.rotation.slerp (Quaternion in/out)", "numpy-quaternion slerp"): 1.5,
         ("Quaternion.as_euler", "SciPy Rotation.as_euler"): 2.0,
         ("Quaternion.from_euler", "SciPy Rotation.from_euler"): 5.0,
     }

@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import simulator
-from gimbalctl.driver import DynamixelBus
+from gimbalctl.dynamixel.bus import DynamixelBus
 from gimbalctl.errors import GimbalError
 from simulator import framing
 

@@ -26,10 +26,10 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import simulator
-from gimbalctl.cli import main
-from gimbalctl.config import load_config, parse_config
+from gimbalctl.cli.parser import main
 from gimbalctl.errors import ConfigError, GimbalError
-from gimbalctl.waypoints import load_waypoints
+from gimbalctl.formats.config import load_config, parse_config
+from gimbalctl.formats.waypoints import load_waypoints
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = {name: (ROOT / "config" / name).read_bytes() for name in ("gimbal.toml", "sim.toml")}

@@ -23,10 +23,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import simulator
-from gimbalctl.cli import main
-from gimbalctl.config import load_config
+from gimbalctl.cli.parser import main
 from gimbalctl.errors import ConfigError
-from gimbalctl.waypoints import load_waypoints
+from gimbalctl.formats.config import load_config
+from gimbalctl.formats.waypoints import load_waypoints
 from simulator.server import tcp_listener
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -169,7 +169,7 @@ def test_config_modules_read_files_only_through_read_toml():
                     "read_bytes", "load", "system", "popen", "expanduser", "expandvars"}
     reads = []
     for name in ("config.py", "tomlreader.py", "waypoints.py"):
-        tree = ast.parse((ROOT / "gimbalctl" / name).read_text(encoding="utf-8"))
+        tree = ast.parse((ROOT / "gimbalctl" / "formats" / name).read_text(encoding="utf-8"))
         for node in ast.walk(tree):
             if isinstance(node, ast.Import | ast.ImportFrom):
                 modules = [a.name for a in node.names] + [getattr(node, "module", "") or ""]
@@ -270,7 +270,7 @@ def test_an_endless_file_is_refused_not_read_into_memory(command):
 
 def test_the_size_limit_is_exact(scratch, monkeypatch):
     """A file of MAX_FILE_BYTES loads; one byte more is a ConfigError naming the file."""
-    import gimbalctl.tomlreader as tomlreader
+    import gimbalctl.formats.tomlreader as tomlreader
 
     path = scratch / "sized.toml"
     path.write_bytes(b"smooth = true\n[[waypoint]]\nypr_deg = [0, 0, 0]\n")

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from gimbalctl.config import PORT_ENV, default_config_path, load_config, parse_config
 from gimbalctl.errors import ConfigError
+from gimbalctl.formats.config import PORT_ENV, default_config_path, load_config, parse_config
 
 ROOT = Path(__file__).resolve().parents[2]
 GIMBAL = ROOT / "config" / "gimbal.toml"

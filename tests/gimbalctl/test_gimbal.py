@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 
 import gimbalctl
 import simulator
-from gimbalctl.config import parse_config
+from gimbalctl.formats.config import parse_config
 
 ROOT = Path(__file__).resolve().parents[2]
 SIM = ROOT / "config" / "sim.toml"
@@ -88,7 +88,7 @@ def test_look_at_points_the_camera_x_axis_at_the_target():
 
 
 def test_follow_a_waypoint_file_ends_at_its_last_waypoint():
-    from gimbalctl.waypoints import load_waypoints
+    from gimbalctl.formats.waypoints import load_waypoints
 
     tour = load_waypoints(ROOT / "config" / "tour.toml")
     with open_sim() as g:

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 import gimbalctl
 import simulator
-from gimbalctl.planner import Waypoint
+from gimbalctl.planning.planner import Waypoint
 
 SIM = Path(__file__).resolve().parents[2] / "config" / "sim.toml"
 CONFIG = tomllib.loads(SIM.read_text())

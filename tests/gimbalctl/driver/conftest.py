@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 import simulator
-from gimbalctl.driver import DynamixelBus
+from gimbalctl.dynamixel.bus import DynamixelBus
 
 ROOT = Path(__file__).resolve().parents[3]
 SIM_TOML = ROOT / "config" / "sim.toml"

@@ -10,7 +10,7 @@ from dynamixel_sdk import PacketHandler
 from dynamixel_sdk.robotis_def import COMM_PORT_BUSY
 
 import simulator
-from gimbalctl.driver import DynamixelBus, ServoSpec
+from gimbalctl.dynamixel.bus import DynamixelBus, ServoSpec
 from gimbalctl.errors import (
     BusError,
     BusTimeoutError,

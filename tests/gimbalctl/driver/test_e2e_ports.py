@@ -10,9 +10,9 @@ import sys
 import numpy as np
 import pytest
 
-from gimbalctl.driver import DynamixelBus
+from gimbalctl.dynamixel.bus import DynamixelBus
+from gimbalctl.dynamixel.ports import SerialPortHandler, open_port
 from gimbalctl.errors import BusError, ConfigError, InputError, PortInUseError
-from gimbalctl.ports import SerialPortHandler, open_port
 
 from .conftest import ROOT, SIM_TOML
 

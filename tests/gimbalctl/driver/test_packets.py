@@ -9,7 +9,7 @@ from dynamixel_sdk.robotis_def import COMM_RX_CORRUPT, COMM_RX_WAITING, COMM_SUC
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gimbalctl import packets as P
+from gimbalctl.dynamixel import packets as P
 from gimbalctl.errors import InputError
 
 

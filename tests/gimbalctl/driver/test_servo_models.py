@@ -7,14 +7,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gimbalctl.errors import InputError, LimitError
-from gimbalctl.servo_models import (
+from gimbalctl.dynamixel.models import (
     AX_12A,
     XL430_W250,
     XM430_W350,
     get_model,
     model_by_number,
 )
+from gimbalctl.errors import InputError, LimitError
 
 
 def test_model_numbers_and_protocols_match_the_emanual():

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from gimbalctl import GimbalGeometry, InputError, LimitError, Quaternion, fk, ik, slerp
-from gimbalctl.kinematics import LOCK_TOL, axes, ik_path, path_derivatives
+from gimbalctl.planning.kinematics import LOCK_TOL, axes, ik_path, path_derivatives
 
 from .conftest import DEG, SEQUENCES, angle_between, free_geometry, ypr
 

@@ -23,7 +23,7 @@ from gimbalctl import (
     ik,
     plan,
 )
-from gimbalctl.planner import LIMIT_SCALE
+from gimbalctl.planning.planner import LIMIT_SCALE
 
 from .conftest import DEG, angle_between, ypr
 

@@ -7,7 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from gimbalctl.timing import grid_times, min_jerk, min_jerk_shortest, sample_profile, time_optimal
+from gimbalctl.planning.timing import (
+    grid_times,
+    min_jerk,
+    min_jerk_shortest,
+    sample_profile,
+    time_optimal,
+)
 
 V, A = math.radians(180.0), math.radians(720.0)
 LIMV = np.array([V, V, V])

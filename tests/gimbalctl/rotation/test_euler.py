@@ -10,7 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from gimbalctl import DegenerateEulerWarning, InputError, Quaternion
-from gimbalctl.qkernels import euler_to_quat, quat_to_euler
+from gimbalctl.rotation.kernels import euler_to_quat, quat_to_euler
 
 BASE = ["".join(p) for p in itertools.product("xyz", repeat=3) if p[0] != p[1] and p[1] != p[2]]
 SEQS = BASE + [s.upper() for s in BASE]

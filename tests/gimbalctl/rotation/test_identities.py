@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from gimbalctl import InputError, Quaternion
-from gimbalctl import qkernels as qk
+from gimbalctl.rotation import kernels as qk
 
 
 def _general(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -215,7 +215,7 @@ def test_kernels_broadcast_leading_shapes(rng, random_unit) -> None:
 
 def test_kernels_cross_block_boundaries(rng, random_unit) -> None:
     """Arrays longer than one block (CHUNK rows) give the same answer as row by row."""
-    from gimbalctl.euler import CHUNK
+    from gimbalctl.rotation.euler import CHUNK
 
     n = CHUNK + 17
     q = random_unit(rng, n)

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation, Slerp
 
 from gimbalctl import Quaternion, slerp
-from gimbalctl import qkernels as qk
+from gimbalctl.rotation import kernels as qk
 
 BASE = ["".join(p) for p in itertools.product("xyz", repeat=3) if p[0] != p[1] and p[1] != p[2]]
 SEQS = BASE + [s.upper() for s in BASE]

@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
 from gimbalctl import InputError, Quaternion, slerp, slerp_chain
-from gimbalctl import qkernels as qk
+from gimbalctl.rotation import kernels as qk
 
 
 def test_endpoints_and_unit_norm(rng, random_unit, rot_angle) -> None:
@@ -173,7 +173,7 @@ def test_kernel_unflip(rng, random_unit) -> None:
 
 
 def test_kernels_match_public_functions(rng, random_unit) -> None:
-    from gimbalctl.euler import CHUNK
+    from gimbalctl.rotation.euler import CHUNK
 
     wp = random_unit(rng, 5)
     times = np.array([0.0, 0.5, 2.0, 2.5, 4.0])

@@ -7,8 +7,8 @@ plane), which is exact for small arcs, with normalised lerp below a half-angle o
 angular speed is constant in t: the rotation angle from q0 grows as 2φ·t.
 
 Inputs are validated here (InputError naming the bad value); the array kernels behind these
-functions, for hot paths, are :func:`gimbalctl.qkernels.slerp` and
-:func:`gimbalctl.qkernels.slerp_chain`.
+functions, for hot paths, are :func:`gimbalctl.rotation.kernels.slerp` and
+:func:`gimbalctl.rotation.kernels.slerp_chain`.
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from gimbalctl import qkernels as qk
-from gimbalctl._validate import as_float_array, check_finite, fmt
 from gimbalctl.errors import InputError
-from gimbalctl.quaternion import Quaternion
+from gimbalctl.rotation import kernels as qk
+from gimbalctl.rotation.quaternion import Quaternion
+from gimbalctl.rotation.validate import as_float_array, check_finite, fmt
 
 __all__ = ["slerp", "slerp_chain"]
 

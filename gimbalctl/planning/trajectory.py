@@ -17,10 +17,10 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from gimbalctl import qkernels as qk
 from gimbalctl.errors import InputError, LimitError, PlanError
-from gimbalctl.geometry import GimbalGeometry
-from gimbalctl.kinematics import ANGLE_TOL, fk_array
+from gimbalctl.planning.geometry import GimbalGeometry
+from gimbalctl.planning.kinematics import ANGLE_TOL, fk_array
+from gimbalctl.rotation import kernels as qk
 
 __all__ = ["Sample", "Trajectory"]
 

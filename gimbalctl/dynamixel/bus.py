@@ -1,6 +1,6 @@
 """The Dynamixel driver: servo IDs, models and ticks on one bus; nothing about joints or rotations.
 
-:class:`DynamixelBus` owns one port (see :mod:`gimbalctl.ports`) and the servos on it::
+:class:`DynamixelBus` owns one port (see :mod:`gimbalctl.dynamixel.ports`) and the servos on it::
 
     bus = DynamixelBus("/dev/ttyUSB0", [(1, "XM430-W350", 0, 4095), (2, "XM430-W350", 1000, 3000)],
                        baudrate=1_000_000, latency_ms=1, return_delay_us=0, watchdog_ms=100)
@@ -18,9 +18,9 @@ How it sits on dynamixel-sdk (reference/dynamixel.md §1.6, the traps and their 
   one place, :meth:`DynamixelBus._raise_for`, naming the servo ID. ``port.is_using`` is reset after
   every SDK call (a KeyboardInterrupt between tx and rx otherwise wedges the port, issue #247), a
   short reply is caught before the SDK's ``IndexError`` (B3), values are sign-converted (B7), and a
-  write that would need byte stuffing is sent through :func:`gimbalctl.packets.instruction_packet`
+  write that would need byte stuffing is sent through :func:`.packets.instruction_packet`
   instead of the SDK, which sends it unstuffed (B1).
-- The streaming and health reads build and parse their packets with :mod:`gimbalctl.packets` on
+- The streaming and health reads build and parse their packets with :mod:`.packets` on
   the SDK's port: CRC table built once, the per-servo error byte (and its alert bit) kept (B6),
   each ID's presence and length checked, replies checked in instruction order (B8), and, on a
   serial device, the wait for a reply sleeps in ``select`` instead of spinning (B9).
@@ -65,8 +65,18 @@ from dynamixel_sdk.robotis_def import (
 )
 from numpy.typing import NDArray
 
-from gimbalctl import packets
 from gimbalctl.clock import Clock, MonotonicClock
+from gimbalctl.dynamixel import packets as packets
+from gimbalctl.dynamixel.models import (
+    BUS_WATCHDOG_UNIT_MS,
+    DRIVE_MODE_REVERSE,
+    DRIVE_MODE_TIME_BASED,
+    OPERATING_MODE_POSITION,
+    RETURN_DELAY_UNIT_US,
+    ServoModel,
+    get_model,
+    model_by_number,
+)
 from gimbalctl.errors import (
     BusError,
     BusTimeoutError,
@@ -77,16 +87,6 @@ from gimbalctl.errors import (
     ModelMismatchError,
     ServoAlarmError,
     ServoStatusError,
-)
-from gimbalctl.servo_models import (
-    BUS_WATCHDOG_UNIT_MS,
-    DRIVE_MODE_REVERSE,
-    DRIVE_MODE_TIME_BASED,
-    OPERATING_MODE_POSITION,
-    RETURN_DELAY_UNIT_US,
-    ServoModel,
-    get_model,
-    model_by_number,
 )
 
 __all__ = ["BusStats", "ConnectReport", "DynamixelBus", "ServoHealth", "ServoInfo", "ServoSpec"]
@@ -257,7 +257,7 @@ class DynamixelBus:
     Parameters
     ----------
     port : str or port object
-        A port name for :func:`gimbalctl.ports.open_port` (``/dev/ttyUSB0``, ``/dev/pts/N``,
+        A port name for :func:`.ports.open_port` (``/dev/ttyUSB0``, ``/dev/pts/N``,
         ``socket://127.0.0.1:P``, ``"sim"``), or an SDK ``PortHandler``-like object that is
         already open (e.g. ``simulator.InProcessPort(bus)``). The bus closes it in :meth:`close`.
     servos : sequence
@@ -282,7 +282,7 @@ class DynamixelBus:
         Force Fast Sync Read on (True) or off (False); None = on when every servo's firmware
         supports it (X430 v45+).
     sim_config : mapping, optional
-        The parsed config file, for ``port="sim"`` (see :func:`gimbalctl.ports.open_port`).
+        The parsed config file, for ``port="sim"`` (see :func:`.ports.open_port`).
     clock : Clock, optional
         For the pauses of :meth:`reboot` between pings; default the port's ``clock`` attribute
         if it has one (the simulator's virtual clock), else the monotonic clock. Deadlines run
@@ -404,7 +404,7 @@ class DynamixelBus:
         The SDK's ``LATENCY_TIMER`` is a process-wide global: it is set here and restored to
         its previous value by :meth:`close`.
         """
-        from gimbalctl.ports import open_port, set_latency_timer
+        from gimbalctl.dynamixel.ports import open_port, set_latency_timer
 
         if self._saved_latency is None:
             self._saved_latency = _sdk_port_handler.LATENCY_TIMER

@@ -1,8 +1,8 @@
 """Input checks for the rotation maths: turn array-likes into float64 arrays or raise InputError.
 
 Every function names the argument (``name``) and shows the offending value in its message, so a
-bad waypoint can be found from the traceback alone. Kernels in :mod:`gimbalctl.qkernels` trust
-their input; the :class:`~gimbalctl.quaternion.Quaternion` layer and the public functions call
+bad waypoint can be found from the traceback alone. Kernels in :mod:`.kernels` trust
+their input; the :class:`~.quaternion.Quaternion` layer and the public functions call
 these checks once, at the boundary.
 """
 

@@ -212,7 +212,7 @@ class GimbalGeometry:
         ``home_ypr_deg`` (default zeros); per joint ``name``, ``min_deg`` (default −180),
         ``max_deg`` (default 180), ``continuous`` (default false), ``max_speed_deg_s`` and
         ``max_accel_deg_s2`` (required, > 0). Servo keys (``id``, ``model``, ``zero_tick``,
-        ``direction``) and any other key are left to :mod:`gimbalctl.config`.
+        ``direction``) and any other key are left to :mod:`gimbalctl.formats.config`.
 
         Parameters
         ----------

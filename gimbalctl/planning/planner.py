@@ -1,4 +1,4 @@
-"""The planner: present joints + waypoints -> a :class:`~gimbalctl.trajectory.Trajectory`.
+"""The planner: present joints + waypoints -> a :class:`~gimbalctl.planning.trajectory.Trajectory`.
 
 Path (in SO(3), then followed in joint space):
 
@@ -6,13 +6,13 @@ Path (in SO(3), then followed in joint space):
   ``Waypoint.hold`` s). The camera follows the great arc exactly: every sample's quaternion is
   the slerp at that sample's path parameter, and its joints are the IK solution of it.
 - ``smooth=True``: one C2 curve through all waypoints that does not stop at them (see
-  :mod:`gimbalctl.smooth`).
+  :mod:`gimbalctl.planning.smooth`).
 
-Each arc is followed in joint space by :mod:`gimbalctl.arcpath` (grid refinement, continuous
+Each arc is followed in joint space by :mod:`.arcpath` (grid refinement, continuous
 IK, the IK Jacobian, and what happens at gimbal lock: smooth splits, turns in place, the
 principal branch, refusal of arcs that run along the lock).
 
-Timing (:mod:`gimbalctl.timing`):
+Timing (:mod:`gimbalctl.planning.timing`):
 
 - no duration: time-optimal under every joint's speed and acceleration limit and the camera
   speed cap (the lesser of ``max_camera_speed`` and ``Waypoint.speed``, rad/s), which slows the
@@ -43,24 +43,24 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gimbalctl import qkernels as qk
-from gimbalctl.arcpath import GridPath, slerp_paths
 from gimbalctl.errors import InputError, LimitError, PlanError
-from gimbalctl.geometry import GimbalGeometry
-from gimbalctl.kinematics import (
+from gimbalctl.planning.arcpath import GridPath, slerp_paths
+from gimbalctl.planning.geometry import GimbalGeometry
+from gimbalctl.planning.kinematics import (
     ANGLE_TOL,
     _select,
     fk_array,
 )
-from gimbalctl.quaternion import Quaternion
-from gimbalctl.timing import (
+from gimbalctl.planning.timing import (
     grid_times,
     min_jerk,
     min_jerk_shortest,
     sample_profile,
     time_optimal,
 )
-from gimbalctl.trajectory import Trajectory
+from gimbalctl.planning.trajectory import Trajectory
+from gimbalctl.rotation import kernels as qk
+from gimbalctl.rotation.quaternion import Quaternion
 
 __all__ = ["LIMIT_SCALE", "Waypoint", "plan"]
 
@@ -303,7 +303,7 @@ def plan(
     waypoints : :class:`Waypoint` or bare :class:`Quaternion` objects, in order.
     rate_hz : control rate, Hz (> 0): the trajectory's sample rate.
     max_camera_speed : cap on the camera's angular speed, rad/s, or None.
-    smooth : one C2 path through the waypoints without stopping (see :mod:`gimbalctl.smooth`).
+    smooth : one C2 path through the waypoints without stopping (see :mod:`.smooth`).
 
     Returns
     -------
@@ -326,7 +326,7 @@ def plan(
     failure: LimitError | None = None
     for _attempt in range(6):
         if smooth:
-            from gimbalctl.smooth import smooth_pieces
+            from gimbalctl.planning.smooth import smooth_pieces
 
             pieces = smooth_pieces(geom, start, wps, cap, scale)
         else:

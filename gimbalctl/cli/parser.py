@@ -184,7 +184,7 @@ def main(argv: Sequence[str] | None = None, *, clock: Clock | None = None) -> in
         return EXIT_USAGE
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
-    from gimbalctl import commands  # numpy and the rest only once the arguments are good
+    from gimbalctl.cli import commands  # numpy and the rest only once the arguments are good
 
     handler: Callable[[argparse.Namespace], Any] = getattr(commands, f"cmd_{args.command}")
     try:
@@ -205,7 +205,7 @@ def main(argv: Sequence[str] | None = None, *, clock: Clock | None = None) -> in
 
 
 def target_from_args(args: argparse.Namespace) -> tuple[str, list[float]]:
-    """Public for :mod:`gimbalctl.commands`: the orientation of ``move`` as (kind, numbers)."""
+    """Public for :mod:`gimbalctl.cli.commands`: the orientation of ``move`` as (kind, numbers)."""
     return _target_from_args(args)
 
 

@@ -29,10 +29,10 @@ from pathlib import Path
 import numpy as np
 
 from gimbalctl.errors import ConfigError, InputError
-from gimbalctl.lookat import look_at
-from gimbalctl.planner import Waypoint
-from gimbalctl.quaternion import Quaternion
-from gimbalctl.tomlreader import TableReader, read_toml
+from gimbalctl.formats.tomlreader import TableReader, read_toml
+from gimbalctl.planning.lookat import look_at
+from gimbalctl.planning.planner import Waypoint
+from gimbalctl.rotation.quaternion import Quaternion
 
 __all__ = ["ORIENTATION_KEYS", "WaypointFile", "load_waypoints", "orientation_from_spec"]
 

@@ -19,10 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from gimbalctl import qkernels as qk
-from gimbalctl._validate import fmt, safe_norm, stack_array
 from gimbalctl.errors import InputError
-from gimbalctl.quaternion import Quaternion
+from gimbalctl.rotation import kernels as qk
+from gimbalctl.rotation.quaternion import Quaternion
+from gimbalctl.rotation.validate import fmt, safe_norm, stack_array
 
 __all__ = ["look_at"]
 

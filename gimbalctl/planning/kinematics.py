@@ -37,12 +37,12 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gimbalctl import qkernels as qk
-from gimbalctl._validate import fmt, quat_array, stack_array
 from gimbalctl.errors import InputError, LimitError
-from gimbalctl.euler import euler_to_quat, quat_to_euler
-from gimbalctl.geometry import GimbalGeometry
-from gimbalctl.quaternion import Quaternion
+from gimbalctl.planning.geometry import GimbalGeometry
+from gimbalctl.rotation import kernels as qk
+from gimbalctl.rotation.euler import euler_to_quat, quat_to_euler
+from gimbalctl.rotation.quaternion import Quaternion
+from gimbalctl.rotation.validate import fmt, quat_array, stack_array
 
 __all__ = ["LOCK_TOL", "axes", "fk", "ik", "ik_path", "joint_rates", "path_derivatives"]
 

@@ -17,12 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from gimbalctl.cli import open_gimbal, target_from_args
+from gimbalctl.cli.parser import open_gimbal, target_from_args
 from gimbalctl.controller import MoveReport
 from gimbalctl.errors import UsageError
+from gimbalctl.formats.waypoints import load_waypoints, orientation_from_spec
 from gimbalctl.gimbal import Gimbal
-from gimbalctl.planner import Waypoint
-from gimbalctl.waypoints import load_waypoints, orientation_from_spec
+from gimbalctl.planning.planner import Waypoint
 
 __all__ = [
     "cmd_demo",
@@ -184,7 +184,7 @@ def cmd_torque(args: argparse.Namespace) -> int:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan a waypoint file from the home pose, without a bus; optionally plot or write CSV."""
-    from gimbalctl.plotting import plot_trajectory, write_csv
+    from gimbalctl.cli.plotting import plot_trajectory, write_csv
 
     tour = load_waypoints(args.waypoints)
     with open_gimbal(args, connect=False) as gimbal:
@@ -212,7 +212,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 def cmd_sim(args: argparse.Namespace) -> int:
     """Serve the config's simulated gimbal on a pty (default) or TCP, until SIGINT/SIGTERM."""
-    from gimbalctl.config import default_config_path
+    from gimbalctl.formats.config import default_config_path
     from simulator.__main__ import main as serve
 
     argv = ["--config", str(args.config or default_config_path())]
@@ -222,7 +222,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """A tour on the in-process simulator (never hardware), with live progress and a summary."""
-    from gimbalctl.config import default_config_path
+    from gimbalctl.formats.config import default_config_path
     from gimbalctl.gimbal import open as open_
 
     tour_path = default_config_path().with_name("tour.toml")

@@ -5,7 +5,7 @@ are joined by a natural cubic spline q(s) in joint space, with knots at the cumu
 angle between waypoints (chord-length parametrisation, rad). The camera orientation
 FK(q(s)) is C2 in orientation (FK is smooth), its angular rate and acceleration continuous
 through the waypoints, and, being planned on the joints, it has no speed blow-up near gimbal
-lock. The spline is timed as one path (:func:`gimbalctl.timing.time_optimal`), at rest only at
+lock. The spline is timed as one path (:func:`.timing.time_optimal`), at rest only at
 both ends. The camera does not follow great arcs between waypoints in this mode.
 
 Per waypoint: ``speed`` caps the camera speed on the stretch that ends at it; ``duration`` and a
@@ -20,13 +20,13 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from gimbalctl import qkernels as qk
-from gimbalctl.arcpath import MAX_JOINT_STEP, GridPath
 from gimbalctl.errors import LimitError, PlanError
-from gimbalctl.geometry import GimbalGeometry
-from gimbalctl.kinematics import ANGLE_TOL, _select, axes, fk_array
-from gimbalctl.planner import Waypoint, _at_waypoint, _Piece
-from gimbalctl.timing import grid_times, time_optimal
+from gimbalctl.planning.arcpath import MAX_JOINT_STEP, GridPath
+from gimbalctl.planning.geometry import GimbalGeometry
+from gimbalctl.planning.kinematics import ANGLE_TOL, _select, axes, fk_array
+from gimbalctl.planning.planner import Waypoint, _at_waypoint, _Piece
+from gimbalctl.planning.timing import grid_times, time_optimal
+from gimbalctl.rotation import kernels as qk
 
 __all__ = ["natural_cubic", "smooth_pieces"]
 
@@ -97,7 +97,7 @@ def smooth_pieces(
     for i in range(len(wps)):
         sol, ok = _select(geom, quats[i + 1][None, :], knots_j[-1][None, :])
         if not ok[0]:
-            from gimbalctl.kinematics import _limit_error
+            from gimbalctl.planning.kinematics import _limit_error
 
             raise _at_waypoint(_limit_error(geom, quats[i + 1], knots_j[-1]), i)
         knots_j.append(sol[0])

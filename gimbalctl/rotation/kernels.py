@@ -3,7 +3,7 @@
 These are the hot-path functions under :class:`gimbalctl.Quaternion`; the planner and the
 kinematics call them directly on whole trajectories. They **trust their input**: float arrays of
 unit quaternions, finite, right shapes (validation happens once, in the ``Quaternion`` layer or
-the public :mod:`gimbalctl.slerp` functions). Every function accepts any leading shape ``...``
+the public :mod:`.slerp` functions). Every function accepts any leading shape ``...``
 and broadcasts like numpy.
 
 Conventions (DESIGN.md)
@@ -14,7 +14,7 @@ product               Hamilton, i² = j² = k² = ijk = −1; ``multiply(p, q)``
 rotating a vector     active: v' = q v q*; ``to_matrix(q) @ v == rotate(q, v)``
 sign                  q and −q are one rotation; slerp flips one end so it takes the shortest arc;
                       ``to_rotvec``/``to_axis_angle`` report angles in [0, π]
-Euler angles          SciPy's sequence strings, see :mod:`gimbalctl.euler`
+Euler angles          SciPy's sequence strings, see :mod:`gimbalctl.rotation.euler`
 units                 radians
 ====================  =============================================================================
 
@@ -30,7 +30,7 @@ Kernels
 ``exp(v)``, ``log(q)``         pure-quaternion exponential (..., 3) -> (..., 4) and its inverse
 ``from_rotvec(r)``, ``to_rotvec(q)``          rotation vectors (axis · angle, rad)
 ``from_axis_angle(axis, angle)``, ``to_axis_angle(q)``
-``euler_to_quat(seq, angles)``, ``quat_to_euler(q, seq)``  see :mod:`gimbalctl.euler`
+``euler_to_quat(seq, angles)``, ``quat_to_euler(q, seq)``  see :mod:`gimbalctl.rotation.euler`
 ``slerp(q0, q1, t)``           shortest-arc slerp, q0, q1 (..., 4) broadcast against t (...)
 ``slerp_chain(waypoints, t, times)``   piecewise slerp through waypoints (M, 4) at knots (M,)
 ``unflip(q)``                  sign-continuous copy of a sequence (M, 4): dot(qᵢ, qᵢ₊₁) >= 0
@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gimbalctl.errors import InputError
-from gimbalctl.euler import CHUNK, euler_to_quat, quat_to_euler
+from gimbalctl.rotation.euler import CHUNK, euler_to_quat, quat_to_euler
 
 __all__ = [
     "NLERP_ANGLE",

@@ -12,14 +12,14 @@ from pathlib import Path
 import numpy as np
 
 from gimbalctl.errors import ConfigError, InputError
-from gimbalctl.trajectory import Trajectory
+from gimbalctl.planning.trajectory import Trajectory
 
 __all__ = ["camera_direction", "plot_trajectory", "write_csv"]
 
 
 def camera_direction(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
     """Azimuth and elevation (deg) of the camera's x axis at every sample."""
-    from gimbalctl.quaternion import Quaternion
+    from gimbalctl.rotation.quaternion import Quaternion
 
     x_axis = Quaternion.from_xyzw(traj.quaternions).rotate(np.array([1.0, 0.0, 0.0]))
     azimuth = np.degrees(np.arctan2(x_axis[:, 1], x_axis[:, 0]))

@@ -17,7 +17,7 @@ norm                  constructors normalise (``normalize=False`` keeps a genera
                       when | |q| − 1 | > 1e-3 (usually a typo or the wrong component order)
 Euler angles          SciPy's strings, upper case intrinsic (``"ZYX"``:
                       R = Rz(yaw)·Ry(pitch)·Rx(roll)), lower case extrinsic; all 12 sequences;
-                      see :mod:`gimbalctl.euler` for gimbal lock (angles always rebuild the
+                      see :mod:`gimbalctl.rotation.euler` for gimbal lock (angles always rebuild the
                       rotation; degeneracy is a flag, not a warning)
 units                 radians; ``degrees=True`` only at the edges
 matrices              ``from_matrix`` accepts max|MᵀM − I| <= 1e-6 (``atol``) and det > 0,
@@ -26,7 +26,7 @@ matrices              ``from_matrix`` accepts max|MᵀM − I| <= 1e-6 (``atol``
 
 Bad input (NaN, inf, zero norm, wrong shape, a non-rotation matrix, an unknown Euler sequence)
 raises :class:`gimbalctl.errors.InputError` (a ``ValueError``) naming the value and what was
-expected. Array-level kernels for hot paths are in :mod:`gimbalctl.qkernels`.
+expected. Array-level kernels for hot paths are in :mod:`gimbalctl.rotation.kernels`.
 """
 
 from __future__ import annotations
@@ -38,8 +38,10 @@ from typing import Any, Literal, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gimbalctl import qkernels as qk
-from gimbalctl._validate import (
+from gimbalctl.errors import DegenerateEulerWarning, InputError, NonUnitQuaternionWarning
+from gimbalctl.rotation import kernels as qk
+from gimbalctl.rotation.euler import LOCK_TOL, parse_seq
+from gimbalctl.rotation.validate import (
     fmt,
     matrix_array,
     quat_array,
@@ -47,8 +49,6 @@ from gimbalctl._validate import (
     stack_array,
     unit_rows,
 )
-from gimbalctl.errors import DegenerateEulerWarning, InputError, NonUnitQuaternionWarning
-from gimbalctl.euler import LOCK_TOL, parse_seq
 
 __all__ = ["NON_UNIT_WARN_TOL", "Quaternion"]
 

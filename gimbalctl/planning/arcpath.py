@@ -1,13 +1,13 @@
 """A great-arc move followed in joint space, on a grid fine enough to time it.
 
 :func:`slerp_paths` turns the shortest-arc slerp q0 -> q1 from the present joints into one or
-more :class:`GridPath` pieces that :mod:`gimbalctl.timing` can time and the planner can sample.
+more :class:`GridPath` pieces that :mod:`.timing` can time and the planner can sample.
 
 Each arc is sampled on a grid in its parameter s, refined until no joint moves more than
 :data:`MAX_JOINT_STEP` between neighbours and no dq/ds changes by more than 10 % (near gimbal
 lock the grid gets as fine as 1e-13), and followed by continuous IK
-(:func:`gimbalctl.kinematics.ik_path`). dq/ds and d²q/ds² come from the IK Jacobian
-(:func:`gimbalctl.kinematics.path_derivatives`), and from central differences within 1e-6 rad
+(:func:`gimbalctl.planning.kinematics.ik_path`). dq/ds and d²q/ds² come from the IK Jacobian
+(:func:`.kinematics.path_derivatives`), and from central differences within 1e-6 rad
 of the lock. Samples between grid points are exact: q(s_i + δ) = exp(δω) q(s_i), then IK.
 
 At gimbal lock (the middle joint at ±90°):
@@ -31,10 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from gimbalctl import qkernels as qk
 from gimbalctl.errors import LimitError, PlanError
-from gimbalctl.geometry import GimbalGeometry, Joint
-from gimbalctl.kinematics import (
+from gimbalctl.planning.geometry import GimbalGeometry, Joint
+from gimbalctl.planning.kinematics import (
     ANGLE_TOL,
     _decompose,
     _locked_one,
@@ -42,6 +41,7 @@ from gimbalctl.kinematics import (
     ik_path,
     path_derivatives,
 )
+from gimbalctl.rotation import kernels as qk
 
 __all__ = ["MAX_JOINT_STEP", "GridPath", "slerp_paths"]
 

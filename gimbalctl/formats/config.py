@@ -17,9 +17,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gimbalctl.dynamixel.models import get_model
 from gimbalctl.errors import InputError
-from gimbalctl.servo_models import get_model
-from gimbalctl.tomlreader import TableReader, read_toml
+from gimbalctl.formats.tomlreader import TableReader, read_toml
 
 __all__ = [
     "PORT_ENV",
@@ -266,4 +266,4 @@ def _check_joints(top: TableReader, joints: tuple[JointConfig, ...]) -> None:
 
 def default_config_path() -> Path:
     """The packaged simulator configuration (``gimbalctl/data/sim.toml``)."""
-    return Path(__file__).with_name("data") / "sim.toml"
+    return Path(__file__).parents[1] / "data" / "sim.toml"

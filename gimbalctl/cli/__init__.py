@@ -1,0 +1,3 @@
+from gimbalctl.cli.parser import main
+
+__all__ = ["main"]
