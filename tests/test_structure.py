@@ -61,7 +61,7 @@ def _edges() -> dict[str, set[str]]:
     for name, path in MODULES.items():
         for base, names, _ in _imports(name, path):
             targets = [f"{base}.{n}" for n in names if f"{base}.{n}" in MODULES]
-            if base in MODULES and len(targets) < len(names):
+            if base in MODULES and (not names or len(targets) < len(names)):
                 targets.append(base)
             edges[name].update(t for t in targets if t != name)
     return edges
