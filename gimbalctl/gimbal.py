@@ -14,6 +14,14 @@ pitch, roll in radians (intrinsic ZYX, whatever the gimbal's own axis chain is).
 ``port="sim"`` (the config's, ``GIMBALCTL_PORT`` or the argument) the built-in simulator is
 used in-process; ``clock=`` injects a clock (the simulator's ``VirtualClock`` in tests: a
 10 s move then takes milliseconds and nothing sleeps).
+
+Owns the :class:`Gimbal` façade, which joins the wings: the config (formats), the planner
+(planning), the servo map and the controller, and the driver (dynamixel). It is the only code
+that builds the simulated port: for ``sim`` it makes the ``simulator.SimulatedBus`` and its
+``simulator.InProcessPort`` and hands the port object to the driver, and it translates the
+simulator's config errors into :class:`~gimbalctl.errors.ConfigError` in one place
+(:func:`simulated_bus`). Imports the ``simulator`` package lazily and only its public names;
+must not import the CLI.
 """
 
 from __future__ import annotations
@@ -40,7 +48,14 @@ from gimbalctl.planning.trajectory import Trajectory
 from gimbalctl.rotation.quaternion import Quaternion
 from gimbalctl.servo_map import ServoMap
 
-__all__ = ["Gimbal", "GimbalStatus", "geometry_from_config", "open", "to_quaternion"]
+__all__ = [
+    "Gimbal",
+    "GimbalStatus",
+    "geometry_from_config",
+    "open",
+    "simulated_bus",
+    "to_quaternion",
+]
 
 
 @dataclass(frozen=True)
@@ -104,6 +119,22 @@ def geometry_from_config(config: GimbalConfig) -> GimbalGeometry:
     )
 
 
+def simulated_bus(config: GimbalConfig, clock: Clock | None = None) -> Any:
+    """The in-process ``simulator.SimulatedBus`` that ``config`` describes, on ``clock``
+    (default the wall clock). A bad simulator description raises ConfigError naming the file
+    and key, with the simulator's own message."""
+    import simulator  # the in-process simulator, only when asked for
+
+    try:
+        return simulator.SimulatedBus.from_mapping(
+            config.raw, source=config.source, clock=clock or simulator.WallClock()
+        )
+    except simulator.SimulatorConfigError as exc:
+        where = ": ".join(part for part in (exc.path, exc.key) if part)
+        message = str(exc).removeprefix(f"{where}: ") if where else str(exc)
+        raise ConfigError(message, path=exc.path, key=exc.key) from None
+
+
 class Gimbal:
     """A configured gimbal; use :func:`open` to make one.
 
@@ -113,6 +144,10 @@ class Gimbal:
         The validated configuration.
     clock : Clock or None
         The clock to pace moves on; default the wall clock (for ``sim``, the simulator's).
+
+    Attributes: ``config``; ``geometry`` (axis chain and joint limits); ``servo_map`` (joint
+    angles <-> ticks); ``connect_report`` (of the last :meth:`connect`); ``last_report`` (of
+    the last move that ended at its goal); ``simulator`` (see below).
     """
 
     def __init__(self, config: GimbalConfig, *, clock: Clock | None = None) -> None:
@@ -128,14 +163,7 @@ class Gimbal:
         """The in-process ``simulator.SimulatedBus`` when the port is ``sim`` (for faults and
         assertions in tests), else None."""
         if config.bus.port == "sim":
-            import simulator  # the in-process simulator, only when asked for
-
-            try:
-                self.simulator = simulator.SimulatedBus.from_mapping(
-                    config.raw, source=config.source, clock=clock or simulator.WallClock()
-                )
-            except simulator.SimulatorConfigError as exc:
-                raise ConfigError(str(exc)) from None
+            self.simulator = simulated_bus(config, clock)
             self._clock = self.simulator.clock
 
     # -- lifecycle -----------------------------------------------------------------------------
@@ -175,7 +203,7 @@ class Gimbal:
         if self.simulator is not None:
             import simulator
 
-            port = simulator.InProcessPort(self.simulator)
+            port = simulator.InProcessPort(self.simulator)  # the one simulated port
         return DynamixelBus(
             port,
             specs,
@@ -267,6 +295,18 @@ class Gimbal:
             smooth=smooth,
         )
 
+    def run(self, trajectory: Trajectory, *, on_step: StepCallback | None = None) -> MoveReport:
+        """Stream an already planned ``trajectory`` (from :meth:`plan`) and wait for its final
+        pose; returns the move's report.
+
+        ``on_step(step, t, ticks)`` is called after every control step with the step index,
+        the trajectory time (s) and the present positions (ticks, joint order; see
+        :meth:`joints_from_ticks`). Raises LimitError before anything is sent if a sample maps
+        outside a servo's range; on a fault mid-move every servo is stopped first.
+        """
+        self.last_report = self.controller.run(trajectory, on_step)
+        return self.last_report
+
     def follow(
         self,
         waypoints: Sequence[Waypoint | Quaternion],
@@ -276,9 +316,7 @@ class Gimbal:
     ) -> MoveReport:
         """Plan through ``waypoints`` from the present pose and run the move; validated whole
         before anything moves. Returns the move's report."""
-        traj = self.plan(waypoints, smooth=smooth)
-        self.last_report = self.controller.run(traj, on_step)
-        return self.last_report
+        return self.run(self.plan(waypoints, smooth=smooth), on_step=on_step)
 
     def move_to(
         self,
@@ -317,6 +355,27 @@ class Gimbal:
     def torque(self, on: bool) -> None:
         """Switch every servo's torque on (holding where it is) or off (free)."""
         self.bus.torque(on)
+
+    # -- servo ticks -----------------------------------------------------------------------------
+
+    @property
+    def tick_limits(self) -> dict[int, tuple[int, int]]:
+        """Servo ID -> (lowest, highest) goal tick its joint's angle range allows (inclusive)."""
+        lows, highs = self.servo_map.tick_min.tolist(), self.servo_map.tick_max.tolist()
+        return {
+            sid: (lo, hi) for sid, lo, hi in zip(self.config.servo_ids, lows, highs, strict=True)
+        }
+
+    def joints_from_ticks(self, ticks: ArrayLike) -> NDArray[np.float64]:
+        """Joint angles (rad) of servo positions ``ticks`` (joint order, as ``on_step`` gets)."""
+        return self.servo_map.to_rad(ticks)
+
+    def simulated_goals(self) -> list[tuple[int, int]]:
+        """Every Goal Position the in-process simulator has received, oldest first, as
+        (servo ID, ticks); raises InputError unless the port is ``sim``."""
+        if self.simulator is None:
+            raise InputError("simulated_goals: the port is not the in-process simulator (sim)")
+        return [(goal.servo_id, goal.position) for goal in self.simulator.recorder.goals]
 
 
 def open(

@@ -1,8 +1,15 @@
 """The CLI's commands: each takes the parsed arguments, calls the API, prints, returns 0.
 
-Errors propagate as :class:`~gimbalctl.errors.GimbalError`; :func:`gimbalctl.cli.main` maps
-them to exit codes. Human output goes to stdout (progress to stderr); ``--json`` prints one
-JSON document on stdout instead.
+Owns one ``cmd_*`` handler per subcommand (:data:`COMMANDS` maps the subcommand's name to it)
+and the human and ``--json`` renderings of their results. Errors propagate as
+:class:`~gimbalctl.errors.GimbalError`; :func:`gimbalctl.cli.main` maps them to exit codes.
+Human output goes to stdout (progress to stderr); ``--json`` prints one JSON document on stdout
+instead.
+
+Goes through the public API only: ``gimbalctl`` (its top-level names), :mod:`gimbalctl.errors`,
+:mod:`gimbalctl.formats`, the other ``gimbalctl.cli`` modules except the dispatcher, and the
+``simulator`` package's public names (``gimbalctl sim``). Never the controller, the driver or
+the planner's modules.
 """
 
 from __future__ import annotations
@@ -11,20 +18,21 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 
-from gimbalctl.cli.parser import open_gimbal, target_from_args
-from gimbalctl.controller import MoveReport
-from gimbalctl.errors import UsageError
-from gimbalctl.formats.waypoints import load_waypoints, orientation_from_spec
-from gimbalctl.gimbal import Gimbal
-from gimbalctl.planning.planner import Waypoint
+import gimbalctl
+from gimbalctl import Gimbal, MoveReport, Waypoint
+from gimbalctl.cli.plotting import plot_trajectory, write_csv
+from gimbalctl.cli.targets import move_waypoint
+from gimbalctl.formats.config import default_config_path
+from gimbalctl.formats.waypoints import load_waypoints
 
 __all__ = [
+    "COMMANDS",
     "cmd_demo",
     "cmd_home",
     "cmd_move",
@@ -35,6 +43,11 @@ __all__ = [
     "cmd_status",
     "cmd_torque",
 ]
+
+
+def open_gimbal(args: argparse.Namespace, *, connect: bool = True) -> Gimbal:
+    """Open the gimbal that ``--config``/``--port`` name (the built-in simulator by default)."""
+    return gimbalctl.open(args.config, port=args.port, clock=args.clock, connect=connect)
 
 
 def _emit(args: argparse.Namespace, document: dict[str, Any], text: str) -> None:
@@ -96,12 +109,12 @@ def _move(
 
             def on_step(step: int, t: float, ticks: np.ndarray) -> None:
                 if step % 5 == 0:
-                    angles = np.degrees(gimbal.servo_map.to_rad(ticks))
+                    angles = np.degrees(gimbal.joints_from_ticks(ticks))
                     update(
                         t, "  ".join(f"{n} {a:7.2f}°" for n, a in zip(names, angles, strict=True))
                     )
 
-        report = gimbal.controller.run(traj, on_step)
+        report = gimbal.run(traj, on_step=on_step)
     status = gimbal.status().as_dict()
     _emit(
         args,
@@ -150,13 +163,7 @@ def cmd_status(args: argparse.Namespace) -> int:
 
 def cmd_move(args: argparse.Namespace) -> int:
     """Move to one orientation given by a flag (degrees at this edge)."""
-    kind, values = target_from_args(args)
-    for flag, value in (("--duration", args.duration), ("--speed", args.speed)):
-        if value is not None and not (value > 0 and math.isfinite(value)):
-            raise UsageError(f"{flag} {value!r}: expected a positive number")
-    target = orientation_from_spec(kind, values, where=f"--{kind.split('_deg')[0]}")
-    speed = None if args.speed is None else math.radians(args.speed)
-    waypoint = Waypoint(target, duration=args.duration, speed=speed)
+    waypoint = move_waypoint(args)
     with open_gimbal(args) as gimbal:
         return _move(args, gimbal, [waypoint], False, "move")
 
@@ -184,8 +191,6 @@ def cmd_torque(args: argparse.Namespace) -> int:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan a waypoint file from the home pose, without a bus; optionally plot or write CSV."""
-    from gimbalctl.cli.plotting import plot_trajectory, write_csv
-
     tour = load_waypoints(args.waypoints)
     with open_gimbal(args, connect=False) as gimbal:
         traj = gimbal.plan(list(tour.waypoints), smooth=tour.smooth)
@@ -212,30 +217,39 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 def cmd_sim(args: argparse.Namespace) -> int:
     """Serve the config's simulated gimbal on a pty (default) or TCP, until SIGINT/SIGTERM."""
-    from gimbalctl.formats.config import default_config_path
-    from simulator.__main__ import main as serve
+    import simulator  # only this command serves the simulator in a process of its own
 
     argv = ["--config", str(args.config or default_config_path())]
     argv += ["--tcp", str(args.tcp)] if args.tcp is not None else ["--pty"]
-    return serve(argv)
+    return simulator.main(argv)
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """A tour on the in-process simulator (never hardware), with live progress and a summary."""
-    from gimbalctl.formats.config import default_config_path
-    from gimbalctl.gimbal import open as open_
-
     tour_path = default_config_path().with_name("tour.toml")
     tour = load_waypoints(tour_path)
-    with open_(args.config, port="sim", clock=args.clock) as gimbal:
+    with gimbalctl.open(args.config, port="sim", clock=args.clock) as gimbal:
         code = _move(args, gimbal, list(tour.waypoints), tour.smooth, "demo tour")
         if not args.json:
-            goals = gimbal.simulator.recorder.goals
-            lo = dict(zip(gimbal.config.servo_ids, gimbal.servo_map.tick_min.tolist(), strict=True))
-            hi = dict(zip(gimbal.config.servo_ids, gimbal.servo_map.tick_max.tolist(), strict=True))
-            outside = sum(not lo[g.servo_id] <= g.position <= hi[g.servo_id] for g in goals)
+            goals = gimbal.simulated_goals()
+            limits = gimbal.tick_limits
+            outside = sum(not limits[sid][0] <= tick <= limits[sid][1] for sid, tick in goals)
             print(
                 f"simulator: {len(goals)} goal positions received, {outside} outside the "
                 "joint limits"
             )
     return code
+
+
+#: Subcommand name -> its handler (the dispatcher calls ``COMMANDS[args.command](args)``).
+COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "scan": cmd_scan,
+    "status": cmd_status,
+    "move": cmd_move,
+    "run": cmd_run,
+    "plan": cmd_plan,
+    "home": cmd_home,
+    "torque": cmd_torque,
+    "sim": cmd_sim,
+    "demo": cmd_demo,
+}

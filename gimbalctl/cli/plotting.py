@@ -2,6 +2,12 @@
 
 The plot shows the joint angles, the joint speeds against their limits, and the camera path
 (the direction of the camera's x axis as azimuth and elevation). Degrees in both outputs.
+
+Owns ``gimbalctl plan``'s ``--csv`` and ``--plot`` outputs; it stays in the CLI (not in
+:mod:`gimbalctl.formats`, which reads files) because its messages name those flags and it is a
+presentation of a plan, not a file format gimbalctl reads back. Uses the public API only
+(``gimbalctl.Quaternion``, ``gimbalctl.Trajectory``) and :mod:`gimbalctl.errors`; matplotlib is
+imported only when a plot is asked for.
 """
 
 from __future__ import annotations
@@ -11,16 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
+from gimbalctl import Quaternion, Trajectory
 from gimbalctl.errors import ConfigError, InputError
-from gimbalctl.planning.trajectory import Trajectory
 
 __all__ = ["camera_direction", "plot_trajectory", "write_csv"]
 
 
 def camera_direction(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
     """Azimuth and elevation (deg) of the camera's x axis at every sample."""
-    from gimbalctl.rotation.quaternion import Quaternion
-
     x_axis = Quaternion.from_xyzw(traj.quaternions).rotate(np.array([1.0, 0.0, 0.0]))
     azimuth = np.degrees(np.arctan2(x_axis[:, 1], x_axis[:, 0]))
     elevation = np.degrees(np.arcsin(np.clip(x_axis[:, 2], -1.0, 1.0)))

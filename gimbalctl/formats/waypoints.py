@@ -74,7 +74,10 @@ def orientation_from_spec(kind: str, values: Sequence[float], where: str = "") -
             raise InputError(f"{where}: the axis {v[:3]} has zero length")
         return Quaternion.from_axis_angle(axis, math.radians(v[3]))
     if kind == "look_at":
-        return look_at(np.asarray(v))
+        try:
+            return look_at(np.asarray(v))
+        except InputError as exc:
+            raise InputError(f"{where}: {exc}" if where else str(exc)) from None
     raise InputError(f"{where}: unknown orientation kind {kind!r}")
 
 

@@ -26,7 +26,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import simulator
-from gimbalctl.cli.parser import main
+from gimbalctl.cli import main
 from gimbalctl.errors import ConfigError, GimbalError
 from gimbalctl.formats.config import load_config, parse_config
 from gimbalctl.formats.waypoints import load_waypoints

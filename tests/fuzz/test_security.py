@@ -23,7 +23,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import simulator
-from gimbalctl.cli.parser import main
+from gimbalctl.cli import main
 from gimbalctl.errors import ConfigError
 from gimbalctl.formats.config import load_config
 from gimbalctl.formats.waypoints import load_waypoints

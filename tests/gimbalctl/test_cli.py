@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 import simulator
-from gimbalctl.cli.parser import main
+from gimbalctl.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 SIM = str(ROOT / "config" / "sim.toml")

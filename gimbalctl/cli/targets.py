@@ -1,0 +1,59 @@
+"""Parsed flags -> what to move to: the orientation flag's numbers, then a checked waypoint.
+
+Owns the reading of flag values (comma-separated finite numbers) and the checks of ``move``'s
+flags. Every message names the flag exactly as the user typed it (``--axis-angle``, never a
+name rebuilt from the orientation kind): the name comes from
+:data:`gimbalctl.cli.parser.ORIENTATION_FLAGS`. Degrees at this edge; the waypoint holds radians.
+
+Imports the public API (``gimbalctl``), :mod:`gimbalctl.errors`, :mod:`gimbalctl.formats` and
+the parser's flag table; not the commands or the dispatcher, nor the planner's insides.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from gimbalctl import Waypoint
+from gimbalctl.cli.parser import ORIENTATION_FLAGS, OrientationFlag
+from gimbalctl.errors import UsageError
+from gimbalctl.formats.waypoints import orientation_from_spec
+
+__all__ = ["move_waypoint", "numbers", "orientation_flag"]
+
+
+def numbers(flag: str, text: str, count: int) -> list[float]:
+    """``count`` comma-separated finite numbers from the value ``text`` of ``flag``."""
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise UsageError(f"{flag} {text!r}: expected {count} comma-separated numbers") from None
+    if len(values) != count:
+        raise UsageError(f"{flag} {text!r}: expected {count} numbers, got {len(values)}")
+    if any(v != v or v in (float("inf"), float("-inf")) for v in values):
+        raise UsageError(f"{flag} {text!r}: numbers must be finite")
+    return values
+
+
+def orientation_flag(args: argparse.Namespace) -> tuple[OrientationFlag, list[float]]:
+    """The one orientation flag given, and its numbers (raises unless exactly one is given)."""
+    given = [(option, getattr(args, option.dest)) for option in ORIENTATION_FLAGS]
+    given = [(option, text) for option, text in given if text is not None]
+    if len(given) != 1:
+        names = ", ".join(option.flag for option in ORIENTATION_FLAGS)
+        raise UsageError(f"move: give exactly one of {names}")
+    option, text = given[0]
+    return option, numbers(option.flag, text, option.count)
+
+
+def move_waypoint(args: argparse.Namespace) -> Waypoint:
+    """The waypoint of ``move``: its orientation flag, ``--duration`` (s) or ``--speed``
+    (deg/s, held as rad/s). Bad input raises UsageError or InputError naming the flag."""
+    option, values = orientation_flag(args)
+    for flag, value in (("--duration", args.duration), ("--speed", args.speed)):
+        if value is not None and not (value > 0 and math.isfinite(value)):
+            raise UsageError(f"{flag} {value!r}: expected a positive number")
+    target = orientation_from_spec(option.kind, values, where=option.flag)
+    speed = None if args.speed is None else math.radians(args.speed)
+    return Waypoint(target, duration=args.duration, speed=speed)
