@@ -21,7 +21,8 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["checksum1", "crc16", "position_tables", "register_tables", "zero_run"]
+__all__ = ["CRC_TABLE", "checksum1", "crc16", "crc16_bytewise", "position_tables",
+           "register_tables", "zero_run"]
 
 
 def _make_table() -> tuple[int, ...]:
@@ -34,7 +35,10 @@ def _make_table() -> tuple[int, ...]:
     return tuple(table)
 
 
-_TABLE = _make_table()
+# The e-Manual's byte-at-a-time table: CRC_TABLE[i] is i << 8 run through 8 steps of 0x8005.
+# Public so that hot loops elsewhere run a short CRC inline, one byte b at a time:
+#     crc = ((crc << 8) & 0xFFFF) ^ CRC_TABLE[(crc >> 8) ^ b]
+CRC_TABLE = _make_table()
 _WORDS: list[int] = []  # T16 indexed and valued in native (little-endian) byte order
 _LITTLE = sys.byteorder == "little"
 _LONG = 64  # from this length on, crc16 folds two bytes at a time
@@ -45,7 +49,7 @@ def _swap(x: int) -> int:
 
 
 def _build_words() -> list[int]:
-    t = _TABLE
+    t = CRC_TABLE
     out = []
     for i in range(65536):
         x = _swap(i)
@@ -57,7 +61,7 @@ def _build_words() -> list[int]:
 
 def crc16_bytewise(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
     """CRC-16 (0x8005) of ``data`` one byte at a time (the e-Manual's table algorithm)."""
-    table = _TABLE
+    table = CRC_TABLE
     for b in data:
         crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ b]
     return crc
@@ -68,7 +72,7 @@ def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
     n = len(data)
     if n < _LONG or not _LITTLE:
         if n < 4:
-            table = _TABLE
+            table = CRC_TABLE
             for b in data:
                 crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ b]
             return crc
@@ -81,7 +85,7 @@ def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
             x = crc ^ w
             crc = hi[x >> 8] ^ lo[x & 0xFF]
         if n & 1:
-            crc = ((crc << 8) & 0xFFFF) ^ _TABLE[(crc >> 8) ^ data[-1]]
+            crc = ((crc << 8) & 0xFFFF) ^ CRC_TABLE[(crc >> 8) ^ data[-1]]
         return crc
     words = _WORDS or _fill_words()
     r = _swap(crc)
@@ -89,7 +93,7 @@ def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
         r = words[r ^ w]
     crc = _swap(r)
     if n & 1:
-        crc = ((crc << 8) & 0xFFFF) ^ _TABLE[(crc >> 8) ^ data[-1]]
+        crc = ((crc << 8) & 0xFFFF) ^ CRC_TABLE[(crc >> 8) ^ data[-1]]
     return crc
 
 
@@ -105,7 +109,7 @@ def checksum1(data: bytes | bytearray | memoryview) -> int:
 
 def zero_run(crc: int, k: int) -> int:
     """The register after ``k`` zero bytes, from ``crc``."""
-    table = _TABLE
+    table = CRC_TABLE
     for _ in range(k):
         crc = ((crc << 8) & 0xFFFF) ^ table[crc >> 8]
     return crc
@@ -113,7 +117,7 @@ def zero_run(crc: int, k: int) -> int:
 
 def position_tables(n: int) -> tuple[tuple[int, ...], ...]:
     """``P_0 … P_(n-1)``: ``P_k[b]`` is the CRC (from 0) of byte b followed by k zero bytes."""
-    return tuple(tuple(zero_run(_TABLE[b], k) for b in range(256)) for k in range(n))
+    return tuple(tuple(zero_run(CRC_TABLE[b], k) for b in range(256)) for k in range(n))
 
 
 def register_tables(update: Callable[[int], int]) -> tuple[tuple[int, ...], tuple[int, ...]]:

@@ -25,10 +25,10 @@ from typing import TYPE_CHECKING, Any
 
 from simulator.errors import SimulatorConfigError
 from simulator.models import MODELS, model_by_name
-from simulator.servo import X_BAUDS
+from simulator.registers import X_BAUDS
 
 if TYPE_CHECKING:
-    from simulator.bus import SimulatedBus
+    from simulator.faults import Faults
 
 __all__ = ["BusSpec", "parse_mapping"]
 
@@ -56,9 +56,9 @@ class BusSpec:
     seed: int = 0
     faults: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
 
-    def install_faults(self, bus: SimulatedBus) -> None:
-        """Add the configured fault rules to ``bus.faults``."""
-        f = bus.faults
+    def install_faults(self, faults: Faults) -> None:
+        """Add the configured fault rules to ``faults`` (a bus's fault injector)."""
+        f = faults
         for key, rule in self.faults:
             kind = rule["kind"]
             args = {k: v for k, v in rule.items() if k != "kind"}

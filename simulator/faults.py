@@ -10,14 +10,15 @@ the moment the rule is added, optionally only those of one servo ID. A rule fire
 from __future__ import annotations
 
 import random
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from simulator.errors import SimulatorConfigError
-from simulator.servo import HW_OVERLOAD
+from simulator.registers import HW_OVERLOAD
 
 if TYPE_CHECKING:
-    from simulator.bus import SimulatedBus
+    from simulator.servo import EmulatedServo
 
 __all__ = ["FaultRule", "Faults"]
 
@@ -72,14 +73,15 @@ class Faults:
 
     Parameters
     ----------
-    bus : SimulatedBus
-        The bus whose replies and servos are affected.
+    servo : callable
+        ``servo(servo_id) -> EmulatedServo``: the bus's lookup (``SimulatedBus.servo``), which
+        raises :class:`SimulatorConfigError` for an ID not on the bus.
     seed : int
         Seed of the random generator used by ``rate=`` rules.
     """
 
-    def __init__(self, bus: SimulatedBus, seed: int = 0) -> None:
-        self._bus = bus
+    def __init__(self, servo: Callable[[int], EmulatedServo], seed: int = 0) -> None:
+        self._servo = servo
         self._rng = random.Random(seed)
         self.rules: list[FaultRule] = []
         self.absent: set[int] = set()
@@ -138,7 +140,7 @@ class Faults:
     # ---------------------------------------------------------------- servo faults
     def set_absent(self, servo_id: int, absent: bool = True) -> None:
         """Make ``servo_id`` absent from the bus (it hears and answers nothing) or back."""
-        self._bus.servo(servo_id)
+        self._servo(servo_id)
         if absent:
             self.absent.add(servo_id)
         else:
@@ -148,7 +150,7 @@ class Faults:
     def silence(self, servo_id: int, packets: int | None = None) -> None:
         """``servo_id`` executes instructions but sends no status for ``packets`` packets
         addressed to it (None: until :meth:`clear`)."""
-        self._bus.servo(servo_id)
+        self._servo(servo_id)
         if packets is not None and packets < 1:
             raise SimulatorConfigError(f"faults.silence: packets={packets} must be >= 1")
         self.silent[servo_id] = packets
@@ -156,13 +158,13 @@ class Faults:
 
     def overheat(self, servo_id: int, celsius: float | None = None) -> None:
         """Raise ``servo_id``'s temperature (°C; default 5 °C above its Temperature Limit)."""
-        servo = self._bus.servo(servo_id)
+        servo = self._servo(servo_id)
         limit = servo.item_value("Temperature Limit")
         servo.temperature = limit + 5.0 if celsius is None else celsius
 
     def overload(self, servo_id: int) -> None:
         """Make ``servo_id`` detect an overload (Hardware Error Status bit 5 / P1.0 bit 5)."""
-        servo = self._bus.servo(servo_id)
+        servo = self._servo(servo_id)
         servo.inject_hardware_error(HW_OVERLOAD)
 
     def clear(self) -> None:

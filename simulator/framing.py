@@ -19,8 +19,7 @@ from __future__ import annotations
 import struct
 from typing import NamedTuple
 
-from simulator.checksum import _TABLE as _CRC_TABLE
-from simulator.checksum import checksum1, crc16, position_tables, zero_run
+from simulator.checksum import CRC_TABLE, checksum1, crc16, position_tables, zero_run
 
 __all__ = [
     "BYTE_GAP1_S",
@@ -153,7 +152,7 @@ def _build_status2(servo_id: int, error: int, params: bytes) -> bytes:
         c = crc16(body, head[1])
     else:  # short bodies (ERR + up to 7 bytes): the byte loop inline
         c = head[1]
-        table = _CRC_TABLE
+        table = CRC_TABLE
         for b in body:
             c = ((c << 8) & 0xFFFF) ^ table[(c >> 8) ^ b]
     return head[0] + body + bytes((c & 0xFF, c >> 8))
