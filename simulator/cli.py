@@ -1,0 +1,88 @@
+"""The command line of ``python -m simulator --config FILE (--pty | --tcp PORT)``: serve a
+simulated bus to another process.
+
+The first line of stdout is the device path alone (``--pty``) or ``socket://127.0.0.1:PORT``
+(``--tcp``); the server then runs on the wall clock until SIGINT or SIGTERM. A bad config fails
+at start with exit status 2 and a message naming the file and key. With ``--events``, later
+stdout lines report Bus Watchdog and motion events (``watchdog armed id=N t=T``, ``watchdog
+tripped id=N t=T last_heard=T0 position=P``, ``moving``/``stopped id=N t=T position=P``; times in
+``time.monotonic()`` seconds), for dead-man tests.
+
+Owns: the argument parser and :func:`run` (called through :func:`simulator.main`). Imports the
+bus, the clock and the server; nothing imports this module but :func:`simulator.main`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from simulator.bus import SimulatedBus
+from simulator.checksum import crc16
+from simulator.clock import WallClock
+from simulator.errors import SimulatorConfigError
+from simulator.server import Server, open_pty, tcp_listener
+
+__all__ = ["run"]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m simulator",
+        description="Serve a simulated Dynamixel bus over a pseudo-terminal or TCP (127.0.0.1).")
+    p.add_argument("--config", required=True, metavar="FILE",
+                   help="gimbal description (TOML): [bus], [[joint]], optional [simulator]")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--pty", action="store_true",
+                       help="serve on a new pseudo-terminal; prints its device path")
+    where.add_argument("--tcp", type=int, metavar="PORT",
+                       help="serve on 127.0.0.1:PORT (0: a free port); prints socket://…")
+    p.add_argument("--events", action="store_true",
+                   help="after the first line, print Bus Watchdog (armed, tripped) and "
+                   "motion (moving, stopped) events with their times on stdout")
+    timing = p.add_mutually_exclusive_group()
+    timing.add_argument("--wire-timing", dest="wire_timing", action="store_true", default=None,
+                        help="delay replies by wire time + Return Delay Time (default)")
+    timing.add_argument("--no-wire-timing", dest="wire_timing", action="store_false",
+                        help="answer as fast as possible")
+    return p
+
+
+def run(argv: list[str] | None = None) -> int:
+    """Serve the bus that ``argv`` (default: ``sys.argv[1:]``) describes until SIGINT or SIGTERM;
+    returns the exit status (0 when stopped, 2 for a bad config or port; a usage error raises
+    ``SystemExit(2)`` from argparse)."""
+    args = _parser().parse_args(argv)
+    try:
+        bus = SimulatedBus.from_toml(args.config, clock=WallClock())
+    except SimulatorConfigError as exc:
+        print(f"simulator: {exc}", file=sys.stderr)
+        return 2
+    if args.wire_timing is not None:
+        bus.wire_timing = args.wire_timing
+    if args.tcp is not None and not 0 <= args.tcp <= 65535:
+        print(f"simulator: --tcp {args.tcp}: not a TCP port number", file=sys.stderr)
+        return 2
+    crc16(bytes(8))  # build the CRC table now, not inside the first reply's deadline
+    server = Server(bus, events=sys.stdout if args.events else None)
+    server.install_signal_handlers()
+    if args.pty:
+        master, slave, path = open_pty()
+        print(path, flush=True)
+        try:
+            server.serve_pty(master, slave)
+        finally:
+            os.close(master)
+            os.close(slave)
+        return 0
+    try:
+        listener = tcp_listener(args.tcp)
+    except OSError as exc:
+        print(f"simulator: --tcp {args.tcp}: {exc.strerror}", file=sys.stderr)
+        return 2
+    with listener:
+        print(f"socket://127.0.0.1:{listener.getsockname()[1]}", flush=True)
+        server.serve_tcp(listener)
+    return 0
+
