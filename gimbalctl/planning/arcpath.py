@@ -7,7 +7,7 @@ Each arc is sampled on a grid in its parameter s, refined until no joint moves m
 :data:`MAX_JOINT_STEP` between neighbours and no dq/ds changes by more than 10 % (near gimbal
 lock the grid gets as fine as 1e-13), and followed by continuous IK
 (:func:`gimbalctl.planning.kinematics.ik_path`). dq/ds and d²q/ds² come from the IK Jacobian
-(:func:`.kinematics.path_derivatives`), and from central differences within 1e-6 rad
+(:func:`.jacobian.path_derivatives`), and from central differences within 1e-6 rad
 of the lock. Samples between grid points are exact: q(s_i + δ) = exp(δω) q(s_i), then IK.
 
 At gimbal lock (the middle joint at ±90°):
@@ -21,6 +21,11 @@ At gimbal lock (the middle joint at ±90°):
   followed on the principal branch instead (the outer and inner joints swing round);
 - an arc that runs along the lock (within ~1e-7 rad of it for a long stretch) cannot be timed
   reliably there and is refused with a message asking for a waypoint away from the lock.
+
+Owns :class:`GridPath` and :func:`slerp_paths`. Imports the rotation kernels and the planning
+modules below it (geometry, limits, kinematics, jacobian); must not import the timing, piece,
+smooth or planner modules (they import this one) nor anything outside ``rotation/`` and
+``planning/``.
 """
 
 from __future__ import annotations
@@ -29,23 +34,16 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.planning.geometry import GimbalGeometry, Joint
-from gimbalctl.planning.kinematics import (
-    ANGLE_TOL,
-    _decompose,
-    _locked_one,
-    fk_array,
-    ik_path,
-    path_derivatives,
-)
+from gimbalctl.planning.jacobian import lock_distance, path_derivatives
+from gimbalctl.planning.kinematics import euler_branches, fk_array, ik_at_lock, ik_path
+from gimbalctl.planning.limits import outside_range
 from gimbalctl.rotation import kernels as qk
+from gimbalctl.rotation.arrays import FloatArray
 
 __all__ = ["MAX_JOINT_STEP", "GridPath", "slerp_paths"]
-
-FloatArray = NDArray[np.float64]
 
 #: Largest joint change (rad) between neighbouring points of the path grid.
 MAX_JOINT_STEP = math.radians(0.5)
@@ -115,7 +113,7 @@ def _grid_derivatives(
     differences of the (continuous, policy-chosen) joints at and near gimbal lock; ``cuts``
     are grid intervals (null moves) the differences must not straddle."""
     dq, ddq, regular = path_derivatives(geom, joints, omega, second)
-    lock_dist = np.abs(np.sin(joints[:, 1]) if geom.proper else np.cos(joints[:, 1]))
+    lock_dist = lock_distance(geom, joints)
     near = ~regular | (lock_dist < _FD_NEAR_LOCK)
     if near.any():
         fd1 = _piecewise_gradient(s, joints, cuts or [])
@@ -146,7 +144,7 @@ def _extend_through_lock(
     before it (or, if there are none, runs linearly to IK's own choice at the last row). The
     inner joint takes the rest. Row 0 (the present joints) is never changed.
     """
-    ang, _, locked, sigma = _decompose(geom, quats)
+    ang, _, locked, sigma = euler_branches(geom, quats)
     locked = locked.copy()
     locked[0] = False
     if not locked.any():
@@ -167,7 +165,7 @@ def _extend_through_lock(
             f = (s[r] - s[left]) / (right_s - s[left]) if right_s > s[left] else 1.0
             prev = out[r - 1].copy()
             prev[o] = out[left, o] + f * (right_o - out[left, o])
-            sol = _locked_one(geom, ang[r], float(sigma[r]), prev)
+            sol = ik_at_lock(geom, ang[r], float(sigma[r]), prev)
             if sol is not None:
                 out[r] = sol
     return out
@@ -204,7 +202,7 @@ def _refined_slerp(
         rel = np.abs(np.diff(dq, axis=0)).max(axis=1) / (size + 1e-12)
         ds = np.diff(s)
         # distance (rad, to first order) of each row from gimbal lock
-        lock_dist = np.abs(np.sin(joints[:, 1]) if geom.proper else np.cos(joints[:, 1]))
+        lock_dist = lock_distance(geom, joints)
         # dq/ds changes only matter where the joints move, on intervals not much finer than
         # the scale of the features near the lock (the distance to it), and not right at the
         # lock, where they are rounding noise of A⁻¹ω (relative size ~1e-16 / distance²)
@@ -277,19 +275,12 @@ def _refined_slerp(
 
 def _jump_error(geom: GimbalGeometry, quats: FloatArray, joints: FloatArray, k: int) -> LimitError:
     """The error for a path whose continuous joint solution breaks between samples k, k+1."""
-    free = GimbalGeometry.from_values(
-        geom.sequence,
-        max_speeds=geom.max_speeds.tolist(),
-        max_accels=geom.max_accels.tolist(),
-        continuous=(True, True, True),
-        names=geom.names,
-    )
-    onward = ik_path(free, quats[k + 1 : k + 2], joints[k])[0]
+    onward = ik_path(geom.without_angle_limits(), quats[k + 1 : k + 2], joints[k])[0]
     where = (
         f"at joints {np.degrees(joints[k]).round(3).tolist()} deg (orientation "
         f"xyzw={np.round(quats[k], 6).tolist()})"
     )
-    outside = (onward < geom.lower - ANGLE_TOL) | (onward > geom.upper + ANGLE_TOL)
+    outside = outside_range(geom, onward)
     if np.abs(onward - joints[k]).max() <= MAX_JOINT_STEP and outside.any():
         j = int(np.flatnonzero(outside)[0])
         spec = geom.joints[j]

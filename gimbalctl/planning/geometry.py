@@ -11,30 +11,32 @@ Servo zero tick and direction are the servo layer's business (tick = zero_tick +
 angle · 4096/2π); they are not part of the geometry, so the kinematic zero is the servo's zero
 tick and positive angles follow the right-hand rule about each axis.
 
-Units: radians, rad/s and rad/s² here; degrees only in :meth:`GimbalGeometry.from_config`, which
-reads the ``[gimbal]`` and ``[[joint]]`` tables of ``config/gimbal.toml``.
+Units: radians, rad/s and rad/s² (a config file's degrees are converted by
+:mod:`gimbalctl.formats.config`; :func:`gimbalctl.gimbal.geometry_from_config` builds the
+geometry from it).
+
+Owns :class:`Joint` and :class:`GimbalGeometry` (data, validated once). Imports only the error
+tree and the rotation maths' sequence list and array aliases; must not import the other
+planning modules (they all import this one) nor anything outside ``rotation/`` and
+``planning/``.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from gimbalctl.errors import ConfigError, InputError
+from gimbalctl.errors import InputError
+from gimbalctl.rotation.arrays import FloatArray
+from gimbalctl.rotation.euler import SEQUENCES
 
 __all__ = ["GimbalGeometry", "Joint"]
 
-FloatArray = NDArray[np.float64]
-
-_SEQUENCES = tuple(
-    a + b + c for a in "XYZ" for b in "XYZ" for c in "XYZ" if a != b and b != c
-) + tuple(a + b + c for a in "xyz" for b in "xyz" for c in "xyz" if a != b and b != c)
 
 
 def _finite(value: Any) -> bool:
@@ -121,7 +123,7 @@ class GimbalGeometry:
     home: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0))
 
     def __post_init__(self) -> None:
-        if self.sequence not in _SEQUENCES:
+        if self.sequence not in SEQUENCES:
             raise InputError(
                 f"sequence {self.sequence!r}: expected one of SciPy's 12 Euler sequences, upper "
                 "case intrinsic (e.g. 'ZYX') or lower case extrinsic (e.g. 'xyz')"
@@ -199,106 +201,12 @@ class GimbalGeometry:
         )
         return cls(sequence, joints, tuple(home))  # type: ignore[arg-type]
 
-    @classmethod
-    def from_config(
-        cls,
-        gimbal_table: Mapping[str, Any],
-        joint_tables: Sequence[Mapping[str, Any]],
-        source: str | None = None,
-    ) -> GimbalGeometry:
-        """Build a geometry from the parsed ``[gimbal]`` table and the ``[[joint]]`` tables.
-
-        Keys read (degrees at this edge): ``[gimbal]`` ``sequence`` (default ``"ZYX"``),
-        ``home_ypr_deg`` (default zeros); per joint ``name``, ``min_deg`` (default −180),
-        ``max_deg`` (default 180), ``continuous`` (default false), ``max_speed_deg_s`` and
-        ``max_accel_deg_s2`` (required, > 0). Servo keys (``id``, ``model``, ``zero_tick``,
-        ``direction``) and any other key are left to :mod:`gimbalctl.formats.config`.
-
-        Parameters
-        ----------
-        gimbal_table : the ``[gimbal]`` table.
-        joint_tables : the ``[[joint]]`` tables, in sequence order.
-        source : the file name, for messages.
-
-        Raises
-        ------
-        ConfigError naming ``source``, the dotted key and the bad value.
-        """
-
-        def bad(key: str, message: str) -> ConfigError:
-            return ConfigError(message, path=source, key=key)
-
-        if not isinstance(gimbal_table, Mapping):
-            raise bad("gimbal", f"expected a table, got {gimbal_table!r}")
-        seq = gimbal_table.get("sequence", "ZYX")
-        if seq not in _SEQUENCES:
-            raise bad(
-                "gimbal.sequence",
-                f"{seq!r} is not one of SciPy's 12 Euler sequences (upper case intrinsic, e.g. "
-                "'ZYX', or lower case extrinsic, e.g. 'xyz')",
-            )
-        home_deg = gimbal_table.get("home_ypr_deg", [0.0, 0.0, 0.0])
-        if (
-            not isinstance(home_deg, list | tuple)
-            or len(home_deg) != 3
-            or not all(_finite(h) for h in home_deg)
-        ):
-            raise bad("gimbal.home_ypr_deg", f"expected 3 finite angles in deg, got {home_deg!r}")
-        if isinstance(joint_tables, Mapping) or len(joint_tables) != 3:
-            raise bad("joint", f"a gimbal has 3 [[joint]] tables, got {joint_tables!r}")
-
-        joints = []
-        for i, table in enumerate(joint_tables):
-            if not isinstance(table, Mapping):
-                raise bad(f"joint[{i}]", f"expected a table, got {table!r}")
-
-            def number(
-                key: str,
-                default: float | None,
-                positive: bool = False,
-                table: Mapping[str, Any] = table,
-                i: int = i,
-            ) -> float:
-                value = table.get(key, default)
-                if value is None:
-                    raise bad(f"joint[{i}].{key}", "missing (required)")
-                if not _finite(value) or (positive and value <= 0):
-                    want = "a finite number > 0" if positive else "a finite number"
-                    raise bad(f"joint[{i}].{key}", f"{value!r} is not {want}")
-                return float(value)
-
-            name = table.get("name", f"joint{i}")
-            if not isinstance(name, str) or not name:
-                raise bad(f"joint[{i}].name", f"{name!r} is not a non-empty string")
-            continuous = table.get("continuous", False)
-            if not isinstance(continuous, bool):
-                raise bad(f"joint[{i}].continuous", f"{continuous!r} is not true or false")
-            lo = number("min_deg", -180.0)
-            hi = number("max_deg", 180.0)
-            if not lo < hi:
-                raise bad(f"joint[{i}].max_deg", f"{hi!r} must be greater than min_deg {lo!r}")
-            joints.append(
-                Joint(
-                    name=name,
-                    max_speed=math.radians(number("max_speed_deg_s", None, positive=True)),
-                    max_accel=math.radians(number("max_accel_deg_s2", None, positive=True)),
-                    min_angle=math.radians(lo),
-                    max_angle=math.radians(hi),
-                    continuous=continuous,
-                )
-            )
-        names = [j.name for j in joints]
-        for i, name in enumerate(names):
-            if name in names[:i]:
-                raise bad(f"joint[{i}].name", f"{name!r} is used by two joints")
-        for i, (joint, h) in enumerate(zip(joints, home_deg, strict=True)):
-            if not joint.lower <= math.radians(h) <= joint.upper:
-                raise bad(
-                    "gimbal.home_ypr_deg",
-                    f"joint[{i}] {joint.name!r} home {h!r} deg is outside "
-                    f"[{math.degrees(joint.min_angle):g}, {math.degrees(joint.max_angle):g}] deg",
-                )
-        return cls(seq, tuple(joints), tuple(math.radians(h) for h in home_deg))  # type: ignore[arg-type]
+    def without_angle_limits(self) -> GimbalGeometry:
+        """The same axes, speed and acceleration limits and names with every joint continuous
+        (no angle range): where a joint range blocks a solution, this geometry finds the
+        solution it blocks."""
+        joints = tuple(replace(j, continuous=True) for j in self.joints)
+        return GimbalGeometry(self.sequence, joints, self.home)  # type: ignore[arg-type]
 
     # --- vector views (read-only arrays, in joint order) -------------------------------
 

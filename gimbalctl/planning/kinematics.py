@@ -11,7 +11,7 @@ the admissible solution nearest ``previous_joints`` in the speed-weighted distan
 Σ ((qⱼ − prevⱼ) / max_speedⱼ)², i.e. the one the servos reach soonest; for each branch the best
 turn of every joint is found in closed form (the nearest admissible 2πk, no search).
 
-**Singularity policy.** At gimbal lock (middle angle within :data:`LOCK_TOL` rad of ±90°
+**Singularity policy.** At gimbal lock (middle angle within :data:`IK_LOCK_TOL` rad of ±90°
 Tait–Bryan, 0 or 180° proper) the first and third axes line up and only one combination
 C = a2 + σ·a0 (σ = ±1, fixed by the sequence and the lock) is defined. There the base-side
 (outer) joint **holds its previous value** and the camera-side (inner) joint takes the rest,
@@ -27,6 +27,12 @@ When no admissible solution exists, :class:`~gimbalctl.errors.LimitError` names 
 angle it would need and the orientation.
 
 Units: radians. Arrays: quaternions (..., 4) xyzw, joints (..., 3) in sequence order.
+
+Owns FK (:func:`fk`), IK (:func:`ik`, :func:`ik_path` and their kernels :func:`ik_nearest`,
+:func:`euler_branches`, :func:`ik_at_lock`, :func:`no_solution_error`) and :data:`IK_LOCK_TOL`;
+the joint axes and the IK Jacobian are :mod:`.jacobian`'s. Imports the rotation maths,
+:mod:`.geometry` and :mod:`.limits`; must not import the path, timing or planner modules (they
+import this one) nor anything outside ``rotation/`` and ``planning/``.
 """
 
 from __future__ import annotations
@@ -39,23 +45,32 @@ from numpy.typing import ArrayLike, NDArray
 
 from gimbalctl.errors import InputError, LimitError
 from gimbalctl.planning.geometry import GimbalGeometry
+from gimbalctl.planning.limits import ANGLE_TOL, outside_range
 from gimbalctl.rotation import kernels as qk
+from gimbalctl.rotation.arrays import BoolArray, FloatArray
 from gimbalctl.rotation.euler import euler_to_quat, quat_to_euler
 from gimbalctl.rotation.quaternion import Quaternion
 from gimbalctl.rotation.validate import fmt, quat_array, stack_array
 
-__all__ = ["LOCK_TOL", "axes", "fk", "ik", "ik_path", "joint_rates", "path_derivatives"]
+__all__ = [
+    "IK_LOCK_TOL",
+    "euler_branches",
+    "fk",
+    "fk_array",
+    "ik",
+    "ik_at_lock",
+    "ik_nearest",
+    "ik_path",
+    "no_solution_error",
+]
 
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
-
-#: Window (rad) of the middle angle around gimbal lock where the singularity policy applies.
-LOCK_TOL = 1e-13
-#: Tolerance (rad) on the joint angle limits (rounding of a waypoint placed on a limit).
-ANGLE_TOL = 1e-10
+#: Window (rad) of the middle angle around gimbal lock inside which IK applies the singularity
+#: policy (the outer joint holds, the inner one takes the rest). Far narrower than the Euler
+#: kernel's :data:`gimbalctl.rotation.euler.DEGENERATE_EULER_TOL`: outside it the exact solution
+#: is used.
+IK_LOCK_TOL = 1e-13
 
 _TWO_PI = 2.0 * math.pi
-_AXIS = {"x": 0, "y": 1, "z": 2}
 
 
 # --- forward --------------------------------------------------------------------------------
@@ -70,98 +85,6 @@ def fk(geom: GimbalGeometry, joints: ArrayLike) -> Quaternion:
 def fk_array(geom: GimbalGeometry, joints: FloatArray) -> FloatArray:
     """Array kernel of :func:`fk`: (..., 3) rad -> (..., 4) xyzw, no validation."""
     return euler_to_quat(geom.sequence, joints)
-
-
-def axes(geom: GimbalGeometry, joints: FloatArray) -> FloatArray:
-    """World-frame unit axes of the three joints at ``joints`` (..., 3): (..., 3, 3), column j
-    is joint j's axis, so the camera's world angular velocity is ω = axes @ q̇ (rad/s).
-
-    The base joint's axis is fixed; each later axis is the previous rotations applied to its
-    basis vector (elementary rotation matrices, built from cos and sin)."""
-    j = np.asarray(joints, dtype=np.float64)
-    letters = geom.sequence.lower()
-    order = (0, 1, 2) if geom.intrinsic else (2, 1, 0)  # base -> camera
-    out = np.empty((*j.shape[:-1], 3, 3))
-    rot: FloatArray | None = None
-    for pos, idx in enumerate(order):
-        axis = _AXIS[letters[idx]]
-        if rot is None:
-            out[..., :, idx] = 0.0
-            out[..., axis, idx] = 1.0
-        else:
-            out[..., :, idx] = rot[..., :, axis]
-        if pos < 2:
-            step = _elementary(axis, j[..., idx])
-            rot = step if rot is None else rot @ step
-    return out
-
-
-def _elementary(axis: int, angle: FloatArray) -> FloatArray:
-    """Rotation matrices (..., 3, 3) about basis axis 0, 1 or 2 by ``angle`` (rad)."""
-    c, s = np.cos(angle), np.sin(angle)
-    m = np.zeros((*np.shape(angle), 3, 3))
-    i, k = (axis + 1) % 3, (axis + 2) % 3
-    m[..., axis, axis] = 1.0
-    m[..., i, i] = c
-    m[..., k, k] = c
-    m[..., i, k] = -s
-    m[..., k, i] = s
-    return m
-
-
-def path_derivatives(
-    geom: GimbalGeometry, joints: FloatArray, omega: FloatArray, second: bool = True
-) -> tuple[FloatArray, FloatArray, BoolArray]:
-    """The IK Jacobian along a path whose world angular velocity per unit s is ``omega``.
-
-    With A(q) the joint axes (:func:`axes`), ω = A q' gives q' = A⁻¹ ω, and differentiating
-    (ω constant, as on a slerp) q'' = −A⁻¹ (dA/ds) q', where column i of dA/ds is
-    Σ_j (a_j × a_i) q'_j over the joints j between the base and joint i.
-
-    Parameters
-    ----------
-    joints : (M, 3) rad.
-    omega : (3,) rad per unit s, world frame.
-    second : also compute d²q/ds² (zeros otherwise).
-
-    Returns
-    -------
-    (dq/ds, d²q/ds², regular) : (M, 3), (M, 3) and a bool mask (M,) of the rows where A is
-    invertible (|det A| > 1e-13); the other rows (at gimbal lock) hold zeros.
-    """
-    a = axes(geom, joints)
-    det = np.linalg.det(a)
-    regular = np.abs(det) > 1e-13
-    eye = np.broadcast_to(np.eye(3), a.shape)
-    a_safe = np.where(regular[:, None, None], a, eye)
-    w = np.broadcast_to(np.asarray(omega, dtype=np.float64), joints.shape)
-    # linalg.solve of float64 is float64 (the stubs say floating[Any]); asarray returns it as is
-    dq = np.asarray(np.linalg.solve(a_safe, w[..., None])[..., 0], dtype=np.float64)
-    if not second:
-        dq[~regular] = 0.0
-        return dq, np.zeros_like(dq), regular
-    order = (0, 1, 2) if geom.intrinsic else (2, 1, 0)
-    da = np.zeros_like(a)
-    for pos, i in enumerate(order):
-        for j in order[:pos]:
-            da[:, :, i] += np.cross(a[:, :, j], a[:, :, i]) * dq[:, j : j + 1]
-    rhs = -np.einsum("mij,mj->mi", da, dq)
-    ddq = np.asarray(np.linalg.solve(a_safe, rhs[..., None])[..., 0], dtype=np.float64)
-    dq[~regular] = 0.0
-    ddq[~regular] = 0.0
-    return dq, ddq, regular
-
-
-def joint_rates(geom: GimbalGeometry, joints: FloatArray, omega: FloatArray) -> FloatArray:
-    """The IK Jacobian applied to a world angular velocity: q̇ = axes(q)⁻¹ ω (rad/s).
-
-    Parameters
-    ----------
-    joints : (..., 3) rad, away from gimbal lock (the matrix is singular there).
-    omega : (..., 3) camera angular velocity in the world frame, rad/s.
-    """
-    rates = np.linalg.solve(axes(geom, joints), np.asarray(omega)[..., None])[..., 0]
-    return np.asarray(rates, dtype=np.float64)  # no copy: solve's stubs say floating[Any]
 
 
 # --- inverse --------------------------------------------------------------------------------
@@ -183,12 +106,19 @@ def _lock_constants(seq: str) -> tuple[float, float, float, float]:
     return lo, hi, sig[0], sig[1]
 
 
-def _decompose(
+def euler_branches(
     geom: GimbalGeometry, q: FloatArray
 ) -> tuple[FloatArray, FloatArray, BoolArray, FloatArray]:
-    """Principal angles (N, 3), second branch (N, 3), lock mask (N,), σ per row (N,)."""
+    """The two Euler branches of orientations (N, 4) xyzw, as joint angles of ``geom``.
+
+    Returns
+    -------
+    (principal, other, locked, sigma) : the principal angles (N, 3) rad, the second branch
+    (N, 3) rad (see the module docstring), the mask (N,) of rows within :data:`IK_LOCK_TOL`
+    of gimbal lock, and σ (N,) of each row's lock (C = a2 + σ·a0 is what is defined there).
+    """
     seq = geom.sequence
-    ang, locked = quat_to_euler(q, seq, lock_tol=LOCK_TOL)
+    ang, locked = quat_to_euler(q, seq, lock_tol=IK_LOCK_TOL)
     lo, hi, s_lo, s_hi = _lock_constants(seq)
     other = ang.copy()
     other[..., 0] += math.pi
@@ -213,11 +143,15 @@ def _nearest_turn(
     return value + _TWO_PI * k, ok
 
 
-def _select(geom: GimbalGeometry, q: FloatArray, prev: FloatArray) -> tuple[FloatArray, BoolArray]:
-    """Vectorised IK: rows (N, 4), prev (N, 3) -> joints (N, 3), admissible mask (N,)."""
+def ik_nearest(
+    geom: GimbalGeometry, q: FloatArray, prev: FloatArray
+) -> tuple[FloatArray, BoolArray]:
+    """Vectorised IK kernel (no validation, no raise): for every orientation row (N, 4) xyzw
+    the admissible joints (N, 3) rad nearest ``prev`` (N, 3) rad, and the mask (N,) of the rows
+    that have one (the other rows hold garbage). :func:`ik` is the checked form."""
     lower, upper = geom.lower, geom.upper
     weight = 1.0 / geom.max_speeds**2
-    ang, other, locked, sigma = _decompose(geom, q)
+    ang, other, locked, sigma = euler_branches(geom, q)
     best = np.empty_like(ang)
     cost = np.full(ang.shape[0], np.inf)
     for branch in (ang, other):
@@ -230,7 +164,7 @@ def _select(geom: GimbalGeometry, q: FloatArray, prev: FloatArray) -> tuple[Floa
     if locked.any():
         rows = np.flatnonzero(locked)
         for r in rows:
-            sol = _locked_one(geom, ang[r], float(sigma[r]), prev[r])
+            sol = ik_at_lock(geom, ang[r], float(sigma[r]), prev[r])
             if sol is None:
                 admissible[r] = False
             else:
@@ -239,10 +173,21 @@ def _select(geom: GimbalGeometry, q: FloatArray, prev: FloatArray) -> tuple[Floa
     return best, admissible
 
 
-def _locked_one(
+def ik_at_lock(
     geom: GimbalGeometry, ang: FloatArray, sigma: float, prev: FloatArray
 ) -> FloatArray | None:
-    """The singularity policy for one row at gimbal lock (see the module docstring)."""
+    """The singularity policy for one orientation at gimbal lock (see the module docstring).
+
+    Parameters
+    ----------
+    ang : (3,) its principal angles, rad (from :func:`euler_branches`).
+    sigma : its σ (from :func:`euler_branches`).
+    prev : (3,) the previous joints, rad.
+
+    Returns
+    -------
+    (3,) the joints, rad, or None when no split of the aligned joints is admissible.
+    """
     lower, upper = geom.lower, geom.upper
     o, n = geom.outer, geom.inner
     combo = float(ang[2] + sigma * ang[0])  # the only defined combination
@@ -284,18 +229,14 @@ def _locked_one(
     return out
 
 
-def _limit_error(
+def no_solution_error(
     geom: GimbalGeometry, q: FloatArray, prev: FloatArray, where: str = ""
 ) -> LimitError:
-    """A LimitError naming the joint that blocks the nearest unconstrained solution."""
-    free = GimbalGeometry.from_values(
-        geom.sequence,
-        max_speeds=geom.max_speeds.tolist(),
-        max_accels=geom.max_accels.tolist(),
-        continuous=(True, True, True),
-        names=geom.names,
-    )
-    sol, _ = _select(free, q[None, :], prev[None, :])
+    """The LimitError for an orientation (4,) xyzw with no admissible joints near ``prev`` (3,)
+    rad: it names the joint that blocks the nearest solution without angle limits, the angle
+    it would need and the orientation; ``where`` prefixes the message (e.g. ``"quaternion 2: "``).
+    """
+    sol, _ = ik_nearest(geom.without_angle_limits(), q[None, :], prev[None, :])
     sol = sol[0]
     joint = None
     detail = ""
@@ -358,11 +299,11 @@ def ik(
             f"previous_joints: expected (3,) or ({q2.shape[0]}, 3), got shape {prev.shape}"
         )
     prev2 = np.ascontiguousarray(prev2, dtype=np.float64)
-    sol, ok = _select(geom, q2, prev2)
+    sol, ok = ik_nearest(geom, q2, prev2)
     if not ok.all():
         r = int(np.flatnonzero(~ok)[0])
         where = "" if single else f"quaternion {r}: "
-        raise _limit_error(geom, q2[r], prev2[r], where)
+        raise no_solution_error(geom, q2[r], prev2[r], where)
     return sol[0] if single else sol
 
 
@@ -384,7 +325,7 @@ def ik_path(
     """
     q = np.asarray(quaternions, dtype=np.float64)
     n = q.shape[0]
-    ang, other, locked, sigma = _decompose(geom, q)
+    ang, other, locked, sigma = euler_branches(geom, q)
     starts = {0: np.asarray(start, dtype=np.float64)}
     if restarts:
         starts.update({int(r): np.asarray(p, dtype=np.float64) for r, p in restarts.items()})
@@ -419,7 +360,7 @@ def ik_path(
     stay = ((track - prev) ** 2 * weight).sum(axis=1)
     cand, ok = _nearest_turn(alt, prev, lower, upper)
     switch = np.where(ok.all(axis=1), (((cand - prev) ** 2) * weight).sum(axis=1), np.inf)
-    inside = ((track >= lower - ANGLE_TOL) & (track <= upper + ANGLE_TOL)).all(axis=1)
+    inside = ~outside_range(geom, track).any(axis=1)
     good = inside & ~locked & (stay < switch)
     good[firsts] = np.isfinite(np.minimum(cost_a, cost_b)) & ~locked[firsts]
     if good.all():
@@ -459,9 +400,9 @@ def _ik_loop(
     tol = ANGLE_TOL
     for r in range(n):
         if lock_l[r]:
-            sol = _locked_one(geom, ang[r], float(sigma[r]), np.array(prev))
+            sol = ik_at_lock(geom, ang[r], float(sigma[r]), np.array(prev))
             if sol is None:
-                raise _limit_error(geom, q[r], np.array(prev), "along the path: ")
+                raise no_solution_error(geom, q[r], np.array(prev), "along the path: ")
             prev = sol.tolist()
             out[r] = sol
             continue
@@ -490,7 +431,7 @@ def _ik_loop(
                 best_cost = cost
                 best = cand
         if best is None:
-            raise _limit_error(geom, q[r], np.array(prev), "along the path: ")
+            raise no_solution_error(geom, q[r], np.array(prev), "along the path: ")
         out[r] = best
         prev = best
     return out

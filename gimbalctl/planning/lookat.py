@@ -11,6 +11,9 @@ direction), i.e. the pose yaw 0, pitch ∓90° in ``"ZYX"`` terms, so the result
 and continuous with targets approaching the vertical from the +x side.
 
 Units: any length unit (only directions matter).
+
+Owns :func:`look_at`. Imports only the rotation maths; must not import the other planning
+modules nor anything outside ``rotation/`` and ``planning/``.
 """
 
 from __future__ import annotations

@@ -30,27 +30,37 @@ Bad input (NaN, non-positive rate or limits, a waypoint outside the joint ranges
 reachable, a duration too short) raises :class:`~gimbalctl.errors.PlanError` or
 :class:`~gimbalctl.errors.LimitError` naming the waypoint, the joint and the numbers before
 anything is produced.
+
+Owns :func:`plan` (validation, the stop-at-waypoints pieces, sampling, the re-plan loop) and
+:data:`LIMIT_SCALE`; :class:`~.waypoint.Waypoint`, the type :func:`plan` takes, is re-exported
+here. The top of ``planning/``: imports every planning module it needs and the rotation maths;
+must not import anything outside ``rotation/`` and ``planning/`` (no driver, formats, CLI,
+controller, ``Gimbal`` or simulator).
 """
 
 from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from gimbalctl.errors import InputError, LimitError, PlanError
+from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.planning.arcpath import GridPath, slerp_paths
 from gimbalctl.planning.geometry import GimbalGeometry
-from gimbalctl.planning.kinematics import (
-    ANGLE_TOL,
-    _select,
-    fk_array,
+from gimbalctl.planning.jacobian import lock_distance
+from gimbalctl.planning.kinematics import fk_array, ik_nearest
+from gimbalctl.planning.limits import (
+    at_waypoint,
+    first_outside,
+    range_text,
+    speed_cap,
+    speed_cap_bound,
 )
+from gimbalctl.planning.piece import Piece
+from gimbalctl.planning.smooth import smooth_pieces
 from gimbalctl.planning.timing import (
     grid_times,
     min_jerk,
@@ -59,67 +69,18 @@ from gimbalctl.planning.timing import (
     time_optimal,
 )
 from gimbalctl.planning.trajectory import Trajectory
+from gimbalctl.planning.waypoint import Waypoint
 from gimbalctl.rotation import kernels as qk
+from gimbalctl.rotation.arrays import FloatArray, IntArray
 from gimbalctl.rotation.quaternion import Quaternion
 
 __all__ = ["LIMIT_SCALE", "Waypoint", "plan"]
-
-FloatArray = NDArray[np.float64]
 
 #: The joint limits are planned at this fraction of their value (grid discretisation margin).
 LIMIT_SCALE = 0.998
 #: The most samples one plan may hold (2.8 h at 100 Hz, ~80 MB of arrays); a longer plan is
 #: refused before anything is allocated: split it into shorter moves.
 MAX_SAMPLES = 1_000_000
-
-
-@dataclass(frozen=True)
-class Waypoint:
-    """One waypoint of a plan.
-
-    Parameters
-    ----------
-    orientation : Quaternion
-        The camera orientation (a single :class:`Quaternion`; xyzw components are accepted
-        and converted).
-    hold : float
-        Time to stay at the waypoint after reaching it, s (>= 0).
-    duration : float or None
-        Time for the move to this waypoint, s (> 0), with minimum-jerk scaling; None for the
-        fastest move the limits allow.
-    speed : float or None
-        Cap on the camera's angular speed during the move to this waypoint, rad/s (> 0).
-    """
-
-    orientation: Quaternion
-    hold: float = 0.0
-    duration: float | None = None
-    speed: float | None = None
-
-    def __post_init__(self) -> None:
-        q = self.orientation
-        if not isinstance(q, Quaternion):
-            q = Quaternion.from_xyzw(q)
-        if not q.single:
-            raise InputError(f"Waypoint.orientation: expected one quaternion, got {len(q)}")
-        object.__setattr__(self, "orientation", q)
-
-
-@dataclass
-class _Piece:
-    """A timed piece of the move: a path with its timing, or a hold (path None)."""
-
-    waypoint: int
-    duration: float
-    path: GridPath | None = None
-    t_grid: FloatArray | None = None  # time-optimal timing: times and x = ṡ² on path.s
-    x: FloatArray | None = None
-    min_jerk: bool = False
-    hold_joints: FloatArray | None = None
-    # joint-space paths (smooth mode): joints_at(i, δ) -> (n, 3) at s = s_i + δ, and the
-    # waypoint index of every grid interval
-    joints_at: Callable[[NDArray[np.intp], FloatArray], FloatArray] | None = None
-    interval_waypoint: NDArray[np.int64] | None = None
 
 
 # --- validation ------------------------------------------------------------------------------
@@ -148,13 +109,13 @@ def _start(geom: GimbalGeometry, start_joints: Any) -> FloatArray:
         ) from None
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise PlanError(f"start_joints: expected 3 finite joint angles (rad), got {start_joints!r}")
-    for j, spec in enumerate(geom.joints):
-        if not spec.lower - ANGLE_TOL <= arr[j] <= spec.upper + ANGLE_TOL:
-            raise LimitError(
-                f"start angle {math.degrees(arr[j]):.3f} deg is outside "
-                f"[{math.degrees(spec.min_angle):.3f}, {math.degrees(spec.max_angle):.3f}] deg",
-                joint=spec.name,
-            )
+    outside = first_outside(geom, arr[None, :])
+    if outside is not None:
+        spec = geom.joints[outside[1]]
+        raise LimitError(
+            f"start angle {math.degrees(arr[outside[1]]):.3f} deg is outside {range_text(spec)}",
+            joint=spec.name,
+        )
     return arr
 
 
@@ -182,36 +143,20 @@ def _waypoints(waypoints: Any) -> list[Waypoint]:
     return out
 
 
-def _at_waypoint(exc: LimitError, index: int) -> LimitError:
-    text = str(exc)
-    prefix = f"joint {exc.joint!r}: "
-    text = text.removeprefix(prefix)
-    return LimitError(text, joint=exc.joint, waypoint=index)
-
-
 # --- timing ----------------------------------------------------------------------------------
-
-
-def _cap(global_cap: float | None, wp_speed: float | None) -> float | None:
-    caps = [c for c in (global_cap, wp_speed) if c is not None]
-    return min(caps) if caps else None
 
 
 def _time_path(
     geom: GimbalGeometry, path: GridPath, index: int, wp: Waypoint, cap: float | None, scale: float
-) -> _Piece:
+) -> Piece:
     vmax = geom.max_speeds * scale
     amax = geom.max_accels * scale
     wmax = None if cap is None else cap * scale
     if wp.duration is None:
-        max_x = None
-        if wmax is not None:
-            moving = path.rate > 0
-            max_x = np.full(path.s.shape, np.inf)
-            max_x[moving] = (wmax / path.rate[moving]) ** 2
+        max_x = None if wmax is None else speed_cap_bound(path.rate, wmax)
         x = time_optimal(path.s, path.dq, path.ddq, vmax, amax, max_x)
         t_grid = grid_times(path.s, x)
-        return _Piece(index, float(t_grid[-1]), path, t_grid, x)
+        return Piece(index, float(t_grid[-1]), path, t_grid, x)
     shortest, binding = min_jerk_shortest(path.s, path.dq, path.ddq, vmax, amax, path.rate, wmax)
     if wp.duration < shortest:
         shortest_ms = math.ceil(shortest * 1000.0) / 1000.0
@@ -232,15 +177,15 @@ def _time_path(
             joint=joint,
             waypoint=index,
         )
-    return _Piece(index, float(wp.duration), path, min_jerk=True)
+    return Piece(index, float(wp.duration), path, min_jerk=True)
 
 
 # --- sampling --------------------------------------------------------------------------------
 
 
 def _eval_piece(
-    geom: GimbalGeometry, piece: _Piece, tau: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
+    geom: GimbalGeometry, piece: Piece, tau: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, IntArray]:
     """Quaternions, joints, joint velocities and waypoint indices of a piece at local times
     ``tau`` (s)."""
     n = tau.shape[0]
@@ -265,7 +210,7 @@ def _eval_piece(
         # q(s_i + δ) = exp(δ ω) q(s_i) on the great arc: exact even where the grid is 1e-13 fine
         quats = qk.multiply(qk.from_rotvec(delta[:, None] * path.omega), path.quats[i])
         guess = path.joints[i] + frac * (path.joints[i + 1] - path.joints[i])
-        joints, ok = _select(geom, quats, guess)
+        joints, ok = ik_nearest(geom, quats, guess)
         if not ok.all():  # pragma: no cover - the grid was admissible around every sample
             raise PlanError("internal: a sample of an admissible path has no admissible IK")
     else:
@@ -326,8 +271,6 @@ def plan(
     failure: LimitError | None = None
     for _attempt in range(6):
         if smooth:
-            from gimbalctl.planning.smooth import smooth_pieces
-
             pieces = smooth_pieces(geom, start, wps, cap, scale)
         else:
             pieces = _stop_pieces(geom, start, wps, cap, scale)
@@ -352,8 +295,7 @@ def plan(
 def _check_failure(traj: Trajectory, exc: LimitError) -> PlanError:
     """The error for a planned trajectory that fails its own check (refused, never returned)."""
     g = traj.geometry
-    mid = traj.joints[:, 1]
-    dist = np.abs(np.sin(mid) if g.proper else np.cos(mid))
+    dist = lock_distance(g, traj.joints)
     if float(dist.min()) < 1e-6:
         return PlanError(
             f"waypoint {exc.waypoint}: the move runs within "
@@ -365,8 +307,8 @@ def _check_failure(traj: Trajectory, exc: LimitError) -> PlanError:
 
 def _stop_pieces(
     geom: GimbalGeometry, start: FloatArray, wps: list[Waypoint], cap: float | None, scale: float
-) -> list[_Piece]:
-    pieces: list[_Piece] = []
+) -> list[Piece]:
+    pieces: list[Piece] = []
     q_prev = fk_array(geom, start)
     j_prev = start
     for i, wp in enumerate(wps):
@@ -374,13 +316,13 @@ def _stop_pieces(
         try:
             paths = slerp_paths(geom, q_prev, q_next, j_prev)
         except LimitError as exc:
-            raise _at_waypoint(exc, i) from None
+            raise at_waypoint(exc, i) from None
         except PlanError as exc:
             raise PlanError(f"waypoint {i}: {exc}") from None
         if not paths:
             # already there: the joints stay (IK nearest the present joints is the present joints)
             if wp.duration is not None:
-                pieces.append(_Piece(i, float(wp.duration), hold_joints=j_prev))
+                pieces.append(Piece(i, float(wp.duration), hold_joints=j_prev))
         elif len(paths) > 1 and wp.duration is not None:
             raise PlanError(
                 f"waypoint {i}: the move touches gimbal lock, where the aligned joints must turn "
@@ -389,18 +331,18 @@ def _stop_pieces(
             )
         else:
             for path in paths:
-                pieces.append(_time_path(geom, path, i, wp, _cap(cap, wp.speed), scale))
+                pieces.append(_time_path(geom, path, i, wp, speed_cap(cap, wp.speed), scale))
             j_prev = paths[-1].joints[-1]
         if wp.hold > 0:
-            pieces.append(_Piece(i, wp.hold, hold_joints=j_prev))
+            pieces.append(Piece(i, wp.hold, hold_joints=j_prev))
         q_prev = q_next
     if not pieces:  # every waypoint is the present orientation: a one-sample trajectory
-        pieces.append(_Piece(len(wps) - 1, 0.0, hold_joints=j_prev))
+        pieces.append(Piece(len(wps) - 1, 0.0, hold_joints=j_prev))
     return pieces
 
 
 def _sample(
-    geom: GimbalGeometry, pieces: list[_Piece], rate: float, cap: float | None
+    geom: GimbalGeometry, pieces: list[Piece], rate: float, cap: float | None
 ) -> Trajectory:
     total = sum(p.duration for p in pieces)
     if not total * rate < MAX_SAMPLES:  # also catches inf and NaN

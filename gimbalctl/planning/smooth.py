@@ -11,6 +11,11 @@ both ends. The camera does not follow great arcs between waypoints in this mode.
 Per waypoint: ``speed`` caps the camera speed on the stretch that ends at it; ``duration`` and a
 ``hold`` before the last waypoint are refused (the path does not stop); a hold at the last
 waypoint is kept.
+
+Owns :func:`smooth_pieces` and the spline (:func:`natural_cubic`). Imports the planning modules
+below the planner (geometry, limits, kinematics, jacobian, arcpath, timing, piece, waypoint);
+must not import :mod:`.planner` (it imports this one) nor anything outside ``rotation/`` and
+``planning/``.
 """
 
 from __future__ import annotations
@@ -23,14 +28,22 @@ from numpy.typing import NDArray
 from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.planning.arcpath import MAX_JOINT_STEP, GridPath
 from gimbalctl.planning.geometry import GimbalGeometry
-from gimbalctl.planning.kinematics import ANGLE_TOL, _select, axes, fk_array
-from gimbalctl.planning.planner import Waypoint, _at_waypoint, _Piece
+from gimbalctl.planning.jacobian import axes
+from gimbalctl.planning.kinematics import fk_array, ik_nearest, no_solution_error
+from gimbalctl.planning.limits import (
+    at_waypoint,
+    first_outside,
+    range_text,
+    speed_cap,
+    speed_cap_bound,
+)
+from gimbalctl.planning.piece import Piece
 from gimbalctl.planning.timing import grid_times, time_optimal
+from gimbalctl.planning.waypoint import Waypoint
 from gimbalctl.rotation import kernels as qk
+from gimbalctl.rotation.arrays import FloatArray
 
 __all__ = ["natural_cubic", "smooth_pieces"]
-
-FloatArray = NDArray[np.float64]
 
 
 def natural_cubic(u: FloatArray, y: FloatArray) -> FloatArray:
@@ -79,7 +92,7 @@ def smooth_pieces(
     wps: list[Waypoint],
     cap: float | None,
     scale: float,
-) -> list[_Piece]:
+) -> list[Piece]:
     """The pieces (the spline, then an optional final hold) of a smooth plan."""
     for i, wp in enumerate(wps):
         if wp.duration is not None:
@@ -95,11 +108,9 @@ def smooth_pieces(
     quats = np.stack([fk_array(geom, start)] + [wp.orientation.as_xyzw() for wp in wps])
     knots_j = [np.asarray(start, dtype=np.float64)]
     for i in range(len(wps)):
-        sol, ok = _select(geom, quats[i + 1][None, :], knots_j[-1][None, :])
+        sol, ok = ik_nearest(geom, quats[i + 1][None, :], knots_j[-1][None, :])
         if not ok[0]:
-            from gimbalctl.planning.kinematics import _limit_error
-
-            raise _at_waypoint(_limit_error(geom, quats[i + 1], knots_j[-1]), i)
+            raise at_waypoint(no_solution_error(geom, quats[i + 1], knots_j[-1]), i)
         knots_j.append(sol[0])
     y = np.stack(knots_j)
     gaps = qk.angle_between(quats[:-1], quats[1:])
@@ -126,27 +137,24 @@ def smooth_pieces(
     joints, dq, ddq = _spline_eval(u, y, m, ks, ts)
     s = u[ks] + ts
 
-    below = joints < geom.lower - ANGLE_TOL
-    above = joints > geom.upper + ANGLE_TOL
-    if below.any() or above.any():
-        row, j = np.argwhere(below | above)[0]
+    outside = first_outside(geom, joints)
+    if outside is not None:
+        row, j = outside
         spec = geom.joints[j]
         raise LimitError(
             f"the smooth path overshoots the joint range on its way to this waypoint: "
             f"{spec.name} reaches {math.degrees(joints[row, j]):.3f} deg, outside "
-            f"[{math.degrees(spec.min_angle):.3f}, {math.degrees(spec.max_angle):.3f}] deg; "
-            "plan without smooth or add a waypoint",
+            f"{range_text(spec)}; plan without smooth or add a waypoint",
             joint=spec.name,
             waypoint=int(ks[row]),
         )
     rate = np.linalg.norm(np.einsum("mij,mj->mi", axes(geom, joints), dq), axis=1)
-    caps = np.array([_min_cap(cap, wp.speed) for wp in wps])
+    caps = [speed_cap(cap, wp.speed) for wp in wps]
     path = GridPath(s, fk_array(geom, joints), joints, dq, ddq, rate, None)
     max_x = None
-    if np.isfinite(caps).any():
-        moving = rate > 0
-        max_x = np.full(s.shape, np.inf)
-        max_x[moving] = (caps[ks][moving] * scale / rate[moving]) ** 2
+    if any(c is not None for c in caps):
+        per_waypoint = np.array([math.inf if c is None else c for c in caps])
+        max_x = speed_cap_bound(rate, per_waypoint[ks] * scale)
     x = time_optimal(s, dq, ddq, geom.max_speeds * scale, geom.max_accels * scale, max_x)
     t_grid = grid_times(s, x)
 
@@ -154,7 +162,7 @@ def smooth_pieces(
         return _spline_eval(u, y, m, ks[i], ts[i] + delta)[0]
 
     pieces = [
-        _Piece(
+        Piece(
             len(wps) - 1,
             float(t_grid[-1]),
             path,
@@ -165,10 +173,5 @@ def smooth_pieces(
         )
     ]
     if wps[-1].hold > 0:
-        pieces.append(_Piece(len(wps) - 1, wps[-1].hold, hold_joints=y[-1]))
+        pieces.append(Piece(len(wps) - 1, wps[-1].hold, hold_joints=y[-1]))
     return pieces
-
-
-def _min_cap(cap: float | None, speed: float | None) -> float:
-    caps = [c for c in (cap, speed) if c is not None]
-    return min(caps) if caps else math.inf

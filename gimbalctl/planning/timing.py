@@ -21,6 +21,11 @@ Near gimbal lock |q'| grows as 1/cos(pitch) and the path slows down by itself.
 :func:`min_jerk_shortest` the shortest such duration that keeps every limit.
 
 Units: s dimensionless (any range), time in s, joints in rad.
+
+Owns the time scalings (:func:`time_optimal`, :func:`grid_times`, :func:`sample_profile`, the
+minimum-jerk ones). Pure numpy on arrays: imports only the error tree and the array aliases;
+must not import the other planning modules nor anything outside ``rotation/`` and
+``planning/``.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gimbalctl.errors import PlanError
+from gimbalctl.rotation.arrays import FloatArray
 
 __all__ = [
     "Binding",
@@ -41,8 +47,6 @@ __all__ = [
     "sample_profile",
     "time_optimal",
 ]
-
-FloatArray = NDArray[np.float64]
 
 _TINY_DERIVATIVE = 1e-12  # |dq/ds| below this (rad per unit s) counts as zero
 

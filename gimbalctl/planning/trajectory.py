@@ -6,6 +6,10 @@
 every sample inside the joint ranges, every finite-difference speed and acceleration inside the
 limits, the quaternions equal to the forward kinematics of the joints, and the camera speed under
 the cap the trajectory was planned with.
+
+Owns :class:`Trajectory` and :class:`Sample`. Imports the rotation kernels, :mod:`.geometry`,
+:mod:`.limits` and :mod:`.kinematics` (FK); must not import the path, timing or planner modules
+nor anything outside ``rotation/`` and ``planning/`` (the controller imports this one).
 """
 
 from __future__ import annotations
@@ -15,17 +19,15 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
 from gimbalctl.errors import InputError, LimitError, PlanError
 from gimbalctl.planning.geometry import GimbalGeometry
-from gimbalctl.planning.kinematics import ANGLE_TOL, fk_array
+from gimbalctl.planning.kinematics import fk_array
+from gimbalctl.planning.limits import first_outside, range_text
 from gimbalctl.rotation import kernels as qk
+from gimbalctl.rotation.arrays import FloatArray, IntArray
 
 __all__ = ["Sample", "Trajectory"]
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: Relative slack of :meth:`Trajectory.check` on the speed and acceleration limits (rounding).
 CHECK_RTOL = 1e-9
@@ -145,15 +147,13 @@ class Trajectory:
                     waypoint=int(self.waypoint[row]),
                 )
 
-        below = self.joints < (g.lower - ANGLE_TOL)[None, :]
-        above = self.joints > (g.upper + ANGLE_TOL)[None, :]
-        if below.any() or above.any():
-            row, j = np.argwhere(below | above)[0]
+        outside = first_outside(g, self.joints)
+        if outside is not None:
+            row, j = outside
             spec = g.joints[j]
             raise LimitError(
                 f"sample {row} (t = {self.t[row]:.4f} s): angle "
-                f"{math.degrees(self.joints[row, j]):.4f} deg outside "
-                f"[{math.degrees(spec.min_angle):.4f}, {math.degrees(spec.max_angle):.4f}] deg",
+                f"{math.degrees(self.joints[row, j]):.4f} deg outside {range_text(spec, 4)}",
                 joint=spec.name,
                 waypoint=int(self.waypoint[row]),
             )

@@ -35,6 +35,10 @@ Kernels (plain numpy, any leading shape)
 ``euler_to_quat(seq, angles, degrees=False) -> (..., 4)`` from angles (..., 3)
 ``quat_to_euler(q, seq, degrees=False, lock_tol=None) -> (..., 3)`` or
 ``(angles, degenerate)`` when ``lock_tol`` is a number.
+
+Owns the Euler kernels, :data:`SEQUENCES` (the one list of accepted sequence strings) and
+:data:`DEGENERATE_EULER_TOL`. Imports only numpy, the error tree and :mod:`.arrays`; must not
+import the other rotation modules (they import this one), ``planning/`` or anything above.
 """
 
 from __future__ import annotations
@@ -44,17 +48,32 @@ from functools import lru_cache
 from typing import overload
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from gimbalctl.errors import InputError
+from gimbalctl.rotation.arrays import BoolArray, FloatArray
 
-__all__ = ["LOCK_TOL", "EulerSeq", "euler_to_quat", "parse_seq", "quat_to_euler"]
+__all__ = [
+    "DEGENERATE_EULER_TOL",
+    "SEQUENCES",
+    "EulerSeq",
+    "euler_to_quat",
+    "parse_seq",
+    "quat_to_euler",
+]
 
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
+#: Default window (rad) of the middle angle around gimbal lock inside which an Euler
+#: decomposition is reported ``degenerate`` (and :meth:`Quaternion.as_euler` may warn): it bounds
+#: where the first/third split is ill-conditioned (SciPy's window). Not the kinematics' window,
+#: :data:`gimbalctl.planning.kinematics.IK_LOCK_TOL`.
+DEGENERATE_EULER_TOL = 1e-7
 
-#: Default window (rad) around gimbal lock in which ``degenerate`` is reported (SciPy's eps).
-LOCK_TOL = 1e-7
+#: SciPy's 24 Euler sequence strings: the 12 upper case (intrinsic) ones, ``"XYX"`` ... ``"ZYZ"``,
+#: then the same 12 in lower case (extrinsic). The one list of the accepted sequences (gimbal
+#: geometry, config files).
+SEQUENCES: tuple[str, ...] = tuple(
+    a + b + c for a in "XYZ" for b in "XYZ" for c in "XYZ" if a != b and b != c
+) + tuple(a + b + c for a in "xyz" for b in "xyz" for c in "xyz" if a != b and b != c)
 
 #: Samples per block: the kernels work through long arrays in blocks of this many so that
 #: their temporaries stay in cache (about 2x faster than whole-array numpy at N = 10⁶).

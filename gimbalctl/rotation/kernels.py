@@ -39,6 +39,10 @@ The one check a kernel makes: ``slerp_chain`` raises InputError for t outside th
 never clamps). Speed: long arrays are processed in blocks of ``CHUNK`` rows so temporaries stay
 in cache, and sin/cos pairs come from one SIMD ``tan`` of the half angle (exact to ~2 ulp);
 figures against SciPy and numpy-quaternion: ``python tests/bench/rotation.py``.
+
+Owns the array kernels. Imports only numpy, the error tree, :mod:`.arrays` and :mod:`.euler`;
+must not import :mod:`.quaternion`, :mod:`.slerp` (they import this one), ``planning/`` or
+anything above the rotation maths (no buses, files or CLI).
 """
 
 from __future__ import annotations
@@ -46,9 +50,10 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from gimbalctl.errors import InputError
+from gimbalctl.rotation.arrays import FloatArray
 from gimbalctl.rotation.euler import CHUNK, euler_to_quat, quat_to_euler
 
 __all__ = [
@@ -73,8 +78,6 @@ __all__ = [
     "to_rotvec",
     "unflip",
 ]
-
-FloatArray = NDArray[np.float64]
 
 #: Arc half-angle (rad, on the unit 3-sphere) below which slerp uses normalised lerp; the two
 #: differ there by < 1e-19 rad.

@@ -27,6 +27,9 @@ matrices              ``from_matrix`` accepts max|MᵀM − I| <= 1e-6 (``atol``
 Bad input (NaN, inf, zero norm, wrong shape, a non-rotation matrix, an unknown Euler sequence)
 raises :class:`gimbalctl.errors.InputError` (a ``ValueError``) naming the value and what was
 expected. Array-level kernels for hot paths are in :mod:`gimbalctl.rotation.kernels`.
+
+Owns :class:`Quaternion`. Imports the rotation kernels, :mod:`.euler` and :mod:`.validate`;
+must not import :mod:`.slerp`, ``planning/`` or anything above the rotation maths.
 """
 
 from __future__ import annotations
@@ -40,7 +43,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from gimbalctl.errors import DegenerateEulerWarning, InputError, NonUnitQuaternionWarning
 from gimbalctl.rotation import kernels as qk
-from gimbalctl.rotation.euler import LOCK_TOL, parse_seq
+from gimbalctl.rotation.arrays import FloatArray
+from gimbalctl.rotation.euler import DEGENERATE_EULER_TOL, parse_seq
 from gimbalctl.rotation.validate import (
     fmt,
     matrix_array,
@@ -51,8 +55,6 @@ from gimbalctl.rotation.validate import (
 )
 
 __all__ = ["NON_UNIT_WARN_TOL", "Quaternion"]
-
-FloatArray = NDArray[np.float64]
 
 #: | |q| − 1 | above which :meth:`Quaternion.from_user` warns.
 NON_UNIT_WARN_TOL = 1e-3
@@ -290,7 +292,7 @@ class Quaternion:
         degrees: bool = False,
         *,
         return_degenerate: bool = False,
-        lock_tol: float = LOCK_TOL,
+        lock_tol: float = DEGENERATE_EULER_TOL,
         warn: bool = False,
     ) -> FloatArray | tuple[FloatArray, bool | NDArray[np.bool_]]:
         """Euler angles (3,) or (N, 3) in sequence ``seq`` (rad, or deg if ``degrees``).

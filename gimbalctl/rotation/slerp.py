@@ -9,6 +9,10 @@ angular speed is constant in t: the rotation angle from q0 grows as 2φ·t.
 Inputs are validated here (InputError naming the bad value); the array kernels behind these
 functions, for hot paths, are :func:`gimbalctl.rotation.kernels.slerp` and
 :func:`gimbalctl.rotation.kernels.slerp_chain`.
+
+Owns :func:`slerp` and :func:`slerp_chain` on Quaternion values. Imports the rotation kernels,
+:mod:`.quaternion` and :mod:`.validate`; must not import ``planning/`` or anything above the
+rotation maths.
 """
 
 from __future__ import annotations

@@ -4,6 +4,9 @@ Every function names the argument (``name``) and shows the offending value in it
 bad waypoint can be found from the traceback alone. Kernels in :mod:`.kernels` trust
 their input; the :class:`~.quaternion.Quaternion` layer and the public functions call
 these checks once, at the boundary.
+
+Owns the input checks. Imports only numpy, the error tree and :mod:`.arrays`; must not import
+the other rotation modules (they import this one), ``planning/`` or anything above.
 """
 
 from __future__ import annotations
@@ -11,9 +14,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from gimbalctl.errors import InputError
+from gimbalctl.rotation.arrays import FloatArray
 
 __all__ = [
     "as_float_array",
@@ -23,8 +26,6 @@ __all__ = [
     "quat_array",
     "stack_array",
 ]
-
-FloatArray = NDArray[np.float64]
 
 
 def fmt(value: Any) -> str:

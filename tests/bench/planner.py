@@ -25,7 +25,6 @@ import math
 import statistics
 import sys
 import time
-import tomllib
 import warnings
 from pathlib import Path
 
@@ -35,8 +34,10 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import gimbalctl as g  # noqa: E402
+from gimbalctl.gimbal import geometry_from_config  # noqa: E402
 from gimbalctl.planning.arcpath import GridPath, slerp_paths  # noqa: E402
-from gimbalctl.planning.kinematics import _select, path_derivatives  # noqa: E402
+from gimbalctl.planning.jacobian import path_derivatives  # noqa: E402
+from gimbalctl.planning.kinematics import ik_nearest  # noqa: E402
 from gimbalctl.planning.timing import grid_times, time_optimal  # noqa: E402
 from gimbalctl.rotation import kernels as qk  # noqa: E402
 
@@ -62,9 +63,7 @@ TOUR = [
 
 
 def default_geometry() -> g.GimbalGeometry:
-    with (ROOT / "config" / "gimbal.toml").open("rb") as f:
-        cfg = tomllib.load(f)
-    return g.GimbalGeometry.from_config(cfg["gimbal"], cfg["joint"], source="config/gimbal.toml")
+    return geometry_from_config(g.load_config(ROOT / "config" / "gimbal.toml", env={}))
 
 
 def lock_geometry() -> g.GimbalGeometry:
@@ -96,7 +95,7 @@ class ExactPath:
             return [p.joints[i] + frac * (p.joints[i + 1] - p.joints[i]), p.dq[i], p.ddq[i]][order]
         quats = qk.multiply(qk.from_rotvec(delta[:, None] * p.omega), p.quats[i])
         guess = p.joints[i] + frac * (p.joints[i + 1] - p.joints[i])
-        joints, _ = _select(self.geom, quats, guess)
+        joints, _ = ik_nearest(self.geom, quats, guess)
         if order == 0:
             return joints
         dq, ddq, regular = path_derivatives(self.geom, joints, p.omega)

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gimbalctl import GimbalGeometry, Quaternion
+from gimbalctl import GimbalGeometry, Quaternion, load_config
+from gimbalctl.gimbal import geometry_from_config
 
 CONFIG = Path(__file__).resolve().parents[3] / "config" / "gimbal.toml"
 SEQUENCES = [a + b + c for a in "xyz" for b in "xyz" for c in "xyz" if a != b and b != c]
@@ -25,9 +26,7 @@ def config_tables() -> dict:
 @pytest.fixture(scope="session")
 def geom(config_tables: dict) -> GimbalGeometry:
     """The default gimbal of config/gimbal.toml (ZYX, 180 deg/s, 720 deg/s², pitch ±100)."""
-    return GimbalGeometry.from_config(
-        config_tables["gimbal"], config_tables["joint"], source=str(CONFIG)
-    )
+    return geometry_from_config(load_config(CONFIG, env={}))
 
 
 def ypr(yaw: float, pitch: float, roll: float) -> Quaternion:

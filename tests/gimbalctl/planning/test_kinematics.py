@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from gimbalctl import GimbalGeometry, InputError, LimitError, Quaternion, fk, ik, slerp
-from gimbalctl.planning.kinematics import LOCK_TOL, axes, ik_path, path_derivatives
+from gimbalctl.planning.jacobian import axes, path_derivatives
+from gimbalctl.planning.kinematics import IK_LOCK_TOL, ik_path
 
 from .conftest import DEG, SEQUENCES, angle_between, free_geometry, ypr
 
@@ -153,7 +154,7 @@ def test_continuity_along_a_slerp_through_pitch_90_exactly(geom: GimbalGeometry)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # SciPy warns at the lock, which is the point here
         mid = Rotation.from_quat(path[100]).as_euler("ZYX", degrees=False)
-    assert abs(abs(mid[1]) - math.pi / 2) < 100 * LOCK_TOL
+    assert abs(abs(mid[1]) - math.pi / 2) < 100 * IK_LOCK_TOL
     joints = []
     prev = np.radians([30.0, 80.0, 10.0])
     for q in path:
