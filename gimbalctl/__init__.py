@@ -6,6 +6,9 @@ product is Hamilton's, ``p * q`` applies q first; Euler sequences are SciPy's st
 
 Only the error tree is imported eagerly; every other public name is imported on first use
 (PEP 562), so ``gimbalctl --help`` does not pay for numpy, the planner or dynamixel-sdk.
+
+Owns the public names (``gimbalctl.X``) and the map from each to the module that defines it.
+Must not import the CLI (the CLI imports this package), nor anything eagerly but the errors.
 """
 
 from __future__ import annotations

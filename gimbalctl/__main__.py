@@ -1,4 +1,4 @@
-"""``python -m gimbalctl``: the command line (see :mod:`gimbalctl.cli`)."""
+"""``python -m gimbalctl``: the command line (see :mod:`gimbalctl.cli`); imports only that."""
 
 from gimbalctl.cli import main
 

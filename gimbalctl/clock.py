@@ -3,6 +3,9 @@
 A clock is any object with ``now() -> float`` (seconds, monotonic) and ``sleep(seconds)``.
 Tests inject the simulator's virtual clock, whose ``sleep`` advances virtual time, so a
 10-second move runs in a fraction of a second and no test waits on the wall clock.
+
+Owns :class:`Clock` (the protocol) and :class:`MonotonicClock`; imports only the standard
+library (the driver, the controller and the CLI all use it, so it must import none of them).
 """
 
 from __future__ import annotations

@@ -11,6 +11,11 @@ Faults: any bus or servo error mid-move stops every servo where it is
 (:meth:`DynamixelBus.stop`), and is re-raised with the sample and time it happened at.
 Ctrl-C (KeyboardInterrupt) decelerates every joint at its acceleration limit to rest, holds,
 and re-raises; a second Ctrl-C during the deceleration stops at once.
+
+Owns :class:`Controller`, :class:`MoveReport` and :data:`StepCallback`. Imports the driver's bus,
+the planned :class:`~gimbalctl.planning.trajectory.Trajectory`, the servo map, the clock and the
+error tree; must not import the planner's insides, the file formats, ``Gimbal``, the CLI or
+the simulator.
 """
 
 from __future__ import annotations

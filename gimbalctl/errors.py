@@ -25,6 +25,9 @@ config, the waypoint and joint that breaks a limit, the servo ID that did not an
 Warnings (not errors): :class:`NonUnitQuaternionWarning`, :class:`DegenerateEulerWarning`.
 :class:`Terminated` is a ``KeyboardInterrupt`` the CLI raises on SIGTERM, so that a
 terminated move brakes and stops exactly as on Ctrl-C.
+
+Every module may import this one; it imports no other module of gimbalctl (nor anything
+heavy), so ``import gimbalctl`` and ``gimbalctl --help`` stay cheap.
 """
 
 from __future__ import annotations

@@ -5,6 +5,10 @@ ticks per turn). The tick range of each servo is its joint's angle range mapped 
 formula (it is also written to the servo's position limits at connect, as a hardware
 backstop). A tick outside the range is a :class:`~gimbalctl.errors.LimitError` naming the
 joint and the sample; nothing is clamped.
+
+Owns :class:`ServoMap`. Imports the servo models (ticks per turn, tick range), the config's
+:class:`~gimbalctl.formats.config.JointConfig` and the error tree; must not import the bus,
+planning, the controller, ``Gimbal``, the CLI or the simulator.
 """
 
 from __future__ import annotations

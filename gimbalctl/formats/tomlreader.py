@@ -6,6 +6,9 @@ consumes it; :meth:`TableReader.finish` then refuses any key that was not consum
 (``max_sped_deg_s``) is an error, not a silently ignored setting. Nothing is ever clamped.
 
 Only data is read: TOML cannot execute code, and no getter opens another file.
+
+Owns :func:`read_toml` and :class:`TableReader`; imports only the standard library and the
+error tree (every other format builds on it, so it must not import them).
 """
 
 from __future__ import annotations

@@ -17,6 +17,11 @@ each with one orientation key and optionally ``hold_s`` (s), and ``duration_s`` 
 ``speed_deg_s`` (camera speed, deg/s). Quaternions far from unit norm (> 1e-3) warn
 :class:`~gimbalctl.errors.NonUnitQuaternionWarning` (usually a typo or the wrong order), then
 are normalised. Every error names the file and key, e.g. ``tour.toml: waypoint[2].quat``.
+
+Owns the orientation keys (:data:`ORIENTATION_KEYS`, :func:`orientation_from_spec`, also used
+by the CLI's flags) and waypoint files (:func:`load_waypoints`). Imports the TOML reader, the
+error tree, the rotation maths and planning's input types (``Waypoint``, look-at); must not
+import the driver, the controller, ``Gimbal``, the CLI or the simulator.
 """
 
 from __future__ import annotations
