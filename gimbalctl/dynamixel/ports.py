@@ -1,4 +1,4 @@
-"""Open a Dynamixel port by name: a serial device, a pyserial URL, or the in-process simulator.
+"""Open a Dynamixel port by name: a serial device or a pyserial URL.
 
 =============================  ===============================================================
 name                           port
@@ -7,15 +7,15 @@ name                           port
                                ``serial.Serial``, opened with an exclusive lock
 ``socket://127.0.0.1:P``       :class:`UrlPortHandler`: the same through ``serial_for_url``
 (any ``scheme://``)            (the stock ``PortHandler`` treats URLs as file names, §1.2)
-``sim``                        ``simulator.InProcessPort`` on ``simulator.SimulatedBus``,
-                               built from the parsed config file; imported only here, lazily
 =============================  ===============================================================
 
 Both handler classes are the SDK's ``PortHandler`` with three changes: the packet timer runs on
 ``time.monotonic`` instead of the wall clock (reference/dynamixel.md §1.6 B9), the device is
 locked so a second process gets :class:`~gimbalctl.errors.PortInUseError`, and
 :meth:`SerialPortHandler.wait_readable` lets the driver sleep in ``select`` instead of spinning
-while it waits for a reply.
+while it waits for a reply. A simulated port is not opened by name here: it is built by
+:class:`gimbalctl.Gimbal` and handed to the driver as a port object. Must not import the
+simulator, the link or the bus.
 
 :func:`open_port` also sets ``dynamixel_sdk.port_handler.LATENCY_TIMER`` (a module global that the
 SDK reads at every timeout, §1.2) to the adapter's real latency timer: 16 ms is the FTDI default,
@@ -28,14 +28,12 @@ import errno
 import select
 import socket
 import time
-from collections.abc import Mapping
-from typing import Any
 
 import serial
 from dynamixel_sdk import port_handler as _sdk_port_handler
 from dynamixel_sdk.port_handler import PortHandler
 
-from gimbalctl.errors import BusError, ConfigError, InputError, PortInUseError
+from gimbalctl.errors import BusError, InputError, PortInUseError
 
 __all__ = ["SerialPortHandler", "UrlPortHandler", "open_port", "set_latency_timer"]
 
@@ -159,26 +157,17 @@ def _open_error(name: str, exc: Exception) -> BusError:
     return BusError(f"port {name!r}: cannot open: {text}")
 
 
-def open_port(
-    name: str,
-    baudrate: int,
-    *,
-    latency_ms: float = 16.0,
-    sim_config: Mapping[str, Any] | None = None,
-) -> Any:
+def open_port(name: str, baudrate: int, *, latency_ms: float = 16.0) -> SerialPortHandler:
     """Open the port called ``name`` at ``baudrate`` and return it, ready for the SDK.
 
     Parameters
     ----------
     name : str
-        A device path, a pyserial URL (``socket://HOST:PORT``), or ``"sim"``.
+        A device path or a pyserial URL (``socket://HOST:PORT``).
     baudrate : int
         Bits per second; one the SDK accepts (e.g. 57600, 1000000, 4000000).
     latency_ms : float
         The adapter's latency timer, ms; sets ``dynamixel_sdk.port_handler.LATENCY_TIMER``.
-    sim_config : mapping, optional
-        For ``"sim"`` only: the parsed TOML config file (whole document), handed to
-        ``simulator.SimulatedBus.from_mapping``.
 
     Raises
     ------
@@ -187,31 +176,12 @@ def open_port(
     BusError
         The device does not exist, may not be opened, or refuses the baud rate.
     InputError
-        A bad name, or ``"sim"`` without ``sim_config``.
-    ConfigError
-        ``sim_config`` is not a valid simulator description (names the key).
+        A bad name.
     """
     if not isinstance(name, str) or not name.strip() or "\x00" in name:
         raise InputError(f"port name must be a non-empty string without NUL, got {name!r}")
     set_latency_timer(latency_ms)
-    if name == "sim":
-        if sim_config is None:
-            raise InputError("port 'sim' needs the simulator configuration (sim_config)")
-        import simulator  # lazily: only a "sim" port needs the simulator
-
-        try:
-            sim_bus = simulator.SimulatedBus.from_mapping(sim_config)
-        except simulator.SimulatorConfigError as exc:
-            raise ConfigError(
-                str(exc).removeprefix(f"{exc.path}: ").removeprefix(f"{exc.key}: "),
-                path=exc.path,
-                key=exc.key,
-            ) from None
-        port = simulator.InProcessPort(sim_bus)
-    elif "://" in name:
-        port = UrlPortHandler(name)
-    else:
-        port = SerialPortHandler(name)
+    port = UrlPortHandler(name) if "://" in name else SerialPortHandler(name)
     try:
         ok = port.setBaudRate(baudrate)
     except (serial.SerialException, OSError) as exc:

@@ -482,7 +482,7 @@ def test_connect_gives_up_on_an_absent_first_servo_after_its_timeout(sim, make_b
 def test_every_sdk_result_code_becomes_our_error_naming_the_servo(make_bus, code, cls):
     dxl = make_bus()
     with pytest.raises(cls, match="servo ID 3") as info:
-        dxl._raise_for(code, 0, 3, "read thing")
+        dxl.link.raise_for(code, 0, 3, "read thing")
     assert type(info.value) is cls
 
 
@@ -500,17 +500,17 @@ def test_every_sdk_result_code_becomes_our_error_naming_the_servo(make_bus, code
 )
 def test_every_status_error_number_is_named(make_bus, number, name):
     with pytest.raises(ServoStatusError, match=f"servo ID 2: write x: {name}"):
-        make_bus()._raise_for(0, number, 2, "write x")
+        make_bus().link.raise_for(0, number, 2, "write x")
 
 
 def test_protocol1_error_bits_split_into_alarms_and_status_errors():
     sim1 = simulator.SimulatedBus({1: "AX-12A"}, protocol=1.0)
     dxl = DynamixelBus(simulator.InProcessPort(sim1), [(1, "AX-12A")], protocol=1.0)
     with pytest.raises(ServoAlarmError, match="overheating error"):
-        dxl._raise_for(0, 0x04, 1, "read")
+        dxl.link.raise_for(0, 0x04, 1, "read")
     with pytest.raises(ServoStatusError, match="angle limit error"):
-        dxl._raise_for(0, 0x02, 1, "write")
-    dxl._raise_for(0, 0x04, 1, "read", alert_ok=True)  # alarms may be reported, not raised
+        dxl.link.raise_for(0, 0x02, 1, "write")
+    dxl.link.raise_for(0, 0x04, 1, "read", alert_ok=True)  # alarms may be reported, not raised
 
 
 def test_a_goal_outside_the_servo_limits_is_a_data_limit_error(make_bus):

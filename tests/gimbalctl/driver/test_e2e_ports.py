@@ -10,9 +10,10 @@ import sys
 import numpy as np
 import pytest
 
+import simulator
 from gimbalctl.dynamixel.bus import DynamixelBus
 from gimbalctl.dynamixel.ports import SerialPortHandler, open_port
-from gimbalctl.errors import BusError, ConfigError, InputError, PortInUseError
+from gimbalctl.errors import BusError, PortInUseError
 
 from .conftest import ROOT, SIM_TOML
 
@@ -91,14 +92,13 @@ def test_second_open_of_a_pty_is_port_in_use():
 def test_bad_port_names_raise_our_errors():
     with pytest.raises(BusError, match="no such device"):
         open_port("/dev/does-not-exist-gimbalctl", 1_000_000)
-    with pytest.raises(InputError, match="sim_config"):
-        open_port("sim", 1_000_000)
+
+
+def test_a_simulated_port_at_a_baud_rate_the_sdk_refuses_is_a_bus_error():
     one = {"bus": {"baudrate": 1_000_000, "protocol": 2.0}, "joint": [{"id": 1, "model": XM}]}
+    port = simulator.InProcessPort(simulator.SimulatedBus.from_mapping(one))
     with pytest.raises(BusError, match="baud rate 4500000"):
-        open_port("sim", 4_500_000, sim_config=one)
-    with pytest.raises(ConfigError, match=r"bus\.baudrate") as info:
-        open_port("sim", 1_000_000, sim_config={"bus": {}, "joint": []})
-    assert info.value.key == "bus.baudrate"
+        DynamixelBus(port, [(1, XM)], baudrate=4_500_000).open()
 
 
 def test_sim_port_from_the_config_mapping():
@@ -106,7 +106,8 @@ def test_sim_port_from_the_config_mapping():
 
     with open(SIM_TOML, "rb") as fh:
         config = tomllib.load(fh)
-    dxl = DynamixelBus("sim", [(1, XM), (2, XM), (3, XM)], latency_ms=1, sim_config=config)
+    port = simulator.InProcessPort(simulator.SimulatedBus.from_mapping(config))
+    dxl = DynamixelBus(port, [(1, XM), (2, XM), (3, XM)], latency_ms=1)
     with dxl:
         assert dxl.read_positions().tolist() == [2048, 2048, 2048]
         assert dxl.clock is dxl.port.clock  # the simulator's virtual clock

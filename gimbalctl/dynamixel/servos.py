@@ -1,0 +1,115 @@
+"""The servos the driver expects (:class:`ServoSpec`) and the ones it finds (:class:`ServoInfo`).
+
+Owns the per-servo value types of the driver and the coercion of config values into them. Pure
+data: no bus traffic. Must not import the port, link or bus modules (they import this one), nor
+anything outside :mod:`gimbalctl.dynamixel` but :mod:`gimbalctl.errors`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from gimbalctl.dynamixel.models import ServoModel, get_model
+from gimbalctl.errors import InputError
+
+__all__ = ["ServoInfo", "ServoSpec", "as_spec", "whole_number"]
+
+
+@dataclass(frozen=True)
+class ServoSpec:
+    """One servo the driver expects on the bus.
+
+    Parameters
+    ----------
+    servo_id : int
+        Dynamixel ID (0..252 for Protocol 2.0, 0..253 for 1.0).
+    model : str or ServoModel
+        Expected model, e.g. ``"XM430-W350"``; checked against the Ping reply at connect.
+    min_tick, max_tick : int, optional
+        Allowed goal range, ticks, inclusive; written to the servo's position limits at connect
+        as a hardware backstop, and checked by :meth:`DynamixelBus.write_goals`. Default: the
+        model's whole range (the servo's limits are then left as they are).
+    profile_velocity_rad_s : float
+        Profile Velocity (X) / Moving Speed (AX), rad/s; 0 = no profile, the servo follows each
+        goal directly (right for goals streamed from a timed trajectory).
+    profile_accel_rad_s2 : float
+        Profile Acceleration, rad/s² (X only); 0 = none.
+    """
+
+    servo_id: int
+    model: ServoModel | str
+    min_tick: int | None = None
+    max_tick: int | None = None
+    profile_velocity_rad_s: float = 0.0
+    profile_accel_rad_s2: float = 0.0
+
+    def __post_init__(self) -> None:
+        model = get_model(self.model)
+        object.__setattr__(self, "model", model)
+        if not isinstance(self.servo_id, int) or not 0 <= self.servo_id <= 0xFD:
+            raise InputError(f"servo ID must be an integer 0..253, got {self.servo_id!r}")
+        lo = model.tick_min if self.min_tick is None else self.min_tick
+        hi = model.tick_max if self.max_tick is None else self.max_tick
+        if not (isinstance(lo, int) and isinstance(hi, int)):
+            raise InputError(
+                f"servo ID {self.servo_id}: tick limits must be integers, "
+                f"got {self.min_tick!r}, {self.max_tick!r}"
+            )
+        if not model.tick_min <= lo < hi <= model.tick_max:
+            raise InputError(
+                f"servo ID {self.servo_id}: tick limits [{lo}, {hi}] must satisfy "
+                f"{model.tick_min} <= min < max <= {model.tick_max} ({model.name})"
+            )
+
+    @property
+    def servo_model(self) -> ServoModel:
+        """The model as a :class:`ServoModel`."""
+        assert isinstance(self.model, ServoModel)
+        return self.model
+
+    @property
+    def tick_range(self) -> tuple[int, int]:
+        """``(min_tick, max_tick)`` with the model's defaults filled in."""
+        m = self.servo_model
+        return (
+            m.tick_min if self.min_tick is None else self.min_tick,
+            m.tick_max if self.max_tick is None else self.max_tick,
+        )
+
+
+@dataclass(frozen=True)
+class ServoInfo:
+    """A servo found on the bus: ID, Model Number (and model, if supported), firmware version."""
+
+    servo_id: int
+    model_number: int
+    model: ServoModel | None
+    firmware: int
+
+    @property
+    def model_name(self) -> str:
+        """The model's name, or ``"unknown (N)"``."""
+        return self.model.name if self.model else f"unknown ({self.model_number})"
+
+
+def whole_number(value: Any, name: str) -> Any:
+    """``value`` as an int if it is a whole number (e.g. 100.0 from a config), else InputError.
+
+    None passes through; ``name`` is the option named in the error.
+    """
+    if value is None or (isinstance(value, int) and not isinstance(value, bool)):
+        return value
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    raise InputError(f"{name} must be a whole number, got {value!r}")
+
+
+def as_spec(item: ServoSpec | Sequence[Any] | Mapping[str, Any]) -> ServoSpec:
+    """A :class:`ServoSpec` from itself, a tuple of its fields in order, or a mapping of them."""
+    if isinstance(item, ServoSpec):
+        return item
+    if isinstance(item, Mapping):
+        return ServoSpec(**item)
+    return ServoSpec(*item)
