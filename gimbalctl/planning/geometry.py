@@ -38,7 +38,6 @@ from gimbalctl.rotation.euler import SEQUENCES
 __all__ = ["GimbalGeometry", "Joint"]
 
 
-
 def _finite(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
