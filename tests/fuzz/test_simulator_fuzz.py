@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import os
 import random
-import select
 import socket
 import subprocess
 import sys
@@ -21,7 +20,6 @@ from pathlib import Path
 
 import dynamixel_sdk as sdk
 import pytest
-import serial
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -221,20 +219,7 @@ def test_an_idle_line_forgets_garbage():
     assert (model, result, error) == (12, sdk.COMM_SUCCESS, 0)
 
 
-class _UrlPort(sdk.PortHandler):
-    """The stock PortHandler on a ``socket://`` URL (pyserial), for the TCP server test."""
-
-    def setupPort(self, cflag_baud):
-        if self.is_open:
-            self.closePort()
-        self.ser = serial.serial_for_url(self.port_name, baudrate=self.baudrate, timeout=0)
-        self.is_open = True
-        self.ser.reset_input_buffer()
-        self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
-        return True
-
-
-def test_the_tcp_server_survives_garbage_clients():
+def test_the_tcp_server_survives_garbage_clients(first_line, url_port_handler):
     """``python -m simulator --tcp 0``: clients that send 64 KiB of garbage, or half a packet,
     then hang up; the next client's stock SDK pings and reads every servo."""
     root = Path(__file__).resolve().parents[2]
@@ -243,9 +228,7 @@ def test_the_tcp_server_survives_garbage_clients():
          "--tcp", "0"], cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         assert proc.stdout is not None
-        ready, _, _ = select.select([proc.stdout], [], [], 20.0)
-        assert ready, "the server printed no address"
-        url = proc.stdout.readline().decode().strip()
+        url = first_line(proc.stdout, 20.0).strip()
         host, port = url.removeprefix("socket://").rsplit(":", 1)
         rng = random.Random(6)
         for payload in (rng.randbytes(65536), framing.instruction2(1, 0x03, b"\x40\x00\x01")[:9],
@@ -253,7 +236,7 @@ def test_the_tcp_server_survives_garbage_clients():
             with socket.create_connection((host, int(port)), timeout=5.0) as client:
                 client.sendall(payload)
         time.sleep(0.05)  # a separate process on the wall clock: let it read and hang up
-        port_handler = _UrlPort(url)
+        port_handler = url_port_handler(url)
         assert port_handler.openPort()
         ph = sdk.PacketHandler(2.0)
         try:

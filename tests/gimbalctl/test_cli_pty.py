@@ -6,8 +6,6 @@ hold. Every wait is on a condition with a bounded timeout; none is a fixed sleep
 
 import json
 import math
-import os
-import selectors
 import signal
 import subprocess
 import sys
@@ -31,23 +29,8 @@ pytestmark = [
 ]
 
 
-def first_line(stream, timeout: float) -> str:
-    """The first line a child prints on ``stream``, within ``timeout`` s."""
-    selector = selectors.DefaultSelector()
-    selector.register(stream, selectors.EVENT_READ)
-    deadline, data = time.monotonic() + timeout, b""
-    while b"\n" not in data:
-        left = deadline - time.monotonic()
-        assert left > 0, f"no line within {timeout} s (got {data!r})"
-        if selector.select(left):
-            chunk = os.read(stream.fileno(), 4096)
-            assert chunk, f"stream closed (got {data!r})"
-            data += chunk
-    return data.split(b"\n", 1)[0].decode()
-
-
 @pytest.fixture
-def pty_sim():
+def pty_sim(first_line):
     proc = subprocess.Popen(
         [sys.executable, "-m", "gimbalctl", "--config", SIM, "sim", "--pty"],
         cwd=ROOT,
@@ -114,7 +97,9 @@ def test_move_then_status_over_a_pty(pty_sim, host_config):
     ("signum", "code", "word"),
     [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")],
 )
-def test_a_signal_stops_the_servos_and_releases_the_port(pty_sim, host_config, signum, code, word):
+def test_a_signal_stops_the_servos_and_releases_the_port(
+    pty_sim, host_config, signum, code, word, first_line
+):
     run = subprocess.Popen(
         [
             sys.executable,

@@ -1,20 +1,17 @@
 """Shared fixtures for the simulator tests: buses on a virtual clock, the stock SDK on them,
-and simulator server processes (pty / TCP) for end-to-end tests."""
+and simulator server processes (pty / TCP) for end-to-end tests (reading their first line and
+opening their ``socket://`` URL with the root conftest's helpers)."""
 
 from __future__ import annotations
 
-import os
-import select
 import signal
 import subprocess
 import sys
-import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import dynamixel_sdk as sdk
 import pytest
-import serial
 
 import simulator
 
@@ -64,57 +61,30 @@ def ph() -> sdk.Protocol2PacketHandler:
     return sdk.PacketHandler(2.0)
 
 
-class UrlPortHandler(sdk.PortHandler):
-    """The stock PortHandler, opening ``socket://`` URLs through pyserial (test-side only)."""
-
-    def setupPort(self, cflag_baud):
-        if self.is_open:
-            self.closePort()
-        self.ser = serial.serial_for_url(self.port_name, baudrate=self.baudrate, timeout=0)
-        self.is_open = True
-        self.ser.reset_input_buffer()
-        self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
-        return True
-
-
-def _readline(proc: subprocess.Popen, timeout: float) -> str:
-    """The first stdout line of ``proc`` within ``timeout`` s (fails the test otherwise)."""
-    assert proc.stdout is not None
-    fd = proc.stdout.fileno()
-    deadline = time.monotonic() + timeout
-    buf = b""
-    while b"\n" not in buf:
-        left = deadline - time.monotonic()
-        if left <= 0:
-            proc.kill()
-            pytest.fail(f"simulator server printed no line within {timeout} s")
-        ready, _, _ = select.select([fd], [], [], left)
-        if ready:
-            chunk = os.read(fd, 4096)
-            if not chunk:
-                err = proc.stderr.read().decode() if proc.stderr else ""
-                pytest.fail(f"simulator server exited early: {err}")
-            buf += chunk
-    return buf.split(b"\n", 1)[0].decode()
-
-
 class ServerProcess:
-    """``python -m simulator`` in a separate process; ``address`` is its first stdout line."""
+    """``python -m simulator`` in a separate process; ``address`` is its first stdout line.
 
-    def __init__(self, config: Path, mode: str, *extra: str) -> None:
+    ``first_line`` and ``url_port`` are the root conftest's helpers (:func:`first_line`,
+    :class:`UrlPortHandler`).
+    """
+
+    def __init__(self, config: Path, mode: str, *extra: str, first_line: Callable[..., str],
+                 url_port: type[sdk.PortHandler]) -> None:
         args = [sys.executable, "-m", "simulator", "--config", str(config)]
         args += ["--pty"] if mode == "pty" else ["--tcp", "0"]
         args += list(extra)
         self.proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE)
-        self.address = _readline(self.proc, 20.0)
+        assert self.proc.stdout is not None
+        self.address = first_line(self.proc.stdout, 20.0, self.proc)
         self.mode = mode
+        self._url_port = url_port
 
     def port(self) -> sdk.PortHandler:
         """A stock PortHandler (pty) or the URL subclass (TCP) for this server, not opened."""
         if self.mode == "pty":
             return sdk.PortHandler(self.address)
-        return UrlPortHandler(self.address)
+        return self._url_port(self.address)
 
     def stop(self, sig: int = signal.SIGTERM) -> int:
         """Send ``sig`` and wait (bounded) for the exit status."""
@@ -128,11 +98,11 @@ class ServerProcess:
             raise
 
 
-def _factory() -> Iterator:
+def _factory(first_line: Callable[..., str], url_port: type[sdk.PortHandler]) -> Iterator:
     started: list[ServerProcess] = []
 
     def start(config: Path, mode: str, *extra: str) -> ServerProcess:
-        srv = ServerProcess(config, mode, *extra)
+        srv = ServerProcess(config, mode, *extra, first_line=first_line, url_port=url_port)
         started.append(srv)
         return srv
 
@@ -142,12 +112,12 @@ def _factory() -> Iterator:
 
 
 @pytest.fixture
-def server_factory() -> Iterator:
+def server_factory(first_line, url_port_handler) -> Iterator:
     """start(config, "pty" | "tcp", *args) -> ServerProcess; all are stopped after the test."""
-    yield from _factory()
+    yield from _factory(first_line, url_port_handler)
 
 
 @pytest.fixture(scope="module")
-def module_server_factory() -> Iterator:
+def module_server_factory(first_line, url_port_handler) -> Iterator:
     """Like ``server_factory``, the servers live for the whole test module."""
-    yield from _factory()
+    yield from _factory(first_line, url_port_handler)

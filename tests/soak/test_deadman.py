@@ -9,9 +9,7 @@ with a bounded timeout.
 """
 
 import json
-import os
 import re
-import selectors
 import signal
 import subprocess
 import sys
@@ -35,34 +33,15 @@ pytestmark = [
 ]
 
 
-class Lines:
-    """Lines of a child's pipe, read with a deadline."""
-
-    def __init__(self, stream):
-        self.stream, self.buffer = stream, b""
-        self.selector = selectors.DefaultSelector()
-        self.selector.register(stream, selectors.EVENT_READ)
-
-    def next(self, timeout):
-        deadline = time.monotonic() + timeout
-        while b"\n" not in self.buffer:
-            left = deadline - time.monotonic()
-            assert left > 0, f"no line within {timeout} s"
-            if self.selector.select(left):
-                chunk = os.read(self.stream.fileno(), 4096)
-                assert chunk, "the stream closed"
-                self.buffer += chunk
-        line, self.buffer = self.buffer.split(b"\n", 1)
-        return line.decode()
-
-    def events(self, kind, count, timeout):
-        """The first ``count`` events of ``kind``, by servo ID."""
-        found, deadline = {}, time.monotonic() + timeout
-        while len(found) < count:
-            match = EVENT.match(self.next(max(0.01, deadline - time.monotonic())))
-            if match and match[1] == kind:
-                found[int(match[2])] = (float(match[3]), float(match[4] or 0), int(match[5] or 0))
-        return found
+def wait_events(lines, kind, count, timeout):
+    """The first ``count`` events of ``kind`` among the next ``lines`` (a ``line_reader``), by
+    servo ID."""
+    found, deadline = {}, time.monotonic() + timeout
+    while len(found) < count:
+        match = EVENT.match(lines.next(max(0.01, deadline - time.monotonic())))
+        if match and match[1] == kind:
+            found[int(match[2])] = (float(match[3]), float(match[4] or 0), int(match[5] or 0))
+    return found
 
 
 @pytest.fixture
@@ -76,28 +55,30 @@ def gimbalctl(config, device, *argv):
     return [sys.executable, "-m", "gimbalctl", "--config", config, "--port", device, *argv]
 
 
-def test_kill_9_mid_move_the_watchdog_stops_the_servos_and_the_next_run_clears_it(host_config):
+def test_kill_9_mid_move_the_watchdog_stops_the_servos_and_the_next_run_clears_it(
+    host_config, line_reader
+):
     server = subprocess.Popen(
         [sys.executable, "-m", "simulator", "--config", str(SIM), "--pty", "--events"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
     )
     try:
-        events = Lines(server.stdout)
+        events = line_reader(server.stdout)
         device = events.next(20.0)
         mover = subprocess.Popen(
             gimbalctl(host_config, device, "run", str(ROOT / "config" / "tour.toml")),
             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         )
         try:
-            events.events("armed", 3, timeout=30.0)  # streaming has begun
-            events.events("moving", 1, timeout=10.0)  # the yaw servo is on its way
+            wait_events(events, "armed", 3, timeout=30.0)  # streaming has begun
+            wait_events(events, "moving", 1, timeout=10.0)  # the yaw servo is on its way
             mover.send_signal(signal.SIGKILL)
             killed_at = time.monotonic()
             assert mover.wait(10) == -signal.SIGKILL
         finally:
             if mover.poll() is None:
                 mover.kill()
-        trips = events.events("tripped", 3, timeout=5.0)
+        trips = wait_events(events, "tripped", 3, timeout=5.0)
         for servo_id, (tripped_at, last_heard, _) in trips.items():
             assert tripped_at - last_heard == pytest.approx(WATCHDOG_S, abs=0.005), servo_id
             assert tripped_at - killed_at <= WATCHDOG_S + 0.05, servo_id  # stopped in time
