@@ -41,8 +41,9 @@ if TYPE_CHECKING:
     from gimbalctl.planning.geometry import GimbalGeometry, Joint
     from gimbalctl.planning.kinematics import fk, ik
     from gimbalctl.planning.lookat import look_at
-    from gimbalctl.planning.planner import Waypoint, plan
+    from gimbalctl.planning.planner import plan
     from gimbalctl.planning.trajectory import Trajectory
+    from gimbalctl.planning.waypoint import Waypoint
     from gimbalctl.rotation.quaternion import Quaternion
     from gimbalctl.rotation.slerp import slerp, slerp_chain
 
@@ -60,7 +61,7 @@ _LAZY = {
     "fk": "gimbalctl.planning.kinematics",
     "ik": "gimbalctl.planning.kinematics",
     "look_at": "gimbalctl.planning.lookat",
-    "Waypoint": "gimbalctl.planning.planner",
+    "Waypoint": "gimbalctl.planning.waypoint",
     "plan": "gimbalctl.planning.planner",
     "Quaternion": "gimbalctl.rotation.quaternion",
     "slerp": "gimbalctl.rotation.slerp",

@@ -43,8 +43,9 @@ from gimbalctl.formats.config import GimbalConfig, default_config_path, load_con
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.kinematics import fk, ik
 from gimbalctl.planning.lookat import look_at as _look_at
-from gimbalctl.planning.planner import Waypoint, plan
+from gimbalctl.planning.planner import plan
 from gimbalctl.planning.trajectory import Trajectory
+from gimbalctl.planning.waypoint import Waypoint
 from gimbalctl.rotation.quaternion import Quaternion
 from gimbalctl.servo_map import ServoMap
 

@@ -6,6 +6,12 @@ variable ``GIMBALCTL_PORT`` < the ``port`` argument (the CLI's ``--port``).
 
 Every error is a :class:`~gimbalctl.errors.ConfigError` naming the file, the key and the bad
 value; unknown keys are refused. See ``config/gimbal.toml`` for every key, documented.
+
+Owns the config's types (:class:`GimbalConfig` and its parts), their validation and the
+packaged default (:func:`default_config_path`). Imports the TOML reader, the error tree, the
+servo models (to check a joint's range against its servo's ticks) and the rotation's Euler
+sequences; must not import the driver's bus, planning, the controller, ``Gimbal``, the CLI or
+the simulator (the ``[simulator]`` section is the simulator's to validate).
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from typing import Any
 from gimbalctl.dynamixel.models import get_model
 from gimbalctl.errors import InputError
 from gimbalctl.formats.tomlreader import TableReader, read_toml
+from gimbalctl.rotation.euler import SEQUENCES
 
 __all__ = [
     "PORT_ENV",
@@ -32,10 +39,6 @@ __all__ = [
 ]
 
 PORT_ENV = "GIMBALCTL_PORT"
-_EULER_SEQUENCES = tuple(
-    s for a in "XYZ" for b in "XYZ" for c in "XYZ" if a != b and b != c for s in (a + b + c,)
-)
-_SEQUENCES = _EULER_SEQUENCES + tuple(s.lower() for s in _EULER_SEQUENCES)
 _BAUDRATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
 
 
@@ -150,7 +153,7 @@ def parse_config(
     bus = _read_bus(top.table("bus", required=True), port, os.environ if env is None else env)
     control = _read_control(top.table("control"))
     gimbal = top.table("gimbal")
-    sequence = gimbal.string("sequence", "ZYX", choices=_SEQUENCES)
+    sequence = gimbal.string("sequence", "ZYX", choices=SEQUENCES)
     home = tuple(math.radians(a) for a in gimbal.numbers("home_ypr_deg", 3, [0.0, 0.0, 0.0]))
     gimbal.finish()
     joints = tuple(_read_joint(t) for t in top.tables("joint"))

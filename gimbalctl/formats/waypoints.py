@@ -36,7 +36,7 @@ import numpy as np
 from gimbalctl.errors import ConfigError, InputError
 from gimbalctl.formats.tomlreader import TableReader, read_toml
 from gimbalctl.planning.lookat import look_at
-from gimbalctl.planning.planner import Waypoint
+from gimbalctl.planning.waypoint import Waypoint
 from gimbalctl.rotation.quaternion import Quaternion
 
 __all__ = ["ORIENTATION_KEYS", "WaypointFile", "load_waypoints", "orientation_from_spec"]
