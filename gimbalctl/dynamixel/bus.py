@@ -55,13 +55,13 @@ from gimbalctl.dynamixel.connect import (
     configure,
     configure_ram,
     find_servos,
+    return_delay_option,
 )
 from gimbalctl.dynamixel.health import ServoHealth, read_health
 from gimbalctl.dynamixel.link import BusStats, Link
-from gimbalctl.dynamixel.models import BUS_WATCHDOG_UNIT_MS, RETURN_DELAY_UNIT_US
 from gimbalctl.dynamixel.ports import open_port, set_latency_timer
 from gimbalctl.dynamixel.protocol import protocol_for
-from gimbalctl.dynamixel.servos import ServoInfo, ServoSpec, as_spec, whole_number
+from gimbalctl.dynamixel.servos import ServoInfo, ServoSpec, as_spec, one_bus
 from gimbalctl.dynamixel.streams import Streams
 from gimbalctl.errors import BusError, GimbalError, InputError, LimitError
 
@@ -129,54 +129,14 @@ class DynamixelBus:
             raise InputError(f"protocol must be 1.0 or 2.0, got {protocol!r}")
         self.protocol = float(protocol)
         rules = protocol_for(self.protocol)
-        self.servos: tuple[ServoSpec, ...] = tuple(as_spec(s) for s in servos)
+        self.servos: tuple[ServoSpec, ...] = one_bus(
+            [as_spec(s) for s in servos], self.protocol, rules.max_id
+        )
         self.ids: tuple[int, ...] = tuple(s.servo_id for s in self.servos)
-        if len(set(self.ids)) != len(self.ids):
-            raise InputError(f"duplicate servo IDs in {list(self.ids)!r}")
-        for spec in self.servos:
-            m = spec.servo_model
-            if m.protocol != self.protocol:
-                raise InputError(
-                    f"servo ID {spec.servo_id}: {m.name} speaks Protocol {m.protocol}, "
-                    f"the bus is configured for {self.protocol}"
-                )
-            if spec.servo_id > rules.max_id:
-                raise InputError(
-                    f"servo ID must be 0..{rules.max_id} for Protocol {self.protocol}, "
-                    f"got {spec.servo_id}"
-                )
-        if self.servos:
-            first = self.servos[0].servo_model
-            for spec in self.servos[1:]:
-                for item in ("goal_position", "present_position"):
-                    if spec.servo_model.item(item) != first.item(item):
-                        raise InputError(
-                            f"servo ID {spec.servo_id}: {spec.servo_model.name} puts {item} "
-                            f"elsewhere than {first.name}; one Sync Write cannot serve both"
-                        )
         if not isinstance(retries, int) or retries < 0:
             raise InputError(f"retries must be an integer >= 0, got {retries!r}")
-        return_delay_us = whole_number(return_delay_us, "return_delay_us")
-        if return_delay_us is not None and not (
-            0 <= return_delay_us <= 254 * RETURN_DELAY_UNIT_US
-            and return_delay_us % RETURN_DELAY_UNIT_US == 0
-        ):
-            raise InputError(
-                f"return_delay_us must be an even integer 0..508, got {return_delay_us!r}"
-            )
-        watchdog_ms = whole_number(watchdog_ms, "watchdog_ms")
-        if not (
-            0 <= watchdog_ms <= 127 * BUS_WATCHDOG_UNIT_MS
-            and watchdog_ms % BUS_WATCHDOG_UNIT_MS == 0
-        ):
-            raise InputError(
-                f"watchdog_ms must be a multiple of {BUS_WATCHDOG_UNIT_MS} in 0..2540, "
-                f"got {watchdog_ms!r}"
-            )
-        if watchdog_ms and not rules.has_bus_watchdog:
-            raise InputError(
-                f"watchdog_ms: Protocol {self.protocol} servos have no Bus Watchdog; use 0"
-            )
+        return_delay_us = return_delay_option(return_delay_us)
+        watchdog_ms = watchdog.period_option(watchdog_ms, rules)
         self.port_name = port if isinstance(port, str) else getattr(port, "port_name", "port")
         self.baudrate = baudrate
         self.latency_ms = latency_ms

@@ -25,8 +25,14 @@ from gimbalctl.dynamixel.models import (
     OPERATING_MODE_POSITION,
     RETURN_DELAY_UNIT_US,
 )
-from gimbalctl.dynamixel.servos import ServoInfo, ServoSpec
-from gimbalctl.errors import BusTimeoutError, ModelMismatchError, ServoAlarmError, ServoStatusError
+from gimbalctl.dynamixel.servos import ServoInfo, ServoSpec, whole_number
+from gimbalctl.errors import (
+    BusTimeoutError,
+    InputError,
+    ModelMismatchError,
+    ServoAlarmError,
+    ServoStatusError,
+)
 
 __all__ = [
     "ConnectReport",
@@ -34,6 +40,7 @@ __all__ = [
     "configure",
     "configure_ram",
     "find_servos",
+    "return_delay_option",
 ]
 
 
@@ -57,6 +64,16 @@ class ConnectReport:
     fast_sync_read: bool = False
     written: dict[int, list[str]] = field(default_factory=dict)
     watchdog_cleared: list[int] = field(default_factory=list)
+
+
+def return_delay_option(value: int | float | None) -> int | None:
+    """The ``return_delay_us`` option checked: None, or an even whole number of µs 0..508."""
+    us: int | None = whole_number(value, "return_delay_us")
+    if us is not None and not (
+        0 <= us <= 254 * RETURN_DELAY_UNIT_US and us % RETURN_DELAY_UNIT_US == 0
+    ):
+        raise InputError(f"return_delay_us must be an even integer 0..508, got {us!r}")
+    return us
 
 
 def find_servos(link: Link, servos: Sequence[ServoSpec], timeout_s: float) -> ConnectReport:

@@ -25,9 +25,7 @@ def ping(link: Link, servo_id: int, *, retries: int | None = 0, alert_ok: bool =
         servo_id, "ping", link.packet_handler.ping, alert_ok=alert_ok, retries=retries
     )
     model = model_by_number(model_number)
-    fw_addr = (
-        model.item("firmware_version").address if model else link.protocol.firmware_address
-    )
+    fw_addr = model.item("firmware_version").address if model else link.protocol.firmware_address
     data, _ = link.transact(
         servo_id, "read Firmware Version", link.packet_handler.readTxRx, fw_addr, 1, alert_ok=True
     )

@@ -14,7 +14,7 @@ from typing import Any
 from gimbalctl.dynamixel.models import ServoModel, get_model
 from gimbalctl.errors import InputError
 
-__all__ = ["ServoInfo", "ServoSpec", "as_spec", "whole_number"]
+__all__ = ["ServoInfo", "ServoSpec", "as_spec", "one_bus", "whole_number"]
 
 
 @dataclass(frozen=True)
@@ -113,3 +113,33 @@ def as_spec(item: ServoSpec | Sequence[Any] | Mapping[str, Any]) -> ServoSpec:
     if isinstance(item, Mapping):
         return ServoSpec(**item)
     return ServoSpec(*item)
+
+
+def one_bus(specs: Sequence[ServoSpec], protocol: float, max_id: int) -> tuple[ServoSpec, ...]:
+    """``specs`` as a tuple, checked to share one bus: distinct IDs up to ``max_id``, every model
+    on ``protocol`` (1.0 or 2.0), and Goal/Present Position at the same addresses (one Sync
+    Write and one Sync Read serve them all); InputError naming the servo otherwise."""
+    ids = [s.servo_id for s in specs]
+    if len(set(ids)) != len(ids):
+        raise InputError(f"duplicate servo IDs in {ids!r}")
+    for spec in specs:
+        m = spec.servo_model
+        if m.protocol != protocol:
+            raise InputError(
+                f"servo ID {spec.servo_id}: {m.name} speaks Protocol {m.protocol}, "
+                f"the bus is configured for {protocol}"
+            )
+        if spec.servo_id > max_id:
+            raise InputError(
+                f"servo ID must be 0..{max_id} for Protocol {protocol}, got {spec.servo_id}"
+            )
+    if specs:
+        first = specs[0].servo_model
+        for spec in specs[1:]:
+            for item in ("goal_position", "present_position"):
+                if spec.servo_model.item(item) != first.item(item):
+                    raise InputError(
+                        f"servo ID {spec.servo_id}: {spec.servo_model.name} puts {item} "
+                        f"elsewhere than {first.name}; one Sync Write cannot serve both"
+                    )
+    return tuple(specs)

@@ -2,7 +2,8 @@
 
 Armed, a servo stops by itself when the host is silent longer than the period; tripped, it
 latches (reads -1) and ignores goals until cleared. Owns clearing at connect, arming and
-disarming; the bus decides when. Imports only the link and models; must not import the bus.
+disarming; the bus decides when. Imports the link, protocol, models and servos; must not
+import the bus.
 """
 
 from __future__ import annotations
@@ -11,8 +12,26 @@ from collections.abc import Iterable
 
 from gimbalctl.dynamixel.link import Link
 from gimbalctl.dynamixel.models import BUS_WATCHDOG_UNIT_MS
+from gimbalctl.dynamixel.protocol import Protocol
+from gimbalctl.dynamixel.servos import whole_number
+from gimbalctl.errors import InputError
 
-__all__ = ["arm", "clear", "disarm"]
+__all__ = ["arm", "clear", "disarm", "period_option"]
+
+
+def period_option(value: int | float, protocol: Protocol) -> int:
+    """The ``watchdog_ms`` option checked: a whole multiple of 20 ms in 0..2540 (0 = off), and
+    0 where ``protocol`` has no Bus Watchdog."""
+    ms: int = whole_number(value, "watchdog_ms")
+    if not (0 <= ms <= 127 * BUS_WATCHDOG_UNIT_MS and ms % BUS_WATCHDOG_UNIT_MS == 0):
+        raise InputError(
+            f"watchdog_ms must be a multiple of {BUS_WATCHDOG_UNIT_MS} in 0..2540, got {ms!r}"
+        )
+    if ms and not protocol.has_bus_watchdog:
+        raise InputError(
+            f"watchdog_ms: Protocol {protocol.version} servos have no Bus Watchdog; use 0"
+        )
+    return ms
 
 
 def clear(link: Link, servo_id: int) -> bool:
