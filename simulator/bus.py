@@ -5,6 +5,14 @@ parses them (Protocol 2.0 or 1.0), lets each addressed servo execute the instruc
 e-Manual says, and returns the status packets with the time each one starts on the wire:
 Return Delay Time after the end of the instruction (or of the previous servo's status packet),
 plus injected delays. Nothing here sleeps; transports decide how to honour the times.
+
+The bus's parts live beside it: :mod:`simulator.dispatch2` and :mod:`simulator.dispatch1`
+(instruction dispatch per protocol, picked once at construction) and :mod:`simulator.group`
+(Sync/Bulk/Fast transfers); :class:`SimulatedBus` joins them and holds all the state.
+
+Owns: :class:`SimulatedBus` (construction from arguments, a mapping or TOML; the host API; the
+receive loop that times each reply; the hearing table, targets, status packets and the unicast
+step both protocols share). Must not import the transports (port, server, cli), nor gimbalctl.
 """
 
 from __future__ import annotations

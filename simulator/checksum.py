@@ -12,6 +12,8 @@ also lets a short message of fixed length be checked without a loop: the CRC fro
 bytes b0..b(n-1) is ``Z_n(r) ^ P_(n-1)[b0] ^ … ^ P_0[b(n-1)]``, where ``P_k[b]`` is the CRC of b
 followed by k zero bytes and ``Z_n`` runs n zero bytes through the register
 (:func:`position_tables`, :func:`zero_run`, :func:`register_tables`).
+
+Owns: the CRC-16 and checksum functions and their tables. Imports nothing of the simulator.
 """
 
 from __future__ import annotations

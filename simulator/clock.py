@@ -2,6 +2,8 @@
 
 Both have ``now() -> float`` (seconds, monotonic) and ``sleep(seconds)``, the same protocol as
 ``gimbalctl.clock.Clock``, so one clock object can drive both the controller and the bus.
+
+Owns: :class:`VirtualClock`, :class:`WallClock`. Imports nothing of the simulator.
 """
 
 from __future__ import annotations

@@ -14,6 +14,9 @@ Keys read (everything else is left to gimbalctl)::
                           nth | rate, servo_id, count, keep, seconds, packets, celsius
 
 Every bad value raises :class:`SimulatorConfigError` naming the source and the dotted key.
+
+Owns: :class:`BusSpec` and :func:`parse_mapping`. Must not import the bus (the bus imports this);
+knows :class:`simulator.faults.Faults` only as a type.
 """
 
 from __future__ import annotations

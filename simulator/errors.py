@@ -3,6 +3,8 @@
 Emulated servos never raise on bad bus input: they answer as the e-Manual says (an error status or
 silence). Only the host-side API raises: a bad config file or mapping, or a bad argument to
 :class:`simulator.SimulatedBus`, ``bus.servo(...)`` or ``bus.faults``.
+
+Owns: the exception tree. Imports nothing.
 """
 
 from __future__ import annotations

@@ -5,6 +5,9 @@ Reply faults count *status packets the bus sends* (a Fast Sync Read reply is one
 the moment the rule is added, optionally only those of one servo ID. A rule fires on its
 ``nth`` matching packet (1-based) or on each matching packet with probability ``rate``
 (seeded, so runs are reproducible); ``count`` bounds how many times it fires (None: forever).
+
+Owns: :class:`FaultRule`, :class:`Faults`. Must not import the bus: it is given the bus's servo
+lookup; it knows the servo only as a type.
 """
 
 from __future__ import annotations

@@ -12,6 +12,9 @@ after garbage, length sanity, a byte-to-byte timeout (a gap > 1.5 ms in 2.0, > 1
 inside a packet abandons it),
 and CRC / checksum checks (a bad packet is still returned, flagged, so the servo can answer
 CRC Error as the e-Manual says).
+
+Owns: packet building and parsing for both protocols. Must not import the servo or the bus;
+imports only :mod:`simulator.checksum`.
 """
 
 from __future__ import annotations

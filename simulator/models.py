@@ -5,7 +5,10 @@ Sources (see ../shared/reference/dynamixel.md §3): e-Manual pages ``docs/en/dxl
 ``docs/kr/dxl/x/xl430-w250.md`` and ``docs/en/dxl/ax/ax-12a.md``. Every item has its address, size
 (bytes), access (``"R"`` or ``"RW"``), default, and the range a write must respect. A range of
 ``None`` means the range depends on other items (e.g. Goal Position vs the position limits) and the
-servo checks it (:mod:`simulator.servo`). Addresses below ``eeprom_end`` are EEPROM.
+servo checks it (:mod:`simulator.servo_table`). Addresses below ``eeprom_end`` are EEPROM.
+
+Owns: :class:`Item`, :class:`ServoModel` and the ``MODELS`` table. Imports nothing of the
+simulator.
 """
 
 from __future__ import annotations

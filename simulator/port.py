@@ -7,6 +7,9 @@ at the port's baud rate); reading advances it to the moment the requested bytes 
 (Return Delay Time + wire time of the status packet). When the awaited bytes will not come
 before the SDK's packet timeout, reading jumps the clock just past the timeout, so a missing
 reply times out deterministically in virtual time instead of spinning forever.
+
+Owns: :class:`InProcessPort`. Imports only the bus and the clock, and not ``dynamixel_sdk``
+(it duck-types the SDK's port).
 """
 
 from __future__ import annotations

@@ -11,6 +11,8 @@ exactly what makes the e-Manual's formulas hold:
   t1 limited to t3/2.
 
 A new goal mid-move re-plans from the present position *and velocity* (velocity override).
+
+Owns: :class:`Profile` and the planners. Pure maths: imports nothing of the simulator.
 """
 
 from __future__ import annotations

@@ -1,4 +1,8 @@
-"""A recorder of every instruction packet the bus received and every goal position written."""
+"""A recorder of every instruction packet the bus received and every goal position written.
+
+Owns: :class:`Recorder`, :class:`InstructionRecord`, :class:`GoalRecord`. Imports nothing of the
+simulator.
+"""
 
 from __future__ import annotations
 

@@ -4,6 +4,9 @@ Both run on the wall clock (:class:`simulator.WallClock`). With ``bus.wire_timin
 status packet is written when its last byte would have arrived on a real bus: Return Delay Time
 plus 10 bits per byte at the baud rate after the instruction. One thread, one ``select`` loop;
 SIGINT/SIGTERM end it cleanly.
+
+Owns: :class:`Server`, :func:`open_pty`, :func:`pty_baudrate`, :func:`tcp_listener`. Imports only
+the bus (what it serves); the command line is :mod:`simulator.cli`.
 """
 
 from __future__ import annotations
