@@ -49,7 +49,7 @@ from gimbalctl.planning.limits import ANGLE_TOL, outside_range
 from gimbalctl.rotation import kernels as qk
 from gimbalctl.rotation.arrays import BoolArray, FloatArray
 from gimbalctl.rotation.euler import euler_to_quat, quat_to_euler
-from gimbalctl.rotation.quaternion import Quaternion
+from gimbalctl.rotation.quaternion import Quaternion, wrap_trusted
 from gimbalctl.rotation.validate import fmt, quat_array, stack_array
 
 __all__ = [
@@ -79,7 +79,7 @@ _TWO_PI = 2.0 * math.pi
 def fk(geom: GimbalGeometry, joints: ArrayLike) -> Quaternion:
     """Camera orientation of joint angles (3,) or a stack (N, 3), rad."""
     arr = stack_array(joints, "joints", 3, "joint angles (rad)")
-    return Quaternion._wrap(euler_to_quat(geom.sequence, arr))
+    return wrap_trusted(euler_to_quat(geom.sequence, arr))
 
 
 def fk_array(geom: GimbalGeometry, joints: FloatArray) -> FloatArray:

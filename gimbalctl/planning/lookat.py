@@ -24,7 +24,7 @@ import numpy as np
 
 from gimbalctl.errors import InputError
 from gimbalctl.rotation import kernels as qk
-from gimbalctl.rotation.quaternion import Quaternion
+from gimbalctl.rotation.quaternion import Quaternion, wrap_trusted
 from gimbalctl.rotation.validate import fmt, safe_norm, stack_array
 
 __all__ = ["look_at"]
@@ -82,4 +82,4 @@ def look_at(target: Any, origin: Any = (0.0, 0.0, 0.0), up: Any = (0.0, 0.0, 1.0
     z = np.cross(x, y)
     m = np.stack([x, y, z], axis=2)  # columns: camera axes in the world
     q = qk.from_matrix(m)
-    return Quaternion._wrap(q[0] if tgt.ndim == 1 else q)
+    return wrap_trusted(q[0] if tgt.ndim == 1 else q)

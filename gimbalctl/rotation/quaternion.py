@@ -54,7 +54,7 @@ from gimbalctl.rotation.validate import (
     unit_rows,
 )
 
-__all__ = ["NON_UNIT_WARN_TOL", "Quaternion"]
+__all__ = ["NON_UNIT_WARN_TOL", "Quaternion", "unit_array", "wrap_trusted"]
 
 #: | |q| − 1 | above which :meth:`Quaternion.from_user` warns.
 NON_UNIT_WARN_TOL = 1e-3
@@ -459,3 +459,23 @@ def _is_numeric(value: Any) -> bool:
     except (TypeError, ValueError):
         return False
     return True
+
+
+def wrap_trusted(arr: FloatArray, unit: bool = True) -> Quaternion:
+    """A Quaternion holding ``arr`` as it is: no checks, no copy (for the package's kernels).
+
+    Parameters
+    ----------
+    arr : (4,) or (N, 4) float64 array
+        Unit quaternions (x, y, z, w) from a kernel; held as a read-only view, so the caller
+        must not modify it later.
+    unit : bool
+        Whether the rows are unit (False: normalised on use, as ``normalize=False`` does).
+    """
+    return Quaternion._wrap(arr, unit)
+
+
+def unit_array(q: Quaternion) -> FloatArray:
+    """The (4,) or (N, 4) unit array behind ``q`` (read-only; normalised on the fly if ``q``
+    was built with ``normalize=False``), for kernels."""
+    return q._u()

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 
 from gimbalctl.errors import InputError
 from gimbalctl.rotation import kernels as qk
-from gimbalctl.rotation.quaternion import Quaternion
+from gimbalctl.rotation.quaternion import Quaternion, unit_array, wrap_trusted
 from gimbalctl.rotation.validate import as_float_array, check_finite, fmt
 
 __all__ = ["slerp", "slerp_chain"]
@@ -65,7 +65,7 @@ def slerp(q0: Quaternion | ArrayLike, q1: Quaternion | ArrayLike, t: ArrayLike) 
     """
     a, b = _quat(q0, "slerp: q0"), _quat(q1, "slerp: q1")
     ts = _times(t, "slerp: t")
-    qa, qb = a._u(), b._u()
+    qa, qb = unit_array(a), unit_array(b)
     sizes = {x.shape[0] for x in (qa, qb) if x.ndim == 2}
     if ts.ndim == 1:
         sizes.add(ts.shape[0])
@@ -74,7 +74,7 @@ def slerp(q0: Quaternion | ArrayLike, q1: Quaternion | ArrayLike, t: ArrayLike) 
             f"slerp: q0, q1 and t have lengths {sorted(sizes)}: expected one common length "
             "(or single quaternions / scalar t)"
         )
-    return Quaternion._wrap(qk.slerp(qa, qb, ts))
+    return wrap_trusted(qk.slerp(qa, qb, ts))
 
 
 def slerp_chain(
@@ -116,4 +116,4 @@ def slerp_chain(
                 f"{knots[i]!r} and times[{i + 1}] = {knots[i + 1]!r}"
             )
     ts = _times(t, "slerp_chain: t")
-    return Quaternion._wrap(qk.slerp_chain(wp._u(), ts, knots))
+    return wrap_trusted(qk.slerp_chain(unit_array(wp), ts, knots))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from gimbalctl import Quaternion
+from gimbalctl.rotation.quaternion import wrap_trusted
 
 S2, S3 = np.sqrt(2.0), np.sqrt(3.0)
 # The product printed in the lecture (quaternions-lecture.txt, "Euler Transforms").
@@ -55,7 +56,7 @@ def test_worked_example_back_to_angles() -> None:
 def test_basis_products_match_lecture_table() -> None:
     i, j, k = (Quaternion(x=1.0), Quaternion(y=1.0), Quaternion(z=1.0))
     one = Quaternion(w=1.0)
-    minus_one = Quaternion._wrap(np.array([0.0, 0.0, 0.0, -1.0]))
+    minus_one = wrap_trusted(np.array([0.0, 0.0, 0.0, -1.0]))
     for a, b, c in ((i, j, k), (j, k, i), (k, i, j)):
         np.testing.assert_array_equal((a * b).as_xyzw(), c.as_xyzw())
         np.testing.assert_array_equal((b * a).as_xyzw(), (-c).as_xyzw())

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from gimbalctl import InputError, NonUnitQuaternionWarning, Quaternion
+from gimbalctl.rotation.quaternion import wrap_trusted
 
 
 def test_named_components_and_orders() -> None:
@@ -77,7 +78,7 @@ def test_immutable_and_copies() -> None:
         q._q[0] = 1.0
     # the trusted fast path leaves the caller's array writeable
     buf = np.array([[0.0, 0.0, 0.0, 1.0]])
-    Quaternion._wrap(buf)
+    wrap_trusted(buf)
     buf[0, 0] = 0.0
 
 
