@@ -305,14 +305,16 @@ class DynamixelBus:
         for v, lo, hi, sid in zip(values, self._lo, self._hi, self.ids, strict=True):
             if not lo <= v <= hi:
                 raise LimitError(f"goal tick {v!r} for servo ID {sid} outside [{lo}, {hi}]")
-        link = self.link
+        link, streams = self.link, self._streams
+        if streams is None:
+            raise InputError("no servos are configured on this bus")
         with link.lock:
-            pkt = self._require_streams().goals.build(values)
+            pkt = streams.goals.build(values)
             port = link.require_port()
             if self._armed and port.getCurrentTime() - link.last_tx_ms > self._rearm_ms:
                 self._arm_watchdog()
                 link.stats.watchdog_rearms += 1
-            link.send(pkt, "Sync Write of goal positions")
+            link.send(pkt, "Sync Write of goal positions", port)
 
     def read_positions(self) -> NDArray[np.int64]:
         """Present Position of every servo, ticks (int64 array in ``servos`` order).
@@ -329,7 +331,10 @@ class DynamixelBus:
         ServoStatusError
             A servo's status carries an error number.
         """
-        values, _ = self._require_streams().positions.read("read Present Position", alert_ok=False)
+        streams = self._streams
+        if streams is None:
+            raise InputError("no servos are configured on this bus")
+        values, _ = streams.positions.read("read Present Position", alert_ok=False)
         return np.array(values, dtype=np.int64)
 
     @contextlib.contextmanager
@@ -400,7 +405,8 @@ class DynamixelBus:
                 try:
                     goal = self.servos[0].servo_model.item("goal_position")
                     writer = link.protocol.goal_writer(goal, list(held))
-                    link.send(writer.build(list(held.values())), "Sync Write of goal positions")
+                    pkt = writer.build(list(held.values()))
+                    link.send(pkt, "Sync Write of goal positions", link.require_port())
                 except GimbalError as exc:
                     failed.update(dict.fromkeys(held, exc))
         for sid, err in failed.items():

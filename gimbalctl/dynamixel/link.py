@@ -166,20 +166,21 @@ class Link:
 
         Returns the last attempt's result (successful, failed for good, or out of retries).
         """
+        out = attempt(*args)
+        if out[0] not in RETRYABLE:  # the usual case, first
+            return out
         extra = self.retries if retries is None else retries
-        for _ in range(extra):
-            out = attempt(*args)
-            code = out[0]
-            if code not in RETRYABLE:
-                return out
+        while extra > 0 and out[0] in RETRYABLE:
+            extra -= 1
             self.stats.retries += 1
-            if code == COMM_RX_TIMEOUT:
+            if out[0] == COMM_RX_TIMEOUT:
                 self.stats.timeouts += 1
                 if drain is not None:
                     self.drain(*drain)
             else:
                 self.stats.corrupt += 1
-        return attempt(*args)
+            out = attempt(*args)
+        return out
 
     def raise_for(
         self, result: int, error: int, servo_id: int | None, action: str, *, alert_ok: bool = False
@@ -359,9 +360,9 @@ class Link:
 
     # -- our own packets on the SDK's port -------------------------------------------------------
 
-    def send(self, packet: bytes, action: str) -> None:
-        """Write ``packet`` that has no reply (a Sync Write); BusError if it is cut short."""
-        port = self.require_port()
+    def send(self, packet: bytes, action: str, port: Any) -> None:
+        """Write ``packet`` that has no reply (a Sync Write) to the open ``port`` (from
+        :meth:`require_port`); BusError if it is cut short."""
         if port.writePort(packet) != len(packet):
             self.raise_for(COMM_TX_FAIL, 0, None, action)
         self.last_tx_ms = port.getCurrentTime()

@@ -55,6 +55,7 @@ class GroupRead:
         self.link = link
         self.ids = tuple(ids)
         self.packet = packets.SyncRead(address, list(fields), self.ids, fast=fast)
+        self.drain = (len(self.packet.request), self.packet.reply_length)
 
     def read(
         self, action: str, *, alert_ok: bool, isolate: bool = True
@@ -71,7 +72,7 @@ class GroupRead:
                 packet.parse,
                 packet.reply_length,
                 packet.reply_length,
-                drain=(len(packet.request), packet.reply_length),
+                drain=self.drain,
             )
             if code != COMM_SUCCESS:
                 if isolate and code == COMM_RX_TIMEOUT:
