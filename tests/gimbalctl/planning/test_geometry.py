@@ -4,9 +4,10 @@ A geometry comes from a config file through :func:`gimbalctl.formats.config.pars
 in-memory form of :func:`gimbalctl.load_config`) and :func:`gimbalctl.gimbal.geometry_from_config`;
 the config tests here edit the parsed default config and go through both.
 
-The tests marked ``xfail`` (strict) check what the deleted ``GimbalGeometry.from_config`` did and
-the config path does not (yet): see each reason. They keep their assertions; when the config
-path does the same, they pass, strict xfail fails them, and the marker goes.
+The two tests marked ``xfail`` (strict) are known gaps of the config path that the deleted
+``GimbalGeometry.from_config`` (used only by tests) did not have: see each reason. They keep
+their assertions; when the config path is mended, strict xfail fails them and the marker goes.
+The joint count is tested in test_config.py; ``from_config``'s ignoring of servo keys went with it.
 """
 
 from __future__ import annotations
@@ -106,37 +107,11 @@ def test_bad_home(config_tables: dict) -> None:
         _from_config(config_tables, gimbal, joints)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="formats.config says 'joint: a gimbal has 3 joints, the file lists 2' (from_config "
-    "said 'a gimbal has 3 [[joint]] tables, got [...]')",
-)
-def test_joint_count(config_tables: dict) -> None:
-    gimbal, joints = _tables(config_tables)
-    with pytest.raises(ConfigError, match="3 \\[\\[joint\\]\\] tables"):
-        _from_config(config_tables, gimbal, joints[:2])
-
-
 def test_duplicate_names(config_tables: dict) -> None:
     gimbal, joints = _tables(config_tables)
     joints[2]["name"] = "yaw"
     with pytest.raises(ConfigError, match=r"joint\[2\]\.name: 'yaw' is used by two joints"):
         _from_config(config_tables, gimbal, joints)
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="formats.config checks the servo keys: with direction -1 and zero_tick 7 joint[0]'s "
-    "max_deg 170 is tick -1927, outside XM430-W350's ticks, a ConfigError (from_config ignored "
-    "them); geometry_from_config itself reads no servo key",
-)
-def test_servo_keys_are_ignored(config_tables: dict) -> None:
-    gimbal, joints = _tables(config_tables)
-    for j in joints:
-        j["direction"] = -1
-        j["zero_tick"] = 7
-    g = _from_config(config_tables, gimbal, joints)
-    assert g.joints[0].max_speed == pytest.approx(math.pi)
 
 
 def test_from_values_and_continuous_bounds() -> None:
