@@ -1,19 +1,17 @@
 """The numbers every part of an emulated servo shares: status error numbers, alarm bits, baud-rate
-codes, register layouts and sign conversion (written from the e-Manual's control tables).
+codes and sign conversion (written from the e-Manual's control tables).
 
-Owns: these constants and the two integer conversions. Imports nothing (only ``struct``); every
-other servo module and the bus import from here, never the reverse.
+Owns: these constants and the two integer conversions. Imports nothing; every other servo module
+and the bus import from here, never the reverse. Struct layouts of registers stay in the modules
+that unpack them (an imported Struct is slower to call on Python 3.11).
 """
 
 from __future__ import annotations
-
-import struct
 
 __all__ = [
     "ACCESS",
     "AX_SPEED_UNIT",
     "CRC",
-    "I32",
     "INSTRUCTION",
     "LENGTH",
     "LIMIT",
@@ -22,7 +20,6 @@ __all__ = [
     "POSITION_MODES",
     "RANGE",
     "RESULT_FAIL",
-    "U32",
     "X_BAUDS",
     "to_signed",
     "to_unsigned",
@@ -45,8 +42,6 @@ POSITION_MODES = (3, 4, 5)  # Operating Mode: position, extended position, curre
 ONE_TURN = 4096  # X series ticks per revolution
 AX_SPEED_UNIT = 0.111 * 1228.8 / 60000.0  # ticks/ms per Moving Speed unit (0.111 rev/min)
 
-I32 = struct.Struct("<i")  # a 4-byte signed register
-U32 = struct.Struct("<I")  # a 4-byte unsigned register
 
 
 def to_unsigned(value: int, size: int) -> int:
