@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 __all__ = ["GroupTransfers"]
 
 # Struct layouts are module-local, never imported: Python 3.11 compiles a method call on an
-# imported name (I32.pack) without LOAD_METHOD, which costs ~50 ns per call on the hot path.
+# imported name (I32.pack) without LOAD_METHOD, which costs ~80 ns per call on the hot path.
 _I32 = struct.Struct("<i")  # a 4-byte signed register
 _GOAL_PAIRS: dict[int, struct.Struct] = {}  # Sync Write params length -> "<4xBiBi…"
 # Fast Sync Read segments of 4 data bytes (ERR ID D0-D3, then their CRC): see checksum.py

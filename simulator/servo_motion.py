@@ -28,7 +28,7 @@ from simulator.registers import (
 __all__ = ["ServoMotion"]
 
 # Struct layouts are module-local, never imported: Python 3.11 compiles a method call on an
-# imported name (I32.pack) without LOAD_METHOD, which costs ~50 ns per call on the hot path.
+# imported name (I32.pack) without LOAD_METHOD, which costs ~80 ns per call on the hot path.
 _I32 = struct.Struct("<i")  # a 4-byte signed register
 # from address 10: Drive Mode, Operating Mode, Homing Offset (20), Velocity Limit (44), Torque
 # Enable (64), Profile Acceleration (108), Profile Velocity (112): what a new goal depends on

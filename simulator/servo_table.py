@@ -28,7 +28,7 @@ from simulator.registers import (
 __all__ = ["ControlTable"]
 
 # Struct layouts are module-local, never imported: Python 3.11 compiles a method call on an
-# imported name (I32.pack) without LOAD_METHOD, which costs ~50 ns per call on the hot path.
+# imported name (I32.pack) without LOAD_METHOD, which costs ~80 ns per call on the hot path.
 _I32 = struct.Struct("<i")  # a 4-byte signed register
 _U32 = struct.Struct("<I")  # a 4-byte unsigned register
 _X_HEAD = struct.Struct("<HBB")  # Realtime Tick, Moving, Moving Status (120-123)
