@@ -11,7 +11,8 @@ Ticks (DESIGN.md "servo ticks")::
 X series: 4096 ticks per turn (0.088 deg). AX-12A: 1024 ticks over 300 deg (0.293 deg).
 Conversions are vectorised (any array shape; ``zero_tick`` and ``direction`` broadcast, e.g. one
 per joint along the last axis) and raise :class:`~gimbalctl.errors.LimitError` for a tick
-outside the allowed range instead of clamping it.
+outside the allowed range instead of clamping it. Pure data and numpy: must not import any
+other driver module (they all import this one) nor the simulator.
 """
 
 from __future__ import annotations

@@ -21,7 +21,9 @@ packet with ID 0xFE and are never stuffed.
 
 Parsers return a result code with the dynamixel-sdk's own values (``COMM_SUCCESS``,
 ``COMM_RX_WAITING`` when more bytes are needed, ``COMM_RX_CORRUPT``) so the driver turns every
-code into an exception in one place. No exceptions are raised here for bad replies.
+code into an exception in one place (:meth:`.link.Link.raise_for`). No exceptions are raised
+here for bad replies. Imports only the SDK's result codes and :mod:`gimbalctl.errors`; must not
+import the port, the link or the bus.
 """
 
 from __future__ import annotations
