@@ -269,14 +269,17 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
         if self.recorder.enabled:
             self.recorder.goals.append(GoalRecord(servo.t, servo.id, value, self._inst))
 
-    def _after_write(self, servo: EmulatedServo, addr: int, n: int, inst: int, t: float) -> None:
+    def _after_write(self, servo: EmulatedServo, addr: int) -> None:
+        """A write at ``addr`` was applied: one in EEPROM (ID, Baud Rate, Protocol Type …) may
+        change who hears what, so the hearing table is rebuilt before the next packet."""
         if addr < servo.model.eeprom_end:
             self._version += 1
 
-    def _write(self, servo: EmulatedServo, addr: int, data: bytes, inst: int, t: float) -> int:
+    def _write(self, servo: EmulatedServo, addr: int, data: bytes) -> int:
+        """WRITE ``data`` at ``addr`` to ``servo`` -> error number."""
         err = servo.bus_write(addr, data)
         if err == OK:
-            self._after_write(servo, addr, len(data), inst, t)
+            self._after_write(servo, addr)
         return err
 
     def _unicast(self, servo: EmulatedServo, sid: int, inst: int, params: bytes, t: float,

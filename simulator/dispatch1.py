@@ -79,7 +79,7 @@ class Protocol1Dispatch:
         if inst == WRITE:
             if n < 2:
                 return LENGTH, b""
-            return self._write(servo, params[0], params[1:], inst, t), b""
+            return self._write(servo, params[0], params[1:]), b""
         if inst == REG_WRITE:
             if n < 2:
                 return LENGTH, b""
@@ -88,7 +88,7 @@ class Protocol1Dispatch:
             reg = servo.registered
             err = servo.action()
             if err == OK and reg is not None:
-                self._after_write(servo, reg[0], len(reg[1]), inst, t)
+                self._after_write(servo, reg[0])
             return err, b""
         if inst == FACTORY_RESET:
             return OK, b""  # executed by the caller after the status is built

@@ -105,7 +105,7 @@ class Protocol2Dispatch:
         if inst == WRITE:
             if n < 3:
                 return LENGTH, b""
-            return self._write(servo, params[0] | (params[1] << 8), params[2:], inst, t), b""
+            return self._write(servo, params[0] | (params[1] << 8), params[2:]), b""
         if inst == REG_WRITE:
             if n < 3:
                 return LENGTH, b""
@@ -114,7 +114,7 @@ class Protocol2Dispatch:
             reg = servo.registered
             err = servo.action()
             if err == OK and reg is not None:
-                self._after_write(servo, reg[0], len(reg[1]), inst, t)
+                self._after_write(servo, reg[0])
             return err, b""
         if inst == REBOOT:
             return OK, b""  # executed by the caller after the status is built

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 from simulator import framing
 from simulator.checksum import CRC_TABLE, crc16, position_tables, register_tables, zero_run
-from simulator.instructions import BULK_WRITE, FAST_MIN_FW, STATUS, SYNC_WRITE
+from simulator.instructions import FAST_MIN_FW, STATUS
 from simulator.registers import OK
 
 if TYPE_CHECKING:
@@ -100,7 +100,7 @@ class GroupTransfers:
                 if servo.write_goal(value) == OK and record:
                     self._goal_written(servo, _I32.unpack_from(servo.mem, 116)[0])
             else:
-                self._write(servo, 116, _I32.pack(value), SYNC_WRITE, t)
+                self._write(servo, 116, _I32.pack(value))
 
     def _bulk_write(self, params: bytes, t: float) -> None:
         k, n = 0, len(params)
@@ -122,7 +122,7 @@ class GroupTransfers:
                 continue
             servo.sync(t)
             servo.heard(t)
-            self._write(servo, addr, data, BULK_WRITE, t)
+            self._write(servo, addr, data)
 
     def _reads(self, reads: list[tuple[int, int, int]],
                t: float) -> list[tuple[EmulatedServo, bytes]]:
