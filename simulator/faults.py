@@ -25,9 +25,6 @@ if TYPE_CHECKING:
 
 __all__ = ["FaultRule", "Faults"]
 
-KINDS = ("drop", "corrupt", "truncate", "delay")
-
-
 @dataclass
 class FaultRule:
     """One reply fault.
