@@ -25,6 +25,7 @@ if TYPE_CHECKING:
 
 __all__ = ["FaultRule", "Faults"]
 
+
 @dataclass
 class FaultRule:
     """One reply fault.
