@@ -198,8 +198,7 @@ class DynamixelBus:
         return self._clock
 
     def open(self) -> None:
-        """Open the port (if given by name or not open yet) and set the latency timer; no bus
-        traffic.
+        """Open the port (if named, or given but not open) and set the latency timer; no traffic.
 
         The SDK's ``LATENCY_TIMER`` is a process-wide global: it is set here and restored to
         its previous value by :meth:`close`.
