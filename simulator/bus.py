@@ -132,7 +132,6 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
         self._fast_heads: dict[tuple[int, int], tuple[bytes, int]] = {}  # header, its CRC
         # Fast Sync Read of Present Position: params length -> (header, CRC six bytes on)
         self._position_heads: dict[int, tuple[bytes, int]] = {}
-        self.packets_handled = 0
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -207,7 +206,6 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
         out: list[tuple[float, bytes]] = []
         t = t_last
         for pkt in packets:
-            self.packets_handled += 1
             if recorder.enabled:
                 recorder.instructions.append(InstructionRecord(
                     t_last, pkt.servo_id, pkt.instruction, pkt.params, pkt.ok))

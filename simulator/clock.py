@@ -20,34 +20,40 @@ class VirtualClock:
     ----------
     start : float
         Initial time, seconds.
+
+    Attributes
+    ----------
+    t : float
+        The virtual time, s. The in-process port reads and moves it directly on its hot path
+        (a method call per byte costs more than the rest of the read); others call ``now()``.
     """
 
-    __slots__ = ("_t",)
+    __slots__ = ("t",)
 
     def __init__(self, start: float = 0.0) -> None:
-        self._t = float(start)
+        self.t = float(start)
 
     def now(self) -> float:
         """Current virtual time, seconds."""
-        return self._t
+        return self.t
 
     def sleep(self, seconds: float) -> None:
         """Advance virtual time by ``seconds`` (s); a non-positive value does nothing."""
         if seconds > 0:
-            self._t += seconds
+            self.t += seconds
 
     def advance(self, seconds: float) -> None:
         """Advance virtual time by ``seconds`` (s); same as :meth:`sleep`."""
         if seconds > 0:
-            self._t += seconds
+            self.t += seconds
 
     def advance_to(self, t: float) -> None:
         """Move virtual time forward to ``t`` (s); never moves it backwards."""
-        if t > self._t:
-            self._t = t
+        if t > self.t:
+            self.t = t
 
     def __repr__(self) -> str:
-        return f"VirtualClock(now={self._t!r})"
+        return f"VirtualClock(now={self.t!r})"
 
 
 class WallClock:

@@ -165,13 +165,13 @@ class InProcessPort:
             return 0
         data = bytes(packet)
         vc = self._vclock
-        t0 = self.clock.now() if vc is None else vc._t
+        t0 = self.clock.now() if vc is None else vc.t
         t1 = t0 + len(data) * self._byte_s
         if self._byte_s:
             if vc is None:
                 self._advance_to(t1)
-            elif t1 > vc._t:
-                vc._t = t1
+            elif t1 > vc.t:
+                vc.t = t1
         replies = self.bus.receive(data, t0, t1, self.baudrate)
         if replies:
             self._rx.extend(replies)
@@ -192,7 +192,7 @@ class InProcessPort:
         n = len(data)
         t_end = t_start + n * self._byte_s
         vc = self._vclock
-        if (self.clock.now() if vc is None else vc._t) < t_end:
+        if (self.clock.now() if vc is None else vc.t) < t_end:
             # not all there yet: wait for the whole status packet, or the timeout
             deadline = (self.packet_start_time + self.packet_timeout) / 1000.0
             if t_end > deadline:
@@ -202,7 +202,7 @@ class InProcessPort:
             if vc is None:
                 self._advance_to(t_end)
             else:
-                vc._t = t_end  # later than now: advance_to(t_end)
+                vc.t = t_end  # later than now: advance_to(t_end)
         off = self._off
         end = off + length
         if end < n:  # part of the packet (the SDK first reads the header)
@@ -239,7 +239,7 @@ class InProcessPort:
     def setPacketTimeout(self, packet_length: int) -> None:
         """Start a wait for ``packet_length`` bytes (the SDK's formula, ms on bus time)."""
         vc = self._vclock
-        self.packet_start_time = (self.clock.now() if vc is None else vc._t) * 1000.0
+        self.packet_start_time = (self.clock.now() if vc is None else vc.t) * 1000.0
         latency = self.latency_timer_ms
         if latency is None:
             mod = sys.modules.get("dynamixel_sdk.port_handler")

@@ -137,7 +137,11 @@ def test_at_most_ten_modules_at_the_top_of_gimbalctl():
 
 
 def _wing(module: str) -> str:
+    """``gimbalctl.<wing>`` for a module in a subpackage, ``simulator`` for the whole simulator,
+    else the module itself (the top-level joining modules)."""
     parts = module.split(".")
+    if parts[0] == "simulator":
+        return "simulator"
     return ".".join(parts[:2]) if len(parts) > 2 or (ROOT / "/".join(parts)).is_dir() else module
 
 

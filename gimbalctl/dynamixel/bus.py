@@ -177,15 +177,6 @@ class DynamixelBus:
         return self.link.port
 
     @property
-    def _port(self) -> Any:
-        """The port, settable: lets a test swap in a wrapping port under a connected bus."""
-        return self.link.port
-
-    @_port.setter
-    def _port(self, port: Any) -> None:
-        self.link.port = port
-
-    @property
     def stats(self) -> BusStats:
         """Counters since connect (timeouts, corrupt replies, retries, watchdog re-arms)."""
         return self.link.stats

@@ -10,7 +10,6 @@ import inspect
 import io
 import json
 import os
-import select
 import socket
 import subprocess
 import sys
@@ -115,7 +114,7 @@ def test_the_listener_is_unreachable_from_a_non_loopback_address():
                                   ["--tcp", "0.0.0.0:5000"], ["--tcp", "192.168.1.2"]])
 def test_no_way_to_ask_the_simulator_for_another_host(capsys, argv):
     """``python -m simulator`` and ``gimbalctl sim`` have no host option: a usage error."""
-    from simulator.__main__ import main as sim_main
+    from simulator import main as sim_main
 
     with pytest.raises(SystemExit) as info:
         sim_main(["--config", str(SIM), "--tcp", "0", *argv] if argv[0] != "--tcp"
@@ -141,16 +140,14 @@ def _listening(port: int) -> list[str]:
 
 
 @pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs Linux /proc/net/tcp")
-def test_the_tcp_server_process_listens_on_loopback_only():
+def test_the_tcp_server_process_listens_on_loopback_only(first_line):
     """``python -m simulator --tcp 0``: the kernel's socket table shows 127.0.0.1 only."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "simulator", "--config", str(SIM), "--tcp", "0"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
     try:
         assert proc.stdout is not None
-        ready, _, _ = select.select([proc.stdout], [], [], 20.0)
-        assert ready, "the server printed no address"
-        line = proc.stdout.readline().decode().strip()
+        line = first_line(proc.stdout, 20.0, proc).strip()
         assert line.startswith("socket://127.0.0.1:")
         port = int(line.rsplit(":", 1)[1])
         deadline = time.monotonic() + 5.0

@@ -48,7 +48,7 @@ def interrupted_move(n):
     traj = g.plan([gimbalctl.Quaternion.from_euler("ZYX", [120.0, -40.0, 30.0], degrees=True)])
     port = InterruptingPort(g.simulator, n)
     port.openPort()
-    g.bus._port = port  # the same bus, now through the interrupting port
+    g.bus.link.port = port  # the same bus, now through the interrupting port
     return g, traj, port
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import selectors
 import subprocess
 import sys
 
@@ -21,18 +20,8 @@ pytestmark = pytest.mark.e2e
 XM = "XM430-W350"
 
 
-def first_line(proc: subprocess.Popen, timeout_s: float = 10.0) -> str:
-    """The server's first stdout line (its address), waiting at most ``timeout_s``."""
-    sel = selectors.DefaultSelector()
-    sel.register(proc.stdout, selectors.EVENT_READ)
-    if not sel.select(timeout_s):
-        proc.kill()
-        raise AssertionError("simulator printed no address in time")
-    return proc.stdout.readline().strip()
-
-
 @pytest.fixture(params=["--pty", "--tcp"])
-def served(request):
+def served(request, first_line):
     """A separate simulator process on a pty or TCP; yields its port name."""
     args = [sys.executable, "-m", "simulator", "--config", str(SIM_TOML), request.param]
     if request.param == "--tcp":
@@ -41,11 +30,10 @@ def served(request):
         args,
         cwd=ROOT,
         stdout=subprocess.PIPE,
-        text=True,
         env={**os.environ, "PYTHONPATH": str(ROOT)},
     )
     try:
-        yield first_line(proc)
+        yield first_line(proc.stdout, 10.0, proc).strip()
     finally:
         proc.terminate()
         proc.wait(timeout=10)
