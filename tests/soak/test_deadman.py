@@ -46,7 +46,7 @@ def wait_events(lines, kind, count, timeout):
 
 @pytest.fixture
 def host_config(tmp_path):
-    path = tmp_path / "host.toml"  # see tests/gimbalctl/test_cli_pty.py: 16 ms reply budget
+    path = tmp_path / "host.toml"  # see tests/gimbalctl/cli/test_cli_pty.py: 16 ms reply budget
     path.write_text(SIM.read_text().replace("latency_timer_ms = 1 ", "latency_timer_ms = 16 "))
     return str(path)
 

@@ -5,7 +5,7 @@ The interrupt is raised from inside the port (on the Nth write or read the SDK m
 lands between a packet's transmission and its reply as well as between control steps: the
 case that leaves the SDK's ``is_using`` flag set and wedges the port in other controllers.
 Runs on the in-process simulator's virtual clock; the real-signal cases are in
-tests/gimbalctl/test_cli_pty.py.
+tests/gimbalctl/cli/test_cli_pty.py.
 """
 
 from pathlib import Path

@@ -15,7 +15,7 @@ from pathlib import Path
 import dynamixel_sdk as sdk
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 SIM = str(ROOT / "config" / "sim.toml")
 # The host side of the e2e runs with the SDK's default 16 ms latency budget (a 34 ms reply
 # timeout) instead of the 1 ms of a tuned USB adapter: the simulator is a Python process on a

@@ -12,7 +12,7 @@ import pytest
 import simulator
 from gimbalctl.cli import main
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 SIM = str(ROOT / "config" / "sim.toml")
 
 

@@ -13,7 +13,7 @@ import simulator
 from gimbalctl.cli import main
 from gimbalctl.cli.parser import ORIENTATION_FLAGS, build_parser
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 SIM = str(ROOT / "config" / "sim.toml")
 
 # (flag as typed, how many numbers it takes): the whole set of move's orientation flags

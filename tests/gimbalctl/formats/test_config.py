@@ -9,7 +9,7 @@ import pytest
 from gimbalctl.errors import ConfigError
 from gimbalctl.formats.config import PORT_ENV, default_config_path, load_config, parse_config
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 GIMBAL = ROOT / "config" / "gimbal.toml"
 
 
