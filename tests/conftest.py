@@ -7,7 +7,8 @@ handed out by a session-scoped fixture (usable from fixtures of any scope):
   deadline (``line_reader(proc.stdout).next(20.0)``);
 - ``first_line``: :func:`first_line`, the first of them (a server's device path or URL);
 - ``url_port_handler``: :class:`UrlPortHandler`, the stock SDK ``PortHandler`` on a
-  ``socket://`` URL (``python -m simulator --tcp``).
+  ``socket://`` URL (``python -m simulator --tcp``);
+- ``stop_process``: :func:`stop_process`, a signal to a child and a bounded wait for its exit.
 
 Owns these helpers and the suite-wide autouse fixtures; imports no project code.
 """
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import os
 import selectors
+import signal
 import subprocess
 import time
 from typing import IO
@@ -89,6 +91,19 @@ def first_line(stream: IO[bytes], timeout: float, proc: subprocess.Popen | None 
     return LineReader(stream, proc).next(timeout)
 
 
+def stop_process(proc: subprocess.Popen, sig: int = signal.SIGTERM, timeout: float = 10.0) -> int:
+    """Send ``sig`` to a running ``proc`` and wait for it at most ``timeout`` s; returns its exit
+    status. If it does not exit in time it is killed and TimeoutExpired is raised."""
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    try:
+        return proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(5)
+        raise
+
+
 class UrlPortHandler(sdk.PortHandler):
     """The stock PortHandler, opening ``socket://`` URLs through pyserial (test-side only: the
     stock one takes every port name for a device file)."""
@@ -119,3 +134,9 @@ def first_line_fixture():
 def url_port_handler_fixture() -> type[UrlPortHandler]:
     """:class:`UrlPortHandler`: ``url_port_handler("socket://127.0.0.1:PORT")``, not opened."""
     return UrlPortHandler
+
+
+@pytest.fixture(name="stop_process", scope="session")
+def stop_process_fixture():
+    """:func:`stop_process`: ``stop_process(proc, sig=SIGTERM, timeout=10.0) -> int``."""
+    return stop_process

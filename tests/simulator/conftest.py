@@ -7,8 +7,9 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import dynamixel_sdk as sdk
 import pytest
@@ -64,21 +65,21 @@ def ph() -> sdk.Protocol2PacketHandler:
 class ServerProcess:
     """``python -m simulator`` in a separate process; ``address`` is its first stdout line.
 
-    ``first_line`` and ``url_port`` are the root conftest's helpers (:func:`first_line`,
-    :class:`UrlPortHandler`).
+    ``helpers`` holds the root conftest's ``first_line``, ``url_port_handler`` and
+    ``stop_process``.
     """
 
-    def __init__(self, config: Path, mode: str, *extra: str, first_line: Callable[..., str],
-                 url_port: type[sdk.PortHandler]) -> None:
+    def __init__(self, config: Path, mode: str, *extra: str, helpers: dict[str, Any]) -> None:
         args = [sys.executable, "-m", "simulator", "--config", str(config)]
         args += ["--pty"] if mode == "pty" else ["--tcp", "0"]
         args += list(extra)
         self.proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE)
         assert self.proc.stdout is not None
-        self.address = first_line(self.proc.stdout, 20.0, self.proc)
+        self.address = helpers["first_line"](self.proc.stdout, 20.0, self.proc)
         self.mode = mode
-        self._url_port = url_port
+        self._url_port = helpers["url_port_handler"]
+        self._stop = helpers["stop_process"]
 
     def port(self) -> sdk.PortHandler:
         """A stock PortHandler (pty) or the URL subclass (TCP) for this server, not opened."""
@@ -88,21 +89,14 @@ class ServerProcess:
 
     def stop(self, sig: int = signal.SIGTERM) -> int:
         """Send ``sig`` and wait (bounded) for the exit status."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-        try:
-            return self.proc.wait(10)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait(5)
-            raise
+        return self._stop(self.proc, sig)
 
 
-def _factory(first_line: Callable[..., str], url_port: type[sdk.PortHandler]) -> Iterator:
+def _factory(helpers: dict[str, Any]) -> Iterator:
     started: list[ServerProcess] = []
 
     def start(config: Path, mode: str, *extra: str) -> ServerProcess:
-        srv = ServerProcess(config, mode, *extra, first_line=first_line, url_port=url_port)
+        srv = ServerProcess(config, mode, *extra, helpers=helpers)
         started.append(srv)
         return srv
 
@@ -112,12 +106,14 @@ def _factory(first_line: Callable[..., str], url_port: type[sdk.PortHandler]) ->
 
 
 @pytest.fixture
-def server_factory(first_line, url_port_handler) -> Iterator:
+def server_factory(first_line, url_port_handler, stop_process) -> Iterator:
     """start(config, "pty" | "tcp", *args) -> ServerProcess; all are stopped after the test."""
-    yield from _factory(first_line, url_port_handler)
+    yield from _factory({"first_line": first_line, "url_port_handler": url_port_handler,
+                         "stop_process": stop_process})
 
 
 @pytest.fixture(scope="module")
-def module_server_factory(first_line, url_port_handler) -> Iterator:
+def module_server_factory(first_line, url_port_handler, stop_process) -> Iterator:
     """Like ``server_factory``, the servers live for the whole test module."""
-    yield from _factory(first_line, url_port_handler)
+    yield from _factory({"first_line": first_line, "url_port_handler": url_port_handler,
+                         "stop_process": stop_process})

@@ -56,7 +56,7 @@ def gimbalctl(config, device, *argv):
 
 
 def test_kill_9_mid_move_the_watchdog_stops_the_servos_and_the_next_run_clears_it(
-    host_config, line_reader
+    host_config, line_reader, stop_process
 ):
     server = subprocess.Popen(
         [sys.executable, "-m", "simulator", "--config", str(SIM), "--pty", "--events"],
@@ -92,9 +92,4 @@ def test_kill_9_mid_move_the_watchdog_stops_the_servos_and_the_next_run_clears_i
                                cwd=ROOT, capture_output=True, text=True, timeout=60)
         assert moved.returncode == 0, moved.stderr
     finally:
-        server.send_signal(signal.SIGTERM)
-        try:
-            server.wait(10)
-        except subprocess.TimeoutExpired:
-            server.kill()
-            server.wait(5)
+        stop_process(server)

@@ -30,7 +30,7 @@ pytestmark = [
 
 
 @pytest.fixture
-def pty_sim(first_line):
+def pty_sim(first_line, stop_process):
     proc = subprocess.Popen(
         [sys.executable, "-m", "gimbalctl", "--config", SIM, "sim", "--pty"],
         cwd=ROOT,
@@ -40,12 +40,7 @@ def pty_sim(first_line):
     try:
         yield first_line(proc.stdout, 20.0)
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
+        stop_process(proc, signal.SIGINT)
 
 
 @pytest.fixture(scope="module")
