@@ -117,6 +117,7 @@ def geometry_from_config(config: GimbalConfig) -> GimbalGeometry:
         max_angles=[j.max_angle for j in joints],
         continuous=[j.continuous for j in joints],
         names=[j.name for j in joints],
+        max_jerks=[j.max_jerk for j in joints],
     )
 
 

@@ -83,7 +83,7 @@ class JointConfig:
     Attributes: ``name``; ``servo_id``; ``model`` (e.g. ``"XM430-W350"``); ``zero_tick`` (the
     servo tick at joint angle 0); ``direction`` (+1 or -1); ``min_angle``/``max_angle`` (rad);
     ``continuous`` (turns without limit, slip ring); ``max_speed`` (rad/s); ``max_accel``
-    (rad/s²).
+    (rad/s²); ``max_jerk`` (rad/s³, None when ``max_jerk_deg_s3`` is absent).
     """
 
     name: str
@@ -96,6 +96,7 @@ class JointConfig:
     continuous: bool
     max_speed: float
     max_accel: float
+    max_jerk: float | None = None
 
 
 @dataclass(frozen=True)
@@ -217,6 +218,7 @@ def _read_joint(t: TableReader) -> JointConfig:
         continuous=t.boolean("continuous", False),
         max_speed=_positive_radians(t, "max_speed_deg_s"),
         max_accel=_positive_radians(t, "max_accel_deg_s2"),
+        max_jerk=_positive_radians(t, "max_jerk_deg_s3") if t.has("max_jerk_deg_s3") else None,
     )
     if not joint.min_angle < joint.max_angle:
         raise t.error("max_deg", "must be greater than min_deg")

@@ -31,12 +31,12 @@ smooth or planner modules (they import this one) nor anything outside ``rotation
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from gimbalctl.errors import LimitError, PlanError
-from gimbalctl.planning.geometry import GimbalGeometry, Joint
+from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import lock_distance, path_derivatives
 from gimbalctl.planning.kinematics import euler_branches, fk_array, ik_at_lock, ik_path
 from gimbalctl.planning.limits import outside_range
@@ -344,7 +344,7 @@ def _principal(geom: GimbalGeometry) -> GimbalGeometry | None:
     if (new_lo, new_hi) == (mid.lower, mid.upper) or not new_lo < new_hi:
         return None
     joints = list(geom.joints)
-    joints[1] = Joint(mid.name, mid.max_speed, mid.max_accel, new_lo, new_hi, False)
+    joints[1] = replace(mid, min_angle=new_lo, max_angle=new_hi, continuous=False)
     return GimbalGeometry(geom.sequence, tuple(joints), geom.home)  # type: ignore[arg-type]
 
 

@@ -38,6 +38,10 @@ from gimbalctl.rotation.euler import SEQUENCES
 __all__ = ["GimbalGeometry", "Joint"]
 
 
+DEFAULT_JERK_RAMP_S = 0.1
+"""Without ``max_jerk_deg_s3`` a joint's jerk limit is its acceleration limit over this time, s."""
+
+
 def _finite(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
@@ -54,6 +58,9 @@ class Joint:
         Speed limit, rad/s (> 0).
     max_accel : float
         Acceleration limit, rad/s² (> 0).
+    max_jerk : float or None
+        Jerk limit, rad/s³ (> 0), or None when the config sets none (then planned moves are
+        not jerk-limited and live modes use :attr:`jerk_limit`, the default).
     min_angle, max_angle : float
         Angle range, rad (min < max). Ignored (treated as unbounded) when ``continuous``.
     continuous : bool
@@ -66,6 +73,7 @@ class Joint:
     min_angle: float = -math.pi
     max_angle: float = math.pi
     continuous: bool = False
+    max_jerk: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -76,6 +84,11 @@ class Joint:
                 raise InputError(
                     f"joint {self.name!r}: {label} must be a finite number > 0, got {value!r}"
                 )
+        if self.max_jerk is not None and (not _finite(self.max_jerk) or self.max_jerk <= 0):
+            raise InputError(
+                f"joint {self.name!r}: max_jerk must be a finite number > 0 or None, "
+                f"got {self.max_jerk!r}"
+            )
         for label in ("min_angle", "max_angle"):
             value = getattr(self, label)
             if not _finite(value):
@@ -91,6 +104,14 @@ class Joint:
             raise InputError(
                 f"joint {self.name!r}: continuous must be True or False, got {self.continuous!r}"
             )
+
+    @property
+    def jerk_limit(self) -> float:
+        """The jerk limit the live modes honour, rad/s³: ``max_jerk`` when configured, else
+        ``max_accel / DEFAULT_JERK_RAMP_S`` (full acceleration is reached in 0.1 s)."""
+        if self.max_jerk is not None:
+            return self.max_jerk
+        return self.max_accel / DEFAULT_JERK_RAMP_S
 
     @property
     def lower(self) -> float:
@@ -160,6 +181,7 @@ class GimbalGeometry:
         continuous: Sequence[bool] = (False, False, False),
         names: Sequence[str] | None = None,
         home: Sequence[float] = (0.0, 0.0, 0.0),
+        max_jerks: Sequence[float | None] = (None, None, None),
     ) -> GimbalGeometry:
         """Build a geometry from plain per-joint values (rad, rad/s, rad/s²).
 
@@ -171,6 +193,7 @@ class GimbalGeometry:
         continuous : three flags (slip ring).
         names : three names; default ``("joint0", "joint1", "joint2")``.
         home : home joint angles, rad.
+        max_jerks : three jerk limits, rad/s³, each None when not configured.
         """
         columns = {
             "max_speeds": max_speeds,
@@ -179,6 +202,7 @@ class GimbalGeometry:
             "max_angles": max_angles,
             "continuous": continuous,
             "home": home,
+            "max_jerks": max_jerks,
         }
         for label, column in columns.items():
             if len(column) != 3:
@@ -195,6 +219,7 @@ class GimbalGeometry:
                 min_angle=min_angles[i],
                 max_angle=max_angles[i],
                 continuous=continuous[i],
+                max_jerk=max_jerks[i],
             )
             for i in range(3)
         )
@@ -228,6 +253,16 @@ class GimbalGeometry:
     def max_accels(self) -> FloatArray:
         """(3,) acceleration limits, rad/s²."""
         return _frozen([j.max_accel for j in self.joints])
+
+    @cached_property
+    def jerk_limits(self) -> FloatArray:
+        """(3,) jerk limits the live modes honour, rad/s³ (see :attr:`Joint.jerk_limit`)."""
+        return _frozen([j.jerk_limit for j in self.joints])
+
+    @property
+    def jerk_configured(self) -> bool:
+        """True when every joint has ``max_jerk`` set: planned moves are then jerk-limited."""
+        return all(j.max_jerk is not None for j in self.joints)
 
     @property
     def names(self) -> tuple[str, str, str]:

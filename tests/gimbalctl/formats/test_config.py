@@ -121,3 +121,28 @@ def test_unreadable_and_malformed_files_name_the_file(tmp_path):
     latin.write_bytes(b"name = '\xe9'")
     with pytest.raises(ConfigError, match="UTF-8"):
         load_config(latin)
+
+
+def test_jerk_limit_is_optional_and_defaults_from_the_acceleration_limit():
+    from gimbalctl.gimbal import geometry_from_config
+
+    raw = base()
+    cfg = parse_config(raw, source="g.toml", env={})
+    assert all(j.max_jerk is None for j in cfg.joints)
+    geom = geometry_from_config(cfg)
+    assert not geom.jerk_configured
+    # 720 deg/s² reached in DEFAULT_JERK_RAMP_S = 0.1 s: 7200 deg/s³
+    assert geom.jerk_limits == pytest.approx([math.radians(7200.0)] * 3)
+    for joint in raw["joint"]:
+        joint["max_jerk_deg_s3"] = 3600.0
+    geom = geometry_from_config(parse_config(raw, source="g.toml", env={}))
+    assert geom.jerk_configured
+    assert geom.jerk_limits == pytest.approx([math.radians(3600.0)] * 3)
+
+
+@pytest.mark.parametrize("value", [0, -5.0, "fast", math.inf])
+def test_a_bad_jerk_limit_names_file_joint_and_key(value):
+    raw = base()
+    raw["joint"][1]["max_jerk_deg_s3"] = value
+    with pytest.raises(ConfigError, match=r"g\.toml.*max_jerk_deg_s3"):
+        parse_config(raw, source="g.toml", env={})
