@@ -48,6 +48,7 @@ from gimbalctl.planning.trajectory import Trajectory
 from gimbalctl.planning.waypoint import Waypoint
 from gimbalctl.rotation.quaternion import Quaternion
 from gimbalctl.servo_map import ServoMap
+from gimbalctl.telemetry import Telemetry
 
 __all__ = [
     "Gimbal",
@@ -149,7 +150,8 @@ class Gimbal:
 
     Attributes: ``config``; ``geometry`` (axis chain and joint limits); ``servo_map`` (joint
     angles <-> ticks); ``connect_report`` (of the last :meth:`connect`); ``last_report`` (of
-    the last move that ended at its goal); ``simulator`` (see below).
+    the last move that ended at its goal); ``telemetry`` (cycle samples, health reads and
+    events of planned and live moves, for recorders and live views); ``simulator`` (see below).
     """
 
     def __init__(self, config: GimbalConfig, *, clock: Clock | None = None) -> None:
@@ -158,6 +160,7 @@ class Gimbal:
         self.servo_map = ServoMap.from_joints(config.joints)
         self.connect_report: ConnectReport | None = None
         self.last_report: MoveReport | None = None
+        self.telemetry = Telemetry()
         self._clock = clock
         self._bus: DynamixelBus | None = None
         self._controller: Controller | None = None
