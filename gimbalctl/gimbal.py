@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from gimbalctl.clock import Clock, MonotonicClock
 from gimbalctl.controller import Controller, MoveReport, StepCallback
 from gimbalctl.dynamixel.bus import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
-from gimbalctl.errors import ConfigError, InputError
+from gimbalctl.errors import ConfigError, InputError, LimitError
 from gimbalctl.formats.config import GimbalConfig, default_config_path, load_config
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.kinematics import fk, ik
@@ -108,7 +108,32 @@ def to_quaternion(orientation: Quaternion | ArrayLike, where: str = "orientation
 
 
 def geometry_from_config(config: GimbalConfig) -> GimbalGeometry:
-    """The kinematic geometry (axis chain, limits) of a validated config."""
+    """The kinematic geometry (axis chain, limits, home joints) of a validated config.
+
+    Raises ConfigError naming ``gimbal.home_ypr_deg`` when no joint solution of the home pose
+    lies inside the joint ranges."""
+    limits = _geometry_without_home(config)
+    home = Quaternion.from_euler("ZYX", config.home)
+    try:
+        home_joints = ik(limits, home, np.zeros(3))
+    except LimitError:
+        nearest = ik(limits.without_angle_limits(), home, np.zeros(3))
+        joint, angle = next(
+            (j, a)
+            for j, a in zip(limits.joints, nearest, strict=True)
+            if not j.lower <= a <= j.upper
+        )
+        raise ConfigError(
+            f"joint {joint.name!r} home {math.degrees(angle):.1f} deg is outside "
+            f"[{math.degrees(joint.min_angle):.1f}, {math.degrees(joint.max_angle):.1f}] deg",
+            path=config.source,
+            key="gimbal.home_ypr_deg",
+        ) from None
+    yaw, pitch, roll = (float(a) for a in home_joints)
+    return replace(limits, home=(yaw, pitch, roll))
+
+
+def _geometry_without_home(config: GimbalConfig) -> GimbalGeometry:
     joints = config.joints
     return GimbalGeometry.from_values(
         config.sequence,
@@ -351,7 +376,7 @@ class Gimbal:
     @property
     def home_joints(self) -> NDArray[np.float64]:
         """The joint angles of the home pose nearest all-zero joints, rad."""
-        return np.asarray(ik(self.geometry, self.home_orientation, np.zeros(3)))
+        return np.array(self.geometry.home)
 
     def home(self) -> MoveReport:
         """Move to the configured home pose."""

@@ -221,7 +221,11 @@ def _read_joint(t: TableReader) -> JointConfig:
         max_jerk=_positive_radians(t, "max_jerk_deg_s3") if t.has("max_jerk_deg_s3") else None,
     )
     if not joint.min_angle < joint.max_angle:
-        raise t.error("max_deg", "must be greater than min_deg")
+        raise t.error(
+            "max_deg",
+            f"{math.degrees(joint.max_angle):g} must be greater than min_deg "
+            f"{math.degrees(joint.min_angle):g}",
+        )
     _check_servo_range(t, joint)
     t.finish()
     return joint

@@ -16,6 +16,7 @@ import copy
 import math
 from typing import Any
 
+import numpy as np
 import pytest
 
 from gimbalctl import ConfigError, GimbalGeometry, InputError, Joint
@@ -51,20 +52,13 @@ def _from_config(
     return geometry_from_config(parse_config(data, source=source, env={}))
 
 
-_NO_VALUE_IN_MESSAGE = pytest.mark.xfail(
-    strict=True,
-    reason="formats.config says 'joint[0].max_deg: must be greater than min_deg' without "
-    "the values (from_config said '-175.0 must be greater than min_deg -170.0')",
-)
-
-
 @pytest.mark.parametrize(
     ("index", "key", "value", "fragment"),
     [
         (1, "max_speed_deg_s", -5.0, "-5.0"),
         (2, "max_accel_deg_s2", 0, "0"),
         (0, "min_deg", "low", "'low'"),
-        pytest.param(0, "max_deg", -175.0, "-175.0", marks=_NO_VALUE_IN_MESSAGE),
+        (0, "max_deg", -175.0, "-175 must be greater than min_deg -170"),
         (1, "continuous", "yes", "'yes'"),
         (2, "max_speed_deg_s", math.nan, "nan"),
     ],
@@ -95,16 +89,21 @@ def test_bad_sequence(config_tables: dict) -> None:
         _from_config(config_tables, gimbal, joints)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="formats.config does not check home_ypr_deg against the joint ranges, and "
-    "geometry_from_config does not pass it to the geometry (whose home stays 0, 0, 0)",
-)
 def test_bad_home(config_tables: dict) -> None:
     gimbal, joints = _tables(config_tables)
     gimbal["home_ypr_deg"] = [0.0, 120.0, 0.0]
-    with pytest.raises(ConfigError, match=r"gimbal\.home_ypr_deg: .*'pitch' home 120.0 deg"):
+    with pytest.raises(
+        ConfigError,
+        match=r"gimbal\.home_ypr_deg: .*'pitch' home 120.0 deg is outside \[-100.0, 100.0\]",
+    ):
         _from_config(config_tables, gimbal, joints)
+
+
+def test_home_becomes_the_geometry_home_joints(config_tables: dict) -> None:
+    gimbal, joints = _tables(config_tables)
+    gimbal["home_ypr_deg"] = [30.0, -20.0, 10.0]
+    geom = _from_config(config_tables, gimbal, joints)
+    assert np.degrees(geom.home) == pytest.approx([30.0, -20.0, 10.0])
 
 
 def test_duplicate_names(config_tables: dict) -> None:
