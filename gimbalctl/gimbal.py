@@ -199,7 +199,7 @@ class Gimbal:
     def _make_bus(self) -> DynamixelBus:
         bus_cfg, control = self.config.bus, self.config.control
         specs = [
-            ServoSpec(j.servo_id, j.model, int(lo), int(hi))
+            ServoSpec(j.servo_id, j.model, int(lo), int(hi), multi_turn=j.continuous)
             for j, lo, hi in zip(
                 self.config.joints, self.servo_map.tick_min, self.servo_map.tick_max, strict=True
             )

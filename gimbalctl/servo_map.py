@@ -3,8 +3,9 @@
 tick = zero_tick + direction · angle · ticks_per_turn / 2π, per joint (its servo's model gives
 ticks per turn). The tick range of each servo is its joint's angle range mapped through this
 formula (it is also written to the servo's position limits at connect, as a hardware
-backstop). A tick outside the range is a :class:`~gimbalctl.errors.LimitError` naming the
-joint and the sample; nothing is clamped.
+backstop). A continuous (slip-ring) joint's servo runs in Extended Position Mode: its range is
+±1,048,575 ticks (±256 turns), whatever the joint's angle keys say. A tick outside the range
+is a :class:`~gimbalctl.errors.LimitError` naming the joint and the sample; nothing is clamped.
 
 Owns :class:`ServoMap`. Imports the servo models (ticks per turn, tick range), the config's
 :class:`~gimbalctl.formats.config.JointConfig` and the error tree; must not import the bus,
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gimbalctl.dynamixel.models import ServoModel, get_model
+from gimbalctl.dynamixel.models import EXTENDED_TICK_LIMIT, ServoModel, get_model
 from gimbalctl.errors import LimitError
 from gimbalctl.formats.config import JointConfig
 
@@ -50,6 +51,16 @@ class ServoMap:
         models = tuple(get_model(j.model) for j in joints)
         lows, highs = [], []
         for j, m in zip(joints, models, strict=True):
+            if j.continuous:  # Extended Position Mode: the servo's whole multi-turn range
+                if not m.has("operating_mode"):
+                    raise LimitError(
+                        f"continuous = true needs a servo with Extended Position Mode "
+                        f"(X series); {m.name} has none",
+                        joint=j.name,
+                    )
+                lows.append(-EXTENDED_TICK_LIMIT)
+                highs.append(EXTENDED_TICK_LIMIT)
+                continue
             ends = [
                 j.zero_tick + j.direction * a * m.ticks_per_rad for a in (j.min_angle, j.max_angle)
             ]

@@ -275,7 +275,7 @@ class EmulatedServo(ControlTable, ServoMotion, ServoAlarms):
         self._step_goal = None
         if self.is_x:
             self.mem[70] = 0
-            self._reset_turn()
+            self._reset_turn(always=True)
             startup = self.mem[60]
             if startup & 0x02 and self._backup is not None:
                 self.mem[64:] = self._backup[64:]

@@ -92,9 +92,11 @@ class ServoMotion:
     def _present_from_phys(self, m: float) -> float:
         return self._dir() * m + self._offset()
 
-    def _reset_turn(self) -> None:
-        """Reduce Present Position (without Homing Offset) into one rotation [0, 4096)."""
-        if not self.is_x or self.mem[11] != 3:
+    def _reset_turn(self, *, always: bool = False) -> None:
+        """Reduce Present Position (without Homing Offset) into one rotation [0, 4096): in
+        Position Control Mode, or in every mode (``always``: at reboot / power-on, when the
+        multi-turn count is lost; e-Manual, Operating Mode note)."""
+        if not self.is_x or (self.mem[11] != 3 and not always):
             return
         self._freeze()
         raw = self._dir() * self._m

@@ -3,9 +3,10 @@
 Sequence (run by :meth:`DynamixelBus.connect`): Ping each servo (the first until it answers)
 and check its model; per servo, Status Return Level 2; no latched hardware error; with torque
 off only if an EEPROM item must change: Return Delay Time, Min/Max Position Limit = the spec's
-tick range, Operating Mode = position, Drive Mode = normal direction and velocity-based
-profile; then Profile Velocity/Acceleration; a tripped Bus Watchdog is cleared (reported) and
-left disarmed; then the choice of Fast Sync Read. Torque on is the bus's last step.
+tick range (not for a multi-turn servo: Extended Position Mode ignores them), Operating Mode
+= position (Extended Position for ``multi_turn``), Drive Mode = normal direction and
+velocity-based profile; then Profile Velocity/Acceleration; a tripped Bus Watchdog is cleared
+(reported) and left disarmed; then the choice of Fast Sync Read. Torque on is the bus's last step.
 
 EEPROM items are written only when they differ from what the servo holds (EEPROM wears), and
 torque is switched off only for such writes. Imports the link, protocol, discovery, watchdog,
@@ -22,6 +23,7 @@ from gimbalctl.dynamixel.link import Link
 from gimbalctl.dynamixel.models import (
     DRIVE_MODE_REVERSE,
     DRIVE_MODE_TIME_BASED,
+    OPERATING_MODE_EXTENDED_POSITION,
     OPERATING_MODE_POSITION,
     RETURN_DELAY_UNIT_US,
 )
@@ -175,12 +177,14 @@ def _configure_eeprom(link: Link, spec: ServoSpec, return_delay_us: int | None) 
     wanted: dict[str, int] = {}
     if return_delay_us is not None:
         wanted["return_delay_time"] = return_delay_us // RETURN_DELAY_UNIT_US
-    if spec.min_tick is not None or spec.max_tick is not None:
+    if not spec.multi_turn and (spec.min_tick is not None or spec.max_tick is not None):
         lo, hi = spec.tick_range
         wanted["min_position_limit"] = lo
         wanted["max_position_limit"] = hi
     if m.has("operating_mode"):
-        wanted["operating_mode"] = OPERATING_MODE_POSITION
+        wanted["operating_mode"] = (
+            OPERATING_MODE_EXTENDED_POSITION if spec.multi_turn else OPERATING_MODE_POSITION
+        )
     current = {item: link.read_item(sid, item, alert_ok=True) for item in wanted}
     if m.has("drive_mode"):
         drive = link.read_item(sid, "drive_mode", alert_ok=True)

@@ -274,6 +274,8 @@ _X430_ITEMS = {
 
 # Values written at connect (reference §3.1).
 OPERATING_MODE_POSITION = 3
+OPERATING_MODE_EXTENDED_POSITION = 4  # multi-turn: Goal Position ±1,048,575, no position limits
+EXTENDED_TICK_LIMIT = 1_048_575  # |Goal Position| in Extended Position Mode, ticks (±256 turns)
 DRIVE_MODE_REVERSE = 0x01
 DRIVE_MODE_TIME_BASED = 0x04
 RETURN_DELAY_UNIT_US = 2

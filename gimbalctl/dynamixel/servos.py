@@ -11,7 +11,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from gimbalctl.dynamixel.models import ServoModel, get_model
+from gimbalctl.dynamixel.models import EXTENDED_TICK_LIMIT, ServoModel, get_model
 from gimbalctl.errors import InputError
 
 __all__ = ["ServoInfo", "ServoSpec", "as_spec", "one_bus", "whole_number"]
@@ -36,6 +36,10 @@ class ServoSpec:
         goal directly (right for goals streamed from a timed trajectory).
     profile_accel_rad_s2 : float
         Profile Acceleration, rad/s² (X only); 0 = none.
+    multi_turn : bool
+        Run the servo in Extended Position Mode (Operating Mode 4: several turns, Goal Position
+        ±1,048,575 ticks, the EEPROM position limits unused), for a continuous (slip-ring)
+        joint. X series only. Default tick range: that whole range.
     """
 
     servo_id: int
@@ -44,23 +48,36 @@ class ServoSpec:
     max_tick: int | None = None
     profile_velocity_rad_s: float = 0.0
     profile_accel_rad_s2: float = 0.0
+    multi_turn: bool = False
 
     def __post_init__(self) -> None:
         model = get_model(self.model)
         object.__setattr__(self, "model", model)
         if not isinstance(self.servo_id, int) or not 0 <= self.servo_id <= 0xFD:
             raise InputError(f"servo ID must be an integer 0..253, got {self.servo_id!r}")
-        lo = model.tick_min if self.min_tick is None else self.min_tick
-        hi = model.tick_max if self.max_tick is None else self.max_tick
+        if not isinstance(self.multi_turn, bool):
+            raise InputError(
+                f"servo ID {self.servo_id}: multi_turn must be True or False, "
+                f"got {self.multi_turn!r}"
+            )
+        if self.multi_turn and not model.has("operating_mode"):
+            raise InputError(
+                f"servo ID {self.servo_id}: {model.name} has no Extended Position Mode "
+                "(multi-turn); a continuous joint needs an X-series servo"
+            )
+        tick_min, tick_max = self.model_range
+        lo = tick_min if self.min_tick is None else self.min_tick
+        hi = tick_max if self.max_tick is None else self.max_tick
         if not (isinstance(lo, int) and isinstance(hi, int)):
             raise InputError(
                 f"servo ID {self.servo_id}: tick limits must be integers, "
                 f"got {self.min_tick!r}, {self.max_tick!r}"
             )
-        if not model.tick_min <= lo < hi <= model.tick_max:
+        if not tick_min <= lo < hi <= tick_max:
+            mode = ", Extended Position Mode" if self.multi_turn else ""
             raise InputError(
                 f"servo ID {self.servo_id}: tick limits [{lo}, {hi}] must satisfy "
-                f"{model.tick_min} <= min < max <= {model.tick_max} ({model.name})"
+                f"{tick_min} <= min < max <= {tick_max} ({model.name}{mode})"
             )
 
     @property
@@ -70,12 +87,20 @@ class ServoSpec:
         return self.model
 
     @property
-    def tick_range(self) -> tuple[int, int]:
-        """``(min_tick, max_tick)`` with the model's defaults filled in."""
+    def model_range(self) -> tuple[int, int]:
+        """The widest Goal Position range of the servo in its mode, ticks (inclusive)."""
+        if self.multi_turn:
+            return -EXTENDED_TICK_LIMIT, EXTENDED_TICK_LIMIT
         m = self.servo_model
+        return m.tick_min, m.tick_max
+
+    @property
+    def tick_range(self) -> tuple[int, int]:
+        """``(min_tick, max_tick)`` with the defaults of the servo's mode filled in."""
+        lo, hi = self.model_range
         return (
-            m.tick_min if self.min_tick is None else self.min_tick,
-            m.tick_max if self.max_tick is None else self.max_tick,
+            lo if self.min_tick is None else self.min_tick,
+            hi if self.max_tick is None else self.max_tick,
         )
 
 
