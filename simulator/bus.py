@@ -30,7 +30,7 @@ from simulator.dispatch2 import Protocol2Dispatch
 from simulator.errors import SimulatorConfigError
 from simulator.faults import Faults
 from simulator.group import GroupTransfers
-from simulator.instructions import answers_to
+from simulator.instructions import BROADCAST, PING, answers_to
 from simulator.models import model_by_name
 from simulator.recorder import GoalRecord, InstructionRecord, Recorder
 from simulator.registers import ACCESS, CRC, INSTRUCTION, LENGTH, LIMIT, OK, RANGE, RESULT_FAIL
@@ -127,6 +127,9 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
         self._hearing_baud, self._hearing_version = -1.0, -1  # what _hearing was built for
         self._version = 0
         self._hearing: dict[int, EmulatedServo] = {}
+        # IDs that more than one hearing servo has (factory-fresh servos all have ID 1): their
+        # replies collide on the wire (see attach)
+        self._twins: dict[int, list[EmulatedServo]] = {}
         self._read_lists: dict[bytes, list[tuple[int, int, int]]] = {}  # Sync Read params
         self._inst = 0  # instruction being executed (for the goal recorder)
         self._fast_heads: dict[tuple[int, int], tuple[bytes, int]] = {}  # header, its CRC
@@ -210,7 +213,7 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
                 recorder.instructions.append(InstructionRecord(
                     t_last, pkt.servo_id, pkt.instruction, pkt.params, pkt.ok))
             self._inst = pkt.instruction
-            replies = self._handle(pkt, t_last)
+            replies = self._collide(pkt, t_last) if self._twins else self._handle(pkt, t_last)
             if not replies:  # a write: nothing to time
                 continue
             bt = 10.0 / baud
@@ -226,15 +229,87 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
                 t += len(reply) * bt
         return out
 
+    def attach(self, model: str, servo_id: int = 1, *, baudrate: int = 57_600,
+               position: float | None = None) -> EmulatedServo:
+        """Plug a servo into the bus (default: factory-fresh, ID 1 at 57,600 bps) -> the servo.
+
+        Its ID may be one another servo has: then both execute what is sent to that ID and
+        their replies collide on the wire (bytewise AND of the overlapping packets, the
+        dominant low level winning), which the host sees as a corrupt reply unless the two
+        replies are identical. Sync/Bulk Reads address one of them only.
+        """
+        try:
+            m = model_by_name(model)
+        except KeyError as exc:
+            raise SimulatorConfigError(str(exc.args[0])) from None
+        if m.protocol == 1.0 and self.protocol != 1.0:
+            raise SimulatorConfigError(f"{m.name} speaks Protocol 1.0 only, not {self.protocol}")
+        servo = EmulatedServo(m, servo_id, baudrate=baudrate, position=position,
+                              on_id_change=self._invalidate)
+        servo.on_goal = self._goal_written
+        if m.protocol == 2.0:
+            servo.mem[13] = 2 if self.protocol == 2.0 else 1
+        servo.t = servo.boot_time = servo.last_heard = self.clock.now()
+        self.servos.append(servo)
+        self._version += 1
+        return servo
+
+    def detach(self, servo: EmulatedServo) -> None:
+        """Unplug ``servo`` (it keeps its EEPROM, as a real one would)."""
+        self.servos.remove(servo)
+        self._version += 1
+
     # ------------------------------------------------------------------ internals
     def _invalidate(self) -> None:
         self._version += 1
 
     def _rebuild(self, baud: float) -> None:
         proto = self.protocol
-        self._hearing = {s.id: s for s in self.servos
-                         if s.hears(baud) and s.protocol_type == proto}
+        hearing = [s for s in self.servos if s.hears(baud) and s.protocol_type == proto]
+        self._hearing = {s.id: s for s in hearing}
+        by_id: dict[int, list[EmulatedServo]] = {}
+        for s in hearing:
+            by_id.setdefault(s.id, []).append(s)
+        self._twins = {i: group for i, group in by_id.items() if len(group) > 1}
         self._hearing_baud, self._hearing_version = baud, self._version
+
+    def _collide(self, pkt: framing.Packet, t: float) -> list[tuple[EmulatedServo, bytes]]:
+        """``pkt`` on a bus where several servos share an ID: each of them executes it, and
+        replies of servos with the same ID, sent at the same moment, merge into one."""
+        sid = pkt.servo_id
+        group = self._twins.get(sid)
+        if group is None:
+            replies = self._handle(pkt, t)
+            if sid == BROADCAST and pkt.instruction == PING and self.protocol == 2.0:
+                # every twin answers in its ID's slot
+                replies = sorted([*replies, *self._twin_pings(pkt, t)], key=lambda r: r[0].id)
+        else:
+            replies = []
+            for twin in group:
+                self._hearing[sid] = twin
+                replies += self._handle(pkt, t)
+            self._hearing[sid] = group[0]
+        merged: list[tuple[EmulatedServo, bytes]] = []
+        for servo, reply in replies:
+            if merged and merged[-1][0].id == servo.id:
+                mine = merged[-1][1]
+                n = max(len(mine), len(reply))
+                a, b = mine.ljust(n, b"\xff"), reply.ljust(n, b"\xff")
+                merged[-1] = (merged[-1][0], bytes(x & y for x, y in zip(a, b, strict=True)))
+            else:
+                merged.append((servo, reply))
+        return merged
+
+    def _twin_pings(self, pkt: framing.Packet, t: float) -> list[tuple[EmulatedServo, bytes]]:
+        """The broadcast Ping replies of the twins the hearing table does not hold."""
+        out = []
+        for group in self._twins.values():
+            for s in group[1:]:
+                s.sync(t)
+                s.heard(t)
+                if self._may_reply(s):
+                    out.append((s, self._status(s, OK, bytes(s.mem[0:2] + s.mem[6:7]))))
+        return out
 
     def _target(self, servo_id: int) -> EmulatedServo | None:
         servo = self._hearing.get(servo_id)
