@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from gimbalctl.clock import Clock, MonotonicClock
 from gimbalctl.controller import Controller, MoveReport, StepCallback
 from gimbalctl.dynamixel.bus import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
+from gimbalctl.dynamixel.doctor import HostFacts, run_doctor
 from gimbalctl.errors import ConfigError, InputError
 from gimbalctl.formats.config import GimbalConfig, default_config_path, load_config
 from gimbalctl.planning.geometry import GimbalGeometry
@@ -196,22 +197,27 @@ class Gimbal:
         )
         return self.connect_report
 
-    def _make_bus(self) -> DynamixelBus:
-        bus_cfg, control = self.config.bus, self.config.control
-        specs = [
+    def _servo_specs(self) -> list[ServoSpec]:
+        return [
             ServoSpec(j.servo_id, j.model, int(lo), int(hi), multi_turn=j.continuous)
             for j, lo, hi in zip(
                 self.config.joints, self.servo_map.tick_min, self.servo_map.tick_max, strict=True
             )
         ]
-        port: Any = bus_cfg.port
+
+    def _port(self) -> Any:
+        """The port name, or a new port object on the in-process simulator."""
         if self.simulator is not None:
             import simulator
 
-            port = simulator.InProcessPort(self.simulator)  # the one simulated port
+            return simulator.InProcessPort(self.simulator)  # the one simulated port
+        return self.config.bus.port
+
+    def _make_bus(self) -> DynamixelBus:
+        bus_cfg, control = self.config.bus, self.config.control
         return DynamixelBus(
-            port,
-            specs,
+            self._port(),
+            self._servo_specs(),
             baudrate=bus_cfg.baudrate,
             protocol=bus_cfg.protocol,
             latency_ms=bus_cfg.latency_timer_ms,
@@ -277,6 +283,31 @@ class Gimbal:
             return bus.scan()
         finally:
             bus.close()
+
+    def doctor(self, *, sysfs: str | Path | None = None, proc: str | Path | None = None) -> Any:
+        """Check the host and the bus without writing anything -> a
+        :class:`~gimbalctl.dynamixel.doctor.DoctorReport` (``.ok``, ``.lines()``,
+        ``.as_dict()``). ``sysfs`` / ``proc``: where the OS facts are read (default ``/sys``,
+        ``/proc``). Not while connected (it opens the port itself)."""
+        if self._bus is not None:
+            raise InputError("doctor: close the gimbal first (doctor opens the port itself)")
+        bus_cfg, control = self.config.bus, self.config.control
+        host = HostFacts(
+            sysfs=Path(sysfs) if sysfs is not None else Path("/sys"),
+            proc=Path(proc) if proc is not None else Path("/proc"),
+        )
+        source: Any = self._port if self.simulator is not None else bus_cfg.port
+        return run_doctor(
+            source,
+            bus_cfg.port,
+            self._servo_specs(),
+            baudrate=bus_cfg.baudrate,
+            protocol=bus_cfg.protocol,
+            latency_ms=bus_cfg.latency_timer_ms,
+            return_delay_us=round(control.return_delay_s * 1e6),
+            rate_hz=control.rate_hz,
+            host=host,
+        )
 
     # -- planning and moving ----------------------------------------------------------------------
 

@@ -255,6 +255,7 @@ _X430_ITEMS = {
     "drive_mode": ControlItem(10, 1),
     "operating_mode": ControlItem(11, 1),
     "homing_offset": ControlItem(20, 4, signed=True),
+    "temperature_limit": ControlItem(31, 1),
     "max_position_limit": ControlItem(48, 4),
     "min_position_limit": ControlItem(52, 4),
     "torque_enable": ControlItem(64, 1),
@@ -317,6 +318,7 @@ AX_12A = ServoModel(
         "return_delay_time": ControlItem(5, 1),
         "min_position_limit": ControlItem(6, 2),  # CW Angle Limit
         "max_position_limit": ControlItem(8, 2),  # CCW Angle Limit
+        "temperature_limit": ControlItem(11, 1),
         "status_return_level": ControlItem(16, 1),
         "torque_enable": ControlItem(24, 1),
         "led": ControlItem(25, 1),
