@@ -38,7 +38,9 @@ from numpy.typing import ArrayLike, NDArray
 from gimbalctl.clock import Clock, MonotonicClock
 from gimbalctl.controller import Controller, MoveReport, StepCallback
 from gimbalctl.dynamixel.bus import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
+from gimbalctl.dynamixel.calibration import Calibrator
 from gimbalctl.dynamixel.doctor import HostFacts, run_doctor
+from gimbalctl.dynamixel.setup import ServoSetup
 from gimbalctl.errors import ConfigError, InputError
 from gimbalctl.formats.config import GimbalConfig, default_config_path, load_config
 from gimbalctl.planning.geometry import GimbalGeometry
@@ -227,6 +229,18 @@ class Gimbal:
             clock=self._clock,
         )
 
+    def reload_config(self, config: str | Path | GimbalConfig | None = None) -> None:
+        """Take a new config (default: re-read this one's file, e.g. after ``setup`` or
+        ``calibrate`` wrote it), keeping the port: on ``sim``, the same simulated servos.
+        Closes the connection first; :meth:`connect` again to move."""
+        self.close()
+        if not isinstance(config, GimbalConfig):
+            path = self.config.source if config is None else config
+            config = load_config(path, port=self.config.bus.port)
+        self.config = config
+        self.geometry = geometry_from_config(config)
+        self.servo_map = ServoMap.from_joints(config.joints)
+
     def close(self) -> None:
         """Release the port (the servos keep holding their last goal, torque on)."""
         if self._bus is not None:
@@ -307,6 +321,32 @@ class Gimbal:
             return_delay_us=round(control.return_delay_s * 1e6),
             rate_hz=control.rate_hz,
             host=host,
+        )
+
+    def servo_setup(self) -> ServoSetup:
+        """Scans and ID / baud-rate assignment on this gimbal's port (servos connected one at
+        a time; see :class:`~gimbalctl.dynamixel.setup.ServoSetup`). Not while connected."""
+        if self._bus is not None:
+            raise InputError("setup: close the gimbal first (setup opens the port itself)")
+        source: Any = self._port if self.simulator is not None else self.config.bus.port
+        return ServoSetup(source, latency_ms=self.config.bus.latency_timer_ms)
+
+    def calibrator(self) -> Calibrator:
+        """Zero-tick and direction measurements on the configured servos, torque off (a
+        context manager; see :class:`~gimbalctl.dynamixel.calibration.Calibrator`)."""
+        if self._bus is not None:
+            raise InputError("calibrate: close the gimbal first (it opens the port itself)")
+        bus_cfg = self.config.bus
+        specs = [
+            ServoSpec(j.servo_id, j.model, multi_turn=j.continuous) for j in self.config.joints
+        ]
+        return Calibrator(
+            self._port(),
+            specs,
+            baudrate=bus_cfg.baudrate,
+            protocol=bus_cfg.protocol,
+            latency_ms=bus_cfg.latency_timer_ms,
+            clock=self._clock,
         )
 
     # -- planning and moving ----------------------------------------------------------------------

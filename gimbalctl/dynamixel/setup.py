@@ -189,13 +189,17 @@ class ServoSetup:
         self,
         baudrates: Iterable[int] = SCAN_BAUDRATES,
         protocols: Iterable[float] = (2.0, 1.0),
+        *,
+        ignore: Iterable[tuple[int, int]] = (),
     ) -> FoundServo:
-        """The one servo on the bus (connected alone), wherever it is.
+        """The one servo on the bus that is not in ``ignore`` ((baud rate, ID) pairs: servos
+        already set up may stay connected), wherever it is.
 
         Raises BusError when none or more than one answer, or when two answer to the same ID
         (their replies collide: the servo's Present Position is read three times to tell).
         """
-        found = self.scan(baudrates, protocols)
+        skip = set(ignore)
+        found = [f for f in self.scan(baudrates, protocols) if (f.baudrate, f.servo_id) not in skip]
         if not found:
             raise BusError(
                 "no servo answers at any baud rate or protocol: check power (the LED blinks once "
@@ -237,6 +241,14 @@ class ServoSetup:
             raise InputError(f"servo ID must be an integer 0..{max_id}, got {servo_id!r}")
         code = baud_code(model, baudrate)
         old_id, old_baud = found.servo_id, found.baudrate
+        if baudrate != old_baud:  # the ID must be free where the servo is going, too
+            with self.session(baudrate, found.protocol, [ServoSpec(servo_id, model)]) as bus:
+                if self._answers(bus, servo_id, tries=1):
+                    raise ServoError(
+                        f"ID {servo_id} is already taken at {baudrate} bps: disconnect that "
+                        "servo or choose another ID",
+                        servo_id=servo_id,
+                    )
         specs = [ServoSpec(old_id, model)]
         if servo_id != old_id:
             specs.append(ServoSpec(servo_id, model))
