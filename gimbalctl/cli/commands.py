@@ -26,7 +26,10 @@ import numpy as np
 
 import gimbalctl
 from gimbalctl import Gimbal, MoveReport, Waypoint
+from gimbalctl.cli.calibrate import cmd_calibrate
+from gimbalctl.cli.doctor import cmd_doctor
 from gimbalctl.cli.plotting import plot_trajectory, write_csv
+from gimbalctl.cli.setup import cmd_setup
 from gimbalctl.cli.targets import move_waypoint
 from gimbalctl.formats.config import default_config_path
 from gimbalctl.formats.waypoints import load_waypoints
@@ -252,4 +255,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "torque": cmd_torque,
     "sim": cmd_sim,
     "demo": cmd_demo,
+    "doctor": cmd_doctor,
+    "setup": cmd_setup,
+    "calibrate": cmd_calibrate,
 }

@@ -4,10 +4,12 @@ pass/fail line with the fix (:class:`~.doctor_host.Check`).
 Host (:mod:`.doctor_host`): the port exists, this user may read and write it, no other process
 holds it, the USB adapter's latency timer. Bus (here): the configured servos answer at the
 configured baud rate and protocol (else where they were found); per servo its model and
-firmware, Return Delay Time, input voltage within the model's range, temperature, Hardware
-Error Status, position limits (or Extended Position Mode) vs the config; then the measured
-round trip of one Sync Read and the highest control rate it allows. Nothing is written: no
-torque, no EEPROM.
+firmware, Return Delay Time, present position inside the configured range, position limits (or
+Extended Position Mode) vs the config, input voltage within the model's range, temperature,
+Hardware Error Status; then the measured round trip of one Sync Read and the highest control
+rate it allows. Nothing is written: no torque, no EEPROM. An item that differs from the config
+but that every connect writes (Return Delay Time, position limits, Operating Mode) passes as
+"set at connect": nothing needs doing, and a FAIL always means something does.
 
 Owns :class:`DoctorReport`, :func:`run_doctor` and the models' operating voltage ranges.
 Imports the bus, setup and host checks of this wing; must not import formats, planning, the
@@ -228,10 +230,9 @@ def _servo_checks(
         add(
             Check(
                 f"ID {sid} Return Delay Time",
-                False,
-                f"{us} µs, configured {return_delay_us} µs: each reply waits {us} µs",
-                "gimbalctl writes it at connect: any command that connects (e.g. `gimbalctl "
-                "status`) sets it",
+                True,
+                f"{us} µs; the next connect writes the configured {return_delay_us} µs",
+                at_connect=True,
             )
         )
     if spec.multi_turn:
@@ -240,10 +241,10 @@ def _servo_checks(
         add(
             Check(
                 f"ID {sid} operating mode",
-                ok,
+                True,
                 f"{mode} ({'Extended Position, multi-turn' if ok else 'not multi-turn'}) for "
-                "a continuous joint",
-                "" if ok else "gimbalctl sets Operating Mode 4 at connect (torque off first)",
+                "a continuous joint" + ("" if ok else "; the next connect sets 4"),
+                at_connect=not ok,
             )
         )
     else:
@@ -270,15 +271,14 @@ def _position_checks(report: DoctorReport, bus: DynamixelBus, spec: ServoSpec) -
     if model.has("max_position_limit"):
         lo = bus.read(sid, "min_position_limit", alert_ok=True)
         hi = bus.read(sid, "max_position_limit", alert_ok=True)
+        same = (lo, hi) == want
         add(
             Check(
                 f"ID {sid} position limits",
-                (lo, hi) == want,
-                f"EEPROM [{lo}, {hi}] ticks, config [{want[0]}, {want[1]}]",
-                ""
-                if (lo, hi) == want
-                else "gimbalctl writes them at connect; if the config is wrong, run "
-                "`gimbalctl calibrate`",
+                True,
+                f"EEPROM [{lo}, {hi}] ticks, config [{want[0]}, {want[1]}]"
+                + ("" if same else "; the next connect writes the config's"),
+                at_connect=not same,
             )
         )
 

@@ -2,7 +2,8 @@
 adapter's latency timer. Every OS fact comes through :class:`HostFacts`, so tests run them on a
 temporary tree (``sysfs``, ``proc``) with injected group membership.
 
-Each check is a :class:`Check`: a pass/fail line, and when it fails, the fix. Owns
+Each check is a :class:`Check`: a pass/fail line, and when it fails, the fix (or, for an item
+gimbalctl writes at every connect, a pass that says so). Owns
 :class:`Check`, :class:`HostFacts` and :func:`host_checks`. Imports nothing of the driver; must
 not import the bus, the simulator or anything outside the standard library.
 """
@@ -30,15 +31,32 @@ class Check:
     ok: bool
     detail: str
     fix: str = ""
+    at_connect: bool = False
+
+    @property
+    def status(self) -> str:
+        """``"pass"``, ``"fail"``, or ``"set at connect"`` (passes: differs from the config in
+        an item gimbalctl writes at every connect, so nothing needs doing)."""
+        if not self.ok:
+            return "fail"
+        return "set at connect" if self.at_connect else "pass"
 
     def line(self) -> str:
-        """``PASS name: detail`` or ``FAIL name: detail`` with ``  fix: ...`` on the next line."""
-        head = f"{'PASS' if self.ok else 'FAIL'}  {self.name}: {self.detail}"
+        """``PASS name: detail``, ``SET   name: detail`` or ``FAIL name: detail`` with
+        ``  fix: ...`` on the next line."""
+        tag = {"pass": "PASS", "fail": "FAIL", "set at connect": "SET "}[self.status]
+        head = f"{tag}  {self.name}: {self.detail}"
         return head if self.ok or not self.fix else f"{head}\n      fix: {self.fix}"
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready fields."""
-        return {"name": self.name, "ok": self.ok, "detail": self.detail, "fix": self.fix}
+        return {
+            "name": self.name,
+            "ok": self.ok,
+            "status": self.status,
+            "detail": self.detail,
+            "fix": self.fix,
+        }
 
 
 def _user_groups() -> set[str]:

@@ -178,24 +178,39 @@ def test_bus_checks_fail_one_by_one(sim):
     sim.servo(2).voltage = 9.0
     sim.servo(3).temperature = 75.0  # limit 80
     sim.faults.overload(3)
-    sim.servo(1).poke(20, 4, 0)
-    sim.servo(1).poke(132, 4, 0)
+    sim.servo(1).poke(20, 4, -1000)  # Homing Offset: Present Position reads 1048
     report = doctor(
         sim,
-        [ServoSpec(1, XM, 1024, 3072), ServoSpec(2, XM), ServoSpec(3, XM)],
+        [ServoSpec(1, XM, 1100, 3072), ServoSpec(2, XM), ServoSpec(3, XM)],
         return_delay_us=0,
         rate_hz=1000.0,
     )
     failed = {c.name: c for c in report.checks if not c.ok}
     assert "Dynamixel Wizard" in failed["ID 1 firmware"].fix
-    assert failed["ID 1 Return Delay Time"].detail.startswith("500 µs, configured 0 µs")
-    assert failed["ID 1 position limits"].detail == "EEPROM [0, 4095] ticks, config [1024, 3072]"
+    assert failed["ID 1 position"].detail == "tick 1048, config range [1100, 3072]"
     assert failed["ID 2 input voltage"].detail == "9.0 V (XM430-W350: 10-14.8 V)"
     assert failed["ID 3 temperature"].detail == "75 °C (limit 80 °C)"
     assert "overload" in failed["ID 3 Hardware Error Status"].detail
     assert "reboot the servo" in failed["ID 3 Hardware Error Status"].fix
     assert "[control].rate_hz <=" in failed["Sync Read round trip"].fix
     assert not report.ok
+
+
+def test_items_every_connect_writes_pass_as_set_at_connect(sim):
+    specs = [ServoSpec(1, XM, 1024, 3072), ServoSpec(2, XM), ServoSpec(3, XM)]
+    report = doctor(sim, specs, return_delay_us=0)
+    assert report.ok
+    checks = {c.name: c for c in report.checks}
+    rdt, limits = checks["ID 1 Return Delay Time"], checks["ID 1 position limits"]
+    assert (rdt.status, rdt.detail) == (
+        "set at connect",
+        "500 µs; the next connect writes the configured 0 µs",
+    )
+    assert rdt.line().startswith("SET   ID 1 Return Delay Time: 500 µs")
+    assert limits.status == "set at connect"
+    assert limits.detail.startswith("EEPROM [0, 4095] ticks, config [1024, 3072]")
+    assert checks["ID 2 position limits"].status == "pass"
+    assert report.as_dict()["checks"][2]["status"] == "pass"
 
 
 def test_a_present_position_outside_the_range_fails(sim):
@@ -233,10 +248,10 @@ def test_no_servo_anywhere_says_check_power():
 def test_a_multi_turn_servo_is_checked_for_extended_position_mode(sim):
     specs = [ServoSpec(1, XM, multi_turn=True), ServoSpec(2, XM), ServoSpec(3, XM)]
     check = {c.name: c for c in doctor(sim, specs).checks}["ID 1 operating mode"]
-    assert not check.ok and "Operating Mode 4 at connect" in check.fix
+    assert check.status == "set at connect" and check.detail.endswith("the next connect sets 4")
     sim.servo(1).poke(11, 1, 4)
     check = {c.name: c for c in doctor(sim, specs).checks}["ID 1 operating mode"]
-    assert check.ok
+    assert check.status == "pass"
 
 
 def test_a_port_that_fails_the_host_checks_is_not_opened(tree, sim):
@@ -257,12 +272,13 @@ def test_gimbal_doctor_checks_the_configured_gimbal_and_a_connect_fixes_the_eepr
     config = parse_config(data, source="sim")
     g = gimbalctl.open(config, clock=simulator.VirtualClock(), connect=False)
     report = g.doctor()
-    failed = sorted(c.name for c in report.checks if not c.ok)
-    assert failed == [
+    assert report.ok
+    pending = sorted(c.name for c in report.checks if c.at_connect)
+    assert pending == [
         f"ID {i} {w}" for i in (1, 2, 3) for w in ("Return Delay Time", "position limits")
     ]
     g.connect()
     with pytest.raises(gimbalctl.InputError, match=r"doctor: close the gimbal first"):
         g.doctor()
     g.close()
-    assert g.doctor().ok
+    assert [c.status for c in g.doctor().checks] == ["pass"] * len(report.checks)

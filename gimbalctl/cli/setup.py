@@ -1,0 +1,128 @@
+"""``gimbalctl setup``: give factory-fresh servos (all ID 1 at 57,600 bps) their joint's ID and
+the bus's baud rate, one servo connected at a time, and write what changed (IDs, models, the
+baud rate) into the config file, keeping its comments and layout.
+
+::
+
+    gimbalctl --config my.toml setup                     # asks: connect only the yaw servo ...
+    gimbalctl --config my.toml setup --assign yaw=1 --baud 1000000   # one servo, for scripts
+    gimbalctl --config my.toml setup --scan              # every servo, every rate and protocol
+
+Servos already set up may stay connected: a servo at the target rate with another joint's ID is
+left out of the search. Owns the subcommand's arguments (:func:`add_parser`) and
+:func:`cmd_setup`. Goes through the public API only (:meth:`gimbalctl.Gimbal.servo_setup`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Callable
+from typing import Any
+
+import gimbalctl
+from gimbalctl.errors import UsageError
+
+__all__ = ["add_parser", "ask", "cmd_setup"]
+
+ask: Callable[[str], str] = input
+"""How a question is put to the person (tests replace it)."""
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    """Add ``setup`` to the subcommands ``sub``."""
+    p: argparse.ArgumentParser = sub.add_parser(
+        "setup", help="give new servos their IDs and baud rate, one at a time; write --config"
+    )
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--scan", action="store_true", help="list every servo at every rate")
+    what.add_argument(
+        "--assign",
+        metavar="JOINT[=ID]",
+        help="set up the one servo connected as JOINT (ID: default the config's)",
+    )
+    p.add_argument("--baud", type=int, metavar="BPS", help="target baud rate (default [bus])")
+    p.add_argument(
+        "--protocol", type=float, choices=[1.0, 2.0], help="scan this protocol only (default both)"
+    )
+    return p
+
+
+def _protocols(args: argparse.Namespace) -> tuple[float, ...]:
+    return (args.protocol,) if args.protocol else (2.0, 1.0)
+
+
+def cmd_setup(args: argparse.Namespace) -> int:
+    """Scan, or set up one servo (``--assign``) or every joint's in turn (asking)."""
+    g = gimbalctl.open(args.config, port=args.port, clock=args.clock, connect=False)
+    try:
+        setup = g.servo_setup()
+        if args.scan:
+            servos = setup.scan(protocols=_protocols(args))
+            text = "\n".join(f.describe() for f in servos) or "no servo answers"
+            document: dict[str, Any] = {"servos": [f.as_dict() for f in servos]}
+            print(json.dumps(document, indent=2) if args.json else text)
+            return 0
+        if args.config is None:
+            raise UsageError("setup writes the IDs and baud rate into the config: give --config")
+        baud = args.baud or g.config.bus.baudrate
+        by_name = {j.name: j for j in g.config.joints}
+        if args.assign:
+            name, _, given = args.assign.partition("=")
+            if name not in by_name:
+                raise UsageError(f"--assign: no joint {name!r} (joints: {', '.join(by_name)})")
+            try:
+                ids = {name: int(given) if given else by_name[name].servo_id}
+            except ValueError:
+                raise UsageError(f"--assign: {given!r} is not a servo ID") from None
+            order = [name]
+        else:
+            ids = {j.name: j.servo_id for j in g.config.joints}
+            order = list(ids)
+        done: list[dict[str, Any]] = []
+        for name in order:
+            others = [(baud, i) for n, i in ids.items() if n != name]
+            others += [(baud, j.servo_id) for j in g.config.joints if j.name != name]
+            if not args.assign:
+                try:
+                    ask(f"Connect only the {name} servo (those set up may stay), press Enter ")
+                except EOFError:
+                    raise UsageError(
+                        "setup asks questions: run it in a terminal, or use "
+                        "--assign JOINT=ID for one servo at a time"
+                    ) from None
+            found = setup.find_one(protocols=_protocols(args), ignore=others)
+            now = setup.assign(found, ids[name], baud)
+            line = f"{name}: {found.describe()} -> ID {now.servo_id} at {now.baudrate} bps"
+            done.append({"joint": name, "was": found.as_dict(), "now": now.as_dict(), "line": line})
+            if not args.json:
+                print(line)
+        _write(args, g, done, baud)
+        if args.json:
+            print(json.dumps({"servos": done, "written": str(args.config)}, indent=2))
+        else:
+            print(f"wrote {args.config}")
+        return 0
+    finally:
+        g.close()
+
+
+def _write(args: argparse.Namespace, g: Any, done: list[dict[str, Any]], baud: int) -> None:
+    from gimbalctl.formats.configedit import edit_config
+
+    joints: dict[str, dict[str, Any]] = {}
+    for step in done:
+        config_joint = next(j for j in g.config.joints if j.name == step["joint"])
+        change: dict[str, Any] = {}
+        if step["now"]["id"] != config_joint.servo_id:
+            change["id"] = step["now"]["id"]
+        if step["now"]["model"] != config_joint.model:
+            change["model"] = step["now"]["model"]
+        if change:
+            joints[step["joint"]] = change
+    bus = {"baudrate": baud} if baud != g.config.bus.baudrate else {}
+    protocol = done[0]["now"]["protocol"] if done else g.config.bus.protocol
+    if protocol != g.config.bus.protocol:
+        bus["protocol"] = protocol
+    if joints or bus:
+        edit_config(args.config, bus=bus, joints=joints)
