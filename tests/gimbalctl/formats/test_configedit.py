@@ -18,8 +18,7 @@ GIMBAL = (ROOT / "config" / "gimbal.toml").read_text()
 
 def test_only_the_edited_values_change_and_comments_keep_their_column():
     out = edited_text(GIMBAL, bus={"baudrate": 57600}, joints={"pitch": {"direction": -1}})
-    changed = [(a, b) for a, b in zip(GIMBAL.splitlines(), out.splitlines(), strict=True)
-               if a != b]
+    changed = [(a, b) for a, b in zip(GIMBAL.splitlines(), out.splitlines(), strict=True) if a != b]
     old_bus, new_bus = changed[0]
     assert new_bus.startswith("baudrate = 57600 ")
     assert new_bus.index("#") == old_bus.index("#")  # the comment did not move
