@@ -151,6 +151,10 @@ class Gimbal:
     clock : Clock or None
         The clock to pace moves on; default the wall clock (for ``sim``, the simulator's).
 
+    First time with real servos: :meth:`doctor` (host and bus checks), :meth:`servo_setup`
+    (IDs and baud rate, one servo at a time), :meth:`calibrator` (zero ticks and directions),
+    :meth:`reload_config` (after those wrote the file).
+
     Attributes: ``config``; ``geometry`` (axis chain and joint limits); ``servo_map`` (joint
     angles <-> ticks); ``connect_report`` (of the last :meth:`connect`); ``last_report`` (of
     the last move that ended at its goal); ``telemetry`` (cycle samples, health reads and

@@ -10,9 +10,10 @@ The bus's parts live beside it: :mod:`simulator.dispatch2` and :mod:`simulator.d
 (instruction dispatch per protocol, picked once at construction) and :mod:`simulator.group`
 (Sync/Bulk/Fast transfers); :class:`SimulatedBus` joins them and holds all the state.
 
-Owns: :class:`SimulatedBus` (construction from arguments, a mapping or TOML; the host API; the
-receive loop that times each reply; the hearing table, targets, status packets and the unicast
-step both protocols share). Must not import the transports (port, server, cli), nor gimbalctl.
+Owns: :class:`SimulatedBus` (construction from arguments, a mapping or TOML; the host API,
+with hot-plugging of servos; the receive loop that times each reply; the hearing table, the
+collision of replies from servos sharing an ID, targets, status packets and the unicast step
+both protocols share). Must not import the transports (port, server, cli), nor gimbalctl.
 """
 
 from __future__ import annotations
@@ -303,8 +304,10 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
     def _twin_pings(self, pkt: framing.Packet, t: float) -> list[tuple[EmulatedServo, bytes]]:
         """The broadcast Ping replies of the twins the hearing table does not hold."""
         out = []
-        for group in self._twins.values():
-            for s in group[1:]:
+        for sid, group in self._twins.items():
+            for s in group:
+                if s is self._hearing.get(sid):
+                    continue  # it answered already
                 s.sync(t)
                 s.heard(t)
                 if self._may_reply(s):

@@ -48,8 +48,11 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     return p
 
 
-def _protocols(args: argparse.Namespace) -> tuple[float, ...]:
-    return (args.protocol,) if args.protocol else (2.0, 1.0)
+def _protocols(args: argparse.Namespace, configured: float) -> tuple[float, ...]:
+    """``--protocol``, else the configured one first, then the other."""
+    if args.protocol:
+        return (args.protocol,)
+    return (configured, 1.0 if configured == 2.0 else 2.0)
 
 
 def cmd_setup(args: argparse.Namespace) -> int:
@@ -58,7 +61,7 @@ def cmd_setup(args: argparse.Namespace) -> int:
     try:
         setup = g.servo_setup()
         if args.scan:
-            servos = setup.scan(protocols=_protocols(args))
+            servos = setup.scan(protocols=_protocols(args, g.config.bus.protocol))
             text = "\n".join(f.describe() for f in servos) or "no servo answers"
             document: dict[str, Any] = {"servos": [f.as_dict() for f in servos]}
             print(json.dumps(document, indent=2) if args.json else text)
@@ -91,7 +94,7 @@ def cmd_setup(args: argparse.Namespace) -> int:
                         "setup asks questions: run it in a terminal, or use "
                         "--assign JOINT=ID for one servo at a time"
                     ) from None
-            found = setup.find_one(protocols=_protocols(args), ignore=others)
+            found = setup.find_one(protocols=_protocols(args, g.config.bus.protocol), ignore=others)
             now = setup.assign(found, ids[name], baud)
             line = f"{name}: {found.describe()} -> ID {now.servo_id} at {now.baudrate} bps"
             done.append({"joint": name, "was": found.as_dict(), "now": now.as_dict(), "line": line})

@@ -173,6 +173,8 @@ class ServoSetup:
                 try:
                     with self.session(baudrate, protocol) as bus:
                         infos = bus.scan(wanted)
+                        if wanted is None and protocol == 2.0:
+                            infos += self._factory_id(bus, infos)
                 except CorruptReplyError as exc:
                     raise CorruptReplyError(
                         f"garbled replies at {baudrate} bps, Protocol {protocol} (two servos "
@@ -193,13 +195,20 @@ class ServoSetup:
         ignore: Iterable[tuple[int, int]] = (),
     ) -> FoundServo:
         """The one servo on the bus that is not in ``ignore`` ((baud rate, ID) pairs: servos
-        already set up may stay connected), wherever it is.
+        already set up may stay connected), wherever it is. ``protocols`` are tried in order,
+        the next only when one finds no servo (a Protocol 1.0 scan pings every ID: slow).
 
         Raises BusError when none or more than one answer, or when two answer to the same ID
         (their replies collide: the servo's Present Position is read three times to tell).
         """
-        skip = set(ignore)
-        found = [f for f in self.scan(baudrates, protocols) if (f.baudrate, f.servo_id) not in skip]
+        skip, rates = set(ignore), tuple(baudrates)
+        found: list[FoundServo] = []
+        for protocol in protocols:  # the next protocol only if this one finds nobody
+            found = [
+                f for f in self.scan(rates, (protocol,)) if (f.baudrate, f.servo_id) not in skip
+            ]
+            if found:
+                break
         if not found:
             raise BusError(
                 "no servo answers at any baud rate or protocol: check power (the LED blinks once "
@@ -304,6 +313,18 @@ class ServoSetup:
         )
 
     # -- internals ----------------------------------------------------------------------------
+
+    @staticmethod
+    def _factory_id(bus: DynamixelBus, infos: list[ServoInfo]) -> list[ServoInfo]:
+        """ID 1 pinged alone when the broadcast Ping did not list it: servos sharing the
+        factory ID whose replies differ garble the broadcast reply, and this Ping then raises
+        CorruptReplyError instead of the scan missing them."""
+        if any(i.servo_id == 1 for i in infos):
+            return []
+        try:
+            return [bus.ping(1, alert_ok=True)]
+        except BusTimeoutError:
+            return []
 
     @staticmethod
     def _spec(found: FoundServo) -> ServoSpec:

@@ -62,6 +62,19 @@ def test_two_servos_on_one_id_garble_each_others_replies():
     assert [s.item_value("LED") for s in sim.servos] == [1, 1]
 
 
+def test_broadcast_ping_replies_of_servos_sharing_an_id_collide():
+    sim = empty_bus()
+    sim.attach(XM)
+    twin = sim.attach(XM)
+    sim.attach(XM, 2)
+    ph = PacketHandler(2.0)
+    port = sdk_port(sim, 57_600)
+    # the same bytes at the same moment: they look like one servo
+    assert ph.broadcastPing(port) == ({1: [1020, 48], 2: [1020, 48]}, COMM_SUCCESS)
+    twin.poke(6, 1, 44)  # another firmware: the merged reply fails its CRC
+    assert ph.broadcastPing(port) == ({2: [1020, 48]}, COMM_SUCCESS)
+
+
 def test_baud_rate_and_id_changes_take_effect_after_the_status_and_need_torque_off():
     sim = empty_bus()
     servo = sim.attach(XM)
@@ -116,6 +129,9 @@ def test_find_one_refuses_none_two_and_two_on_one_id():
     sim.detach(other)
     sim.attach(XM, 1, position=100)
     with pytest.raises(BusError, match=r"replies from ID 1 at 57600 bps collide"):
+        setup_on(sim).find_one()
+    sim.servos[-1].poke(6, 1, 44)  # and their Ping replies differ too
+    with pytest.raises(BusError, match=r"garbled replies at 57600 bps, Protocol 2.0 \(two servos"):
         setup_on(sim).find_one()
 
 
