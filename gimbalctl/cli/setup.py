@@ -95,12 +95,19 @@ def cmd_setup(args: argparse.Namespace) -> int:
                         "--assign JOINT=ID for one servo at a time"
                     ) from None
             found = setup.find_one(protocols=_protocols(args, g.config.bus.protocol), ignore=others)
+            if found.protocol != g.config.bus.protocol:
+                raise UsageError(
+                    f"{found.describe()} but [bus].protocol is {g.config.bus.protocol}: set "
+                    "[bus].protocol, or switch the servo's Protocol Type with Dynamixel Wizard"
+                )
+            planned = {"joint": name, "now": {**found.as_dict(), "id": ids[name]}}
+            _write(args, g, [*done, planned], baud, dry_run=True)  # refused before any write
             now = setup.assign(found, ids[name], baud)
             line = f"{name}: {found.describe()} -> ID {now.servo_id} at {now.baudrate} bps"
             done.append({"joint": name, "was": found.as_dict(), "now": now.as_dict(), "line": line})
             if not args.json:
                 print(line)
-        _write(args, g, done, baud)
+        _write(args, g, done, baud, dry_run=False)
         if args.json:
             print(json.dumps({"servos": done, "written": str(args.config)}, indent=2))
         else:
@@ -110,8 +117,14 @@ def cmd_setup(args: argparse.Namespace) -> int:
         g.close()
 
 
-def _write(args: argparse.Namespace, g: Any, done: list[dict[str, Any]], baud: int) -> None:
-    from gimbalctl.formats.configedit import edit_config
+def _write(
+    args: argparse.Namespace, g: Any, done: list[dict[str, Any]], baud: int, *, dry_run: bool
+) -> None:
+    """Write the IDs, models and baud rate of ``done`` into the config; ``dry_run``: only check
+    that the result is a valid config (ConfigError naming the key otherwise)."""
+    from pathlib import Path
+
+    from gimbalctl.formats.configedit import edit_config, edited_text
 
     joints: dict[str, dict[str, Any]] = {}
     for step in done:
@@ -124,8 +137,8 @@ def _write(args: argparse.Namespace, g: Any, done: list[dict[str, Any]], baud: i
         if change:
             joints[step["joint"]] = change
     bus = {"baudrate": baud} if baud != g.config.bus.baudrate else {}
-    protocol = done[0]["now"]["protocol"] if done else g.config.bus.protocol
-    if protocol != g.config.bus.protocol:
-        bus["protocol"] = protocol
-    if joints or bus:
+    if dry_run:
+        text = Path(args.config).read_text(encoding="utf-8")
+        edited_text(text, source=str(args.config), bus=bus, joints=joints)
+    elif joints or bus:
         edit_config(args.config, bus=bus, joints=joints)

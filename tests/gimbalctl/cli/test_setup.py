@@ -239,3 +239,35 @@ def test_calibrate_yes_takes_the_present_pose_and_keeps_the_directions(
 def test_calibrate_refuses_without_a_config_file(capsys):
     code, _, err = run(capsys, "calibrate", "--yes")
     assert code == 2 and "give your file with --config" in err
+
+
+def test_setup_of_an_ax12a_on_protocol_1(capsys, tmp_path, monkeypatch):
+    path = tmp_path / "ax.toml"
+    text = SIM.read_text().replace("protocol = 2.0 ", "protocol = 1.0 ")
+    for old, new in (
+        ('model = "XM430-W350"', 'model = "AX-12A"'),
+        ("zero_tick = 2048", "zero_tick = 512"),
+        ("watchdog_ms = 100", "watchdog_ms = 0"),
+    ):
+        text = text.replace(old, new)
+    for old in ("-170.0", "-100.0", "-150.0"):
+        text = text.replace(f"min_deg = {old}", "min_deg = -140.0")
+    for old in ("170.0", "100.0", "150.0"):
+        text = text.replace(f"max_deg = {old}", "max_deg = 140.0")
+    path.write_text(text)
+    g = gimbalctl.open(path, clock=simulator.VirtualClock(), connect=False)
+    for servo in list(g.simulator.servos):
+        g.simulator.detach(servo)
+    ax = g.simulator.attach("AX-12A", 4, baudrate=1_000_000)
+    monkeypatch.setattr(gimbalctl, "open", lambda *a, **k: g)
+    # a rate the config refuses is refused before anything is written
+    code, _, err = run(capsys, "--config", path, "setup", "--assign", "pitch", "--baud", "500000")
+    assert code == 2 and "bus.baudrate: 500000 is not one of" in err
+    assert (ax.id, ax.baudrate) == (4, 1_000_000)
+    code, out, err = run(capsys, "--config", path, "setup", "--assign", "pitch", "--baud", "57600")
+    assert code == 0, err
+    assert out.splitlines()[0] == (
+        "pitch: ID 4 AX-12A (firmware 24) at 1000000 bps, Protocol 1.0 -> ID 2 at 57600 bps"
+    )
+    assert (ax.id, ax.baudrate) == (2, 57_143)  # 2 Mbps / 35: the AX-12A's nearest rate
+    assert tomllib.loads(path.read_text())["bus"]["baudrate"] == 57_600
