@@ -38,6 +38,9 @@ from numpy.typing import ArrayLike, NDArray
 from gimbalctl.clock import Clock, MonotonicClock
 from gimbalctl.controller import Controller, MoveReport, StepCallback
 from gimbalctl.dynamixel.bus import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
+from gimbalctl.dynamixel.calibration import Calibrator
+from gimbalctl.dynamixel.doctor import HostFacts, run_doctor
+from gimbalctl.dynamixel.setup import ServoSetup
 from gimbalctl.errors import ConfigError, InputError, LimitError
 from gimbalctl.formats.config import GimbalConfig, default_config_path, load_config
 from gimbalctl.planning.geometry import GimbalGeometry
@@ -173,6 +176,10 @@ class Gimbal:
     clock : Clock or None
         The clock to pace moves on; default the wall clock (for ``sim``, the simulator's).
 
+    First time with real servos: :meth:`doctor` (host and bus checks), :meth:`servo_setup`
+    (IDs and baud rate, one servo at a time), :meth:`calibrator` (zero ticks and directions),
+    :meth:`reload_config` (after those wrote the file).
+
     Attributes: ``config``; ``geometry`` (axis chain and joint limits); ``servo_map`` (joint
     angles <-> ticks); ``connect_report`` (of the last :meth:`connect`); ``last_report`` (of
     the last move that ended at its goal); ``telemetry`` (cycle samples, health reads and
@@ -221,22 +228,27 @@ class Gimbal:
         )
         return self.connect_report
 
-    def _make_bus(self) -> DynamixelBus:
-        bus_cfg, control = self.config.bus, self.config.control
-        specs = [
-            ServoSpec(j.servo_id, j.model, int(lo), int(hi))
+    def _servo_specs(self) -> list[ServoSpec]:
+        return [
+            ServoSpec(j.servo_id, j.model, int(lo), int(hi), multi_turn=j.continuous)
             for j, lo, hi in zip(
                 self.config.joints, self.servo_map.tick_min, self.servo_map.tick_max, strict=True
             )
         ]
-        port: Any = bus_cfg.port
+
+    def _port(self) -> Any:
+        """The port name, or a new port object on the in-process simulator."""
         if self.simulator is not None:
             import simulator
 
-            port = simulator.InProcessPort(self.simulator)  # the one simulated port
+            return simulator.InProcessPort(self.simulator)  # the one simulated port
+        return self.config.bus.port
+
+    def _make_bus(self) -> DynamixelBus:
+        bus_cfg, control = self.config.bus, self.config.control
         return DynamixelBus(
-            port,
-            specs,
+            self._port(),
+            self._servo_specs(),
             baudrate=bus_cfg.baudrate,
             protocol=bus_cfg.protocol,
             latency_ms=bus_cfg.latency_timer_ms,
@@ -245,6 +257,18 @@ class Gimbal:
             watchdog_ms=round(control.watchdog_s * 1000) if bus_cfg.protocol == 2.0 else 0,
             clock=self._clock,
         )
+
+    def reload_config(self, config: str | Path | GimbalConfig | None = None) -> None:
+        """Take a new config (default: re-read this one's file, e.g. after ``setup`` or
+        ``calibrate`` wrote it), keeping the port: on ``sim``, the same simulated servos.
+        Closes the connection first; :meth:`connect` again to move."""
+        self.close()
+        if not isinstance(config, GimbalConfig):
+            path = self.config.source if config is None else config
+            config = load_config(path, port=self.config.bus.port)
+        self.config = config
+        self.geometry = geometry_from_config(config)
+        self.servo_map = ServoMap.from_joints(config.joints)
 
     def close(self) -> None:
         """Release the port (the servos keep holding their last goal, torque on)."""
@@ -302,6 +326,57 @@ class Gimbal:
             return bus.scan()
         finally:
             bus.close()
+
+    def doctor(self, *, sysfs: str | Path | None = None, proc: str | Path | None = None) -> Any:
+        """Check the host and the bus without writing anything -> a
+        :class:`~gimbalctl.dynamixel.doctor.DoctorReport` (``.ok``, ``.lines()``,
+        ``.as_dict()``). ``sysfs`` / ``proc``: where the OS facts are read (default ``/sys``,
+        ``/proc``). Not while connected (it opens the port itself)."""
+        if self._bus is not None:
+            raise InputError("doctor: close the gimbal first (doctor opens the port itself)")
+        bus_cfg, control = self.config.bus, self.config.control
+        host = HostFacts(
+            sysfs=Path(sysfs) if sysfs is not None else Path("/sys"),
+            proc=Path(proc) if proc is not None else Path("/proc"),
+        )
+        source: Any = self._port if self.simulator is not None else bus_cfg.port
+        return run_doctor(
+            source,
+            bus_cfg.port,
+            self._servo_specs(),
+            baudrate=bus_cfg.baudrate,
+            protocol=bus_cfg.protocol,
+            latency_ms=bus_cfg.latency_timer_ms,
+            return_delay_us=round(control.return_delay_s * 1e6),
+            rate_hz=control.rate_hz,
+            host=host,
+        )
+
+    def servo_setup(self) -> ServoSetup:
+        """Scans and ID / baud-rate assignment on this gimbal's port (servos connected one at
+        a time; see :class:`~gimbalctl.dynamixel.setup.ServoSetup`). Not while connected."""
+        if self._bus is not None:
+            raise InputError("setup: close the gimbal first (setup opens the port itself)")
+        source: Any = self._port if self.simulator is not None else self.config.bus.port
+        return ServoSetup(source, latency_ms=self.config.bus.latency_timer_ms)
+
+    def calibrator(self) -> Calibrator:
+        """Zero-tick and direction measurements on the configured servos, torque off (a
+        context manager; see :class:`~gimbalctl.dynamixel.calibration.Calibrator`)."""
+        if self._bus is not None:
+            raise InputError("calibrate: close the gimbal first (it opens the port itself)")
+        bus_cfg = self.config.bus
+        specs = [
+            ServoSpec(j.servo_id, j.model, multi_turn=j.continuous) for j in self.config.joints
+        ]
+        return Calibrator(
+            self._port(),
+            specs,
+            baudrate=bus_cfg.baudrate,
+            protocol=bus_cfg.protocol,
+            latency_ms=bus_cfg.latency_timer_ms,
+            clock=self._clock,
+        )
 
     # -- planning and moving ----------------------------------------------------------------------
 

@@ -255,6 +255,7 @@ _X430_ITEMS = {
     "drive_mode": ControlItem(10, 1),
     "operating_mode": ControlItem(11, 1),
     "homing_offset": ControlItem(20, 4, signed=True),
+    "temperature_limit": ControlItem(31, 1),
     "max_position_limit": ControlItem(48, 4),
     "min_position_limit": ControlItem(52, 4),
     "torque_enable": ControlItem(64, 1),
@@ -274,6 +275,8 @@ _X430_ITEMS = {
 
 # Values written at connect (reference §3.1).
 OPERATING_MODE_POSITION = 3
+OPERATING_MODE_EXTENDED_POSITION = 4  # multi-turn: Goal Position ±1,048,575, no position limits
+EXTENDED_TICK_LIMIT = 1_048_575  # |Goal Position| in Extended Position Mode, ticks (±256 turns)
 DRIVE_MODE_REVERSE = 0x01
 DRIVE_MODE_TIME_BASED = 0x04
 RETURN_DELAY_UNIT_US = 2
@@ -315,6 +318,7 @@ AX_12A = ServoModel(
         "return_delay_time": ControlItem(5, 1),
         "min_position_limit": ControlItem(6, 2),  # CW Angle Limit
         "max_position_limit": ControlItem(8, 2),  # CCW Angle Limit
+        "temperature_limit": ControlItem(11, 1),
         "status_return_level": ControlItem(16, 1),
         "torque_enable": ControlItem(24, 1),
         "led": ControlItem(25, 1),
