@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Iterator
-from typing import Any, Literal, overload
+from typing import Any, ClassVar, Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -65,10 +65,13 @@ _UNIT_EXACT = 4.0 * 2.0**-52  # a norm this close to 1 is left alone by the cons
 class Quaternion:
     """One quaternion (array shape (4,)) or a stack of N (shape (N, 4)), components x, y, z, w.
 
-    Construct by name: ``Quaternion(x=, y=, z=, w=)`` (each a number or a length-N array),
-    :meth:`from_xyzw`, :meth:`from_wxyz`, :meth:`identity`, :meth:`from_matrix`,
-    :meth:`from_euler`, :meth:`from_axis_angle`, :meth:`from_rotvec`, :meth:`from_user`.
-    Quaternions are immutable; every operation returns a new one.
+    Construct from components in the order x, y, z, w (scalar last), by position or by name:
+    ``Quaternion(0, 0, 0.3826834, 0.9238795)``, ``Quaternion(z=0.3826834, w=0.9238795)`` (each
+    a number or a length-N array; a component not given is 0); ``Quaternion()`` is the identity,
+    as is :data:`Quaternion.IDENTITY`. Or :meth:`from_xyzw`, :meth:`from_wxyz`,
+    :meth:`identity`, :meth:`from_matrix`, :meth:`from_euler`, :meth:`from_axis_angle`,
+    :meth:`from_rotvec`, :meth:`from_user`. Quaternions are immutable; every operation returns
+    a new one.
     """
 
     __slots__ = ("_q", "_unit")
@@ -76,16 +79,23 @@ class Quaternion:
     _q: FloatArray
     _unit: bool
 
+    #: The identity rotation (0, 0, 0, 1) (assigned below the class).
+    IDENTITY: ClassVar[Quaternion]
+
     def __init__(
         self,
+        x: ArrayLike | None = None,
+        y: ArrayLike | None = None,
+        z: ArrayLike | None = None,
+        w: ArrayLike | None = None,
         *,
-        x: ArrayLike = 0.0,
-        y: ArrayLike = 0.0,
-        z: ArrayLike = 0.0,
-        w: ArrayLike = 0.0,
         normalize: bool = True,
     ) -> None:
-        """Build from named components (dimensionless); normalised unless ``normalize=False``."""
+        """Build from components x, y, z, w (dimensionless, scalar last); normalised unless
+        ``normalize=False``. With no component given, the identity; else a missing one is 0."""
+        if x is None and y is None and z is None and w is None:
+            w = 1.0
+        x, y, z, w = (0.0 if c is None else c for c in (x, y, z, w))
         try:
             parts = np.broadcast_arrays(*(np.asarray(c, dtype=np.float64) for c in (x, y, z, w)))
         except (TypeError, ValueError) as exc:
@@ -451,6 +461,9 @@ class Quaternion:
 
     def __reduce__(self) -> tuple[Any, ...]:
         return (Quaternion._wrap, (self._q.copy(), self._unit))
+
+
+Quaternion.IDENTITY = Quaternion.identity()
 
 
 def _is_numeric(value: Any) -> bool:

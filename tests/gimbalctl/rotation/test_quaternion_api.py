@@ -111,11 +111,28 @@ def test_bad_quaternions_raise_input_error(value: object, match: str) -> None:
 
 def test_bad_named_components() -> None:
     with pytest.raises(InputError, match="zero"):
-        Quaternion()
+        Quaternion(0, 0, 0, 0)
+    with pytest.raises(InputError, match="zero"):
+        Quaternion(x=0.0)
     with pytest.raises(InputError, match="not finite"):
         Quaternion(w=float("nan"))
     with pytest.raises(InputError):
         Quaternion(x=[1.0, 2.0], w=[1.0, 2.0, 3.0])
+
+
+def test_positional_components_are_x_y_z_w_and_no_components_is_identity() -> None:
+    """``Quaternion(x, y, z, w)`` as a script author writes it, checked against SciPy."""
+    from scipy.spatial.transform import Rotation
+
+    q = Quaternion(0.0, 0.0, 0.3826834323650898, 0.9238795325112867)  # 45 deg about z
+    want = Rotation.from_euler("z", 45, degrees=True).as_matrix()
+    np.testing.assert_allclose(q.as_matrix(), want, atol=1e-12)
+    assert Quaternion(0, 0, 0, 1).as_xyzw().tolist() == [0.0, 0.0, 0.0, 1.0]
+    assert Quaternion(x=1.0).as_xyzw().tolist() == [1.0, 0.0, 0.0, 0.0]  # missing ones are 0
+    assert Quaternion().as_xyzw().tolist() == [0.0, 0.0, 0.0, 1.0]
+    assert Quaternion.IDENTITY.as_xyzw().tolist() == [0.0, 0.0, 0.0, 1.0]
+    assert (Quaternion.IDENTITY * q).isclose(q)
+    np.testing.assert_allclose(Quaternion(1, 2, 3, 4).as_xyzw(), np.array([1, 2, 3, 4]) / 30**0.5)
 
 
 def test_from_user_warns_far_from_unit_and_normalises() -> None:
