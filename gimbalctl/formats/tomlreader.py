@@ -4,6 +4,9 @@ A :class:`TableReader` wraps one table (a ``dict`` from ``tomllib``) with the fi
 and the dotted key prefix that leads to it. Each getter checks the type and range of one key and
 consumes it; :meth:`TableReader.finish` then refuses any key that was not consumed, so a typo
 (``max_sped_deg_s``) is an error, not a silently ignored setting. Nothing is ever clamped.
+An unknown key is reported with the nearest known one ("did you mean") and every known key of
+its table; a required key that is missing while a near spelling of it is present is reported
+as that typo, not only as missing.
 
 Only data is read: TOML cannot execute code, and no getter opens another file.
 
@@ -13,6 +16,7 @@ error tree (every other format builds on it, so it must not import them).
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -79,6 +83,7 @@ class TableReader:
             raise ConfigError(f"expected a table, got {_describe(table)}", path=path, key=prefix)
         self._table = table
         self._seen: set[str] = set()
+        self._known: set[str] = set()  # keys asked about with has(): known, maybe absent
         self.path = path
         self.prefix = prefix
 
@@ -91,7 +96,8 @@ class TableReader:
         return ConfigError(message, path=self.path, key=self.key(name))
 
     def has(self, name: str) -> bool:
-        """Whether the table sets ``name``."""
+        """Whether the table sets ``name`` (which makes ``name`` a known key of the table)."""
+        self._known.add(name)
         return name in self._table
 
     def _take(self, name: str, default: object) -> object:
@@ -99,8 +105,17 @@ class TableReader:
         if name in self._table:
             return self._table[name]
         if default is _REQUIRED:
+            strangers = [k for k in self._table if isinstance(k, str) and k not in self._names()]
+            typo = difflib.get_close_matches(name, strangers, n=1, cutoff=0.8)
+            if typo:
+                raise self.error(
+                    typo[0], f"unknown key: did you mean {name!r}? ({name!r} is required)"
+                )
             raise self.error(name, "missing (required)")
         return default
+
+    def _names(self) -> set[str]:
+        return self._seen | self._known
 
     def number(
         self,
@@ -184,10 +199,13 @@ class TableReader:
 
     def finish(self) -> None:
         """Refuse every key of the table that no getter consumed (typos, unknown settings)."""
-        unknown = [name for name in self._table if name not in self._seen]
+        names = self._names()
+        unknown = [name for name in self._table if name not in names]
         if unknown:
-            known = ", ".join(sorted(self._seen)) or "none"
-            raise self.error(unknown[0], f"unknown key (known keys here: {known})")
+            known = ", ".join(sorted(names)) or "none"
+            near = difflib.get_close_matches(str(unknown[0]), sorted(names), n=1, cutoff=0.7)
+            hint = f"did you mean {near[0]!r}? " if near else ""
+            raise self.error(unknown[0], f"unknown key; {hint}(known keys here: {known})")
 
 
 _REQUIRED = object()
