@@ -37,7 +37,7 @@ from gimbalctl.errors import (
 if TYPE_CHECKING:
     from gimbalctl.controller import MoveReport
     from gimbalctl.formats.config import GimbalConfig, load_config
-    from gimbalctl.gimbal import Gimbal, GimbalStatus, open
+    from gimbalctl.gimbal import Gimbal, GimbalStatus, find_config, open, packaged_configs
     from gimbalctl.planning.geometry import GimbalGeometry, Joint
     from gimbalctl.planning.kinematics import fk, ik
     from gimbalctl.planning.lookat import look_at
@@ -58,6 +58,8 @@ _LAZY = {
     "Gimbal": "gimbalctl.gimbal",
     "GimbalStatus": "gimbalctl.gimbal",
     "open": "gimbalctl.gimbal",
+    "find_config": "gimbalctl.gimbal",
+    "packaged_configs": "gimbalctl.gimbal",
     "fk": "gimbalctl.planning.kinematics",
     "ik": "gimbalctl.planning.kinematics",
     "look_at": "gimbalctl.planning.lookat",
@@ -110,11 +112,13 @@ __all__ = [
     "Trajectory",
     "Waypoint",
     "__version__",
+    "find_config",
     "fk",
     "ik",
     "load_config",
     "look_at",
     "open",
+    "packaged_configs",
     "plan",
     "slerp",
     "slerp_chain",

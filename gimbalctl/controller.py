@@ -51,7 +51,8 @@ class MoveReport:
     ``max_tracking_error`` (rad, largest |present - commanded| seen during the move, one step
     behind), ``final_error`` (rad, per joint, at the end), ``health_checks``, ``stopped`` (the
     move ended by a stop, not at its goal), ``fault`` (the error text, if any), ``bus`` (the
-    driver's counters: retries, timeouts, corrupt replies, watchdog re-arms).
+    driver's counters: retries, timeouts, corrupt replies, watchdog re-arms),
+    ``torque_switched_on`` (servo IDs whose torque was off and was switched on for the move).
     """
 
     steps: int = 0
@@ -64,6 +65,7 @@ class MoveReport:
     stopped: bool = False
     fault: str | None = None
     bus: dict[str, int] = field(default_factory=dict)
+    torque_switched_on: list[int] = field(default_factory=list)
 
 
 class Controller:

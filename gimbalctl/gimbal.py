@@ -26,9 +26,10 @@ must not import the CLI.
 
 from __future__ import annotations
 
+import logging
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gimbalctl.clock import Clock, MonotonicClock
-from gimbalctl.controller import Controller, MoveReport, StepCallback
+from gimbalctl.controller import Controller, MoveReport
 from gimbalctl.dynamixel.bus import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
 from gimbalctl.errors import ConfigError, InputError
 from gimbalctl.formats.config import GimbalConfig, default_config_path, load_config
@@ -53,22 +54,52 @@ from gimbalctl.telemetry import Telemetry
 __all__ = [
     "Gimbal",
     "GimbalStatus",
+    "StepCallback",
+    "find_config",
     "geometry_from_config",
     "open",
+    "packaged_configs",
     "simulated_bus",
     "to_quaternion",
 ]
+
+log = logging.getLogger(__name__)
+
+#: ``on_step(step, t, joints)``: the step index, the sample time (s) and the present joint
+#: angles (rad, joint order); with ``step_ticks=True`` the third argument is the present
+#: positions in servo ticks instead.
+StepCallback = Callable[[int, float, NDArray[Any]], None]
+
+_PACKAGED = Path(__file__).parent / "data"
+
+
+def packaged_configs() -> list[str]:
+    """The names of the configs shipped in the package (``gimbal``, ``sim``, ``tour``, ...)."""
+    return sorted(p.stem for p in _PACKAGED.glob("*.toml"))
+
+
+def find_config(name: str | Path) -> Path:
+    """The file ``name`` names: the path itself when it exists, else the packaged config of
+    that name (``"sim"`` or ``"sim.toml"`` -> ``gimbalctl/data/sim.toml``). A name that is
+    neither is returned as given, so reading it reports the missing file."""
+    path = Path(name)
+    if path.exists() or len(path.parts) != 1:
+        return path
+    packaged = _PACKAGED / (path.name if path.suffix == ".toml" else f"{path.name}.toml")
+    return packaged if packaged.is_file() else path
 
 
 @dataclass(frozen=True)
 class GimbalStatus:
     """A snapshot: ``joints`` (rad, joint order), ``quaternion`` (camera, xyzw), ``servos``
-    (servo ID -> :class:`~gimbalctl.dynamixel.bus.ServoHealth`), ``names`` (joint names)."""
+    (servo ID -> :class:`~gimbalctl.dynamixel.bus.ServoHealth`), ``names`` (joint names),
+    ``torque`` (servo ID -> torque on)."""
 
     names: tuple[str, ...]
     joints: NDArray[np.float64]
     quaternion: Quaternion
     servos: dict[int, ServoHealth]
+    torque: dict[int, bool] = field(default_factory=dict)
 
     @property
     def joints_deg(self) -> dict[str, float]:
@@ -87,6 +118,7 @@ class GimbalStatus:
                     "voltage_v": round(h.voltage_v, 2),
                     "hardware_error": h.hardware_error,
                     "errors": list(h.errors),
+                    "torque": self.torque.get(sid),
                 }
                 for sid, h in self.servos.items()
             },
@@ -99,7 +131,15 @@ def to_quaternion(orientation: Quaternion | ArrayLike, where: str = "orientation
         if not orientation.single:
             raise InputError(f"{where}: expected one orientation, got {len(orientation)}")
         return orientation
-    values = np.asarray(orientation, dtype=float)
+    try:
+        if isinstance(orientation, str | bytes):
+            raise TypeError("text")
+        values = np.asarray(orientation, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"{where}: expected a Quaternion or (yaw, pitch, roll) in rad, got {orientation!r}"
+            " (for degrees: Quaternion.from_euler('ZYX', [yaw, pitch, roll], degrees=True))"
+        ) from None
     if values.shape != (3,):
         raise InputError(
             f"{where}: expected a Quaternion or (yaw, pitch, roll) in rad, got {orientation!r}"
@@ -173,13 +213,14 @@ class Gimbal:
 
     # -- lifecycle -----------------------------------------------------------------------------
 
-    def connect(self) -> ConnectReport:
+    def connect(self, *, torque: bool | None = True) -> ConnectReport:
         """Open the port, ping and configure every servo, switch torque on (reconnects if
-        already connected)."""
+        already connected). ``torque=None`` leaves each servo's torque as found (the report's
+        ``torque_found``), ``False`` switches it off."""
         self.close()
         bus = self._make_bus()
         try:
-            self.connect_report = bus.connect()
+            self.connect_report = bus.connect(torque=torque)
         except BaseException:
             bus.close()
             raise
@@ -264,7 +305,11 @@ class Gimbal:
         """Joint angles, camera orientation and every servo's health."""
         joints = self.joints()
         return GimbalStatus(
-            self.servo_map.names, joints, fk(self.geometry, joints), self.bus.read_health()
+            self.servo_map.names,
+            joints,
+            fk(self.geometry, joints),
+            self.bus.read_health(),
+            self.bus.torque_enabled(),
         )
 
     def scan(self) -> list[ServoInfo]:
@@ -300,17 +345,49 @@ class Gimbal:
             smooth=smooth,
         )
 
-    def run(self, trajectory: Trajectory, *, on_step: StepCallback | None = None) -> MoveReport:
+    def run(
+        self,
+        trajectory: Trajectory,
+        *,
+        on_step: StepCallback | None = None,
+        step_ticks: bool = False,
+    ) -> MoveReport:
         """Stream an already planned ``trajectory`` (from :meth:`plan`) and wait for its final
         pose; returns the move's report.
 
-        ``on_step(step, t, ticks)`` is called after every control step with the step index,
-        the trajectory time (s) and the present positions (ticks, joint order; see
+        ``on_step(step, t, joints)`` is called after every control step with the step index,
+        the sample time (s) and the present joint angles (rad, joint order); with
+        ``step_ticks=True`` the third argument is the present positions in servo ticks (see
         :meth:`joints_from_ticks`). Raises LimitError before anything is sent if a sample maps
         outside a servo's range; on a fault mid-move every servo is stopped first.
+
+        A servo whose torque is off is switched on (holding where it is) before the first
+        goal, and said so: a warning in the log, a ``torque`` telemetry event and the report's
+        ``torque_switched_on`` (servo IDs).
         """
-        self.last_report = self.controller.run(trajectory, on_step)
+        callback = on_step
+        if on_step is not None and not step_ticks:
+            to_rad, user = self.servo_map.to_rad, on_step
+
+            def callback(step: int, t: float, ticks: NDArray[Any]) -> None:
+                user(step, t, to_rad(ticks))
+
+        switched = self._torque_on_for_move(trajectory)
+        self.last_report = self.controller.run(trajectory, callback)
+        self.last_report.torque_switched_on = switched
         return self.last_report
+
+    def _torque_on_for_move(self, trajectory: Trajectory) -> list[int]:
+        """Switch on the servos whose torque is off (after the move's ticks are validated)."""
+        off = [sid for sid, on in self.bus.torque_enabled().items() if not on]
+        if not off:
+            return []
+        self.servo_map.to_ticks(trajectory.joints)  # LimitError here, before any byte goes out
+        self.bus.torque(True, ids=off)
+        text = f"torque was off on servo ID {', '.join(map(str, off))}; switched on for the move"
+        log.warning(text)
+        self.telemetry.event(self.clock.now(), "torque", text, servo_ids=off)
+        return off
 
     def follow(
         self,
@@ -318,10 +395,12 @@ class Gimbal:
         *,
         smooth: bool = False,
         on_step: StepCallback | None = None,
+        step_ticks: bool = False,
     ) -> MoveReport:
         """Plan through ``waypoints`` from the present pose and run the move; validated whole
-        before anything moves. Returns the move's report."""
-        return self.run(self.plan(waypoints, smooth=smooth), on_step=on_step)
+        before anything moves. Returns the move's report (``on_step``: see :meth:`run`)."""
+        traj = self.plan(waypoints, smooth=smooth)
+        return self.run(traj, on_step=on_step, step_ticks=step_ticks)
 
     def move_to(
         self,
@@ -330,11 +409,13 @@ class Gimbal:
         duration: float | None = None,
         speed: float | None = None,
         on_step: StepCallback | None = None,
+        step_ticks: bool = False,
     ) -> MoveReport:
         """Move the camera to ``orientation`` in ``duration`` s (min-jerk), at most ``speed``
-        rad/s, or as fast as the limits allow."""
-        waypoint = Waypoint(to_quaternion(orientation), duration=duration, speed=speed)
-        return self.follow([waypoint], on_step=on_step)
+        rad/s, or as fast as the limits allow (``on_step``: see :meth:`run`)."""
+        target = to_quaternion(orientation, "move_to: orientation")
+        waypoint = Waypoint(target, duration=duration, speed=speed)
+        return self.follow([waypoint], on_step=on_step, step_ticks=step_ticks)
 
     def look_at(
         self, point: ArrayLike, *, duration: float | None = None, speed: float | None = None
@@ -389,25 +470,31 @@ def open(
     *,
     clock: Clock | None = None,
     connect: bool = True,
+    torque: bool | None = True,
 ) -> Gimbal:
     """Open a gimbal from its config file (default: the built-in simulated gimbal).
 
     Parameters
     ----------
-    config : path, GimbalConfig or None
-        The TOML file (``config/gimbal.toml`` for hardware) or an already loaded config.
+    config : path, name, GimbalConfig or None
+        The TOML file, or the name of a packaged config (``"sim"``: the built-in simulator,
+        ``"gimbal"``: the default gimbal on ``/dev/ttyUSB0``; :func:`packaged_configs`), or an
+        already loaded config. A path that exists wins over a packaged name.
     port : str or None
         Overrides the port: ``/dev/ttyUSB0``, ``socket://127.0.0.1:P``, ``sim``.
     clock : Clock or None
         The clock to pace moves on (inject a virtual one in tests).
     connect : bool
         Connect now (ping, configure, torque on); False for planning only.
+    torque : bool or None
+        At connect: True switches torque on, None leaves it as found, False switches it off.
     """
     if not isinstance(config, GimbalConfig):
-        config = load_config(default_config_path() if config is None else config, port=port)
+        path = default_config_path() if config is None else find_config(config)
+        config = load_config(path, port=port)
     elif port is not None:
         raise InputError("port: give it to load_config() when passing a loaded GimbalConfig")
     gimbal = Gimbal(config, clock=clock)
     if connect:
-        gimbal.connect()
+        gimbal.connect(torque=torque)
     return gimbal

@@ -40,7 +40,8 @@ class CycleSample:
 class Event:
     """Something that happened at time ``t`` (s): ``kind`` is one of ``"move_start"``,
     ``"move_end"``, ``"retarget"``, ``"stop"``, ``"fault"``, ``"watchdog"``, ``"limit"``,
-    ``"plan"``; ``text`` says it for a person; ``data`` carries the details (JSON-able)."""
+    ``"plan"``, ``"torque"`` (switched on for a move); ``text`` says it for a person;
+    ``data`` carries the details (JSON-able)."""
 
     t: float
     kind: str

@@ -207,8 +207,12 @@ class DynamixelBus:
                 raise BusError(f"port {self.port_name!r}: baud rate {self.baudrate!r} refused")
         link.wait = getattr(link.port, "wait_readable", None)
 
-    def connect(self) -> ConnectReport:
+    def connect(self, *, torque: bool | None = True) -> ConnectReport:
         """Open, find and check every servo, configure it, and switch torque on.
+
+        ``torque=None`` leaves each servo's torque as it was found (recorded in the report's
+        ``torque_found``; a servo whose EEPROM had to be written is switched back on if it was
+        on); ``False`` leaves every servo with torque off.
 
         Sequence per servo: Ping (model number vs the configured model) and firmware; Status
         Return Level 2; no latched hardware error; with torque off only if an EEPROM item must
@@ -231,13 +235,22 @@ class DynamixelBus:
         with self.link.lock:
             self.open()
             report = find_servos(self.link, self.servos, self.connect_timeout_s)
+            report.torque_found = {
+                sid: bool(self.read(sid, "torque_enable", alert_ok=True)) for sid in self.ids
+            }
             configure(self.link, self.servos, self.return_delay_us, report)
             self.fast = choose_fast_sync_read(
                 self.link, self.servos, report, self.fast_sync_read_option
             )
             report.fast_sync_read = self.fast
             self._build_streams()
-            self.torque(True)
+            if torque is None:
+                found_on = [sid for sid, on in report.torque_found.items() if on]
+                self.torque(True, ids=[sid for sid in found_on if sid in report.written])
+            elif torque:
+                self.torque(True)
+            else:
+                self.torque(False)
             self.report = report
             for sid, items in report.written.items():
                 log.info("servo ID %d configured: %s", sid, "; ".join(items))
@@ -403,15 +416,17 @@ class DynamixelBus:
             log.error("stop: servo ID %d not held: %s", sid, err)
         return failed
 
-    def torque(self, on: bool) -> None:
-        """Switch torque on or off on every servo.
+    def torque(self, on: bool, *, ids: Iterable[int] | None = None) -> None:
+        """Switch torque on or off on every servo (or only on the servo IDs ``ids``).
 
         Switching on first writes Present Position as Goal Position, so no servo jumps;
         :class:`LimitError` if a present position is outside its servo's tick range.
         """
+        chosen = set(self.ids if ids is None else ids)
+        servos = [spec for spec in self.servos if spec.servo_id in chosen]
         with self.link.lock:
             if on:
-                for spec in self.servos:
+                for spec in servos:
                     present = self.read(spec.servo_id, "present_position")
                     lo, hi = spec.tick_range
                     if not lo <= present <= hi:
@@ -421,8 +436,13 @@ class DynamixelBus:
                             "with torque off before enabling torque"
                         )
                     self.write(spec.servo_id, "goal_position", present)
-            for spec in self.servos:
+            for spec in servos:
                 self.write(spec.servo_id, "torque_enable", 1 if on else 0)
+
+    def torque_enabled(self) -> dict[int, bool]:
+        """Servo ID -> whether its torque is on (one Read of Torque Enable per servo)."""
+        with self.link.lock:
+            return {sid: bool(self.read(sid, "torque_enable", alert_ok=True)) for sid in self.ids}
 
     # -- discovery and maintenance -------------------------------------------------------------
 

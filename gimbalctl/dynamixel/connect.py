@@ -58,12 +58,15 @@ class ConnectReport:
         ID -> list of ``"item old -> new"`` for every item the connect sequence changed.
     watchdog_cleared : list
         IDs whose Bus Watchdog had tripped (latched) and was cleared.
+    torque_found : dict
+        ID -> whether its torque was on before connect changed anything.
     """
 
     servos: dict[int, ServoInfo] = field(default_factory=dict)
     fast_sync_read: bool = False
     written: dict[int, list[str]] = field(default_factory=dict)
     watchdog_cleared: list[int] = field(default_factory=list)
+    torque_found: dict[int, bool] = field(default_factory=dict)
 
 
 def return_delay_option(value: int | float | None) -> int | None:

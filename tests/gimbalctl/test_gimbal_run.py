@@ -26,11 +26,11 @@ def test_run_streams_a_planned_trajectory_and_reports_every_step():
     with open_sim() as g:
         traj = g.plan([gimbalctl.Quaternion.from_euler("ZYX", [20, 10, 0], degrees=True)])
         seen = []
-        report = g.run(traj, on_step=lambda step, t, ticks: seen.append((step, t, ticks.copy())))
+        report = g.run(traj, on_step=lambda step, t, joints: seen.append((step, t, joints.copy())))
         assert g.last_report is report and report.steps == len(traj.t) == len(seen)
         assert [s for s, _, _ in seen] == list(range(len(traj.t)))
         assert [t for _, t, _ in seen] == traj.t.tolist()
-        final = np.degrees(g.joints_from_ticks(seen[-1][2]))
+        final = np.degrees(seen[-1][2])
         assert final == pytest.approx([20, 10, 0], abs=1.0)
 
 
