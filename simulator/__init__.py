@@ -51,13 +51,14 @@ __all__ = [
 ]
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, *, signal_status: bool = False) -> int:
     """``python -m simulator --config FILE (--pty | --tcp PORT) [--events] [--no-wire-timing]``:
     serve the bus ``FILE`` describes until SIGINT or SIGTERM (see :mod:`simulator.cli`).
 
-    ``argv`` defaults to ``sys.argv[1:]``. Returns the exit status: 0 when stopped, 2 for a bad
+    ``argv`` defaults to ``sys.argv[1:]``. Returns the exit status: 0 when stopped (with
+    ``signal_status``, 128 + the signal's number: 130 for SIGINT, 143 for SIGTERM), 2 for a bad
     config or port; a usage error raises ``SystemExit(2)``.
     """
     from simulator.cli import run  # the server's modules load only when a bus is served
 
-    return run(argv)
+    return run(argv, signal_status=signal_status)

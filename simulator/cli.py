@@ -2,8 +2,11 @@
 simulated bus to another process.
 
 The first line of stdout is the device path alone (``--pty``) or ``socket://127.0.0.1:PORT``
-(``--tcp``); the server then runs on the wall clock until SIGINT or SIGTERM. A bad config fails
-at start with exit status 2 and a message naming the file and key. With ``--events``, later
+(``--tcp``); then a banner on stderr names the servos served (ID, model), the baud rate and
+protocol, the config, and "Ctrl-C to stop". The server runs on the wall clock until SIGINT or
+SIGTERM and exits 0 (``signal_status=True``, as ``gimbalctl sim`` asks: 128 + the signal's
+number, 130 or 143, the shell's convention). A bad config fails at start with exit status 2
+and a message naming the file and key. With ``--events``, later
 stdout lines report Bus Watchdog and motion events (``watchdog armed id=N t=T``, ``watchdog
 tripped id=N t=T last_heard=T0 position=P``, ``moving``/``stopped id=N t=T position=P``; times in
 ``time.monotonic()`` seconds), for dead-man tests.
@@ -49,10 +52,23 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def run(argv: list[str] | None = None) -> int:
+def _banner(bus: SimulatedBus, config: str, where: str) -> None:
+    servos = ", ".join(f"ID {s.id} {s.model.name}" for s in bus.servos)
+    print(f"simulator: serving {len(bus.servos)} servos ({servos}) at {bus.baudrate} bps, "
+          f"Protocol {bus.protocol:.1f}, on {where}", file=sys.stderr)
+    print(f"simulator: config {config}; Ctrl-C to stop", file=sys.stderr, flush=True)
+
+
+def run(argv: list[str] | None = None, *, signal_status: bool = False) -> int:
     """Serve the bus that ``argv`` (default: ``sys.argv[1:]``) describes until SIGINT or SIGTERM;
-    returns the exit status (0 when stopped, 2 for a bad config or port; a usage error raises
-    ``SystemExit(2)`` from argparse)."""
+    returns the exit status (0 when stopped, or with ``signal_status`` 128 + the number of the
+    signal that stopped it; 2 for a bad config or port; a usage error raises ``SystemExit(2)``
+    from argparse)."""
+
+    def status(server: Server) -> int:
+        stopped_by = server.stop_signal
+        return 128 + stopped_by if signal_status and stopped_by is not None else 0
+
     args = _parser().parse_args(argv)
     try:
         bus = SimulatedBus.from_toml(args.config, clock=WallClock())
@@ -70,19 +86,22 @@ def run(argv: list[str] | None = None) -> int:
     if args.pty:
         master, slave, path = open_pty()
         print(path, flush=True)
+        _banner(bus, args.config, path)
         try:
             server.serve_pty(master, slave)
         finally:
             os.close(master)
             os.close(slave)
-        return 0
+        return status(server)
     try:
         listener = tcp_listener(args.tcp)
     except OSError as exc:
         print(f"simulator: --tcp {args.tcp}: {exc.strerror}", file=sys.stderr)
         return 2
     with listener:
-        print(f"socket://127.0.0.1:{listener.getsockname()[1]}", flush=True)
+        url = f"socket://127.0.0.1:{listener.getsockname()[1]}"
+        print(url, flush=True)
+        _banner(bus, args.config, url)
         server.serve_tcp(listener)
-    return 0
+    return status(server)
 

@@ -71,6 +71,7 @@ class Server:
     def __init__(self, bus: SimulatedBus, events: TextIO | None = None) -> None:
         self.bus = bus
         self.stopping = False
+        self.stop_signal: int | None = None  # the signal that stopped the loop, if any
         self.events = events
         self._pending: list[tuple[float, int, bytes]] = []
         self._seq = 0
@@ -78,8 +79,11 @@ class Server:
         self._tripped: dict[int, float | None] = {}
         self._moving: dict[int, bool] = {}
 
-    def stop(self, *_args: Any) -> None:
-        """Ask the loop to finish (safe from a signal handler)."""
+    def stop(self, signum: int | None = None, *_args: Any) -> None:
+        """Ask the loop to finish (safe from a signal handler; ``signum`` is kept in
+        :attr:`stop_signal`)."""
+        if signum is not None:
+            self.stop_signal = signum
         self.stopping = True
 
     def install_signal_handlers(self) -> None:

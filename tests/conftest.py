@@ -10,7 +10,8 @@ handed out by a session-scoped fixture (usable from fixtures of any scope):
   ``socket://`` URL (``python -m simulator --tcp``);
 - ``stop_process``: :func:`stop_process`, a signal to a child and a bounded wait for its exit.
 
-Owns these helpers and the suite-wide autouse fixtures; imports no project code.
+Owns these helpers and the suite-wide autouse fixtures (the SDK's latency timer restored, a
+private ``XDG_STATE_HOME``); imports no project code.
 """
 
 from __future__ import annotations
@@ -26,6 +27,14 @@ import dynamixel_sdk as sdk
 import pytest
 import serial
 from dynamixel_sdk import port_handler
+
+
+@pytest.fixture(autouse=True)
+def _private_state_home(tmp_path_factory, monkeypatch):
+    """The built-in simulator remembers its servos in ``$XDG_STATE_HOME/gimbalctl``: every test
+    gets a fresh, empty state directory of its own (child processes inherit it), so no test
+    touches the user's state or depends on which CLI commands ran before it."""
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path_factory.mktemp("state")))
 
 
 @pytest.fixture(autouse=True)

@@ -1,10 +1,11 @@
 """The CLI's commands: each takes the parsed arguments, calls the API, prints, returns 0.
 
-Owns one ``cmd_*`` handler per subcommand (:data:`COMMANDS` maps the subcommand's name to it)
-and the human and ``--json`` renderings of their results. Errors propagate as
-:class:`~gimbalctl.errors.GimbalError`; :func:`gimbalctl.cli.main` maps them to exit codes.
-Human output goes to stdout (progress to stderr); ``--json`` prints one JSON document on stdout
-instead.
+Owns one ``cmd_*`` handler per subcommand (:data:`COMMANDS` maps the subcommand's name to it),
+how a command opens its gimbal (:func:`open_gimbal`: the built-in simulator remembers its
+servos between runs, see :mod:`~gimbalctl.cli.simstate`) and the interrupted-move report.
+Errors propagate as :class:`~gimbalctl.errors.GimbalError`; :func:`gimbalctl.cli.main` maps
+them to exit codes. Human output goes to stdout (progress and notes to stderr); ``--json``
+prints one JSON document on stdout instead (:mod:`~gimbalctl.cli.output`).
 
 Goes through the public API only: ``gimbalctl`` (its top-level names), :mod:`gimbalctl.errors`,
 :mod:`gimbalctl.formats`, the other ``gimbalctl.cli`` modules except the dispatcher, and the
@@ -15,9 +16,8 @@ the planner's modules.
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import sys
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -25,14 +25,20 @@ from typing import Any
 import numpy as np
 
 import gimbalctl
-from gimbalctl import Gimbal, MoveReport, Waypoint
-from gimbalctl.cli.plotting import plot_trajectory, write_csv
+from gimbalctl import Gimbal, Trajectory, Waypoint
+from gimbalctl.cli import simstate
+from gimbalctl.cli.completion import script
+from gimbalctl.cli.output import emit, note, plan_dict, report_dict, status_text
+from gimbalctl.cli.parser import build_parser
+from gimbalctl.cli.plotting import check_output, plot_trajectory, write_csv
 from gimbalctl.cli.targets import move_waypoint
+from gimbalctl.errors import UsageError
 from gimbalctl.formats.config import default_config_path
 from gimbalctl.formats.waypoints import load_waypoints
 
 __all__ = [
     "COMMANDS",
+    "cmd_completion",
     "cmd_demo",
     "cmd_home",
     "cmd_move",
@@ -42,40 +48,57 @@ __all__ = [
     "cmd_sim",
     "cmd_status",
     "cmd_torque",
+    "open_gimbal",
 ]
 
 
-def open_gimbal(args: argparse.Namespace, *, connect: bool = True) -> Gimbal:
-    """Open the gimbal that ``--config``/``--port`` name (the built-in simulator by default)."""
-    return gimbalctl.open(args.config, port=args.port, clock=args.clock, connect=connect)
+def _config(args: argparse.Namespace) -> gimbalctl.GimbalConfig:
+    path = default_config_path() if args.config is None else gimbalctl.find_config(args.config)
+    return gimbalctl.load_config(path, port=args.port)
 
 
-def _emit(args: argparse.Namespace, document: dict[str, Any], text: str) -> None:
-    print(json.dumps(document, indent=2) if args.json else text)
+def _remembers(args: argparse.Namespace, config: gimbalctl.GimbalConfig) -> bool:
+    """Whether this is the built-in simulated gimbal, which remembers its servos."""
+    return args.config is None and config.bus.port == "sim"
 
 
-def _status_text(status: dict[str, Any]) -> str:
-    joints = ", ".join(f"{n} {a:8.3f}°" for n, a in status["joints_deg"].items())
-    q = ", ".join(f"{c:+.6f}" for c in status["quaternion_xyzw"])
-    lines = [f"joints      {joints}", f"quaternion  (x, y, z, w) = ({q})"]
-    for sid, s in status["servos"].items():
-        errs = ", ".join(s["errors"]) or "ok"
-        lines.append(
-            f"servo {sid:>3}   {s['temperature_c']:.0f} °C  {s['voltage_v']:.1f} V  {errs}"
-        )
-    return "\n".join(lines)
+@contextmanager
+def open_gimbal(args: argparse.Namespace, *, connect: bool = True) -> Iterator[Gimbal]:
+    """The gimbal that ``--config``/``--port`` name (the built-in simulator by default),
+    released afterwards.
 
-
-def _report_dict(report: MoveReport) -> dict[str, Any]:
-    return {
-        "steps": report.steps,
-        "planned_duration_s": round(report.planned_duration_s, 4),
-        "elapsed_s": round(report.elapsed_s, 4),
-        "late_steps": report.late_steps,
-        "max_tracking_error_deg": round(math.degrees(report.max_tracking_error), 4),
-        "final_error_deg": [round(math.degrees(e), 4) for e in report.final_error],
-        "bus": report.bus,
-    }
+    The built-in simulator starts where the last command left its servos (positions and
+    torque) and is saved again afterwards, also after a fault or Ctrl-C. Hardware and other
+    simulators keep their torque as found at connect; a fresh in-process one starts with
+    torque on.
+    """
+    config = _config(args)
+    remember = _remembers(args, config)
+    state = None
+    if remember:
+        limits = Gimbal(config).tick_limits
+        state, warning = simstate.load(config, limits)
+        if warning:
+            note(args, f"warning: {warning}")
+        if state is not None:
+            config = simstate.with_positions(config, state.positions)
+    args.remembered = state
+    gimbal = gimbalctl.open(config, clock=args.clock, connect=False)
+    try:
+        if connect:
+            started = time.perf_counter()
+            fresh_sim = config.bus.port == "sim" and state is None
+            gimbal.connect(torque=True if fresh_sim else None)
+            if state is not None and all(state.torque.values()):
+                gimbal.torque(True)  # as it was left
+            note(args, f"connected in {time.perf_counter() - started:.3f} s", verbose=1)
+        yield gimbal
+    finally:
+        try:
+            if remember and connect:
+                simstate.save(gimbal)
+        finally:
+            gimbal.close()
 
 
 @contextmanager
@@ -97,139 +120,227 @@ def _progress(args: argparse.Namespace, total_s: float, label: str) -> Iterator[
         yield lambda t, text: bar.update(task, completed=t, pose=text)
 
 
-def _move(
-    args: argparse.Namespace, gimbal: Gimbal, waypoints: list[Waypoint], smooth: bool, label: str
-) -> int:
-    traj = gimbal.plan(waypoints, smooth=smooth)  # validated whole before anything moves
-    print(f"{label}: moving, {traj.duration:.2f} s planned", file=sys.stderr, flush=True)
-    with _progress(args, traj.duration, label) as update:
-        on_step = None
-        if update is not None:
-            names = gimbal.servo_map.names
+def _stopped_pose(gimbal: Gimbal) -> dict[str, Any] | None:
+    """The status after an interrupted move, or None when the bus cannot say."""
+    try:
+        return gimbal.status().as_dict()
+    except gimbalctl.GimbalError:
+        return None
 
-            def on_step(step: int, t: float, ticks: np.ndarray) -> None:
-                if step % 5 == 0:
-                    angles = np.degrees(gimbal.joints_from_ticks(ticks))
-                    update(
-                        t, "  ".join(f"{n} {a:7.2f}°" for n, a in zip(names, angles, strict=True))
-                    )
 
-        report = gimbal.run(traj, on_step=on_step)
+def _stream(args: argparse.Namespace, gimbal: Gimbal, traj: Trajectory, label: str) -> int:
+    names = gimbal.servo_map.names
+    note(args, f"{label}: moving, {traj.duration:.2f} s planned")
+    try:
+        with _progress(args, traj.duration, label) as update:
+            on_step = None
+            if update is not None:
+
+                def on_step(step: int, t: float, joints: np.ndarray) -> None:
+                    if step % 5 == 0:
+                        angles = np.degrees(joints)
+                        update(
+                            t,
+                            "  ".join(f"{n} {a:7.2f}°" for n, a in zip(names, angles, strict=True)),
+                        )
+
+            report = gimbal.run(traj, on_step=on_step)
+    except KeyboardInterrupt as exc:
+        exc.stopped_at = _stopped_pose(gimbal)  # type: ignore[attr-defined]
+        raise
+    if report.torque_switched_on:
+        ids = ", ".join(map(str, report.torque_switched_on))
+        note(args, f"note: torque was off on servo ID {ids}; switched on for the move")
     status = gimbal.status().as_dict()
-    _emit(
+    counters = ", ".join(f"{k} {v}" for k, v in report.bus.items())
+    note(args, f"bus: {counters}; {report.health_checks} health reads", verbose=1)
+    emit(
         args,
-        {"ok": True, "move": _report_dict(report), "status": status},
         f"done in {report.elapsed_s:.2f} s ({report.steps} steps, {report.late_steps} late, "
-        f"tracking error <= {math.degrees(report.max_tracking_error):.2f}°)\n"
-        + _status_text(status),
+        f"tracking error <= {np.degrees(report.max_tracking_error):.2f}°)\n" + status_text(status),
+        move=report_dict(report, names),
+        status=status,
     )
     return 0
+
+
+def _plan(
+    args: argparse.Namespace,
+    gimbal: Gimbal,
+    waypoints: list[Waypoint],
+    smooth: bool,
+    start: np.ndarray | None = None,
+) -> Trajectory:
+    started = time.perf_counter()
+    traj = gimbal.plan(waypoints, smooth=smooth, start=start)  # validated whole, nothing moves
+    note(args, f"planned {len(traj.t)} samples in {time.perf_counter() - started:.3f} s", verbose=1)
+    return traj
+
+
+def _relative(args: argparse.Namespace, gimbal: Gimbal, waypoint: Waypoint, start: Any) -> Waypoint:
+    """``waypoint`` turned from a rotation by (``--relative``) into where that puts the camera:
+    applied about the camera's axes (``q · r``) or the base's (``r · q``) from the pose at
+    ``start`` (joints, rad)."""
+    if args.relative is None:
+        return waypoint
+    here = gimbalctl.fk(gimbal.geometry, start)
+    by = waypoint.orientation
+    target = here * by if args.relative == "camera" else by * here
+    return Waypoint(target, hold=waypoint.hold, duration=waypoint.duration, speed=waypoint.speed)
+
+
+def _dry_start(args: argparse.Namespace, gimbal: Gimbal) -> tuple[np.ndarray, str]:
+    """Where a dry run starts: the built-in simulator's remembered pose, else home."""
+    state = getattr(args, "remembered", None)
+    if state is not None:
+        ticks = [state.positions[sid] for sid in gimbal.config.servo_ids]
+        return gimbal.joints_from_ticks(ticks), "remembered"
+    return gimbal.home_joints, "home"
 
 
 def cmd_scan(args: argparse.Namespace) -> int:
     """List the servos that answer (ID, model, firmware)."""
     with open_gimbal(args, connect=False) as gimbal:
         found = gimbal.scan()
-    rows = [
-        {
-            "id": s.servo_id,
+    servos = {
+        str(s.servo_id): {
             "model": s.model_name,
             "model_number": s.model_number,
             "firmware": s.firmware,
         }
         for s in found
-    ]
+    }
     text = (
         "\n".join(
-            f"ID {r['id']:>3}  {r['model']:<12} model {r['model_number']:<5} "
-            f"firmware {r['firmware']}"
-            for r in rows
+            f"ID {sid:>3}  {r['model']:<12} model {r['model_number']:<5} firmware {r['firmware']}"
+            for sid, r in servos.items()
         )
         or "no servo answered"
     )
-    _emit(args, {"ok": True, "servos": rows}, text)
+    emit(args, text, servos=servos)
     return 0
 
 
 def cmd_status(args: argparse.Namespace) -> int:
-    """Print joint angles, camera orientation and servo health."""
+    """Print joint angles, camera orientation, torque and servo health."""
     with open_gimbal(args) as gimbal:
         status = gimbal.status().as_dict()
         report = gimbal.connect_report
         status["watchdog_cleared"] = list(report.watchdog_cleared) if report else []
-    _emit(args, {"ok": True, "status": status}, _status_text(status))
+    emit(args, status_text(status), status=status)
     return 0
 
 
 def cmd_move(args: argparse.Namespace) -> int:
-    """Move to one orientation given by a flag (degrees at this edge)."""
+    """Move to one orientation given by a flag (degrees at this edge); ``--relative`` from
+    where the camera is, ``--dry-run`` plans and prints without a bus."""
     waypoint = move_waypoint(args)
+    if args.dry_run:
+        with open_gimbal(args, connect=False) as gimbal:
+            start, origin = _dry_start(args, gimbal)
+            waypoints = [_relative(args, gimbal, waypoint, start)]
+            traj = _plan(args, gimbal, waypoints, False, start)
+            plan = plan_dict(gimbal, traj, waypoints)
+        text = (
+            f"dry run (no bus, from the {origin} pose): {traj.duration:.3f} s, "
+            f"{len(traj.t)} samples; peak joint speed "
+            + ", ".join(f"{n} {v:.1f}°/s" for n, v in plan["peak_speed_deg_s"].items())
+        )
+        emit(args, text, dry_run=True, start=origin, plan=plan)
+        return 0
     with open_gimbal(args) as gimbal:
-        return _move(args, gimbal, [waypoint], False, "move")
+        start = gimbal.joints()
+        waypoints = [_relative(args, gimbal, waypoint, start)]
+        return _stream(args, gimbal, _plan(args, gimbal, waypoints, False, start), "move")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Follow a waypoint file."""
-    tour = load_waypoints(args.waypoints)
+    tour = load_waypoints(gimbalctl.find_config(args.waypoints))
     with open_gimbal(args) as gimbal:
-        return _move(args, gimbal, list(tour.waypoints), tour.smooth, f"run {args.waypoints}")
+        traj = _plan(args, gimbal, list(tour.waypoints), tour.smooth)
+        return _stream(args, gimbal, traj, f"run {args.waypoints}")
 
 
 def cmd_home(args: argparse.Namespace) -> int:
     """Move to the configured home pose."""
     with open_gimbal(args) as gimbal:
-        return _move(args, gimbal, [Waypoint(gimbal.home_orientation)], False, "home")
+        traj = _plan(args, gimbal, [Waypoint(gimbal.home_orientation)], False)
+        return _stream(args, gimbal, traj, "home")
 
 
 def cmd_torque(args: argparse.Namespace) -> int:
     """Switch torque on or off."""
     with open_gimbal(args) as gimbal:
         gimbal.torque(args.state == "on")
-    _emit(args, {"ok": True, "torque": args.state}, f"torque {args.state}")
+        torque = {str(sid): on for sid, on in gimbal.status().torque.items()}
+    emit(args, f"torque {args.state}", torque=torque)
     return 0
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
     """Plan a waypoint file from the home pose, without a bus; optionally plot or write CSV."""
-    tour = load_waypoints(args.waypoints)
+    csv_path = check_output("--csv", args.csv, ("csv",)) if args.csv else None
+    plot_path = check_output("--plot", args.plot, None) if args.plot else None
+    if args.csv == "-" and args.plot == "-":
+        raise UsageError("--csv - and --plot -: only one of them can write to stdout")
+    if "-" in (args.csv, args.plot):
+        if args.json:
+            raise UsageError("--json and '-' (stdout) both write to stdout: give a file name")
+        args.stdout_taken = True  # the summary goes to stderr
+    tour = load_waypoints(gimbalctl.find_config(args.waypoints))
     with open_gimbal(args, connect=False) as gimbal:
-        traj = gimbal.plan(list(tour.waypoints), smooth=tour.smooth)
-        peak = np.abs(traj.velocities).max(axis=0) / gimbal.geometry.max_speeds
-    if args.csv:
-        write_csv(traj, args.csv)
-    if args.plot:
-        plot_trajectory(traj, args.plot)
-    names = gimbal.servo_map.names
-    doc = {
-        "ok": True,
-        "duration_s": round(traj.duration, 4),
-        "samples": len(traj.t),
-        "peak_speed_fraction": {n: round(float(p), 4) for n, p in zip(names, peak, strict=True)},
-    }
+        traj = _plan(args, gimbal, list(tour.waypoints), tour.smooth, gimbal.home_joints)
+        plan = plan_dict(gimbal, traj, tour.waypoints)
+    wrote = []
+    if csv_path is not None:
+        wrote.append(write_csv(traj, csv_path))
+    if plot_path is not None:
+        wrote.append(plot_trajectory(traj, plot_path))
+    for name in wrote:
+        note(args, f"wrote {name}")
     text = (
         f"{args.waypoints}: {len(tour.waypoints)} waypoints, {traj.duration:.3f} s, "
-        f"{len(traj.t)} samples\npeak joint speed / limit: "
-        + ", ".join(f"{n} {p:.0%}" for n, p in zip(names, peak, strict=True))
+        f"{len(traj.t)} samples\npeak joint speed: "
+        + ", ".join(
+            f"{n} {v:.1f}°/s ({plan['peak_speed_fraction'][n]:.0%} of its limit)"
+            for n, v in plan["peak_speed_deg_s"].items()
+        )
+        + "\narrivals: "
+        + ", ".join(f"#{w['index']} {w['arrival_s']:.2f} s" for w in plan["waypoints"])
     )
-    _emit(args, doc, text)
+    emit(args, text, wrote=wrote, **plan)
     return 0
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
-    """Serve the config's simulated gimbal on a pty (default) or TCP, until SIGINT/SIGTERM."""
+    """Serve the config's simulated gimbal on a pty (default) or TCP, until SIGINT/SIGTERM;
+    ``--reset`` forgets the built-in simulator's remembered state instead."""
+    if args.reset:
+        path, existed = simstate.reset()
+        text = f"forgot the simulator state ({path})" if existed else f"no state to forget ({path})"
+        emit(args, text, state_file=str(path), removed=existed)
+        return 0
     import simulator  # only this command serves the simulator in a process of its own
 
-    argv = ["--config", str(args.config or default_config_path())]
+    config = default_config_path() if args.config is None else gimbalctl.find_config(args.config)
+    argv = ["--config", str(config)]
     argv += ["--tcp", str(args.tcp)] if args.tcp is not None else ["--pty"]
-    return simulator.main(argv)
+    return simulator.main(argv, signal_status=True)  # Ctrl-C: 130, SIGTERM: 143
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """A tour on the in-process simulator (never hardware), with live progress and a summary."""
-    tour_path = default_config_path().with_name("tour.toml")
-    tour = load_waypoints(tour_path)
+    """A tour on a fresh in-process simulator (never hardware, and not the remembered one),
+    with live progress and a summary."""
+    if args.port not in (None, "sim"):
+        raise UsageError(
+            f"demo: --port {args.port}: the demo runs on the in-process simulator only; "
+            f"to tour real servos: gimbalctl --port {args.port} --config gimbal run tour"
+        )
+    tour = load_waypoints(gimbalctl.find_config("tour"))
     with gimbalctl.open(args.config, port="sim", clock=args.clock) as gimbal:
-        code = _move(args, gimbal, list(tour.waypoints), tour.smooth, "demo tour")
+        traj = _plan(args, gimbal, list(tour.waypoints), tour.smooth)
+        code = _stream(args, gimbal, traj, "demo tour")
         if not args.json:
             goals = gimbal.simulated_goals()
             limits = gimbal.tick_limits
@@ -239,6 +350,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
                 "joint limits"
             )
     return code
+
+
+def cmd_completion(args: argparse.Namespace) -> int:
+    """Print the shell completion script, generated from the parser."""
+    sys.stdout.write(script(build_parser(), args.shell))
+    return 0
 
 
 #: Subcommand name -> its handler (the dispatcher calls ``COMMANDS[args.command](args)``).
@@ -252,4 +369,5 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "torque": cmd_torque,
     "sim": cmd_sim,
     "demo": cmd_demo,
+    "completion": cmd_completion,
 }

@@ -2,13 +2,16 @@
 
 Exit codes: 0 ok, 2 usage or config error, 3 refused plan (limits), 4 bus or servo fault,
 130 interrupted by Ctrl-C, 143 terminated by SIGTERM (in both cases the servos were braked
-and stopped first).
+and stopped first, and the message says where the gimbal stopped).
 
-Owns :func:`main`, the exit codes, the SIGTERM-as-Ctrl-C handler and the printing of errors.
-Heavy modules (numpy, the SDK, the simulator, rich, matplotlib) come in with
-:mod:`gimbalctl.cli.commands`, imported only once the arguments are good, so ``gimbalctl
---help`` costs little more than starting Python. Imports :mod:`gimbalctl.errors`,
-:mod:`gimbalctl.clock` (a type), the parser and the commands; nothing imports this module but
+Owns :func:`main`, the exit codes, the SIGTERM-as-Ctrl-C handler, the printing of errors and
+warnings (``warning: ...`` on stderr, and in the JSON document's ``warnings``), and the JSON
+document of a failure (``ok`` false, ``error``, ``kind``; also when the command line does not
+parse, whenever ``--json`` is among the arguments). Ctrl-C is handled from the first line of
+:func:`main`, before the parser and the heavy modules (numpy, the SDK, the simulator, rich,
+matplotlib, which come in with :mod:`gimbalctl.cli.commands` once the arguments are good), so
+an early Ctrl-C is exit 130 with one line, never a traceback. Imports :mod:`gimbalctl.errors`
+and, inside :func:`main`, the parser and the commands; nothing imports this module but
 ``gimbalctl.cli``.
 """
 
@@ -18,11 +21,11 @@ import json
 import signal
 import sys
 import threading
+import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from gimbalctl.cli.parser import build_parser, normalise_argv
 from gimbalctl.errors import (
     ConfigError,
     GimbalError,
@@ -48,6 +51,7 @@ __all__ = [
 
 EXIT_OK, EXIT_USAGE, EXIT_REFUSED, EXIT_FAULT = 0, 2, 3, 4
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143  # 128 + SIGINT, 128 + SIGTERM
+SCHEMA_VERSION = 1  # of the JSON documents (the same as gimbalctl.cli.output.SCHEMA_VERSION)
 
 
 @contextmanager
@@ -68,6 +72,21 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+@contextmanager
+def _warnings_to(log: list[str]) -> Iterator[None]:
+    """Every warning raised in the block: one ``warning: text`` line on stderr (no source
+    line), and its text appended to ``log`` (for the JSON document)."""
+
+    def show(message: Any, category: Any, *args: Any, **kwargs: Any) -> None:
+        log.append(str(message))
+        print(f"warning: {message}", file=sys.stderr, flush=True)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        warnings.showwarning = show
+        yield
+
+
 def exit_code(exc: GimbalError) -> int:
     """The exit code of a command that raised ``exc``: 2 for bad input (usage, config,
     values), 3 for a refused plan, 4 for everything else (bus and servo faults)."""
@@ -76,6 +95,33 @@ def exit_code(exc: GimbalError) -> int:
     if isinstance(exc, PlanError):
         return EXIT_REFUSED
     return EXIT_FAULT
+
+
+def _failure(command: str | None, error: str, kind: str, log: list[str], **extra: Any) -> str:
+    doc = {
+        "ok": False,
+        "schema_version": SCHEMA_VERSION,
+        "command": command,
+        "warnings": log,
+        "error": error,
+        "kind": kind,
+        **extra,
+    }
+    return json.dumps(doc, indent=2)
+
+
+def _interrupted(exc: KeyboardInterrupt, moving: bool) -> tuple[str, dict[str, Any]]:
+    """The message of an interrupt, and the JSON fields that say where the gimbal stopped."""
+    word = "terminated" if isinstance(exc, Terminated) else "interrupted"
+    if not moving:
+        return f"{word} before any move started; nothing moved", {"status": None}
+    status = getattr(exc, "stopped_at", None)
+    if status is None:
+        return f"{word}: the move was braked and stopped (its pose could not be read)", {
+            "status": None
+        }
+    where = ", ".join(f"{n} {a:.2f}°" for n, a in status["joints_deg"].items())
+    return f"{word}: the move was braked and stopped at {where}", {"status": status}
 
 
 def main(argv: Sequence[str] | None = None, *, clock: Clock | None = None) -> int:
@@ -88,28 +134,41 @@ def main(argv: Sequence[str] | None = None, *, clock: Clock | None = None) -> in
     clock : Clock or None
         Inject a clock (tests: the simulator's virtual clock); default the wall clock.
     """
+    words = list(sys.argv[1:] if argv is None else argv)
+    wants_json = "--json" in words[: words.index("--")] if "--" in words else "--json" in words
+    log: list[str] = []
+    command: str | None = None
     try:
-        args = build_parser().parse_args(normalise_argv(sys.argv[1:] if argv is None else argv))
-        args.clock = clock
-    except UsageError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except SystemExit as exc:  # --help
-        return int(exc.code or 0)
-    from gimbalctl.cli.commands import COMMANDS  # numpy and the rest once the arguments are good
+        from gimbalctl.cli.parser import build_parser, normalise_argv
 
-    try:
-        with _sigterm_as_interrupt():
-            result = COMMANDS[args.command](args)
-    except Terminated:
-        print("terminated (a move in progress was braked and stopped)", file=sys.stderr)
-        return EXIT_TERMINATED
-    except KeyboardInterrupt:
-        print("interrupted (a move in progress was braked and stopped)", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except GimbalError as exc:
-        if args.json:
-            print(json.dumps({"ok": False, "error": str(exc), "kind": type(exc).__name__}))
-        print(f"error: {exc}", file=sys.stderr)
-        return exit_code(exc)
-    return int(result or 0)
+        try:
+            args = build_parser().parse_args(normalise_argv(words))
+        except UsageError as exc:
+            if wants_json:
+                print(_failure(None, str(exc), type(exc).__name__, log))
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        except SystemExit as exc:  # --help, --version
+            return int(exc.code or 0)
+        command = args.command
+        args.clock, args.warning_log = clock, log
+        args.json = bool(getattr(args, "json", False))
+        with _warnings_to(log):
+            from gimbalctl.cli.commands import COMMANDS  # numpy and the rest from here on
+
+            try:
+                with _sigterm_as_interrupt():
+                    result = COMMANDS[command](args)
+            except GimbalError as exc:
+                if args.json:
+                    print(_failure(command, str(exc), type(exc).__name__, log))
+                print(f"error: {exc}", file=sys.stderr)
+                return exit_code(exc)
+        return int(result or 0)
+    except KeyboardInterrupt as exc:
+        moving = hasattr(exc, "stopped_at")
+        text, fields = _interrupted(exc, moving)
+        if wants_json:
+            print(_failure(command, text, type(exc).__name__, log, interrupted=True, **fields))
+        print(text, file=sys.stderr)
+        return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED

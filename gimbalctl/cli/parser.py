@@ -1,13 +1,19 @@
 """The ``gimbalctl`` argument parser: every subcommand and flag, each flag by its own name.
 
-Owns the argparse tree (:func:`build_parser`), the table of orientation flags
-(:data:`ORIENTATION_FLAGS`: the option string as the user types it, the waypoint kind it
-means, how many numbers it takes) and the one rewrite of ``argv`` that lets those flags take a
-negative first number (:func:`normalise_argv`). A malformed argument raises
-:class:`~gimbalctl.errors.UsageError`; nothing here exits.
+Owns the argparse tree (:func:`build_parser`), the global options (:data:`GLOBAL_OPTIONS`:
+``--config``, ``--port``, ``--json``, ``-v``; accepted before or after the subcommand), the table
+of orientation flags (:data:`ORIENTATION_FLAGS`: the option string as the user types it, the
+waypoint kind it means, how many numbers it takes) and the one rewrite of ``argv`` that lets
+those flags take a negative first number (:func:`normalise_argv`). A malformed argument raises
+:class:`~gimbalctl.errors.UsageError`; nothing here exits but ``--help`` and ``--version``.
 
-Imports only the standard library and :mod:`gimbalctl.errors` (``gimbalctl --help`` must stay
-cheap): not numpy, not the API, not the other CLI modules.
+A new subcommand lives in its own module ``gimbalctl/cli/<name>.py`` with ``add_parser(sub)``
+(and ``cmd_<name>(args) -> int``, registered in :data:`gimbalctl.cli.commands.COMMANDS`); it
+is added here with one line in :func:`build_parser`. Every subcommand's parser gets the global
+options by itself (:class:`CommandParser`), so nothing else is needed.
+
+Imports only the standard library, :mod:`gimbalctl.errors` and the cheap parser halves of
+other CLI modules (``gimbalctl --help`` must stay cheap): not numpy, not the API.
 """
 
 from __future__ import annotations
@@ -15,11 +21,21 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NoReturn
+from typing import Any, NoReturn
 
+from gimbalctl import __version__
+from gimbalctl.cli import completion
 from gimbalctl.errors import UsageError
 
-__all__ = ["ORIENTATION_FLAGS", "OrientationFlag", "Parser", "build_parser", "normalise_argv"]
+__all__ = [
+    "GLOBAL_OPTIONS",
+    "ORIENTATION_FLAGS",
+    "CommandParser",
+    "OrientationFlag",
+    "Parser",
+    "build_parser",
+    "normalise_argv",
+]
 
 
 @dataclass(frozen=True)
@@ -60,6 +76,27 @@ ORIENTATION_FLAGS = (
     ),
 )
 
+#: (option strings, argparse keywords) of the options accepted before or after any subcommand.
+GLOBAL_OPTIONS: tuple[tuple[tuple[str, ...], dict[str, Any]], ...] = (
+    (
+        ("--config",),
+        {
+            "metavar": "FILE",
+            "help": "gimbal TOML file or packaged name (default: the built-in "
+            "simulator, which remembers its servos between runs)",
+        },
+    ),
+    (
+        ("--port",),
+        {"help": "override the port: /dev/ttyUSB0, socket://127.0.0.1:P, sim"},
+    ),
+    (("--json",), {"action": "store_true", "help": "print one JSON document on stdout"}),
+    (
+        ("-v", "--verbose"),
+        {"action": "count", "help": "also print bus counters and timings (on stderr)"},
+    ),
+)
+
 
 class Parser(argparse.ArgumentParser):
     """An ``ArgumentParser`` that raises :class:`UsageError` instead of exiting on bad input."""
@@ -68,41 +105,88 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
+class CommandParser(Parser):
+    """A subcommand's parser: it takes the global options too (``gimbalctl status --json``).
+
+    Their defaults are suppressed here, so a global option given before the subcommand is not
+    reset by the subcommand's parser; a subcommand may define an option of the same name,
+    which then wins (``conflict_handler="resolve"``).
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        kwargs.setdefault("conflict_handler", "resolve")
+        super().__init__(**kwargs)
+        group = self.add_argument_group("global options (also before the subcommand)")
+        for flags, options in GLOBAL_OPTIONS:
+            group.add_argument(*flags, **options, default=argparse.SUPPRESS)
+
+
 def build_parser() -> Parser:
     """The whole ``gimbalctl`` command line (global flags, then one subcommand)."""
     parser = Parser(
         prog="gimbalctl",
-        description="Move a Dynamixel camera gimbal (or its built-in simulator).",
+        description="Move a Dynamixel camera gimbal (or its built-in simulator). Without "
+        "--config or --port, the built-in simulated gimbal is used; it remembers where its "
+        "servos are between runs (a state file under $XDG_STATE_HOME/gimbalctl; "
+        "'gimbalctl sim --reset' forgets it).",
         epilog="exit codes: 0 ok, 2 usage/config error, 3 plan refused (limits), "
         "4 bus or servo fault, 130 Ctrl-C, 143 SIGTERM (servos stopped first)",
     )
-    parser.add_argument("--config", help="gimbal TOML file (default: the built-in simulator)")
-    parser.add_argument("--port", help="override the port: /dev/ttyUSB0, socket://127.0.0.1:P, sim")
-    parser.add_argument("--json", action="store_true", help="print one JSON document on stdout")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    parser.add_argument("--version", action="version", version=f"gimbalctl {__version__}")
+    for flags, options in GLOBAL_OPTIONS:
+        parser.add_argument(*flags, **options)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=CommandParser)
 
     sub.add_parser("scan", help="list the servos on the bus (ID, model, firmware)")
-    sub.add_parser("status", help="joint angles, camera orientation, servo health")
+    sub.add_parser("status", help="joint angles, camera orientation, torque, servo health")
     move = sub.add_parser("move", help="move the camera to one orientation")
     for option in ORIENTATION_FLAGS:
         move.add_argument(option.flag, dest=option.dest, metavar=option.metavar, help=option.help)
     timing = move.add_mutually_exclusive_group()
     timing.add_argument("--duration", type=float, metavar="S", help="move duration (s)")
     timing.add_argument("--speed", type=float, metavar="DEG_S", help="camera speed (deg/s)")
+    move.add_argument(
+        "--relative",
+        nargs="?",
+        const="camera",
+        choices=["camera", "base"],
+        metavar="camera|base",
+        help="rotate by the orientation from where the camera is: about the camera's own "
+        "axes (camera, the default) or the base's",
+    )
+    move.add_argument(
+        "--dry-run", action="store_true", help="plan and print the move; no bus, nothing moves"
+    )
     run = sub.add_parser("run", help="follow the waypoints of a TOML file")
-    run.add_argument("waypoints", help="waypoint TOML file")
+    run.add_argument("waypoints", help="waypoint TOML file or packaged name (tour, zenith)")
     plan = sub.add_parser("plan", help="plan a waypoint file without moving (no bus)")
-    plan.add_argument("waypoints", help="waypoint TOML file")
-    plan.add_argument("--plot", metavar="FILE.png", help="plot joints, speeds and camera path")
-    plan.add_argument("--csv", metavar="FILE", help="write the sampled trajectory as CSV")
+    plan.add_argument("waypoints", help="waypoint TOML file or packaged name (tour, zenith)")
+    plan.add_argument(
+        "--plot", metavar="FILE", help="plot joints, speeds and camera path (.png, .svg, .pdf)"
+    )
+    plan.add_argument(
+        "--csv", metavar="FILE", help="write the sampled trajectory as CSV (-: stdout)"
+    )
     sub.add_parser("home", help="move to the configured home pose")
     torque = sub.add_parser("torque", help="switch the servos' torque on or off")
     torque.add_argument("state", choices=["on", "off"])
-    sim = sub.add_parser("sim", help="serve the simulated gimbal of the config")
+    sim = sub.add_parser(
+        "sim",
+        help="serve the config's simulated gimbal for other processes; --reset forgets the "
+        "built-in simulator's remembered state",
+    )
     where = sim.add_mutually_exclusive_group()
     where.add_argument("--pty", action="store_true", help="on a pseudo-terminal (default)")
     where.add_argument("--tcp", type=int, metavar="PORT", help="on TCP 127.0.0.1:PORT")
-    sub.add_parser("demo", help="a tour on the in-process simulator, with live progress")
+    where.add_argument(
+        "--reset",
+        action="store_true",
+        help="forget where the built-in simulator's servos are (delete its state file), exit",
+    )
+    sub.add_parser(
+        "demo", help="a tour on a fresh in-process simulator, with live progress (no --port)"
+    )
+    completion.add_parser(sub)
     return parser
 
 

@@ -2,6 +2,9 @@
 
 The plot shows the joint angles, the joint speeds against their limits, and the camera path
 (the direction of the camera's x axis as azimuth and elevation). Degrees in both outputs.
+:func:`check_output` validates a ``--csv``/``--plot`` argument before anything is planned (a
+directory, a missing parent directory or an unknown image format is a usage error); ``-``
+means stdout. Both writers return the name they wrote, for the ``wrote FILE`` line.
 
 Owns ``gimbalctl plan``'s ``--csv`` and ``--plot`` outputs; it stays in the CLI (not in
 :mod:`gimbalctl.formats`, which reads files) because its messages name those flags and it is a
@@ -13,14 +16,68 @@ imported only when a plot is asked for.
 from __future__ import annotations
 
 import csv
+import io
+import sys
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from gimbalctl import Quaternion, Trajectory
-from gimbalctl.errors import ConfigError, InputError
+from gimbalctl.errors import InputError, UsageError
 
-__all__ = ["camera_direction", "plot_trajectory", "write_csv"]
+__all__ = [
+    "STDOUT",
+    "camera_direction",
+    "check_output",
+    "plot_formats",
+    "plot_trajectory",
+    "write_csv",
+]
+
+STDOUT = "-"
+
+
+def _pyplot() -> Any:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise UsageError("--plot needs matplotlib: pip install 'gimbalctl[plot]'") from None
+    return plt
+
+
+def plot_formats() -> list[str]:
+    """The file suffixes (without the dot) matplotlib's Agg canvas can save."""
+    _pyplot()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    return sorted(FigureCanvasAgg.get_supported_filetypes())
+
+
+def check_output(flag: str, value: str, formats: Sequence[str] | None) -> str:
+    """``value`` of ``flag`` if it can be written: ``-`` (stdout), or a file in an existing
+    directory; with ``formats`` None, the file's suffix must be an image format matplotlib
+    saves. Raises UsageError naming the flag otherwise."""
+    if value == STDOUT:
+        return value
+    path = Path(value)
+    if path.is_dir():
+        raise UsageError(f"{flag} {value}: is a directory; give a file name in it")
+    parent = path.parent
+    if not parent.is_dir():
+        raise UsageError(f"{flag} {value}: the directory {str(parent)!r} does not exist")
+    if formats is None:
+        known = plot_formats()
+        suffix = path.suffix.lower().removeprefix(".")
+        if suffix not in known:
+            what = f"unknown image format {suffix!r}" if suffix else "no file suffix"
+            names = ", ".join(f".{k}" for k in known)
+            raise UsageError(f"{flag} {value}: {what}; use one of {names}")
+    return value
 
 
 def camera_direction(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
@@ -31,14 +88,21 @@ def camera_direction(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
     return azimuth, elevation
 
 
-def write_csv(traj: Trajectory, path: str | Path) -> None:
-    """One row per sample: t (s), quaternion x, y, z, w, joint angles and speeds (deg, deg/s)."""
+def write_csv(traj: Trajectory, path: str | Path) -> str:
+    """One row per sample: t (s), quaternion x, y, z, w, joint angles and speeds (deg, deg/s),
+    to ``path`` or stdout (``-``); returns the name written."""
     names = traj.geometry.names
     header = ["t_s", "qx", "qy", "qz", "qw"]
     header += [f"{n}_deg" for n in names] + [f"{n}_deg_s" for n in names]
     rows = np.column_stack(
         [traj.t, traj.quaternions, np.degrees(traj.joints), np.degrees(traj.velocities)]
     )
+    if str(path) == STDOUT:
+        writer = csv.writer(sys.stdout, lineterminator="\n")
+        writer.writerow(header)
+        writer.writerows(np.round(rows, 9).tolist())
+        sys.stdout.flush()
+        return "<stdout>"
     try:
         with Path(path).open("w", newline="") as f:
             writer = csv.writer(f)
@@ -46,19 +110,13 @@ def write_csv(traj: Trajectory, path: str | Path) -> None:
             writer.writerows(np.round(rows, 9).tolist())
     except OSError as exc:
         raise InputError(f"--csv {path}: cannot write: {exc.strerror or exc}") from None
+    return str(path)
 
 
-def plot_trajectory(traj: Trajectory, path: str | Path) -> None:
-    """Save a PNG of joint angles, joint speeds with their limits, and the camera path."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise ConfigError(
-            "plotting needs matplotlib: pip install 'gimbalctl[plot]'", key="--plot"
-        ) from None
+def plot_trajectory(traj: Trajectory, path: str | Path) -> str:
+    """Save a plot of joint angles, joint speeds with their limits, and the camera path, in
+    the format of the file's suffix (PNG to stdout for ``-``); returns the name written."""
+    plt = _pyplot()
     names, limits = traj.geometry.names, np.degrees(traj.geometry.max_speeds)
     fig, (ax_q, ax_v, ax_c) = plt.subplots(3, 1, figsize=(9, 10), constrained_layout=True)
     for k, name in enumerate(names):
@@ -76,8 +134,15 @@ def plot_trajectory(traj: Trajectory, path: str | Path) -> None:
         ax.grid(True, alpha=0.3)
     ax_c.grid(True, alpha=0.3)
     try:
+        if str(path) == STDOUT:
+            buffer = io.BytesIO()
+            fig.savefig(buffer, format="png", dpi=100)
+            sys.stdout.buffer.write(buffer.getvalue())
+            sys.stdout.flush()
+            return "<stdout>"
         fig.savefig(path, dpi=100)
     except OSError as exc:
         raise InputError(f"--plot {path}: cannot write: {exc.strerror or exc}") from None
     finally:
         plt.close(fig)
+    return str(path)

@@ -60,8 +60,8 @@ def test_status_and_scan(capsys):
     assert code == 0 and set(json.loads(out)["status"]["servos"]) == {"1", "2", "3"}
     code, out, _ = run(capsys, "--config", SIM, "--json", "scan")
     servos = json.loads(out)["servos"]
-    assert code == 0 and [s["id"] for s in servos] == [1, 2, 3]
-    assert all(s["model"] == "XM430-W350" for s in servos)
+    assert code == 0 and list(servos) == ["1", "2", "3"]
+    assert all(s["model"] == "XM430-W350" for s in servos.values())
 
 
 def test_default_config_is_the_built_in_simulator(capsys):

@@ -11,7 +11,7 @@ import pytest
 
 import simulator
 from gimbalctl.cli import main
-from gimbalctl.cli.parser import ORIENTATION_FLAGS, build_parser
+from gimbalctl.cli.parser import GLOBAL_OPTIONS, ORIENTATION_FLAGS, build_parser
 
 ROOT = Path(__file__).resolve().parents[3]
 SIM = str(ROOT / "config" / "sim.toml")
@@ -30,12 +30,14 @@ def _move_options() -> set[str]:
     parser = build_parser()
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     move = sub.choices["move"]
-    return {s for a in move._actions for s in a.option_strings} - {"-h", "--help"}
+    every = {s for a in move._actions for s in a.option_strings} - {"-h", "--help"}
+    return every - {s for flags, _ in GLOBAL_OPTIONS for s in flags}
 
 
 def test_the_flag_list_is_every_orientation_option_of_move():
     assert {flag for flag, _ in FLAGS} == {o.flag for o in ORIENTATION_FLAGS}
-    assert _move_options() == {flag for flag, _ in FLAGS} | {"--duration", "--speed"}
+    others = {"--duration", "--speed", "--relative", "--dry-run"}
+    assert _move_options() == {flag for flag, _ in FLAGS} | others
     assert {(o.flag, o.count) for o in ORIENTATION_FLAGS} == set(FLAGS)
 
 
