@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from gimbalctl import Gimbal, MoveReport, Trajectory, Waypoint
+from gimbalctl import Gimbal, MoveReport, Quaternion, Trajectory, Waypoint
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -104,26 +104,44 @@ def report_dict(report: MoveReport, names: Sequence[str]) -> dict[str, Any]:
     }
 
 
+#: Samples within this of the closest approach to a waypoint count as arriving there, rad.
+ARRIVAL_TOL = 1e-8
+
+
+def _arrival(traj: Trajectory, k: int, waypoint: Waypoint) -> float:
+    """When the camera reaches waypoint ``k``: the first sample, from the segment toward it to
+    the first sample of the next, that is as close to it as any (s, to one sample period)."""
+    labels = traj.waypoint
+    ours = np.flatnonzero(labels == k)
+    later = np.flatnonzero(labels > k)
+    lo = int(ours[0]) if len(ours) else int(later[0]) if len(later) else len(labels) - 1
+    hi = int(later[0]) if len(later) else len(labels) - 1
+    angles = np.atleast_1d(
+        Quaternion.from_xyzw(traj.quaternions[lo : hi + 1]).angle_to(waypoint.orientation)
+    )
+    first = int(np.flatnonzero(angles <= angles.min() + ARRIVAL_TOL)[0])
+    return float(traj.t[lo + first])
+
+
 def plan_dict(gimbal: Gimbal, traj: Trajectory, waypoints: Sequence[Waypoint]) -> dict[str, Any]:
     """A plan as JSON: duration, samples, per-joint peak speeds (deg/s and as a fraction of
-    the limit), and per waypoint its arrival and departure times (s, to one sample period)
-    and, where the planner says, the kind of path that leads to it."""
+    the limit), and per waypoint its arrival and departure times (s, to one sample period:
+    the first sample at the waypoint, and that plus its hold) and, where the planner says,
+    the kind of path that leads to it."""
     names = gimbal.servo_map.names
     peak = np.abs(traj.velocities).max(axis=0)
     fraction = peak / gimbal.geometry.max_speeds
     paths = getattr(traj, "paths", None)  # the planner's path kind per segment, when it has one
     rows = []
     for k, waypoint in enumerate(waypoints):
-        later = np.flatnonzero(traj.waypoint > k)
-        departure = float(traj.t[later[0]]) if len(later) else traj.duration
+        ypr = waypoint.orientation.as_euler("ZYX", degrees=True)
+        arrival = _arrival(traj, k, waypoint)
         row: dict[str, Any] = {
             "index": k,
-            "arrival_s": round(max(departure - waypoint.hold, 0.0), 4),
-            "departure_s": round(departure, 4),
+            "arrival_s": round(arrival, 4),
+            "departure_s": round(min(arrival + waypoint.hold, traj.duration), 4),
             "hold_s": round(waypoint.hold, 4),
-            "ypr_deg": [
-                round(float(a), 4) for a in waypoint.orientation.as_euler("ZYX", degrees=True)
-            ],
+            "ypr_deg": [round(float(a), 4) for a in ypr],
         }
         if paths is not None and k < len(paths):
             row["path"] = str(paths[k])
