@@ -106,7 +106,7 @@ def test_sim_reset_forgets_the_state(cli):
 def test_other_configs_do_not_remember(cli):
     cli("--config", SIM, "move", "--ypr", "30,0,0")
     assert not state_file().exists()
-    code, doc, _ = cli.json("--json", "--config", SIM, "status")
+    _code, doc, _ = cli.json("--json", "--config", SIM, "status")
     assert doc["status"]["joints_deg"]["yaw"] == 0.0
 
 
@@ -393,7 +393,7 @@ def test_relative_moves_rotate_from_where_the_camera_is(cli, frame):
 
 def test_relative_defaults_to_the_camera_frame(cli):
     cli("move", "--ypr", "30,0,0")
-    code, doc, _ = cli.json("--json", "move", "--relative", "--ypr", "10,0,0")
+    _code, doc, _ = cli.json("--json", "move", "--relative", "--ypr", "10,0,0")
     assert doc["status"]["joints_deg"]["yaw"] == pytest.approx(40.0, abs=0.5)
 
 
