@@ -1,4 +1,5 @@
-"""The README's Python example runs, on the simulator's virtual clock."""
+"""The README's Python example runs, on the simulator's virtual clock, from a directory that
+is not the repository (it names its config by the packaged name)."""
 
 import functools
 import re
@@ -10,7 +11,7 @@ import simulator
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-def test_readme_python_example_runs(monkeypatch, capsys):
+def test_readme_python_example_runs(monkeypatch, capsys, tmp_path):
     blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
     assert blocks, "the README has no Python example"
     opened = []
@@ -22,7 +23,7 @@ def test_readme_python_example_runs(monkeypatch, capsys):
 
     real_open = gimbalctl.open
     monkeypatch.setattr(gimbalctl, "open", functools.wraps(real_open)(open_on_virtual_clock))
-    monkeypatch.chdir(README.parent)
+    monkeypatch.chdir(tmp_path)  # no config/ here
     exec(compile(blocks[0], str(README), "exec"), {})
     assert "yaw" in capsys.readouterr().out
     assert opened and opened[0].simulator is not None

@@ -452,3 +452,11 @@ def test_zsh_completion_is_the_bash_function_through_bashcompinit(cli):
     code, zsh, _ = cli("completion", "zsh")
     assert code == 0 and zsh.startswith("#compdef gimbalctl\n")
     assert "autoload -U +X bashcompinit && bashcompinit\n" in zsh and zsh.endswith(bash)
+
+
+def test_one_schema_version_everywhere():
+    from gimbalctl.cli import dispatch, output
+
+    schema = json.loads((ROOT / "gimbalctl" / "cli" / "output.schema.json").read_text())
+    published = schema["properties"]["schema_version"]["const"]
+    assert dispatch.SCHEMA_VERSION == output.SCHEMA_VERSION == published
