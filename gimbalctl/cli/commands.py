@@ -97,6 +97,8 @@ def open_gimbal(args: argparse.Namespace, *, connect: bool = True) -> Iterator[G
         try:
             if remember and connect:
                 simstate.save(gimbal)
+        except OSError as exc:  # the move happened; only the memory of it is lost
+            note(args, f"warning: cannot save the simulator state: {exc}")
         finally:
             gimbal.close()
 
@@ -354,6 +356,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_completion(args: argparse.Namespace) -> int:
     """Print the shell completion script, generated from the parser."""
+    if args.json:
+        raise UsageError("completion prints a shell script; --json does not apply")
     sys.stdout.write(script(build_parser(), args.shell))
     return 0
 

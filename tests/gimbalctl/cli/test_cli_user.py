@@ -121,6 +121,15 @@ def test_a_broken_state_file_is_ignored_with_a_warning(cli):
     assert code == 0 and "ignoring the simulator state" in err
 
 
+def test_a_state_that_cannot_be_saved_is_a_warning_not_a_failure(cli, monkeypatch, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    monkeypatch.setenv("XDG_STATE_HOME", str(blocker))  # gimbalctl/ cannot be made under a file
+    code, doc, err = cli.json("--json", "move", "--ypr", "10,0,0")
+    assert code == 0 and doc["ok"] is True
+    assert "warning: cannot save the simulator state" in err
+
+
 def test_help_says_the_simulator_remembers(cli):
     code, out, _ = cli("--help")
     assert code == 0 and "remembers where its servos are" in " ".join(out.split())
@@ -445,6 +454,12 @@ def test_bash_completion_is_generated_from_the_parser(cli, tmp_path):
     assert _complete(script, "gimbalctl", "plan", str(tmp_path / "to")) == [
         str(tmp_path / "tour.toml")
     ]
+
+
+def test_completion_with_json_is_a_usage_error(cli):
+    code, out, err = cli("--json", "completion", "bash")
+    assert code == 2 and json.loads(out)["kind"] == "UsageError"
+    assert "--json does not apply" in err
 
 
 def test_zsh_completion_is_the_bash_function_through_bashcompinit(cli):
