@@ -147,13 +147,13 @@ def _stream(args: argparse.Namespace, gimbal: Gimbal, traj: Trajectory, label: s
                         )
 
             report = gimbal.run(traj, on_step=on_step)
-    except KeyboardInterrupt as exc:
+        if report.torque_switched_on:
+            ids = ", ".join(map(str, report.torque_switched_on))
+            note(args, f"note: torque was off on servo ID {ids}; switched on for the move")
+        status = gimbal.status().as_dict()
+    except KeyboardInterrupt as exc:  # the dispatcher says where the gimbal stopped
         exc.stopped_at = _stopped_pose(gimbal)  # type: ignore[attr-defined]
         raise
-    if report.torque_switched_on:
-        ids = ", ".join(map(str, report.torque_switched_on))
-        note(args, f"note: torque was off on servo ID {ids}; switched on for the move")
-    status = gimbal.status().as_dict()
     counters = ", ".join(f"{k} {v}" for k, v in report.bus.items())
     note(args, f"bus: {counters}; {report.health_checks} health reads", verbose=1)
     emit(

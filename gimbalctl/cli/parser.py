@@ -19,6 +19,8 @@ other CLI modules (``gimbalctl --help`` must stay cheap): not numpy, not the API
 from __future__ import annotations
 
 import argparse
+import difflib
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NoReturn
@@ -99,9 +101,16 @@ GLOBAL_OPTIONS: tuple[tuple[tuple[str, ...], dict[str, Any]], ...] = (
 
 
 class Parser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` that raises :class:`UsageError` instead of exiting on bad input."""
+    """An ``ArgumentParser`` that raises :class:`UsageError` instead of exiting on bad input;
+    an invalid choice (a mistyped subcommand) gets the nearest valid one ("did you mean")."""
 
     def error(self, message: str) -> NoReturn:
+        typo = re.match(r"argument .*: invalid choice: '(.*)' \(choose from (.*)\)$", message)
+        if typo:
+            choices = re.findall(r"'([^']*)'", typo.group(2))
+            near = difflib.get_close_matches(typo.group(1), choices, n=1, cutoff=0.6)
+            if near:
+                message += f"; did you mean '{near[0]}'?"
         raise UsageError(f"{self.prog}: {message}")
 
 

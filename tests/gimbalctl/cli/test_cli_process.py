@@ -47,6 +47,19 @@ def test_the_state_file_carries_the_pose_from_one_run_to_the_next():
     assert joints == {"yaw": 0.0, "pitch": 0.0, "roll": 0.0}
 
 
+def test_plot_dash_writes_a_png_to_stdout():
+    pytest.importorskip("matplotlib")
+    done = subprocess.run(
+        [sys.executable, "-m", "gimbalctl", "plan", "zenith", "--plot", "-"],
+        cwd=ROOT,
+        capture_output=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout[:8] == b"\x89PNG\r\n\x1a\n"
+    assert b"wrote <stdout>" in done.stderr and b"samples" in done.stderr
+
+
 @pytest.mark.parametrize(("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_sim_prints_the_device_alone_then_a_banner_and_exits_128_plus_the_signal(
     line_reader, stop_process, signum, code

@@ -258,7 +258,7 @@ def test_a_usage_error_with_json_prints_a_json_failure(cli):
     code, doc, err = cli.json("--json", "mvoe")
     assert code == 2 and doc["ok"] is False and doc["command"] is None
     assert doc["kind"] == "UsageError" and "invalid choice: 'mvoe'" in doc["error"]
-    assert "invalid choice: 'mvoe'" in err
+    assert "invalid choice: 'mvoe'" in err and "did you mean 'move'?" in err
 
 
 def test_a_non_unit_quaternion_warns_in_one_line_and_in_the_json(cli):
