@@ -203,7 +203,7 @@ def test_three_turn_yaw_tour_goes_round_without_a_goal_jumping_a_turn(slip_ring_
         Waypoint(Quaternion.from_euler("ZYX", [a, 0, 0], degrees=True))
         for a in range(120, 3 * 360 + 1, 120)
     ]
-    g.follow(stops, on_step=lambda _k, _t, ticks: seen.append(int(ticks[0])))
+    g.follow(stops, on_step=lambda _k, _t, ticks: seen.append(int(ticks[0])), step_ticks=True)
     goals = np.array([p for sid, p in g.simulated_goals() if sid == 1])
     assert goals[0] >= 2048 and goals[-1] == 2048 + 3 * TURN
     step = np.diff(goals)
