@@ -78,6 +78,21 @@ def _report_dict(report: MoveReport) -> dict[str, Any]:
     }
 
 
+#: How ``Trajectory.paths`` kinds read in human output.
+_PATH_WORDS = {
+    "shortest": "shortest arc",
+    "long": "long arc",
+    "via": "via-orientation",
+    "joint": "joint-space path",
+    "spline": "smooth spline",
+}
+
+
+def _paths_text(paths: tuple[str, ...]) -> str:
+    """The path kind of each waypoint's segment, e.g. ``"waypoint 0: long arc"``."""
+    return ", ".join(f"waypoint {i}: {_PATH_WORDS.get(k, k)}" for i, k in enumerate(paths))
+
+
 @contextmanager
 def _progress(args: argparse.Namespace, total_s: float, label: str) -> Iterator[Any]:
     """A live progress bar on stderr for long moves (none with --json or off a terminal)."""
@@ -101,7 +116,11 @@ def _move(
     args: argparse.Namespace, gimbal: Gimbal, waypoints: list[Waypoint], smooth: bool, label: str
 ) -> int:
     traj = gimbal.plan(waypoints, smooth=smooth)  # validated whole before anything moves
-    print(f"{label}: moving, {traj.duration:.2f} s planned", file=sys.stderr, flush=True)
+    print(
+        f"{label}: moving, {traj.duration:.2f} s planned ({_paths_text(traj.paths)})",
+        file=sys.stderr,
+        flush=True,
+    )
     with _progress(args, traj.duration, label) as update:
         on_step = None
         if update is not None:
@@ -118,7 +137,7 @@ def _move(
     status = gimbal.status().as_dict()
     _emit(
         args,
-        {"ok": True, "move": _report_dict(report), "status": status},
+        {"ok": True, "move": _report_dict(report), "paths": list(traj.paths), "status": status},
         f"done in {report.elapsed_s:.2f} s ({report.steps} steps, {report.late_steps} late, "
         f"tracking error <= {math.degrees(report.max_tracking_error):.2f}°)\n"
         + _status_text(status),
@@ -205,11 +224,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
         "duration_s": round(traj.duration, 4),
         "samples": len(traj.t),
         "peak_speed_fraction": {n: round(float(p), 4) for n, p in zip(names, peak, strict=True)},
+        "paths": list(traj.paths),
     }
     text = (
         f"{args.waypoints}: {len(tour.waypoints)} waypoints, {traj.duration:.3f} s, "
         f"{len(traj.t)} samples\npeak joint speed / limit: "
         + ", ".join(f"{n} {p:.0%}" for n, p in zip(names, peak, strict=True))
+        + f"\npaths: {_paths_text(traj.paths)}"
     )
     _emit(args, doc, text)
     return 0

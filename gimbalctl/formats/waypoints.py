@@ -101,9 +101,12 @@ def _waypoint(t: TableReader, index: int) -> Waypoint:
             values = [*sub.numbers("axis", 3), sub.number("angle_deg")]
             sub.finish()
             orientation = orientation_from_spec("axis_angle_deg", values, where)
+            given = f"{{axis = {_listed(values[:3])}, angle_deg = {values[3]:g}}}"
         else:
             count = 4 if key.startswith("quat") else 3
-            orientation = orientation_from_spec(key, t.numbers(key, count), where)
+            values = list(t.numbers(key, count))
+            orientation = orientation_from_spec(key, values, where)
+            given = _listed(values)
     except InputError as exc:
         message = str(exc).removeprefix(f"{where}: ")
         raise ConfigError(message, path=t.path, key=t.key(key)) from None
@@ -116,7 +119,12 @@ def _waypoint(t: TableReader, index: int) -> Waypoint:
     if speed_rad == 0.0:  # a subnormal speed in deg/s underflows to 0 rad/s
         raise t.error("speed_deg_s", f"{speed!r} is too small to be a speed")
     t.finish()
-    return Waypoint(orientation, hold=hold, duration=duration, speed=speed_rad)
+    label = f"{where} = {given}"  # the file, the index and the value as written, for refusals
+    return Waypoint(orientation, hold=hold, duration=duration, speed=speed_rad, label=label)
+
+
+def _listed(values: Sequence[float]) -> str:
+    return "[" + ", ".join(f"{v:g}" for v in values) + "]"
 
 
 def load_waypoints(path: str | Path) -> WaypointFile:

@@ -1,7 +1,8 @@
 """A great-arc move followed in joint space, on a grid fine enough to time it.
 
-:func:`slerp_paths` turns the shortest-arc slerp q0 -> q1 from the present joints into one or
-more :class:`GridPath` pieces that :mod:`.timing` can time and the planner can sample.
+:func:`slerp_paths` turns the shortest-arc slerp q0 -> q1 (or the long arc of the same great
+circle) from the present joints into one or more :class:`GridPath` pieces that :mod:`.timing`
+can time and the planner can sample; :func:`joint_line` is a straight joint-space move.
 
 Each arc is sampled on a grid in its parameter s, refined until no joint moves more than
 :data:`MAX_JOINT_STEP` between neighbours and no dq/ds changes by more than 10 % (near gimbal
@@ -37,13 +38,13 @@ import numpy as np
 
 from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.planning.geometry import GimbalGeometry
-from gimbalctl.planning.jacobian import lock_distance, path_derivatives
+from gimbalctl.planning.jacobian import axes, lock_distance, path_derivatives
 from gimbalctl.planning.kinematics import euler_branches, fk_array, ik_at_lock, ik_path
 from gimbalctl.planning.limits import outside_range
 from gimbalctl.rotation import kernels as qk
 from gimbalctl.rotation.arrays import FloatArray
 
-__all__ = ["MAX_JOINT_STEP", "GridPath", "slerp_paths"]
+__all__ = ["MAX_JOINT_STEP", "GridPath", "joint_line", "slerp_paths"]
 
 #: Largest joint change (rad) between neighbouring points of the path grid.
 MAX_JOINT_STEP = math.radians(0.5)
@@ -171,6 +172,16 @@ def _extend_through_lock(
     return out
 
 
+def _arc_points(
+    q0: FloatArray, q1: FloatArray, omega: FloatArray | None, s: FloatArray
+) -> FloatArray:
+    """Quaternions (n, 4) at parameters ``s`` (n,) of the arc q0 -> q1: the shortest-arc slerp
+    (``omega`` None), or exp(s ω) q0 for the long arc (world angular velocity ω per unit s)."""
+    if omega is None:
+        return qk.slerp(q0, q1, s)
+    return qk.multiply(qk.from_rotvec(s[:, None] * omega), q0)
+
+
 def _refined_slerp(
     geom: GimbalGeometry,
     q0: FloatArray,
@@ -178,6 +189,7 @@ def _refined_slerp(
     j0: FloatArray,
     angle: float,
     omega: FloatArray,
+    long: bool = False,
 ) -> tuple[FloatArray, FloatArray, FloatArray, list[int]]:
     """Grid s, quaternions and continuous joints along the slerp q0 -> q1, and the grid
     intervals where the joints turn in place at gimbal lock (null moves).
@@ -192,7 +204,8 @@ def _refined_slerp(
     """
     n = max(4, math.ceil(angle / _INITIAL_STEP)) + 1
     s = np.linspace(0.0, 1.0, n)
-    quats = qk.slerp(q0, q1, s)
+    arc_omega = omega if long else None
+    quats = _arc_points(q0, q1, arc_omega, s)
     joints = _extend_through_lock(geom, s, quats, ik_path(geom, quats, j0))
     dq = _grid_derivatives(geom, s, joints, omega, second=False)[0]
     null_at: set[float] = set()  # s at the left end of each null-move interval
@@ -243,7 +256,7 @@ def _refined_slerp(
         sub = s[owner] + frac * (s[owner + 1] - s[owner])
         is_check = pos == np.repeat(counts, run_len)
         sub[is_check] = s[owner[is_check]]  # placeholder, replaced by the exact node below
-        qs = qk.slerp(q0, q1, sub)
+        qs = _arc_points(q0, q1, arc_omega, sub)
         qs[is_check] = quats[owner[is_check] + 1]
         first = np.cumsum(run_len) - run_len
         js = ik_path(
@@ -305,10 +318,13 @@ def _jump_error(geom: GimbalGeometry, quats: FloatArray, joints: FloatArray, k: 
 
 
 def slerp_paths(
-    geom: GimbalGeometry, q0: FloatArray, q1: FloatArray, j0: FloatArray
+    geom: GimbalGeometry, q0: FloatArray, q1: FloatArray, j0: FloatArray, long: bool = False
 ) -> list[GridPath]:
     """The move along the great arc q0 -> q1 from joints j0: arc pieces, and joint-space null
-    moves where the path needs the joints to turn in place at gimbal lock. Empty if q0 = q1."""
+    moves where the path needs the joints to turn in place at gimbal lock. Empty if q0 = q1.
+
+    ``long``: the other way round the same great circle (the long arc, 2π − θ of camera
+    rotation for a shortest arc of θ rad), for when a joint limit blocks the shortest one."""
     angle = float(qk.angle_between(q0, q1))
     if angle < 1e-12:
         return []
@@ -316,8 +332,11 @@ def slerp_paths(
     # shortest arc is ambiguous: the axis must be the one the slerp kernel goes round)
     half = qk.slerp(q0, q1, 0.5)
     omega = 2.0 * qk.to_rotvec(qk.multiply(half, qk.conjugate(q0)))
+    if long:
+        omega = -omega * ((2.0 * math.pi - angle) / angle)
+        angle = 2.0 * math.pi - angle
     try:
-        s, quats, joints, nulls = _refined_slerp(geom, q0, q1, j0, angle, omega)
+        s, quats, joints, nulls = _refined_slerp(geom, q0, q1, j0, angle, omega, long)
     except LimitError:
         # Past the lock the nearest continuation keeps the outer joint and takes the middle
         # joint beyond ±90 deg; if that runs out of range, follow the principal branch instead
@@ -326,7 +345,7 @@ def slerp_paths(
         if principal is None or not principal.lower[1] <= j0[1] <= principal.upper[1]:
             raise
         try:
-            s, quats, joints, nulls = _refined_slerp(principal, q0, q1, j0, angle, omega)
+            s, quats, joints, nulls = _refined_slerp(principal, q0, q1, j0, angle, omega, long)
         except LimitError:
             pass
         else:
@@ -386,3 +405,15 @@ def _joint_line(geom: GimbalGeometry, a: FloatArray, b: FloatArray) -> GridPath:
     joints = a + s[:, None] * (b - a)
     dq = np.broadcast_to(b - a, joints.shape).copy()
     return GridPath(s, fk_array(geom, joints), joints, dq, np.zeros_like(dq), np.zeros_like(s))
+
+
+def joint_line(geom: GimbalGeometry, a: FloatArray, b: FloatArray) -> GridPath:
+    """A straight joint-space move a -> b (3,) rad, s in [0, 1], on a grid with no joint moving
+    more than :data:`MAX_JOINT_STEP` between points; the camera turns (off any great arc) at
+    the rate |axes · (b − a)| per unit s. Inside the joint ranges whenever a and b are."""
+    n = max(4, math.ceil(float(np.abs(b - a).max()) / MAX_JOINT_STEP)) + 1
+    s = np.linspace(0.0, 1.0, n)
+    joints = a + s[:, None] * (b - a)
+    dq = np.broadcast_to(b - a, joints.shape).copy()
+    rate = np.linalg.norm(np.einsum("mij,j->mi", axes(geom, joints), b - a), axis=1)
+    return GridPath(s, fk_array(geom, joints), joints, dq, np.zeros_like(dq), rate)

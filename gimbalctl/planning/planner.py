@@ -43,23 +43,25 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Sequence
+from functools import partial
 from typing import Any
 
 import numpy as np
 
 from gimbalctl.errors import LimitError, PlanError
-from gimbalctl.planning.arcpath import GridPath, slerp_paths
+from gimbalctl.planning.arcpath import GridPath
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import lock_distance
 from gimbalctl.planning.kinematics import fk_array, ik_nearest
 from gimbalctl.planning.limits import (
-    at_waypoint,
     first_outside,
     range_text,
     speed_cap,
     speed_cap_bound,
 )
+from gimbalctl.planning.pathchoice import choose_segment
 from gimbalctl.planning.piece import Piece
+from gimbalctl.planning.reach import reachable, unreachable_error
 from gimbalctl.planning.smooth import smooth_pieces
 from gimbalctl.planning.timing import (
     grid_times,
@@ -272,9 +274,10 @@ def plan(
     for _attempt in range(6):
         if smooth:
             pieces = smooth_pieces(geom, start, wps, cap, scale)
+            kinds = ["spline"] * len(wps)
         else:
-            pieces = _stop_pieces(geom, start, wps, cap, scale)
-        traj = _sample(geom, pieces, rate, cap)
+            pieces, kinds = _stop_pieces(geom, start, wps, cap, scale)
+        traj = _sample(geom, pieces, rate, cap, tuple(kinds))
         try:
             traj.check()
         except LimitError as exc:
@@ -305,44 +308,87 @@ def _check_failure(traj: Trajectory, exc: LimitError) -> PlanError:
     return PlanError(f"internal: the planned trajectory fails its check: {exc}")
 
 
+def _time_legs(
+    geom: GimbalGeometry,
+    legs: list[list[GridPath]],
+    index: int,
+    wp: Waypoint,
+    cap: float | None,
+    scale: float,
+) -> list[Piece]:
+    """Time the legs of one segment (each leg from rest to rest): time-optimal, or sharing
+    ``wp.duration`` between the legs in proportion to their shortest minimum-jerk durations."""
+    legs = [leg for leg in legs if leg]
+    if wp.duration is None:
+        return [_time_path(geom, path, index, wp, cap, scale) for leg in legs for path in leg]
+    if any(len(leg) > 1 for leg in legs):
+        raise PlanError(
+            f"waypoint {index}: the move touches gimbal lock, where the aligned joints must turn "
+            f"in place while the camera waits; a duration of {wp.duration:g} s cannot be kept "
+            "through that stop: give a speed instead, or a waypoint beside the lock"
+        )
+    if len(legs) == 1:
+        return [_time_path(geom, legs[0][0], index, wp, cap, scale)]
+    wmax = None if cap is None else cap * scale
+    shortest = [
+        min_jerk_shortest(
+            p.s, p.dq, p.ddq, geom.max_speeds * scale, geom.max_accels * scale, p.rate, wmax
+        )[0]
+        for p in (leg[0] for leg in legs)
+    ]
+    total = sum(shortest)
+    if wp.duration < total:
+        raise LimitError(
+            f"duration {wp.duration:g} s is too short for the path through "
+            f"{len(legs) - 1} via-orientation(s); the shortest feasible duration is "
+            f"{math.ceil(total * 1000.0) / 1000.0:.3f} s",
+            waypoint=index,
+        )
+    return [
+        Piece(index, wp.duration * t / total, leg[0], min_jerk=True)
+        for t, leg in zip(shortest, legs, strict=True)
+    ]
+
+
 def _stop_pieces(
     geom: GimbalGeometry, start: FloatArray, wps: list[Waypoint], cap: float | None, scale: float
-) -> list[Piece]:
+) -> tuple[list[Piece], list[str]]:
     pieces: list[Piece] = []
+    kinds: list[str] = []
     q_prev = fk_array(geom, start)
     j_prev = start
     for i, wp in enumerate(wps):
         q_next = wp.orientation.as_xyzw()
-        try:
-            paths = slerp_paths(geom, q_prev, q_next, j_prev)
-        except LimitError as exc:
-            raise at_waypoint(exc, i) from None
-        except PlanError as exc:
-            raise PlanError(f"waypoint {i}: {exc}") from None
-        if not paths:
+        if not reachable(geom, q_next, j_prev):
+            raise unreachable_error(geom, q_next, i, wp.label)
+        wcap = speed_cap(cap, wp.speed)
+        if float(qk.angle_between(q_prev, q_next)) < 1e-12:
             # already there: the joints stay (IK nearest the present joints is the present joints)
+            kinds.append("shortest")
             if wp.duration is not None:
                 pieces.append(Piece(i, float(wp.duration), hold_joints=j_prev))
-        elif len(paths) > 1 and wp.duration is not None:
-            raise PlanError(
-                f"waypoint {i}: the move touches gimbal lock, where the aligned joints must turn "
-                "in place (the camera stops there); a fixed duration cannot be kept through "
-                "that stop: give a speed instead, or a waypoint beside the lock"
-            )
         else:
-            for path in paths:
-                pieces.append(_time_path(geom, path, i, wp, speed_cap(cap, wp.speed), scale))
-            j_prev = paths[-1].joints[-1]
+            time_legs = partial(_time_legs, geom, index=i, wp=wp, cap=wcap, scale=scale)
+            seg = choose_segment(
+                geom, q_prev, q_next, j_prev, time_legs, wcap, wp.duration is not None
+            )
+            kinds.append(seg.kind)
+            pieces.extend(seg.pieces)
+            j_prev = seg.end_joints
         if wp.hold > 0:
             pieces.append(Piece(i, wp.hold, hold_joints=j_prev))
         q_prev = q_next
     if not pieces:  # every waypoint is the present orientation: a one-sample trajectory
         pieces.append(Piece(len(wps) - 1, 0.0, hold_joints=j_prev))
-    return pieces
+    return pieces, kinds
 
 
 def _sample(
-    geom: GimbalGeometry, pieces: list[Piece], rate: float, cap: float | None
+    geom: GimbalGeometry,
+    pieces: list[Piece],
+    rate: float,
+    cap: float | None,
+    kinds: tuple[str, ...],
 ) -> Trajectory:
     total = sum(p.duration for p in pieces)
     if not total * rate < MAX_SAMPLES:  # also catches inf and NaN
@@ -379,7 +425,7 @@ def _sample(
     if not filled.all():  # pragma: no cover
         raise PlanError("internal: unsampled times")
     vel[-1] = 0.0
-    return Trajectory(geom, t, quats, joints, vel, wp_index, cap)
+    return Trajectory(geom, t, quats, joints, vel, wp_index, cap, paths=kinds)
 
 
 def _worst_ratio(traj: Trajectory) -> float:

@@ -29,15 +29,15 @@ from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.planning.arcpath import MAX_JOINT_STEP, GridPath
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import axes
-from gimbalctl.planning.kinematics import fk_array, ik_nearest, no_solution_error
+from gimbalctl.planning.kinematics import fk_array, ik_nearest
 from gimbalctl.planning.limits import (
-    at_waypoint,
     first_outside,
     range_text,
     speed_cap,
     speed_cap_bound,
 )
 from gimbalctl.planning.piece import Piece
+from gimbalctl.planning.reach import unreachable_error
 from gimbalctl.planning.timing import grid_times, time_optimal
 from gimbalctl.planning.waypoint import Waypoint
 from gimbalctl.rotation import kernels as qk
@@ -110,7 +110,7 @@ def smooth_pieces(
     for i in range(len(wps)):
         sol, ok = ik_nearest(geom, quats[i + 1][None, :], knots_j[-1][None, :])
         if not ok[0]:
-            raise at_waypoint(no_solution_error(geom, quats[i + 1], knots_j[-1]), i)
+            raise unreachable_error(geom, quats[i + 1], i, wps[i].label)
         knots_j.append(sol[0])
     y = np.stack(knots_j)
     gaps = qk.angle_between(quats[:-1], quats[1:])

@@ -56,6 +56,11 @@ class Trajectory:
     velocities : (N, 3) joint velocities, rad/s.
     waypoint : (N,) index of the waypoint each sample moves toward (or holds at).
     max_camera_speed : the camera speed cap it was planned with, rad/s, or None.
+    paths : the path kind of every waypoint's segment, in waypoint order: ``"shortest"``
+        (the shortest great arc; also for a waypoint already reached), ``"long"`` (the long
+        arc of the same great circle), ``"via"`` (great arcs through via-orientations),
+        ``"joint"`` (a straight joint-space line, off the great circle) or ``"spline"`` (smooth
+        mode); empty for a trajectory not made by the planner.
     """
 
     geometry: GimbalGeometry
@@ -65,6 +70,7 @@ class Trajectory:
     velocities: FloatArray
     waypoint: IntArray
     max_camera_speed: float | None = None
+    paths: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         n = self.t.shape[0] if self.t.ndim == 1 else -1

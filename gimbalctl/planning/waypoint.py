@@ -32,12 +32,16 @@ class Waypoint:
         fastest move the limits allow.
     speed : float or None
         Cap on the camera's angular speed during the move to this waypoint, rad/s (> 0).
+    label : str or None
+        How the user gave the orientation, for messages, e.g. ``"--ypr 0,120,0"`` or
+        ``"tour.toml: waypoint[2].ypr_deg = [0, 120, 0]"``; None names it by its quaternion.
     """
 
     orientation: Quaternion
     hold: float = 0.0
     duration: float | None = None
     speed: float | None = None
+    label: str | None = None
 
     def __post_init__(self) -> None:
         q = self.orientation

@@ -322,8 +322,13 @@ def test_leaving_the_lock_turns_the_aligned_joints_in_place_first(geom: GimbalGe
     turned = np.degrees(traj.joints[first_move - 1])
     assert turned[0] == pytest.approx(45.0, abs=0.1) and turned[2] == pytest.approx(45.0, abs=0.1)
     assert np.allclose(np.degrees(traj.joints[-1]), [90.0, 60.0, 0.0], atol=1e-9)
-    with pytest.raises(PlanError, match="waypoint 0: the move touches gimbal lock"):
-        plan(geom, down, [Waypoint(ypr(90.0, 60.0, 0.0), duration=3.0)])
+    assert traj.paths == ("shortest",)
+    # a duration cannot be kept through that stop on the arc, so the joint-space line (no stop)
+    # is taken: exactly 3 s, inside every limit, ending at the target
+    timed = plan(geom, down, [Waypoint(ypr(90.0, 60.0, 0.0), duration=3.0)], rate_hz=RATE)
+    timed.check()
+    assert timed.paths == ("joint",) and timed.duration == pytest.approx(3.0, abs=1 / RATE)
+    assert float(angle_between(timed.quaternions[-1], ypr(90.0, 60.0, 0.0).as_xyzw())) < 1e-9
 
 
 def test_crossing_the_lock_exactly_stops_there_and_turns_in_place() -> None:
