@@ -56,5 +56,5 @@ def move_waypoint(args: argparse.Namespace) -> Waypoint:
             raise UsageError(f"{flag} {value!r}: expected a positive number")
     target = orientation_from_spec(option.kind, values, where=option.flag)
     speed = None if args.speed is None else math.radians(args.speed)
-    label = f"{option.flag} {','.join(f'{v:g}' for v in values)}"  # as typed, for refusals
+    label = f"{option.flag} {getattr(args, option.dest)}"  # as typed, for refusals
     return Waypoint(target, duration=args.duration, speed=speed, label=label)

@@ -19,10 +19,12 @@ the great arcs are preferred, in the order above). A target with an admissible j
 always has the ``"joint"`` option, so a segment is refused only when the target is out of reach
 (:func:`.reach.unreachable_error`) or its duration is too short for every option.
 
-:data:`PATH_KINDS` lists the kinds (``"spline"`` is smooth mode's one path). Owns
-:func:`choose_segment`, :func:`long_arc_bound`, :class:`Segment` and :data:`PATH_KINDS`. Imports the error tree, the rotation kernels and
-the planning modules below it (geometry, kinematics, arcpath, piece); must not import the
-planner or :mod:`.smooth` nor anything outside ``rotation/`` and ``planning/``.
+:data:`PATH_KINDS` lists the kinds (``"spline"`` is smooth mode's one path).
+
+Owns :func:`choose_segment`, :func:`long_arc_bound`, :class:`Segment` and :data:`PATH_KINDS`.
+Imports the error tree, the rotation kernels and the planning modules below it (geometry,
+kinematics, arcpath, piece); must not import the planner or :mod:`.smooth` nor anything
+outside ``rotation/`` and ``planning/``.
 """
 
 from __future__ import annotations
