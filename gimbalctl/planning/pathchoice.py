@@ -5,8 +5,10 @@ The camera moves on great arcs (slerp) wherever the joint ranges allow. The opti
 - ``"shortest"``: the shortest great arc (today's path);
 - ``"long"``: the long arc of the same great circle (the other way round, 2π − θ), tried when
   the shortest is blocked, or when it is so slow (e.g. close to gimbal lock) that the long arc
-  might be faster than it (a lower bound on the long arc's duration from the joints' summed
-  speed and acceleration, and the camera speed cap, decides without planning it);
+  might be faster than it (two lower bounds on the long arc's duration decide without planning
+  it: the camera's rotation under the joints' summed speed and acceleration and the camera
+  speed cap, :func:`long_arc_bound`, and the joints' travel along a coarse IK of the long arc,
+  :func:`long_joint_bound`);
 - when both arcs are blocked: ``"via"``, great arcs through one or two via-orientations on the
   joint-space line from j0 to the target's joints (the camera stops at each via, as at a corner
   of any great-arc path), and ``"joint"``, that straight joint-space line itself (the camera
@@ -21,7 +23,7 @@ always has the ``"joint"`` option, so a segment is refused only when the target 
 
 :data:`PATH_KINDS` lists the kinds (``"spline"`` is smooth mode's one path).
 
-Owns :func:`choose_segment`, :func:`long_arc_bound`, :class:`Segment` and :data:`PATH_KINDS`.
+Owns :func:`choose_segment`, the bounds, :class:`Segment` and :data:`PATH_KINDS`.
 Imports the error tree, the rotation kernels and the planning modules below it (geometry,
 kinematics, arcpath, piece); must not import the planner or :mod:`.smooth` nor anything
 outside ``rotation/`` and ``planning/``.
@@ -37,15 +39,15 @@ from functools import partial
 
 import numpy as np
 
-from gimbalctl.errors import PlanError
+from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.planning.arcpath import GridPath, joint_line, slerp_paths
 from gimbalctl.planning.geometry import GimbalGeometry
-from gimbalctl.planning.kinematics import fk_array, ik_nearest
+from gimbalctl.planning.kinematics import fk_array, ik_nearest, ik_path
 from gimbalctl.planning.piece import Piece
 from gimbalctl.rotation import kernels as qk
 from gimbalctl.rotation.arrays import FloatArray
 
-__all__ = ["PATH_KINDS", "Segment", "choose_segment", "long_arc_bound"]
+__all__ = ["PATH_KINDS", "Segment", "choose_segment", "long_arc_bound", "long_joint_bound"]
 
 #: The path kinds a :class:`~.trajectory.Trajectory` records per waypoint.
 PATH_KINDS = ("shortest", "long", "via", "joint", "spline")
@@ -75,6 +77,31 @@ def long_arc_bound(geom: GimbalGeometry, angle: float, cap: float | None) -> flo
     if angle >= speed * speed / accel:
         return angle / speed + speed / accel
     return 2.0 * math.sqrt(angle / accel)
+
+
+def _trapezoid(distance: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
+    """Rest-to-rest times (s) over ``distance`` under speed v and acceleration a (each (3,))."""
+    return np.where(distance >= v * v / a, distance / v + v / a, 2.0 * np.sqrt(distance / a))
+
+
+def long_joint_bound(geom: GimbalGeometry, q0: FloatArray, q1: FloatArray, j0: FloatArray) -> float:
+    """A lower bound (s) on the long arc's duration from the joints' travel along it.
+
+    The joints at 33 points of the long arc (continuous IK from j0, no refinement) vary at
+    most as much as along the whole arc, and a joint that travels d rad from rest to rest needs
+    at least the trapezoid's time for d. 0 when that coarse IK leaves the ranges (no bound)."""
+    angle = float(qk.angle_between(q0, q1))
+    half = qk.slerp(q0, q1, 0.5)
+    omega = 2.0 * qk.to_rotvec(qk.multiply(half, qk.conjugate(q0)))
+    omega = -omega * ((2.0 * math.pi - angle) / angle)
+    s = np.linspace(0.0, 1.0, 33)
+    quats = qk.multiply(qk.from_rotvec(s[:, None] * omega), q0)
+    try:
+        joints = ik_path(geom, quats, j0)
+    except LimitError:
+        return 0.0
+    travel = np.abs(np.diff(joints, axis=0)).sum(axis=0)
+    return float(_trapezoid(travel, geom.max_speeds, geom.max_accels).max())
 
 
 def _end(legs: list[list[GridPath]], j0: FloatArray) -> FloatArray:
@@ -136,7 +163,11 @@ def choose_segment(
 
     consider("shortest", lambda: [slerp_paths(geom, q0, q1, j0)])
     angle = float(qk.angle_between(q0, q1))
-    if best is None or (not fixed and total(best) > long_arc_bound(geom, 2 * math.pi - angle, cap)):
+    if best is None or (
+        not fixed
+        and total(best) > long_arc_bound(geom, 2 * math.pi - angle, cap)
+        and total(best) > long_joint_bound(geom, q0, q1, j0)
+    ):
         consider("long", lambda: [slerp_paths(geom, q0, q1, j0, long=True)])
     if best is None:
         sol, ok = ik_nearest(geom, q1[None, :], j0[None, :])

@@ -52,6 +52,7 @@ from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.planning.arcpath import GridPath
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import lock_distance
+from gimbalctl.planning.jerk import path_bounds, smoothed_profile
 from gimbalctl.planning.kinematics import fk_array, ik_nearest
 from gimbalctl.planning.limits import (
     first_outside,
@@ -64,6 +65,7 @@ from gimbalctl.planning.piece import Piece
 from gimbalctl.planning.reach import reachable, unreachable_error
 from gimbalctl.planning.smooth import smooth_pieces
 from gimbalctl.planning.timing import (
+    Binding,
     grid_times,
     min_jerk,
     min_jerk_shortest,
@@ -148,18 +150,45 @@ def _waypoints(waypoints: Any) -> list[Waypoint]:
 # --- timing ----------------------------------------------------------------------------------
 
 
+def _jerks(geom: GimbalGeometry, scale: float) -> FloatArray | None:
+    """The joint jerk limits (rad/s³) planned moves honour, scaled; None without the key."""
+    if not geom.jerk_configured:
+        return None
+    return np.array([j.max_jerk for j in geom.joints], dtype=np.float64) * scale
+
+
+def _shortest_min_jerk(
+    geom: GimbalGeometry, path: GridPath, cap: float | None, scale: float
+) -> tuple[float, Binding]:
+    """Shortest feasible duration (s) of a minimum-jerk move along ``path``, and its binding."""
+    wmax = None if cap is None else cap * scale
+    vmax, amax = geom.max_speeds * scale, geom.max_accels * scale
+    jmax = _jerks(geom, scale)
+    return min_jerk_shortest(path.s, path.dq, path.ddq, vmax, amax, path.rate, wmax, jmax)
+
+
 def _time_path(
     geom: GimbalGeometry, path: GridPath, index: int, wp: Waypoint, cap: float | None, scale: float
 ) -> Piece:
     vmax = geom.max_speeds * scale
     amax = geom.max_accels * scale
     wmax = None if cap is None else cap * scale
+    jmax = _jerks(geom, scale)
     if wp.duration is None:
         max_x = None if wmax is None else speed_cap_bound(path.rate, wmax)
         x = time_optimal(path.s, path.dq, path.ddq, vmax, amax, max_x)
         t_grid = grid_times(path.s, x)
-        return Piece(index, float(t_grid[-1]), path, t_grid, x)
-    shortest, binding = min_jerk_shortest(path.s, path.dq, path.ddq, vmax, amax, path.rate, wmax)
+        if jmax is None:
+            return Piece(index, float(t_grid[-1]), path, t_grid, x)
+        # jerk-limited: the faster of one S-curve under bounds that hold along the whole path
+        # (optimal for a straight joint move) and the time-optimal profile smoothed
+        curve = path_bounds(path.s, path.dq, path.ddq, vmax, amax, jmax, path.rate, wmax)
+        smoothed = smoothed_profile(
+            path.s, path.dq, path.ddq, x, t_grid, vmax, amax, jmax, path.rate, wmax
+        )
+        profile = curve if curve.duration <= smoothed.duration else smoothed
+        return Piece(index, profile.duration, path, profile=profile)
+    shortest, binding = _shortest_min_jerk(geom, path, cap, scale)
     if wp.duration < shortest:
         shortest_ms = math.ceil(shortest * 1000.0) / 1000.0
         if binding.joint is None:
@@ -168,11 +197,12 @@ def _time_path(
         else:
             spec = geom.joints[binding.joint]
             joint = spec.name
-            what = f"the {binding.kind} limit " + (
-                f"{math.degrees(spec.max_speed):.3f} deg/s"
-                if binding.kind == "speed"
-                else f"{math.degrees(spec.max_accel):.3f} deg/s²"
-            )
+            value = {
+                "speed": f"{math.degrees(spec.max_speed):.3f} deg/s",
+                "acceleration": f"{math.degrees(spec.max_accel):.3f} deg/s²",
+                "jerk": f"{math.degrees(spec.max_jerk or 0.0):.3f} deg/s³",
+            }[binding.kind]
+            what = f"the {binding.kind} limit {value}"
         raise LimitError(
             f"duration {wp.duration:g} s breaks {what}; the shortest feasible duration is "
             f"{shortest_ms:.3f} s",
@@ -197,11 +227,15 @@ def _eval_piece(
         wp = np.full(n, piece.waypoint, dtype=np.int64)
         return fk_array(geom, joints), joints, np.zeros((n, 3)), wp
     path = piece.path
-    if piece.min_jerk:
-        span = path.s[-1] - path.s[0]
-        sig, d1, _ = min_jerk(np.clip(tau / piece.duration, 0.0, 1.0))
-        s = path.s[0] + span * sig
-        sd = span * d1 / piece.duration
+    if piece.min_jerk or piece.profile is not None:
+        if piece.profile is not None:
+            along, sd, _ = piece.profile.sample(tau)
+            s = path.s[0] + along
+        else:
+            span = path.s[-1] - path.s[0]
+            sig, d1, _ = min_jerk(np.clip(tau / piece.duration, 0.0, 1.0))
+            s = path.s[0] + span * sig
+            sd = span * d1 / piece.duration
         i = np.clip(np.searchsorted(path.s, s, side="right") - 1, 0, len(path.s) - 2)
         delta = s - path.s[i]
     else:
@@ -329,13 +363,7 @@ def _time_legs(
         )
     if len(legs) == 1:
         return [_time_path(geom, legs[0][0], index, wp, cap, scale)]
-    wmax = None if cap is None else cap * scale
-    shortest = [
-        min_jerk_shortest(
-            p.s, p.dq, p.ddq, geom.max_speeds * scale, geom.max_accels * scale, p.rate, wmax
-        )[0]
-        for p in (leg[0] for leg in legs)
-    ]
+    shortest = [_shortest_min_jerk(geom, leg[0], cap, scale)[0] for leg in legs]
     total = sum(shortest)
     if wp.duration < total:
         raise LimitError(
@@ -425,7 +453,10 @@ def _sample(
     if not filled.all():  # pragma: no cover
         raise PlanError("internal: unsampled times")
     vel[-1] = 0.0
-    return Trajectory(geom, t, quats, joints, vel, wp_index, cap, paths=kinds)
+    jerk_limited = geom.jerk_configured
+    return Trajectory(
+        geom, t, quats, joints, vel, wp_index, cap, paths=kinds, jerk_limited=jerk_limited
+    )
 
 
 def _worst_ratio(traj: Trajectory) -> float:
@@ -441,6 +472,9 @@ def _worst_ratio(traj: Trajectory) -> float:
         float((np.abs(a) / g.max_accels).max()),
         float((np.abs(traj.velocities) / g.max_speeds).max()),
     ]
+    if traj.jerk_limited and len(traj) >= 4:
+        jerk = np.diff(a, axis=0) / dt[2:, None]
+        ratios.append(float((np.abs(jerk) / g.jerk_limits).max()))
     if traj.max_camera_speed is not None:
         w = qk.angle_between(traj.quaternions[:-1], traj.quaternions[1:]) / dt
         ratios.append(float(w.max()) / traj.max_camera_speed)

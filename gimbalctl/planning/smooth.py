@@ -5,8 +5,9 @@ are joined by a natural cubic spline q(s) in joint space, with knots at the cumu
 angle between waypoints (chord-length parametrisation, rad). The camera orientation
 FK(q(s)) is C2 in orientation (FK is smooth), its angular rate and acceleration continuous
 through the waypoints, and, being planned on the joints, it has no speed blow-up near gimbal
-lock. The spline is timed as one path (:func:`.timing.time_optimal`), at rest only at
-both ends. The camera does not follow great arcs between waypoints in this mode.
+lock. The spline is timed as one path (:func:`.timing.time_optimal`, or with jerk limits
+one S-curve, :func:`.jerk.path_bounds`), at rest only at both ends. The camera does not
+follow great arcs between waypoints in this mode.
 
 Per waypoint: ``speed`` caps the camera speed on the stretch that ends at it; ``duration`` and a
 ``hold`` before the last waypoint are refused (the path does not stop); a hold at the last
@@ -21,6 +22,7 @@ must not import :mod:`.planner` (it imports this one) nor anything outside ``rot
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,6 +31,7 @@ from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.planning.arcpath import MAX_JOINT_STEP, GridPath
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import axes
+from gimbalctl.planning.jerk import SmoothedProfile, path_bounds, smoothed_profile
 from gimbalctl.planning.kinematics import fk_array, ik_nearest
 from gimbalctl.planning.limits import (
     first_outside,
@@ -151,27 +154,41 @@ def smooth_pieces(
     rate = np.linalg.norm(np.einsum("mij,mj->mi", axes(geom, joints), dq), axis=1)
     caps = [speed_cap(cap, wp.speed) for wp in wps]
     path = GridPath(s, fk_array(geom, joints), joints, dq, ddq, rate, None)
-    max_x = None
-    if any(c is not None for c in caps):
-        per_waypoint = np.array([math.inf if c is None else c for c in caps])
-        max_x = speed_cap_bound(rate, per_waypoint[ks] * scale)
-    x = time_optimal(s, dq, ddq, geom.max_speeds * scale, geom.max_accels * scale, max_x)
-    t_grid = grid_times(s, x)
 
     def joints_at(i: NDArray[np.intp], delta: FloatArray) -> FloatArray:
         return _spline_eval(u, y, m, ks[i], ts[i] + delta)[0]
 
-    pieces = [
-        Piece(
-            len(wps) - 1,
-            float(t_grid[-1]),
-            path,
-            t_grid,
-            x,
-            joints_at=joints_at,
-            interval_waypoint=ks[:-1].astype(np.int64),
-        )
-    ]
+    per_waypoint = np.array([math.inf if c is None else c for c in caps])
+    max_x = None
+    if any(c is not None for c in caps):
+        max_x = speed_cap_bound(rate, per_waypoint[ks] * scale)
+    vmax, amax = geom.max_speeds * scale, geom.max_accels * scale
+    x = time_optimal(s, dq, ddq, vmax, amax, max_x)
+    t_grid = grid_times(s, x)
+    piece = Piece(len(wps) - 1, float(t_grid[-1]), path, t_grid, x)
+    if geom.jerk_configured:  # the faster of one S-curve and the smoothed time-optimal profile
+        jmax = np.array([j.max_jerk for j in geom.joints], dtype=np.float64) * scale
+        lowest = float(per_waypoint.min())  # the S-curve keeps the tightest cap on all of it
+        wmax = lowest * scale if math.isfinite(lowest) else None
+        curve = path_bounds(s, dq, ddq, vmax, amax, jmax, rate, wmax)
+        smoothed = smoothed_profile(s, dq, ddq, x, t_grid, vmax, amax, jmax)
+        if max_x is not None:  # per-waypoint caps: the smoothed profile stretched to keep them
+            smoothed = _capped(smoothed, rate, per_waypoint[ks] * scale)
+        profile = curve if curve.duration <= smoothed.duration else smoothed
+        piece = Piece(len(wps) - 1, profile.duration, path, profile=profile)
+    piece.joints_at = joints_at
+    piece.interval_waypoint = ks[:-1].astype(np.int64)
+    pieces = [piece]
     if wps[-1].hold > 0:
         pieces.append(Piece(len(wps) - 1, wps[-1].hold, hold_joints=y[-1]))
     return pieces
+
+
+def _capped(profile: SmoothedProfile, rate: FloatArray, cap: FloatArray) -> SmoothedProfile:
+    """``profile`` stretched until the camera speed rate · ṡ stays under ``cap`` (M,) rad/s,
+    the per-grid-point caps (measured at as many times as the profile was)."""
+    t = np.linspace(0.0, profile.duration, 1500)
+    pos, sd, _ = profile.sample(t)
+    i = np.clip(np.searchsorted(profile.s_rel, pos, side="right") - 1, 0, len(rate) - 1)
+    ratio = float((np.interp(pos, profile.s_rel, rate) * sd / cap[i]).max())
+    return replace(profile, stretch=profile.stretch * max(1.0, ratio))

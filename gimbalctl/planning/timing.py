@@ -217,7 +217,7 @@ def min_jerk(tau: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
 @dataclass(frozen=True)
 class Binding:
     """Which limit sets a shortest duration: ``joint`` index (None for the camera cap) and
-    ``kind`` (``"speed"``, ``"acceleration"`` or ``"camera speed"``)."""
+    ``kind`` (``"speed"``, ``"acceleration"``, ``"jerk"`` or ``"camera speed"``)."""
 
     joint: int | None
     kind: str
@@ -231,6 +231,7 @@ def min_jerk_shortest(
     max_accel: FloatArray,
     rate: FloatArray | None = None,
     max_rate: float | None = None,
+    max_jerk: FloatArray | None = None,
 ) -> tuple[float, Binding]:
     """Shortest duration T (s) of a minimum-jerk move along the path that keeps every limit.
 
@@ -243,6 +244,9 @@ def min_jerk_shortest(
     s, dq, ddq : the path grid (M,) and its derivatives (M, 3), as in :func:`time_optimal`.
     max_speed, max_accel : (3,) joint limits, rad/s and rad/s².
     rate : optional (M,) camera angular rate dθ/ds (rad per unit s), with ``max_rate`` (rad/s).
+    max_jerk : optional (3,) joint jerk limits, rad/s³: the jerk is
+        (q' Δ σ⁽³⁾ + 3 q'' Δ² σ' σ'' + q⁽³⁾ Δ³ σ'³) / T³ with Δ = s1 − s0 (q⁽³⁾ by central
+        differences of q'').
 
     Returns
     -------
@@ -261,11 +265,24 @@ def min_jerk_shortest(
     acc = np.abs(p * (span * d2)[:, None] + r * ((span * d1) ** 2)[:, None]).max(axis=0)
     acc = np.sqrt(acc / max_accel)
     best, binding = 0.0, Binding(None, "speed")
+    jerk = np.zeros(3)
+    if max_jerk is not None:
+        dddq = np.gradient(ddq, s, axis=0) if s.shape[0] > 2 else np.zeros_like(ddq)
+        w = np.stack([np.interp(s_tau, s, dddq[:, j]) for j in range(3)], axis=1)
+        d3 = 60.0 + tau * (-360.0 + 360.0 * tau)
+        total = (
+            p * (span * d3)[:, None]
+            + 3.0 * r * (span * span * d1 * d2)[:, None]
+            + w * ((span * d1) ** 3)[:, None]
+        )
+        jerk = np.cbrt(np.abs(total).max(axis=0) / max_jerk)
     for j in range(3):
         if vel[j] > best:
             best, binding = float(vel[j]), Binding(j, "speed")
         if acc[j] > best:
             best, binding = float(acc[j]), Binding(j, "acceleration")
+        if jerk[j] > best:
+            best, binding = float(jerk[j]), Binding(j, "jerk")
     if rate is not None and max_rate is not None:
         w = np.interp(s_tau, s, rate)
         cam = float(np.max(np.abs(w * span * d1))) / max_rate

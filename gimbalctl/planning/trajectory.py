@@ -61,6 +61,8 @@ class Trajectory:
         arc of the same great circle), ``"via"`` (great arcs through via-orientations),
         ``"joint"`` (a straight joint-space line, off the great circle) or ``"spline"`` (smooth
         mode); empty for a trajectory not made by the planner.
+    jerk_limited : planned under the joints' jerk limits (``max_jerk_deg_s3``):
+        :meth:`check` then verifies the finite-difference jerk too.
     """
 
     geometry: GimbalGeometry
@@ -71,6 +73,7 @@ class Trajectory:
     waypoint: IntArray
     max_camera_speed: float | None = None
     paths: tuple[str, ...] = ()
+    jerk_limited: bool = False
 
     def __post_init__(self) -> None:
         n = self.t.shape[0] if self.t.ndim == 1 else -1
@@ -128,7 +131,8 @@ class Trajectory:
         stored velocities inside the joints' limits (relative slack :data:`CHECK_RTOL`); the
         quaternions within 1e-9 rad of the forward kinematics of the joints; the camera speed
         (angle between samples / Δt) under ``max_camera_speed``. Messages name the joint, the
-        sample, its time, the waypoint and the numbers.
+        sample, its time, the waypoint and the numbers. A ``jerk_limited`` trajectory also has
+        its third differences (jerk) checked against the joints' jerk limits.
         """
         g = self.geometry
         for name in ("t", "quaternions", "joints", "velocities"):
@@ -170,6 +174,9 @@ class Trajectory:
         if len(self) >= 3:
             acc = 2.0 * np.diff(vel, axis=0) / (dt[1:] + dt[:-1])[:, None]
             fail("finite-difference acceleration", acc, g.max_accels, "deg/s²")
+        if self.jerk_limited and len(self) >= 4:
+            jerk = np.diff(acc, axis=0) / dt[2:, None]
+            fail("finite-difference jerk", jerk, g.jerk_limits, "deg/s³")
         err = qk.angle_between(fk_array(g, self.joints), self.quaternions)
         if np.any(err > 1e-9):
             row = int(np.argmax(err))
