@@ -1,12 +1,14 @@
-"""Planner benchmark: planning time against the tour's own duration, and planned durations
-against TOPP-RA (toppra, the bench-only dependency) on the same paths and limits.
+"""Planner benchmark: planning time against the tour's own duration, planned durations
+against TOPP-RA and Ruckig (toppra, ruckig: the bench-only dependencies) on the same paths and
+limits, and the path choice's refusal rate before and after.
 
 Run from the repository root: ``python tests/bench/planner.py``. Not a test (no assertions):
-it prints the figures and the goals they are read against.
+it prints the figures and the goals they are read against. Every figure has its baseline
+computed in the same run.
 
 1. A 10-waypoint tour of the default gimbal (config/gimbal.toml), sampled at 200 Hz: the
    median wall time of ``plan`` over several rounds, as a fraction of the tour's duration
-   (goal <= 1 %).
+   (goal <= 1 %), with the shipped jerk limits and, as the baseline, without them.
 2. For every segment of that tour and for paths passing 1° ... 1e-6° from gimbal lock (pitch
    limited to ±90°, so the yaw and roll must swing round there; at 0° the camera stops at the
    lock while they turn in place), and from pointing straight down, the time-optimal duration of
@@ -15,7 +17,17 @@ it prints the figures and the goals they are read against.
    - planned: ``plan(...).duration`` (limits at LIMIT_SCALE, rounded up to whole periods).
    TOPP-RA gets the path as an exact evaluator (our IK of the great arc and the analytic IK
    Jacobian) on our grid ("same grid"), and on a uniform grid of 1000 points ("uniform").
-   Goal: planned <= 1.02 x TOPP-RA.
+   Goal: planned <= 1.02 x TOPP-RA. (Speed and acceleration only: the default gimbal
+   without its jerk limits.)
+3. Path choice over random reachable (start, target) pairs (joint angles inside the ranges,
+   pitch within ±80°): refused by the shortest-arc-only planner (before: slerp_paths on the
+   shortest arc, what plan() did) and by plan() now; the kinds taken; the durations now
+   against before where both plan. No jerk limits (the old planner had none).
+4. Jerk: with the shipped ``max_jerk_deg_s3``, the worst finite-difference jerk / limit of
+   the sampled joints; single-joint moves against Ruckig's 1-DOF duration (goal <= 1.02);
+   multi-joint moves against Ruckig's 3-DOF joint-space duration between the same joints (the
+   great arc costs a little); and what jerk limiting costs us on the arc (jerk plan / speed and
+   acceleration plan) next to what it costs Ruckig in joint space.
 """
 
 from __future__ import annotations
@@ -26,6 +38,7 @@ import statistics
 import sys
 import time
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +51,7 @@ from gimbalctl.gimbal import geometry_from_config  # noqa: E402
 from gimbalctl.planning.arcpath import GridPath, slerp_paths  # noqa: E402
 from gimbalctl.planning.jacobian import path_derivatives  # noqa: E402
 from gimbalctl.planning.kinematics import ik_nearest  # noqa: E402
+from gimbalctl.planning.planner import LIMIT_SCALE  # noqa: E402
 from gimbalctl.planning.timing import grid_times, time_optimal  # noqa: E402
 from gimbalctl.rotation import kernels as qk  # noqa: E402
 
@@ -64,6 +78,12 @@ TOUR = [
 
 def default_geometry() -> g.GimbalGeometry:
     return geometry_from_config(g.load_config(ROOT / "config" / "gimbal.toml", env={}))
+
+
+def without_jerk(geom: g.GimbalGeometry) -> g.GimbalGeometry:
+    """The same gimbal without jerk limits (planned moves as before max_jerk_deg_s3)."""
+    joints = tuple(replace(j, max_jerk=None) for j in geom.joints)
+    return g.GimbalGeometry(geom.sequence, joints, geom.home)  # type: ignore[arg-type]
 
 
 def lock_geometry() -> g.GimbalGeometry:
@@ -152,25 +172,31 @@ def toppra_duration(geom: g.GimbalGeometry, path: GridPath, gridpoints: np.ndarr
 
 
 def planning_time() -> None:
-    geom = default_geometry()
+    shipped = default_geometry()
+    print("1. planning time, 10-waypoint tour at 200 Hz (default gimbal)")
+    setups = [("no jerk limits (baseline)", without_jerk(shipped))]
+    if shipped.jerk_configured:
+        setups.append(("shipped jerk limits", shipped))
     start = np.zeros(3)
-    traj = g.plan(geom, start, TOUR, rate_hz=RATE)
-    times = []
+    trajs = {name: g.plan(geom, start, TOUR, rate_hz=RATE) for name, geom in setups}
+    times: dict[str, list[float]] = {name: [] for name, _ in setups}
     gc.disable()
     try:
-        for _ in range(9):
-            t0 = time.perf_counter()
-            g.plan(geom, start, TOUR, rate_hz=RATE)
-            times.append(time.perf_counter() - t0)
+        for _ in range(9):  # interleaved, so that the machine's load hits both alike
+            for name, geom in setups:
+                t0 = time.perf_counter()
+                g.plan(geom, start, TOUR, rate_hz=RATE)
+                times[name].append(time.perf_counter() - t0)
     finally:
         gc.enable()
-    med = statistics.median(times)
-    print("1. planning time, 10-waypoint tour at 200 Hz (default gimbal)")
-    print(
-        f"   tour duration {traj.duration:.3f} s, {len(traj)} samples; plan() median "
-        f"{med * 1e3:.1f} ms [{min(times) * 1e3:.1f}-{max(times) * 1e3:.1f}] over 9 rounds"
-    )
-    print(f"   ratio plan time / tour duration = {med / traj.duration * 100:.2f} %  (goal <= 1 %)")
+    for name, _ in setups:
+        traj, ts = trajs[name], times[name]
+        med = statistics.median(ts)
+        print(
+            f"   {name}: tour {traj.duration:.3f} s, {len(traj)} samples; plan() median "
+            f"{med * 1e3:.1f} ms [{min(ts) * 1e3:.1f}-{max(ts) * 1e3:.1f}] over 9 rounds; "
+            f"plan time / tour = {med / traj.duration * 100:.2f} %  (goal <= 1 %)"
+        )
 
 
 def compare(name: str, geom: g.GimbalGeometry, start: np.ndarray, q1: g.Quaternion) -> float:
@@ -197,7 +223,7 @@ def topp_comparison() -> None:
         f"   {'path':<30} {'grid':>6} {'TOPPRA':>8} {'uniform':>8} {'ours':>8} {'planned':>8}"
         f"   {'ours/T':>6} {'plan/T':>6} {'plan/U':>6}"
     )
-    geom = default_geometry()
+    geom = without_jerk(default_geometry())
     ratios = []
     joints = np.zeros(3)
     for i, q in enumerate(TOUR):
@@ -212,13 +238,130 @@ def topp_comparison() -> None:
         ratios.append(compare(f"60 deg arc {d:g} deg from lock", lock, start, qb))
     start = np.radians([30.0, 80.0, 10.0])
     ratios.append(compare("pitch 80->100 through lock", geom, start, ypr(30.0, 100.0, 10.0)))
+    geom = without_jerk(default_geometry())
     start = np.radians([0.0, 90.0, 0.0])
     ratios.append(compare("from straight down to 90,60,0", geom, start, ypr(90.0, 60.0, 0.0)))
     done = [r for r in ratios if math.isfinite(r)]
-    print(f"   worst planned / TOPP-RA (same grid) = {max(done):.4f}  (goal <= 1.02); TOPP-RA "
-          f"failed (nan: 'not controllable, or badly conditioned') on {len(ratios) - len(done)}")
+    print(
+        f"   worst planned / TOPP-RA (same grid) = {max(done):.4f}  (goal <= 1.02); TOPP-RA "
+        f"failed (nan: 'not controllable, or badly conditioned') on {len(ratios) - len(done)}"
+    )
+
+
+def random_pairs(n: int, seed: int) -> list[tuple[np.ndarray, g.Quaternion]]:
+    """(start joints, target) with both from joint angles inside the default ranges, pitch
+    within ±80 deg."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.radians([-170.0, -80.0, -150.0]), np.radians([170.0, 80.0, 150.0])
+    geom = default_geometry()
+    return [(rng.uniform(lo, hi), g.fk(geom, rng.uniform(lo, hi))) for _ in range(n)]
+
+
+def old_duration(geom: g.GimbalGeometry, start: np.ndarray, q1: g.Quaternion) -> float | None:
+    """What the shortest-arc-only planner did: None when it refused, else its duration (the
+    shortest arc timed at LIMIT_SCALE, rounded up to whole periods)."""
+    q0 = g.fk(geom, start).as_xyzw()
+    try:
+        paths = slerp_paths(geom, q0, q1.as_xyzw(), start)
+    except g.PlanError:
+        return None
+    total = 0.0
+    for p in paths:
+        v, a = geom.max_speeds * LIMIT_SCALE, geom.max_accels * LIMIT_SCALE
+        total += float(grid_times(p.s, time_optimal(p.s, p.dq, p.ddq, v, a))[-1])
+    return math.ceil(total * RATE - 1e-9) / RATE
+
+
+def path_choice(n: int = 60, seed: int = 11) -> None:
+    geom = without_jerk(default_geometry())
+    before = after = 0
+    kinds: dict[str, int] = {}
+    ratios = []
+    for start, q1 in random_pairs(n, seed):
+        old = old_duration(geom, start, q1)
+        before += old is None
+        try:
+            traj = g.plan(geom, start, [q1], rate_hz=RATE)
+        except g.PlanError:
+            after += 1
+            continue
+        kinds[traj.paths[0]] = kinds.get(traj.paths[0], 0) + 1
+        if old is not None:
+            ratios.append(traj.duration / old)
+    print(f"\n3. path choice, {n} random reachable pairs (seed {seed}), no jerk limits")
+    print(
+        f"   refused: before (shortest arc only) {before}/{n} = {before / n:.0%}; now {after}/{n}"
+    )
+    print(f"   kinds now: {kinds}")
+    r = np.array(ratios)
+    print(
+        f"   duration now / before where both plan ({len(r)}): median {np.median(r):.4f}, "
+        f"min {r.min():.4f}, max {r.max():.4f} (below 1: the long arc was faster)"
+    )
+
+
+def ruckig_duration(start, target, v, a, j) -> float:
+    import ruckig
+
+    inp = ruckig.InputParameter(len(start))
+    inp.current_position, inp.target_position = list(start), list(target)
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = list(v), list(a), list(j)
+    out = ruckig.Trajectory(len(start))
+    ruckig.Ruckig(len(start)).calculate(inp, out)
+    return float(out.duration)
+
+
+def jerk_figures(n: int = 60, seed: int = 11) -> None:
+    geom = default_geometry()
+    print("\n4. jerk-limited planned moves (shipped max_jerk_deg_s3), 200 Hz")
+    if not geom.jerk_configured:
+        print("   config/gimbal.toml sets no max_jerk_deg_s3: skipped")
+        return
+    plain = without_jerk(geom)
+    v, a, j = geom.max_speeds, geom.max_accels, geom.jerk_limits
+    single = []
+    for k in range(3):
+        for deg in (1.0, 5.0, 20.0, 60.0, 95.0):
+            target = np.zeros(3)
+            target[k] = math.radians(deg)
+            traj = g.plan(geom, np.zeros(3), [g.fk(geom, target)], rate_hz=RATE)
+            single.append(
+                traj.duration / ruckig_duration([0.0], [target[k]], [v[k]], [a[k]], [j[k]])
+            )
+    print(
+        f"   single-joint moves (15: each joint, 1-95 deg) / Ruckig 1-DOF: worst "
+        f"{max(single):.4f}, best {min(single):.4f}  (goal <= 1.02)"
+    )
+    worst_jerk = 0.0
+    by_kind: dict[str, list[float]] = {}
+    ours_cost, ruckig_cost = [], []
+    huge = np.full(3, 1e9)
+    for start, q1 in random_pairs(n, seed):
+        traj = g.plan(geom, start, [q1], rate_hz=RATE)
+        fj = np.diff(traj.joints, 3, axis=0) * RATE**3
+        worst_jerk = max(worst_jerk, float((np.abs(fj) / j).max()))
+        end = traj.joints[-1]
+        rk = ruckig_duration(start, end, v, a, j)
+        by_kind.setdefault(traj.paths[0], []).append(traj.duration / rk)
+        if traj.paths[0] in ("shortest", "long"):
+            base = g.plan(plain, start, [q1], rate_hz=RATE).duration
+            ours_cost.append(traj.duration / base)
+            ruckig_cost.append(rk / ruckig_duration(start, end, v, a, huge))
+    print(f"   worst finite-difference jerk / limit over {n} random pairs: {worst_jerk:.4f}")
+    for kind, r in sorted(by_kind.items()):
+        print(
+            f"   {kind:<8} ({len(r):2d}) duration / Ruckig 3-DOF joint space: median "
+            f"{np.median(r):.3f}, max {max(r):.3f}"
+        )
+    print(
+        f"   cost of jerk limiting on the great arcs: ours (jerk / speed+accel plan) median "
+        f"{np.median(ours_cost):.3f}, max {max(ours_cost):.3f}; Ruckig in joint space (jerk / "
+        f"no jerk) median {np.median(ruckig_cost):.3f}, max {max(ruckig_cost):.3f}"
+    )
 
 
 if __name__ == "__main__":
     planning_time()
     topp_comparison()
+    path_choice()
+    jerk_figures()

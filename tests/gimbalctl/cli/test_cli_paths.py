@@ -13,6 +13,7 @@ import math
 import signal
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -126,9 +127,24 @@ def test_yaw_minus_160_to_160_swings_through_zero_over_a_pty(pty_sim, tmp_path):
     doc = json.loads(swing.stdout)
     assert doc["paths"] == ["long"]
     assert doc["status"]["joints_deg"]["yaw"] == pytest.approx(160.0, abs=0.2)
-    # 320 deg of pure yaw at the camera cap 120 deg/s and 720 deg/s² (config/sim.toml)
-    v, a = 120.0, 720.0
-    swing_s = 320.0 / v + v / a
+    # 320 deg of pure yaw under the camera cap and the yaw's acceleration (and jerk, when
+    # configured) limits of config/sim.toml: the rest-to-rest optimum (Ruckig's, or the
+    # trapezoid's without a jerk limit)
+    tables = tomllib.loads(Path(SIM).read_text())
+    yaw = tables["joint"][0]
+    v = min(yaw["max_speed_deg_s"], tables["control"]["max_camera_speed_deg_s"])
+    a = yaw["max_accel_deg_s2"]
+    if "max_jerk_deg_s3" in yaw:
+        ruckig = pytest.importorskip("ruckig")
+        inp = ruckig.InputParameter(1)
+        inp.current_position, inp.target_position = [0.0], [320.0]
+        inp.max_velocity, inp.max_acceleration = [v], [a]
+        inp.max_jerk = [yaw["max_jerk_deg_s3"]]
+        out = ruckig.Trajectory(1)
+        ruckig.Ruckig(1).calculate(inp, out)
+        swing_s = out.duration
+    else:
+        swing_s = 320.0 / v + v / a
     assert swing_s <= doc["move"]["planned_duration_s"] <= swing_s * 1.01 + 0.01
     assert doc["move"]["elapsed_s"] <= doc["move"]["planned_duration_s"] + 2.5
     assert math.isfinite(doc["move"]["max_tracking_error_deg"])

@@ -127,6 +127,8 @@ def test_jerk_limit_is_optional_and_defaults_from_the_acceleration_limit():
     from gimbalctl.gimbal import geometry_from_config
 
     raw = base()
+    for joint in raw["joint"]:  # the shipped config sets it: take it out
+        joint.pop("max_jerk_deg_s3", None)
     cfg = parse_config(raw, source="g.toml", env={})
     assert all(j.max_jerk is None for j in cfg.joints)
     geom = geometry_from_config(cfg)

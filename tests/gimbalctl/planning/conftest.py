@@ -49,3 +49,18 @@ def angle_between(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 
 DEG = math.pi / 180.0
+
+
+def rest_to_rest(distance: float, v: float, a: float, j: float | None = None) -> float:
+    """The shortest rest-to-rest time (s) over ``distance`` (rad) under speed v, acceleration a
+    and, when given, jerk j: the trapezoid (or triangle) without j, Ruckig's duration with it."""
+    if j is None:
+        return distance / v + v / a if distance >= v * v / a else 2.0 * math.sqrt(distance / a)
+    import ruckig
+
+    inp = ruckig.InputParameter(1)
+    inp.current_position, inp.target_position = [0.0], [distance]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v], [a], [j]
+    out = ruckig.Trajectory(1)
+    ruckig.Ruckig(1).calculate(inp, out)
+    return float(out.duration)

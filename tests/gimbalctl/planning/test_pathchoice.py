@@ -18,7 +18,7 @@ from gimbalctl.errors import LimitError
 from gimbalctl.planning.pathchoice import PATH_KINDS, long_arc_bound
 from gimbalctl.planning.planner import LIMIT_SCALE, plan
 
-from .conftest import DEG, angle_between, ypr
+from .conftest import DEG, angle_between, rest_to_rest, ypr
 
 RATE = 100.0
 
@@ -54,11 +54,12 @@ def off_great_circle(quats: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> float
     return float(np.linalg.norm(np.cross(rel, axis), axis=1).max())
 
 
-def textbook(distance: float, v: float, a: float) -> float:
-    """Rest-to-rest time of a trapezoidal (or triangular) speed profile, s."""
-    if distance >= v * v / a:
-        return distance / v + v / a
-    return 2.0 * math.sqrt(distance / a)
+def jerk_from_toml(tables: dict) -> float | None:
+    """The yaw's jerk limit (rad/s³, at LIMIT_SCALE as planned) from the TOML, or None."""
+    yaw = tables["joint"][0]
+    if "max_jerk_deg_s3" not in yaw:
+        return None
+    return math.radians(yaw["max_jerk_deg_s3"]) * LIMIT_SCALE
 
 
 def random_pairs(n: int, seed: int = 11) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -96,17 +97,19 @@ def test_the_yaw_swings_through_zero_on_the_long_arc(geom, config_tables) -> Non
     assert np.all(np.diff(yaw) >= -1e-9) and yaw[-1] == pytest.approx(160.0, abs=1e-9)
     assert np.allclose(traj.joints[:, 1:], 0.0, atol=1e-9)  # a pure yaw swing
     _, _, speed, accel = limits_from_toml(config_tables)
-    expect = textbook(320.0 * DEG, speed[0] * LIMIT_SCALE, accel[0] * LIMIT_SCALE)
+    jerk = jerk_from_toml(config_tables)
+    expect = rest_to_rest(320.0 * DEG, speed[0] * LIMIT_SCALE, accel[0] * LIMIT_SCALE, jerk)
     assert expect <= traj.duration <= expect * 1.005 + 1.0 / RATE
 
 
-def test_the_camera_speed_cap_holds_on_the_long_arc(geom) -> None:
+def test_the_camera_speed_cap_holds_on_the_long_arc(geom, config_tables) -> None:
     cap = 120.0 * DEG
     traj = plan(
         geom, np.radians([-160.0, 0.0, 0.0]), [ypr(160.0, 0.0, 0.0)], RATE, max_camera_speed=cap
     )
     traj.check()
-    expect = textbook(320.0 * DEG, cap * LIMIT_SCALE, 720.0 * DEG * LIMIT_SCALE)
+    jerk = jerk_from_toml(config_tables)
+    expect = rest_to_rest(320.0 * DEG, cap * LIMIT_SCALE, 720.0 * DEG * LIMIT_SCALE, jerk)
     assert expect <= traj.duration <= expect * 1.005 + 1.0 / RATE
 
 

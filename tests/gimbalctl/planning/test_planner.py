@@ -25,7 +25,7 @@ from gimbalctl import (
 )
 from gimbalctl.planning.planner import LIMIT_SCALE
 
-from .conftest import DEG, angle_between, ypr
+from .conftest import DEG, angle_between, rest_to_rest, ypr
 
 RATE = 200.0
 
@@ -37,7 +37,9 @@ def textbook(delta: float, v: float, a: float) -> float:
 @pytest.mark.parametrize("deg", [10.0, 30.0, 45.0, 90.0, 150.0])
 def test_pure_yaw_move_has_the_textbook_duration(geom: GimbalGeometry, deg: float) -> None:
     traj = plan(geom, np.zeros(3), [ypr(deg, 0.0, 0.0)], rate_hz=RATE)
-    best = textbook(math.radians(deg), geom.max_speeds[0], geom.max_accels[0])
+    # the textbook trapezoid, or with the shipped jerk limit Ruckig's S-curve
+    jerk = geom.joints[0].max_jerk
+    best = rest_to_rest(math.radians(deg), geom.max_speeds[0], geom.max_accels[0], jerk)
     # planned at LIMIT_SCALE of the limits, then rounded up to a whole control period
     assert best <= traj.duration <= best / LIMIT_SCALE**0.5 * 1.003 + 1.0 / RATE
     assert np.allclose(traj.joints[:, 1:], 0.0, atol=1e-12)
