@@ -35,14 +35,15 @@ import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import partial
+from functools import lru_cache, partial
 
 import numpy as np
 
-from gimbalctl.errors import LimitError, PlanError
+from gimbalctl.errors import PlanError
 from gimbalctl.planning.arcpath import GridPath, joint_line, slerp_paths
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.kinematics import fk_array, ik_nearest, ik_path
+from gimbalctl.planning.limits import outside_range
 from gimbalctl.planning.piece import Piece
 from gimbalctl.rotation import kernels as qk
 from gimbalctl.rotation.arrays import FloatArray
@@ -85,23 +86,31 @@ def _trapezoid(distance: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray
 
 
 def long_joint_bound(geom: GimbalGeometry, q0: FloatArray, q1: FloatArray, j0: FloatArray) -> float:
-    """A lower bound (s) on the long arc's duration from the joints' travel along it.
+    """A lower bound (s) on the long arc's duration from the joints' travel along it, or inf
+    when the long arc leaves the joint ranges (it is then blocked).
 
-    The joints at 33 points of the long arc (continuous IK from j0, no refinement) vary at
-    most as much as along the whole arc, and a joint that travels d rad from rest to rest needs
-    at least the trapezoid's time for d. 0 when that coarse IK leaves the ranges (no bound)."""
+    The joints at 33 points of the long arc (continuous IK from j0 without angle limits, no
+    refinement) vary at most as much as along the whole arc, and a joint that travels d rad
+    from rest to rest needs at least the trapezoid's time for d. Where those joints leave a
+    range the limited IK cannot follow that arc; only near gimbal lock (where the planner may
+    switch to the principal branch) could it still find a way round, so this bound only ever
+    serves to skip the long arc when the shortest arc is already admissible."""
     angle = float(qk.angle_between(q0, q1))
     half = qk.slerp(q0, q1, 0.5)
     omega = 2.0 * qk.to_rotvec(qk.multiply(half, qk.conjugate(q0)))
     omega = -omega * ((2.0 * math.pi - angle) / angle)
     s = np.linspace(0.0, 1.0, 33)
     quats = qk.multiply(qk.from_rotvec(s[:, None] * omega), q0)
-    try:
-        joints = ik_path(geom, quats, j0)
-    except LimitError:
-        return 0.0
+    joints = ik_path(_free(geom), quats, j0)
+    if outside_range(geom, joints).any():
+        return math.inf
     travel = np.abs(np.diff(joints, axis=0)).sum(axis=0)
     return float(_trapezoid(travel, geom.max_speeds, geom.max_accels).max())
+
+
+@lru_cache(maxsize=8)
+def _free(geom: GimbalGeometry) -> GimbalGeometry:
+    return geom.without_angle_limits()
 
 
 def _end(legs: list[list[GridPath]], j0: FloatArray) -> FloatArray:
