@@ -1,23 +1,31 @@
-"""Jerk-limited time scaling of a path q(s): a rest-to-rest S-curve in the path parameter.
+"""Jerk-limited time scaling of a path q(s), rest to rest: zero speed and acceleration at both
+ends, the camera still on the path (the great arc): only its timing changes.
 
 With ``max_jerk_deg_s3`` configured for every joint, each stop-to-stop piece of a planned move
-is timed by a seven-phase S-curve s(t) (jerk +J, 0, −J, cruise, −J, 0, +J: zero acceleration
-and speed at both ends), the time-optimal rest-to-rest profile for bounds V, A, J on ṡ, s̈ and
-s⃛. The camera stays on the path (the great arc): only its timing changes.
+is timed by the faster of two profiles of s(t):
 
-The joint derivatives along the path are q̇ = q' ṡ, q̈ = q' s̈ + q'' ṡ² and
-q⃛ = q' s⃛ + 3 q'' ṡ s̈ + q''' ṡ³, so with P, Q, R the largest |q'|, |q''|, |q'''| of each joint
-along the path, the joint limits hold everywhere when
+- an **S-curve** (:func:`path_bounds`): the seven-phase profile (jerk +J, 0, −J, cruise, −J,
+  0, +J), time-optimal for bounds V, A, J on ṡ, s̈, s⃛. With q̇ = q' ṡ, q̈ = q' s̈ + q'' ṡ² and
+  q⃛ = q' s⃛ + 3 q'' ṡ s̈ + q⁽³⁾ ṡ³, and P, Q, R the largest |q'|, |q''|, |q⁽³⁾| of each
+  joint along the path, the limits hold everywhere when
 
-    P V <= v,    P A + Q V² <= a,    P J + 3 Q V A + R V³ <= j    (every joint)
+      P V <= v,    P A + Q V² <= a,    P J + 3 Q V A + R V³ <= j    (every joint)
 
-(and rate · V <= the camera speed cap). :func:`path_bounds` picks the (V, A, J) of that set
-with the shortest S-curve (a search over V and A, J then as large as allowed). For a
-single-joint move (Q = R = 0) that is exactly the jerk-limited optimum; on a curved great arc
-in joint space the bounds hold over the whole path, which costs a little against a joint-space
-jerk-limited move (``tests/bench/planner.py`` reports how much).
+  (and rate · V <= the camera speed cap); the (V, A, J) of that set with the shortest S-curve
+  is searched for. For a single-joint move (Q = R = 0) that is exactly the jerk-limited
+  optimum (Ruckig's); on a curved path the bounds hold over the whole path and cost more.
+- a **smoothed time-optimal profile** (:func:`smoothed_profile`): the speed/acceleration
+  time-optimal profile (:func:`.timing.time_optimal`) with its position averaged over a
+  moving window (s̈ then ramps instead of jumping), slowed down uniformly until the joints'
+  speed, acceleration and jerk, measured at :data:`_PROBES` times, keep their limits. Close
+  to optimal where the path curves in joint space, but not the jerk-limited time optimum
+  (``tests/bench/planner.py`` reports how far from Ruckig's joint-space duration it is).
 
-Owns :class:`SCurve`, :func:`scurve` and :func:`path_bounds`. Pure numpy on arrays: imports
+:meth:`.trajectory.Trajectory.check` verifies the sampled result (finite-difference jerk);
+the planner re-plans at slightly lower limits if the probes missed a peak.
+
+Owns :class:`SCurve`, :func:`scurve`, :func:`path_bounds`, :class:`SmoothedProfile`,
+:func:`smoothed_profile` and :func:`smoothing_floor`. Pure numpy on arrays: imports
 only the error tree and the array aliases; must not import the other planning modules nor
 anything outside ``rotation/`` and ``planning/``. Units: s is the path parameter (any range),
 t in s, joints in rad.
@@ -33,7 +41,14 @@ import numpy as np
 from gimbalctl.errors import PlanError
 from gimbalctl.rotation.arrays import FloatArray
 
-__all__ = ["SCurve", "SmoothedProfile", "path_bounds", "scurve", "smoothed_profile"]
+__all__ = [
+    "SCurve",
+    "SmoothedProfile",
+    "path_bounds",
+    "scurve",
+    "smoothed_profile",
+    "smoothing_floor",
+]
 
 
 @dataclass(frozen=True)
@@ -276,6 +291,12 @@ def _integral(s_rel: FloatArray, x: FloatArray, t_grid: FloatArray) -> FloatArra
 _WIDTHS = (0.7, 1.0, 1.4, 2.0)
 #: Points per profile at which the smoothed profile's joint limits are measured.
 _PROBES = 400
+
+
+def smoothing_floor(max_accel: FloatArray, max_jerk: FloatArray) -> float:
+    """The least time (s) :func:`smoothed_profile` adds to the time-optimal profile: its
+    narrowest window (the stretch is >= 1)."""
+    return float((max_accel / max_jerk).max()) * _WIDTHS[0]
 
 
 def smoothed_profile(

@@ -52,7 +52,7 @@ from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.planning.arcpath import GridPath
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import lock_distance
-from gimbalctl.planning.jerk import path_bounds, smoothed_profile
+from gimbalctl.planning.jerk import path_bounds, smoothed_profile, smoothing_floor
 from gimbalctl.planning.kinematics import fk_array, ik_nearest
 from gimbalctl.planning.limits import (
     first_outside,
@@ -183,6 +183,8 @@ def _time_path(
         # jerk-limited: the faster of one S-curve under bounds that hold along the whole path
         # (optimal for a straight joint move) and the time-optimal profile smoothed
         curve = path_bounds(path.s, path.dq, path.ddq, vmax, amax, jmax, path.rate, wmax)
+        if curve.duration <= float(t_grid[-1]) + smoothing_floor(amax, jmax):
+            return Piece(index, curve.duration, path, profile=curve)  # no smoothing beats it
         smoothed = smoothed_profile(
             path.s, path.dq, path.ddq, x, t_grid, vmax, amax, jmax, path.rate, wmax
         )

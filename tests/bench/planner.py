@@ -8,7 +8,9 @@ computed in the same run.
 
 1. A 10-waypoint tour of the default gimbal (config/gimbal.toml), sampled at 200 Hz: the
    median wall time of ``plan`` over several rounds, as a fraction of the tour's duration
-   (goal <= 1 %), with the shipped jerk limits and, as the baseline, without them.
+   (goal <= 1 %), with the shipped jerk limits and without them, and (``--baseline-tree
+   DIR``) the planner of another source tree, e.g. main before this change, timed on the same
+   tour in a subprocess, in blocks interleaved with ours.
 2. For every segment of that tour and for paths passing 1° ... 1e-6° from gimbal lock (pitch
    limited to ±90°, so the yaw and roll must swing round there; at 0° the camera stops at the
    lock while they turn in place), and from pointing straight down, the time-optimal duration of
@@ -32,9 +34,11 @@ computed in the same run.
 
 from __future__ import annotations
 
+import argparse
 import gc
 import math
 import statistics
+import subprocess
 import sys
 import time
 import warnings
@@ -171,31 +175,67 @@ def toppra_duration(geom: g.GimbalGeometry, path: GridPath, gridpoints: np.ndarr
     return float(grid_times(gridpoints, np.maximum(sd, 0.0) ** 2)[-1])
 
 
-def planning_time() -> None:
+#: Timed in a subprocess on another source tree (``--baseline-tree``): the tour, N rounds.
+_TREE_TIMER = """
+import gc, sys, time
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+import gimbalctl as g
+from gimbalctl.gimbal import geometry_from_config
+geom = geometry_from_config(g.load_config(sys.argv[1] + "/config/gimbal.toml", env={}))
+tour = [g.Quaternion.from_euler("ZYX", w, degrees=True) for w in %r]
+g.plan(geom, np.zeros(3), tour, rate_hz=%r)
+gc.disable()
+for _ in range(int(sys.argv[2])):
+    t0 = time.perf_counter()
+    traj = g.plan(geom, np.zeros(3), tour, rate_hz=%r)
+    print(time.perf_counter() - t0, traj.duration)
+"""
+
+TOUR_YPR = [
+    [90, 20, 0], [150, -30, 10], [20, 45, -20], [-30, 85, 0], [-100, 60, 30],
+    [0, -60, -45], [-150, 10, 60], [-60, 88, 0], [30, -20, -40], [0, 0, 0],
+]  # fmt: skip
+
+
+def _tree_rounds(tree: str, rounds: int) -> tuple[list[float], float]:
+    code = _TREE_TIMER % (TOUR_YPR, RATE, RATE)
+    out = subprocess.run(
+        [sys.executable, "-c", code, tree, str(rounds)], capture_output=True, text=True, check=True
+    ).stdout.split()
+    return [float(x) for x in out[::2]], float(out[1])
+
+
+def planning_time(baseline_tree: str | None = None) -> None:
     shipped = default_geometry()
     print("1. planning time, 10-waypoint tour at 200 Hz (default gimbal)")
-    setups = [("no jerk limits (baseline)", without_jerk(shipped))]
+    setups = [("no jerk limits", without_jerk(shipped))]
     if shipped.jerk_configured:
         setups.append(("shipped jerk limits", shipped))
     start = np.zeros(3)
-    trajs = {name: g.plan(geom, start, TOUR, rate_hz=RATE) for name, geom in setups}
+    durations = {name: g.plan(geom, start, TOUR, rate_hz=RATE).duration for name, geom in setups}
     times: dict[str, list[float]] = {name: [] for name, _ in setups}
-    gc.disable()
-    try:
-        for _ in range(9):  # interleaved, so that the machine's load hits both alike
-            for name, geom in setups:
-                t0 = time.perf_counter()
-                g.plan(geom, start, TOUR, rate_hz=RATE)
-                times[name].append(time.perf_counter() - t0)
-    finally:
-        gc.enable()
-    for name, _ in setups:
-        traj, ts = trajs[name], times[name]
+    if baseline_tree:
+        times[f"baseline tree {baseline_tree}"] = []
+    for _ in range(3):  # blocks of 3 rounds, interleaved, so that the load hits all alike
+        if baseline_tree:
+            ts, durations[f"baseline tree {baseline_tree}"] = _tree_rounds(baseline_tree, 3)
+            times[f"baseline tree {baseline_tree}"] += ts
+        gc.disable()
+        try:
+            for _ in range(3):
+                for name, geom in setups:
+                    t0 = time.perf_counter()
+                    g.plan(geom, start, TOUR, rate_hz=RATE)
+                    times[name].append(time.perf_counter() - t0)
+        finally:
+            gc.enable()
+    for name, ts in times.items():
         med = statistics.median(ts)
         print(
-            f"   {name}: tour {traj.duration:.3f} s, {len(traj)} samples; plan() median "
-            f"{med * 1e3:.1f} ms [{min(ts) * 1e3:.1f}-{max(ts) * 1e3:.1f}] over 9 rounds; "
-            f"plan time / tour = {med / traj.duration * 100:.2f} %  (goal <= 1 %)"
+            f"   {name}: tour {durations[name]:.3f} s; plan() median {med * 1e3:.1f} ms "
+            f"[{min(ts) * 1e3:.1f}-{max(ts) * 1e3:.1f}] over {len(ts)} rounds; "
+            f"plan time / tour = {med / durations[name] * 100:.2f} %  (goal <= 1 %)"
         )
 
 
@@ -361,7 +401,17 @@ def jerk_figures(n: int = 60, seed: int = 11) -> None:
 
 
 if __name__ == "__main__":
-    planning_time()
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument(
+        "--baseline-tree",
+        help="another source tree (e.g. `git archive main | tar -x -C /tmp/base`) whose "
+        "planner is timed on the same tour, interleaved, in a subprocess",
+    )
+    parser.add_argument("--only-time", action="store_true", help="section 1 only")
+    options = parser.parse_args()
+    planning_time(options.baseline_tree)
+    if options.only_time:
+        sys.exit(0)
     topp_comparison()
     path_choice()
     jerk_figures()

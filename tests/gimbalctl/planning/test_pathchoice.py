@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from gimbalctl import GimbalGeometry, Quaternion, Waypoint
 from gimbalctl.errors import LimitError
-from gimbalctl.planning.pathchoice import PATH_KINDS, long_arc_bound
+from gimbalctl.planning.pathchoice import PATH_KINDS, long_arc_bound, long_joint_bound
 from gimbalctl.planning.planner import LIMIT_SCALE, plan
 
 from .conftest import DEG, angle_between, rest_to_rest, ypr
@@ -130,8 +130,8 @@ def test_a_slip_ring_yaw_keeps_unwrapping_on_the_shortest_arc() -> None:
 
 
 def test_the_long_arc_bound_is_below_every_planned_long_arc(geom) -> None:
-    # choose_segment skips the long arc when the shortest is faster than this bound: it must be
-    # a true lower bound (the planned long arcs here are all admissible ones)
+    # choose_segment skips the long arc when the shortest is faster than these bounds: they
+    # must be true lower bounds (the planned long arcs here are all admissible ones)
     checked = 0
     for start, target_joints in random_pairs(40, seed=5):
         target = Rotation.from_euler("ZYX", target_joints).as_quat()
@@ -141,6 +141,7 @@ def test_the_long_arc_bound_is_below_every_planned_long_arc(geom) -> None:
         q0 = Rotation.from_euler("ZYX", start).as_quat()
         long_angle = 2 * math.pi - float(angle_between(q0, target))
         assert long_arc_bound(geom, long_angle, None) <= traj.duration
+        assert long_joint_bound(geom, q0, target, start) <= traj.duration
         checked += 1
     assert checked >= 3
 
