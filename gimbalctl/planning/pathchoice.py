@@ -25,8 +25,8 @@ always has the ``"joint"`` option, so a segment is refused only when the target 
 
 Owns :func:`choose_segment`, the bounds, :class:`Segment` and :data:`PATH_KINDS`.
 Imports the error tree, the rotation kernels and the planning modules below it (geometry,
-kinematics, arcpath, piece); must not import the planner or :mod:`.smooth` nor anything
-outside ``rotation/`` and ``planning/``.
+kinematics, jacobian, limits, arcpath, piece); must not import the planner or :mod:`.smooth`
+nor anything outside ``rotation/`` and ``planning/``.
 """
 
 from __future__ import annotations
@@ -42,13 +42,16 @@ import numpy as np
 from gimbalctl.errors import PlanError
 from gimbalctl.planning.arcpath import GridPath, joint_line, slerp_paths
 from gimbalctl.planning.geometry import GimbalGeometry
-from gimbalctl.planning.kinematics import fk_array, ik_nearest, ik_path
+from gimbalctl.planning.jacobian import lock_distance
+from gimbalctl.planning.kinematics import euler_branches, fk_array, ik_nearest, ik_path
 from gimbalctl.planning.limits import outside_range
 from gimbalctl.planning.piece import Piece
 from gimbalctl.rotation import kernels as qk
 from gimbalctl.rotation.arrays import FloatArray
 
 __all__ = ["PATH_KINDS", "Segment", "choose_segment", "long_arc_bound", "long_joint_bound"]
+
+_TWO_PI = 2.0 * math.pi
 
 #: The path kinds a :class:`~.trajectory.Trajectory` records per waypoint.
 PATH_KINDS = ("shortest", "long", "via", "joint", "spline")
@@ -85,23 +88,40 @@ def _trapezoid(distance: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray
     return np.where(distance >= v * v / a, distance / v + v / a, 2.0 * np.sqrt(distance / a))
 
 
-def long_joint_bound(geom: GimbalGeometry, q0: FloatArray, q1: FloatArray, j0: FloatArray) -> float:
-    """A lower bound (s) on the long arc's duration from the joints' travel along it, or inf
-    when the long arc leaves the joint ranges (it is then blocked).
+#: Closer than this (rad, to first order) to gimbal lock the coarse long arc is followed by
+#: continuous IK instead of unwrapping one Euler branch.
+_BOUND_LOCK_MARGIN = math.radians(5.0)
 
-    The joints at 33 points of the long arc (continuous IK from j0 without angle limits, no
-    refinement) vary at most as much as along the whole arc, and a joint that travels d rad
-    from rest to rest needs at least the trapezoid's time for d. Where those joints leave a
-    range the limited IK cannot follow that arc; only near gimbal lock (where the planner may
-    switch to the principal branch) could it still find a way round, so this bound only ever
-    serves to skip the long arc when the shortest arc is already admissible."""
+
+def long_joint_bound(geom: GimbalGeometry, q0: FloatArray, q1: FloatArray, j0: FloatArray) -> float:
+    """A lower bound (s) on the long arc's duration from the joints' travel along it; inf when
+    the long arc leaves the joint ranges (it is then blocked).
+
+    At 33 points of the long arc the Euler branch that starts nearest j0, unwrapped, is the
+    continuous IK of the arc (without angle limits) as long as it stays away from the lock
+    (there :func:`.kinematics.ik_path` follows it instead); those joints vary at most as much
+    as along the whole arc, and a joint that travels d rad from rest to rest needs at least the
+    trapezoid's time for d. Where they leave a range the limited IK cannot follow the arc. The
+    bound only ever serves to skip the long arc when the shortest arc is already admissible."""
     angle = float(qk.angle_between(q0, q1))
     half = qk.slerp(q0, q1, 0.5)
     omega = 2.0 * qk.to_rotvec(qk.multiply(half, qk.conjugate(q0)))
     omega = -omega * ((2.0 * math.pi - angle) / angle)
     s = np.linspace(0.0, 1.0, 33)
     quats = qk.multiply(qk.from_rotvec(s[:, None] * omega), q0)
-    joints = ik_path(_free(geom), quats, j0)
+    ang, other, _locked, _sigma = euler_branches(geom, quats)
+    weight = 1.0 / geom.max_speeds**2
+    best = math.inf
+    joints = ang
+    for branch in (ang, other):
+        track = np.unwrap(branch, axis=0)
+        track = track + _TWO_PI * np.round((j0 - track[0]) / _TWO_PI)
+        cost = float((((track[0] - j0) ** 2) * weight).sum())
+        if cost < best:
+            best, joints = cost, track
+    if float(lock_distance(geom, joints).min()) < _BOUND_LOCK_MARGIN:
+        # near the lock one coarse step may turn a joint by more than π: follow it properly
+        joints = ik_path(_free(geom), quats, j0)
     if outside_range(geom, joints).any():
         return math.inf
     travel = np.abs(np.diff(joints, axis=0)).sum(axis=0)
