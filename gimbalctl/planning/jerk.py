@@ -169,7 +169,7 @@ def scurve(distance: float, v: float, a: float, j: float) -> SCurve:
 
 
 #: Grid of the search over V (fractions of its largest admissible value) and A.
-_FRACTIONS = np.linspace(0.02, 1.0, 30)
+_FRACTIONS = np.linspace(0.02, 1.0, 20)
 
 
 def path_bounds(
@@ -288,7 +288,7 @@ def _integral(s_rel: FloatArray, x: FloatArray, t_grid: FloatArray) -> FloatArra
 
 
 #: Window widths tried, as multiples of the largest a/j of the joints (the S-curve's ramp).
-_WIDTHS = (0.7, 1.0, 1.4, 2.0)
+_WIDTHS = (0.7, 1.0, 1.5)
 #: Points per profile at which the smoothed profile's joint limits are measured.
 _PROBES = 400
 
