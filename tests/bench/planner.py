@@ -215,12 +215,15 @@ def planning_time(baseline_tree: str | None = None) -> None:
     start = np.zeros(3)
     durations = {name: g.plan(geom, start, TOUR, rate_hz=RATE).duration for name, geom in setups}
     times: dict[str, list[float]] = {name: [] for name, _ in setups}
-    if baseline_tree:
-        times[f"baseline tree {baseline_tree}"] = []
+    trees = {}
+    if baseline_tree:  # both trees through the same subprocess harness, as configured
+        trees = {f"baseline tree {baseline_tree}": baseline_tree, "this tree (same harness)": ROOT}
+    for name in trees:
+        times[name] = []
     for _ in range(3):  # blocks of 3 rounds, interleaved, so that the load hits all alike
-        if baseline_tree:
-            ts, durations[f"baseline tree {baseline_tree}"] = _tree_rounds(baseline_tree, 3)
-            times[f"baseline tree {baseline_tree}"] += ts
+        for name, tree in trees.items():
+            ts, durations[name] = _tree_rounds(str(tree), 3)
+            times[name] += ts
         gc.disable()
         try:
             for _ in range(3):
