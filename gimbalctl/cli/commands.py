@@ -106,6 +106,21 @@ def open_gimbal(args: argparse.Namespace, *, connect: bool = True) -> Iterator[G
             gimbal.close()
 
 
+#: How ``Trajectory.paths`` kinds read in human output.
+_PATH_WORDS = {
+    "shortest": "shortest arc",
+    "long": "long arc",
+    "via": "via-orientation",
+    "joint": "joint-space path",
+    "spline": "smooth spline",
+}
+
+
+def _paths_text(paths: tuple[str, ...]) -> str:
+    """The path kind of each waypoint's segment, e.g. ``"waypoint 0: long arc"``."""
+    return ", ".join(f"waypoint {i}: {_PATH_WORDS.get(k, k)}" for i, k in enumerate(paths))
+
+
 @contextmanager
 def _progress(args: argparse.Namespace, total_s: float, label: str) -> Iterator[Any]:
     """A live progress bar on stderr for long moves (none with --json or off a terminal)."""
@@ -135,7 +150,7 @@ def _stopped_pose(gimbal: Gimbal) -> dict[str, Any] | None:
 
 def _stream(args: argparse.Namespace, gimbal: Gimbal, traj: Trajectory, label: str) -> int:
     names = gimbal.servo_map.names
-    note(args, f"{label}: moving, {traj.duration:.2f} s planned")
+    note(args, f"{label}: moving, {traj.duration:.2f} s planned ({_paths_text(traj.paths)})")
     try:
         with _progress(args, traj.duration, label) as update:
             on_step = None
@@ -161,9 +176,11 @@ def _stream(args: argparse.Namespace, gimbal: Gimbal, traj: Trajectory, label: s
     note(args, f"bus: {counters}; {report.health_checks} health reads", verbose=1)
     emit(
         args,
+
         f"done in {report.elapsed_s:.2f} s ({report.steps} steps, {report.late_steps} late, "
         f"tracking error <= {np.degrees(report.max_tracking_error):.2f}°)\n" + status_text(status),
         move=report_dict(report, names),
+        paths=list(traj.paths),
         status=status,
     )
     return 0
@@ -313,8 +330,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
         )
         + "\narrivals: "
         + ", ".join(f"#{w['index']} {w['arrival_s']:.2f} s" for w in plan["waypoints"])
+        + f"\npaths: {_paths_text(traj.paths)}"
     )
-    emit(args, text, wrote=wrote, **plan)
+    emit(args, text, wrote=wrote, paths=list(traj.paths), **plan)
     return 0
 
 

@@ -43,25 +43,29 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Sequence
+from functools import partial
 from typing import Any
 
 import numpy as np
 
 from gimbalctl.errors import LimitError, PlanError
-from gimbalctl.planning.arcpath import GridPath, slerp_paths
+from gimbalctl.planning.arcpath import GridPath
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import lock_distance
+from gimbalctl.planning.jerk import path_bounds, smoothed_profile, smoothing_floor
 from gimbalctl.planning.kinematics import fk_array, ik_nearest
 from gimbalctl.planning.limits import (
-    at_waypoint,
     first_outside,
     range_text,
     speed_cap,
     speed_cap_bound,
 )
+from gimbalctl.planning.pathchoice import choose_segment
 from gimbalctl.planning.piece import Piece
+from gimbalctl.planning.reach import reachable, unreachable_error
 from gimbalctl.planning.smooth import smooth_pieces
 from gimbalctl.planning.timing import (
+    Binding,
     grid_times,
     min_jerk,
     min_jerk_shortest,
@@ -146,18 +150,47 @@ def _waypoints(waypoints: Any) -> list[Waypoint]:
 # --- timing ----------------------------------------------------------------------------------
 
 
+def _jerks(geom: GimbalGeometry, scale: float) -> FloatArray | None:
+    """The joint jerk limits (rad/s³) planned moves honour, scaled; None without the key."""
+    if not geom.jerk_configured:
+        return None
+    return np.array([j.max_jerk for j in geom.joints], dtype=np.float64) * scale
+
+
+def _shortest_min_jerk(
+    geom: GimbalGeometry, path: GridPath, cap: float | None, scale: float
+) -> tuple[float, Binding]:
+    """Shortest feasible duration (s) of a minimum-jerk move along ``path``, and its binding."""
+    wmax = None if cap is None else cap * scale
+    vmax, amax = geom.max_speeds * scale, geom.max_accels * scale
+    jmax = _jerks(geom, scale)
+    return min_jerk_shortest(path.s, path.dq, path.ddq, vmax, amax, path.rate, wmax, jmax)
+
+
 def _time_path(
     geom: GimbalGeometry, path: GridPath, index: int, wp: Waypoint, cap: float | None, scale: float
 ) -> Piece:
     vmax = geom.max_speeds * scale
     amax = geom.max_accels * scale
     wmax = None if cap is None else cap * scale
+    jmax = _jerks(geom, scale)
     if wp.duration is None:
         max_x = None if wmax is None else speed_cap_bound(path.rate, wmax)
         x = time_optimal(path.s, path.dq, path.ddq, vmax, amax, max_x)
         t_grid = grid_times(path.s, x)
-        return Piece(index, float(t_grid[-1]), path, t_grid, x)
-    shortest, binding = min_jerk_shortest(path.s, path.dq, path.ddq, vmax, amax, path.rate, wmax)
+        if jmax is None:
+            return Piece(index, float(t_grid[-1]), path, t_grid, x)
+        # jerk-limited: the faster of one S-curve under bounds that hold along the whole path
+        # (optimal for a straight joint move) and the time-optimal profile smoothed
+        curve = path_bounds(path.s, path.dq, path.ddq, vmax, amax, jmax, path.rate, wmax)
+        if curve.duration <= float(t_grid[-1]) + smoothing_floor(amax, jmax):
+            return Piece(index, curve.duration, path, profile=curve)  # no smoothing beats it
+        smoothed = smoothed_profile(
+            path.s, path.dq, path.ddq, x, t_grid, vmax, amax, jmax, path.rate, wmax
+        )
+        profile = curve if curve.duration <= smoothed.duration else smoothed
+        return Piece(index, profile.duration, path, profile=profile)
+    shortest, binding = _shortest_min_jerk(geom, path, cap, scale)
     if wp.duration < shortest:
         shortest_ms = math.ceil(shortest * 1000.0) / 1000.0
         if binding.joint is None:
@@ -166,11 +199,12 @@ def _time_path(
         else:
             spec = geom.joints[binding.joint]
             joint = spec.name
-            what = f"the {binding.kind} limit " + (
-                f"{math.degrees(spec.max_speed):.3f} deg/s"
-                if binding.kind == "speed"
-                else f"{math.degrees(spec.max_accel):.3f} deg/s²"
-            )
+            value = {
+                "speed": f"{math.degrees(spec.max_speed):.3f} deg/s",
+                "acceleration": f"{math.degrees(spec.max_accel):.3f} deg/s²",
+                "jerk": f"{math.degrees(spec.max_jerk or 0.0):.3f} deg/s³",
+            }[binding.kind]
+            what = f"the {binding.kind} limit {value}"
         raise LimitError(
             f"duration {wp.duration:g} s breaks {what}; the shortest feasible duration is "
             f"{shortest_ms:.3f} s",
@@ -195,11 +229,15 @@ def _eval_piece(
         wp = np.full(n, piece.waypoint, dtype=np.int64)
         return fk_array(geom, joints), joints, np.zeros((n, 3)), wp
     path = piece.path
-    if piece.min_jerk:
-        span = path.s[-1] - path.s[0]
-        sig, d1, _ = min_jerk(np.clip(tau / piece.duration, 0.0, 1.0))
-        s = path.s[0] + span * sig
-        sd = span * d1 / piece.duration
+    if piece.min_jerk or piece.profile is not None:
+        if piece.profile is not None:
+            along, sd, _ = piece.profile.sample(tau)
+            s = path.s[0] + along
+        else:
+            span = path.s[-1] - path.s[0]
+            sig, d1, _ = min_jerk(np.clip(tau / piece.duration, 0.0, 1.0))
+            s = path.s[0] + span * sig
+            sd = span * d1 / piece.duration
         i = np.clip(np.searchsorted(path.s, s, side="right") - 1, 0, len(path.s) - 2)
         delta = s - path.s[i]
     else:
@@ -272,9 +310,10 @@ def plan(
     for _attempt in range(6):
         if smooth:
             pieces = smooth_pieces(geom, start, wps, cap, scale)
+            kinds = ["spline"] * len(wps)
         else:
-            pieces = _stop_pieces(geom, start, wps, cap, scale)
-        traj = _sample(geom, pieces, rate, cap)
+            pieces, kinds = _stop_pieces(geom, start, wps, cap, scale)
+        traj = _sample(geom, pieces, rate, cap, tuple(kinds))
         try:
             traj.check()
         except LimitError as exc:
@@ -305,44 +344,81 @@ def _check_failure(traj: Trajectory, exc: LimitError) -> PlanError:
     return PlanError(f"internal: the planned trajectory fails its check: {exc}")
 
 
+def _time_legs(
+    geom: GimbalGeometry,
+    legs: list[list[GridPath]],
+    index: int,
+    wp: Waypoint,
+    cap: float | None,
+    scale: float,
+) -> list[Piece]:
+    """Time the legs of one segment (each leg from rest to rest): time-optimal, or sharing
+    ``wp.duration`` between the legs in proportion to their shortest minimum-jerk durations."""
+    legs = [leg for leg in legs if leg]
+    if wp.duration is None:
+        return [_time_path(geom, path, index, wp, cap, scale) for leg in legs for path in leg]
+    if any(len(leg) > 1 for leg in legs):
+        raise PlanError(
+            f"waypoint {index}: the move touches gimbal lock, where the aligned joints must turn "
+            f"in place while the camera waits; a duration of {wp.duration:g} s cannot be kept "
+            "through that stop: give a speed instead, or a waypoint beside the lock"
+        )
+    if len(legs) == 1:
+        return [_time_path(geom, legs[0][0], index, wp, cap, scale)]
+    shortest = [_shortest_min_jerk(geom, leg[0], cap, scale)[0] for leg in legs]
+    total = sum(shortest)
+    if wp.duration < total:
+        raise LimitError(
+            f"duration {wp.duration:g} s is too short for the path through "
+            f"{len(legs) - 1} via-orientation(s); the shortest feasible duration is "
+            f"{math.ceil(total * 1000.0) / 1000.0:.3f} s",
+            waypoint=index,
+        )
+    return [
+        Piece(index, wp.duration * t / total, leg[0], min_jerk=True)
+        for t, leg in zip(shortest, legs, strict=True)
+    ]
+
+
 def _stop_pieces(
     geom: GimbalGeometry, start: FloatArray, wps: list[Waypoint], cap: float | None, scale: float
-) -> list[Piece]:
+) -> tuple[list[Piece], list[str]]:
     pieces: list[Piece] = []
+    kinds: list[str] = []
     q_prev = fk_array(geom, start)
     j_prev = start
     for i, wp in enumerate(wps):
         q_next = wp.orientation.as_xyzw()
-        try:
-            paths = slerp_paths(geom, q_prev, q_next, j_prev)
-        except LimitError as exc:
-            raise at_waypoint(exc, i) from None
-        except PlanError as exc:
-            raise PlanError(f"waypoint {i}: {exc}") from None
-        if not paths:
+        if not reachable(geom, q_next, j_prev):
+            raise unreachable_error(geom, q_next, i, wp.label)
+        wcap = speed_cap(cap, wp.speed)
+        if float(qk.angle_between(q_prev, q_next)) < 1e-12:
             # already there: the joints stay (IK nearest the present joints is the present joints)
+            kinds.append("shortest")
             if wp.duration is not None:
                 pieces.append(Piece(i, float(wp.duration), hold_joints=j_prev))
-        elif len(paths) > 1 and wp.duration is not None:
-            raise PlanError(
-                f"waypoint {i}: the move touches gimbal lock, where the aligned joints must turn "
-                "in place (the camera stops there); a fixed duration cannot be kept through "
-                "that stop: give a speed instead, or a waypoint beside the lock"
-            )
         else:
-            for path in paths:
-                pieces.append(_time_path(geom, path, i, wp, speed_cap(cap, wp.speed), scale))
-            j_prev = paths[-1].joints[-1]
+            time_legs = partial(_time_legs, geom, index=i, wp=wp, cap=wcap, scale=scale)
+            seg = choose_segment(
+                geom, q_prev, q_next, j_prev, time_legs, wcap, wp.duration is not None
+            )
+            kinds.append(seg.kind)
+            pieces.extend(seg.pieces)
+            j_prev = seg.end_joints
         if wp.hold > 0:
             pieces.append(Piece(i, wp.hold, hold_joints=j_prev))
         q_prev = q_next
     if not pieces:  # every waypoint is the present orientation: a one-sample trajectory
         pieces.append(Piece(len(wps) - 1, 0.0, hold_joints=j_prev))
-    return pieces
+    return pieces, kinds
 
 
 def _sample(
-    geom: GimbalGeometry, pieces: list[Piece], rate: float, cap: float | None
+    geom: GimbalGeometry,
+    pieces: list[Piece],
+    rate: float,
+    cap: float | None,
+    kinds: tuple[str, ...],
 ) -> Trajectory:
     total = sum(p.duration for p in pieces)
     if not total * rate < MAX_SAMPLES:  # also catches inf and NaN
@@ -379,7 +455,10 @@ def _sample(
     if not filled.all():  # pragma: no cover
         raise PlanError("internal: unsampled times")
     vel[-1] = 0.0
-    return Trajectory(geom, t, quats, joints, vel, wp_index, cap)
+    jerk_limited = geom.jerk_configured
+    return Trajectory(
+        geom, t, quats, joints, vel, wp_index, cap, paths=kinds, jerk_limited=jerk_limited
+    )
 
 
 def _worst_ratio(traj: Trajectory) -> float:
@@ -395,6 +474,9 @@ def _worst_ratio(traj: Trajectory) -> float:
         float((np.abs(a) / g.max_accels).max()),
         float((np.abs(traj.velocities) / g.max_speeds).max()),
     ]
+    if traj.jerk_limited and len(traj) >= 4:
+        jerk = np.diff(a, axis=0) / dt[2:, None]
+        ratios.append(float((np.abs(jerk) / g.jerk_limits).max()))
     if traj.max_camera_speed is not None:
         w = qk.angle_between(traj.quaternions[:-1], traj.quaternions[1:]) / dt
         ratios.append(float(w.max()) / traj.max_camera_speed)
