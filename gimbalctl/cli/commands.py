@@ -353,14 +353,13 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """A tour on a fresh in-process simulator (never hardware, and not the remembered one),
-    with live progress and a summary."""
-    if args.port not in (None, "sim"):
-        raise UsageError(
-            f"demo: --port {args.port}: the demo runs on the in-process simulator only; "
-            f"to tour real servos: gimbalctl --port {args.port} --config gimbal run tour"
-        )
+    """The demo tour with live progress and a summary: on a fresh in-process simulator (never
+    the remembered one), or with ``--port`` on the servos there, like ``run tour``."""
     tour = load_waypoints(gimbalctl.find_config("tour"))
+    if args.port not in (None, "sim"):  # real servos (or another process's simulator)
+        with open_gimbal(args) as gimbal:
+            traj = _plan(args, gimbal, list(tour.waypoints), tour.smooth)
+            return _stream(args, gimbal, traj, "demo tour")
     with gimbalctl.open(args.config, port="sim", clock=args.clock) as gimbal:
         traj = _plan(args, gimbal, list(tour.waypoints), tour.smooth)
         code = _stream(args, gimbal, traj, "demo tour")

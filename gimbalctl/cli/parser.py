@@ -193,7 +193,7 @@ def build_parser() -> Parser:
         help="forget where the built-in simulator's servos are (delete its state file), exit",
     )
     sub.add_parser(
-        "demo", help="a tour on a fresh in-process simulator, with live progress (no --port)"
+        "demo", help="a tour with live progress: on a fresh in-process simulator, or on --port"
     )
     for command in (doctor, setup, calibrate):  # first time with real servos (README)
         command.add_parser(sub)

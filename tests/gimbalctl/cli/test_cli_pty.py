@@ -128,3 +128,12 @@ def test_a_signal_stops_the_servos_and_releases_the_port(
     assert read_with_stock_sdk(pty_sim, PRESENT_POSITION) == held
     again = cli(host_config, pty_sim, "--json", "status", timeout=30.0)  # the port is free at once
     assert again.returncode == 0, again.stderr
+
+
+def test_demo_with_a_port_tours_the_servos_there(pty_sim, host_config):
+    moved = cli(host_config, pty_sim, "move", "--ypr", "30,20,10")
+    assert moved.returncode == 0, moved.stderr
+    demo = cli(host_config, pty_sim, "--json", "demo", timeout=120.0)
+    assert demo.returncode == 0, demo.stderr
+    assert json.loads(demo.stdout)["command"] == "demo"
+    assert read_with_stock_sdk(pty_sim, PRESENT_POSITION) == [2048, 2048, 2048]  # tour ends home

@@ -136,10 +136,11 @@ def test_help_says_the_simulator_remembers(cli):
     assert "sim --reset" in out
 
 
-def test_demo_refuses_a_port_it_would_ignore(cli):
-    code, _, err = cli("demo", "--port", "/dev/ttyUSB0")
-    assert code == 2
-    assert "demo: --port /dev/ttyUSB0: the demo runs on the in-process simulator only" in err
+def test_demo_honours_a_port_instead_of_ignoring_it(cli, tmp_path):
+    missing = tmp_path / "ttyUSB9"
+    code, _, err = cli("demo", "--port", str(missing))
+    assert code not in (0, 2)  # it tried that port (and nothing is there), not the simulator
+    assert str(missing) in err
 
 
 # -- 3: plan --plot / --csv: validated up front, 'wrote FILE', '-' for stdout ------------------
