@@ -30,7 +30,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -40,6 +40,8 @@ from gimbalctl.controller import Controller, MoveReport, StepCallback
 from gimbalctl.dynamixel.bus import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
 from gimbalctl.errors import ConfigError, InputError
 from gimbalctl.formats.config import GimbalConfig, default_config_path, load_config
+from gimbalctl.live import LiveControl, MoveHandle
+from gimbalctl.live.inputs import as_quaternion
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.kinematics import fk, ik
 from gimbalctl.planning.lookat import look_at as _look_at
@@ -93,18 +95,12 @@ class GimbalStatus:
         }
 
 
-def to_quaternion(orientation: Quaternion | ArrayLike, where: str = "orientation") -> Quaternion:
-    """A :class:`Quaternion`, or (yaw, pitch, roll) in rad (intrinsic ZYX), as a Quaternion."""
-    if isinstance(orientation, Quaternion):
-        if not orientation.single:
-            raise InputError(f"{where}: expected one orientation, got {len(orientation)}")
-        return orientation
-    values = np.asarray(orientation, dtype=float)
-    if values.shape != (3,):
-        raise InputError(
-            f"{where}: expected a Quaternion or (yaw, pitch, roll) in rad, got {orientation!r}"
-        )
-    return Quaternion.from_euler("ZYX", values)
+def to_quaternion(
+    orientation: Quaternion | ArrayLike, where: str = "orientation", *, degrees: bool = False
+) -> Quaternion:
+    """A :class:`Quaternion`, or (yaw, pitch, roll) in rad (deg with ``degrees``; intrinsic
+    ZYX), as a Quaternion; radians beyond one turn are refused (:mod:`gimbalctl.live.inputs`)."""
+    return as_quaternion(orientation, degrees=degrees, where=where)
 
 
 def geometry_from_config(config: GimbalConfig) -> GimbalGeometry:
@@ -164,6 +160,8 @@ class Gimbal:
         self._clock = clock
         self._bus: DynamixelBus | None = None
         self._controller: Controller | None = None
+        self._live: LiveControl | None = None
+        self._live_implicit = False  # started by move_to(wait=False), ended by a planned move
         self.simulator: Any = None
         """The in-process ``simulator.SimulatedBus`` when the port is ``sim`` (for faults and
         assertions in tests), else None."""
@@ -222,7 +220,10 @@ class Gimbal:
         )
 
     def close(self) -> None:
-        """Release the port (the servos keep holding their last goal, torque on)."""
+        """Release the port (the servos keep holding their last goal, torque on); a live loop
+        still on is braked to rest and closed first."""
+        if self._live is not None:
+            self._live.close()
         if self._bus is not None:
             self._bus.close()
         self._bus = self._controller = None
@@ -309,6 +310,7 @@ class Gimbal:
         :meth:`joints_from_ticks`). Raises LimitError before anything is sent if a sample maps
         outside a servo's range; on a fault mid-move every servo is stopped first.
         """
+        self._end_live("a planned move")
         self.last_report = self.controller.run(trajectory, on_step)
         return self.last_report
 
@@ -323,6 +325,21 @@ class Gimbal:
         before anything moves. Returns the move's report."""
         return self.run(self.plan(waypoints, smooth=smooth), on_step=on_step)
 
+    @overload
+    def move_to(
+        self,
+        orientation: Quaternion | ArrayLike,
+        *,
+        duration: float | None = ...,
+        speed: float | None = ...,
+        on_step: StepCallback | None = ...,
+        degrees: bool = ...,
+        wait: Literal[True] = ...,
+    ) -> MoveReport: ...
+    @overload
+    def move_to(
+        self, orientation: Quaternion | ArrayLike, *, degrees: bool = ..., wait: Literal[False]
+    ) -> MoveHandle: ...
     def move_to(
         self,
         orientation: Quaternion | ArrayLike,
@@ -330,11 +347,62 @@ class Gimbal:
         duration: float | None = None,
         speed: float | None = None,
         on_step: StepCallback | None = None,
-    ) -> MoveReport:
-        """Move the camera to ``orientation`` in ``duration`` s (min-jerk), at most ``speed``
-        rad/s, or as fast as the limits allow."""
-        waypoint = Waypoint(to_quaternion(orientation), duration=duration, speed=speed)
+        degrees: bool = False,
+        wait: bool = True,
+    ) -> MoveReport | MoveHandle:
+        """Move the camera to ``orientation`` (yaw, pitch, roll in rad, or deg with
+        ``degrees``) in ``duration`` s (min-jerk), at most ``speed`` rad/s, or as fast as the
+        limits allow. ``wait=False`` starts a jerk-limited live move (a background loop, see
+        :meth:`live`) and returns its :class:`~gimbalctl.live.MoveHandle` at once."""
+        target = to_quaternion(orientation, degrees=degrees)
+        if not wait:
+            if duration is not None or speed is not None or on_step is not None:
+                raise InputError("move_to(wait=False): duration, speed and on_step need wait=True")
+            live = self._live
+            if live is None:
+                live = self.live()
+                self._live_implicit = True
+            live.set_target(target)
+            return MoveHandle(live, live.generation)
+        waypoint = Waypoint(target, duration=duration, speed=speed)
         return self.follow([waypoint], on_step=on_step)
+
+    def live(self, *, thread: bool = True) -> LiveControl:
+        """Start live control (see :mod:`gimbalctl.live.loop`): a loop that owns the bus until
+        its ``close()`` (or the end of its ``with`` block) and follows ``set_target`` /
+        ``set_rate`` from the present state. ``thread=False``: the caller runs the cycles with
+        ``step()``. Raises InputError if live control is already on."""
+        if self._live is not None:
+            if not self._live_implicit:
+                raise InputError("live control is already on: use it, or close() it first")
+            self._end_live("live()")
+        control = self.config.control
+        self._live = LiveControl(
+            self.bus,
+            self.servo_map,
+            self.geometry,
+            self.clock,
+            self.telemetry,
+            rate_hz=control.rate_hz,
+            status_rate_hz=control.status_rate_hz,
+            tolerance=control.position_tolerance,
+            thread=thread,
+            on_close=self._forget_live,
+        )
+        self._live_implicit = False
+        return self._live
+
+    def _forget_live(self) -> None:
+        self._live, self._live_implicit = None, False
+
+    def _end_live(self, what: str) -> None:
+        """Close the background loop of ``move_to(wait=False)``; refuse while the caller's own
+        live loop is on."""
+        if self._live is None:
+            return
+        if not self._live_implicit:
+            raise InputError(f"{what}: live control is on; close() it first")
+        self._live.close()
 
     def look_at(
         self, point: ArrayLike, *, duration: float | None = None, speed: float | None = None

@@ -1,0 +1,102 @@
+"""What a caller hands live control (and ``Gimbal.move_to``), checked at the call.
+
+- Orientations: a :class:`Quaternion`, or (yaw, pitch, roll) of intrinsic ZYX, in rad (or in
+  degrees with ``degrees=True``). Radians whose magnitude is beyond one turn are refused with a
+  message suggesting ``degrees=True``: ``(0, 120, 0)`` meant as degrees would otherwise be
+  read as 120 rad and silently land at pitch 35.5°.
+- Angular velocities: three numbers, rad/s (deg/s with ``degrees=True``), refused beyond one
+  turn per second in rad/s for the same reason; in the camera or the base frame.
+- Joint rates of an angular velocity at given joints (:func:`joint_rates`), scaled down
+  uniformly (direction kept) so that no joint exceeds its speed limit: a joystick at full
+  deflection turns at the fastest speed the joints allow.
+
+Owns :func:`as_quaternion`, :func:`angular_velocity`, :func:`joint_rates` and :data:`FRAMES`.
+Imports the rotation maths, the planning geometry, kinematics and Jacobian, and the error tree;
+no bus, no clock.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from gimbalctl.errors import InputError
+from gimbalctl.planning.geometry import GimbalGeometry
+from gimbalctl.planning.jacobian import axes
+from gimbalctl.planning.kinematics import fk
+from gimbalctl.rotation.arrays import FloatArray
+from gimbalctl.rotation.quaternion import Quaternion
+
+__all__ = ["FRAMES", "angular_velocity", "as_quaternion", "joint_rates"]
+
+FRAMES = ("camera", "base")
+"""The frames an angular velocity may be given in."""
+
+_TURN = 2.0 * math.pi
+
+
+def _three(values: ArrayLike, where: str, what: str) -> FloatArray:
+    try:
+        array = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: expected {what}, got {values!r}") from None
+    if array.shape != (3,):
+        raise InputError(f"{where}: expected {what}, got {values!r}")
+    if not np.all(np.isfinite(array)):
+        raise InputError(f"{where}: numbers must be finite, got {array.tolist()!r}")
+    return array
+
+
+def as_quaternion(
+    orientation: Quaternion | ArrayLike, *, degrees: bool = False, where: str = "orientation"
+) -> Quaternion:
+    """A :class:`Quaternion` as is, or (yaw, pitch, roll) (rad, or deg with ``degrees``) of
+    intrinsic ZYX as a Quaternion. Raises InputError naming ``where`` for a wrong shape, a
+    non-finite number, or radians beyond one turn."""
+    if isinstance(orientation, Quaternion):
+        if not orientation.single:
+            raise InputError(f"{where}: expected one orientation, got {len(orientation)}")
+        return orientation
+    unit = "deg" if degrees else "rad"
+    values = _three(orientation, where, f"a Quaternion or (yaw, pitch, roll) in {unit}")
+    if not degrees and np.any(np.abs(values) > _TURN):
+        raise InputError(
+            f"{where}: (yaw, pitch, roll) = {values.tolist()!r} rad is beyond one turn "
+            "(2π rad); angles are radians: pass degrees=True to give degrees"
+        )
+    return Quaternion.from_euler("ZYX", values, degrees=degrees)
+
+
+def angular_velocity(
+    value: ArrayLike, *, degrees: bool = False, where: str = "angular_velocity"
+) -> FloatArray:
+    """Three rates as rad/s (given in deg/s with ``degrees``). Raises InputError for a wrong
+    shape, a non-finite number, or more than one turn per second given in rad/s."""
+    unit = "deg/s" if degrees else "rad/s"
+    omega = _three(value, where, f"(wx, wy, wz) in {unit}")
+    if degrees:
+        return np.radians(omega)
+    if np.any(np.abs(omega) > _TURN):
+        raise InputError(
+            f"{where}: {omega.tolist()!r} rad/s is beyond one turn per second; rates are "
+            "rad/s: pass degrees=True to give deg/s"
+        )
+    return omega
+
+
+def joint_rates(
+    geometry: GimbalGeometry, joints: FloatArray, omega: FloatArray, frame: str
+) -> FloatArray:
+    """Joint rates (rad/s, (3,)) that turn the camera at ``omega`` (rad/s, (3,)) in ``frame``
+    (``"camera"`` or ``"base"``) at ``joints`` (rad), scaled down uniformly to the joints'
+    speed limits. At gimbal lock the least-squares rates are used."""
+    world = fk(geometry, joints).as_matrix() @ omega if frame == "camera" else omega
+    a = axes(geometry, joints)
+    if abs(np.linalg.det(a)) > 1e-9:
+        rates = np.linalg.solve(a, world)
+    else:
+        rates = np.linalg.lstsq(a, world, rcond=1e-9)[0]
+    scale = float(np.max(np.abs(rates) / geometry.max_speeds))
+    return np.asarray(rates / scale if scale > 1.0 else rates, dtype=np.float64)

@@ -1,0 +1,255 @@
+"""Online, jerk-limited motion of the three joints with Ruckig, one control cycle at a time.
+
+Every cycle Ruckig (the community version, PyPI ``ruckig``) takes each joint's present
+commanded state (position rad, velocity rad/s, acceleration rad/s²) to the wanted one under
+each joint's speed, acceleration and jerk limit:
+
+- **position** (:meth:`JointMotion.to_position`): to joint targets at rest, time-optimal and
+  time-synchronised (the joints arrive together); a target change mid-motion starts from the
+  present state, so velocity and acceleration never jump;
+- **velocity** (:meth:`JointMotion.at_rate`): to joint rates (rate mode, stop, dead-man), each
+  joint on its own (no synchronisation, so a braking joint is never slowed down by another).
+
+The community version has no position limits, so the ranges are kept here. A position
+trajectory that would leave a range (possible when a fast move is retargeted behind it) is not
+started: the joints brake that cycle and the trajectory is tried again the next one.
+Ruckig's own ``Trajectory.position_extrema`` misses extrema inside a segment (pantor/ruckig#215;
+it reports 0.457 for a trajectory that reaches 0.499), so :func:`extrema` computes them from
+the profiles' segments. In velocity mode each joint is braked one cycle before its braking
+distance (under its jerk and acceleration limits, from the state after this cycle) would
+reach its range's end, and that joint is reported as limited.
+
+Owns :class:`JointMotion`, :class:`MotionStep` and :func:`extrema`. Imports numpy, ruckig and
+the error tree only (no bus, no rotations); the loop (:mod:`.loop`) drives it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from ruckig import (
+    ControlInterface,
+    InputParameter,
+    OutputParameter,
+    Result,
+    Ruckig,
+    Synchronization,
+    Trajectory,
+)
+
+from gimbalctl.errors import PlanError
+
+__all__ = ["JointMotion", "MotionStep", "extrema"]
+
+REST_TOL = 1e-9
+"""A joint is at rest when |velocity| (rad/s) and |acceleration| (rad/s²) are below this."""
+
+_DOFS = 3
+
+
+@dataclass(frozen=True, slots=True)
+class MotionStep:
+    """The commanded state after one cycle.
+
+    Attributes: ``position`` (rad), ``velocity`` (rad/s), ``acceleration`` (rad/s²), each a
+    list of 3 floats; ``finished`` (the wanted state is reached: at the target at rest, or at
+    the wanted rates); ``limited`` (per joint: braked at its range's end in velocity mode);
+    ``held_back`` (a position trajectory would have left a range, so the joints braked).
+    """
+
+    position: list[float]
+    velocity: list[float]
+    acceleration: list[float]
+    finished: bool
+    limited: tuple[bool, bool, bool] = (False, False, False)
+    held_back: bool = False
+
+
+def _segment_extrema(
+    p0: float, v0: float, a0: float, jerk: float, duration: float, lo: float, hi: float
+) -> tuple[float, float]:
+    """(lo, hi) widened by the positions of one constant-jerk segment at its ends and where
+    its velocity v0 + a0 t + jerk t²/2 crosses zero inside (0, duration)."""
+    times = [duration]
+    if abs(jerk) > 1e-12:
+        disc = a0 * a0 - 2.0 * jerk * v0
+        if disc >= 0.0:
+            root = math.sqrt(disc)
+            times += [(-a0 + root) / jerk, (-a0 - root) / jerk]
+    elif abs(a0) > 1e-12:
+        times.append(-v0 / a0)
+    for t in times:
+        if 0.0 < t <= duration:
+            p = p0 + t * (v0 + t * (a0 / 2.0 + t * jerk / 6.0))
+            lo, hi = min(lo, p), max(hi, p)
+    return lo, hi
+
+
+def extrema(traj: Trajectory) -> tuple[list[float], list[float]]:
+    """Lowest and highest position (rad) each joint reaches along a Ruckig ``traj``, from its
+    profiles' segments (brake pre-trajectory and the seven jerk-constant phases)."""
+    lows: list[float] = []
+    highs: list[float] = []
+    for dof in range(traj.degrees_of_freedom):
+        profile = traj.profiles[0][dof]
+        start = profile.brake.p[0] if profile.brake.duration > 0 else profile.p[0]
+        lo = hi = start
+        for part in (profile.brake, profile):
+            for k, (t, j) in enumerate(zip(part.t, part.j, strict=False)):
+                if t > 0:
+                    lo, hi = _segment_extrema(part.p[k], part.v[k], part.a[k], j, t, lo, hi)
+        lows.append(lo)
+        highs.append(hi)
+    return lows, highs
+
+
+class JointMotion:
+    """The online trajectory generator of the three joints.
+
+    Parameters
+    ----------
+    period : float
+        Control cycle, s.
+    max_speeds, max_accels, max_jerks : sequence of 3 floats
+        Per-joint limits, rad/s, rad/s², rad/s³.
+    lower, upper : sequence of 3 floats
+        The range each commanded position must stay in, rad (±inf for a continuous joint).
+    """
+
+    def __init__(
+        self,
+        period: float,
+        max_speeds: list[float],
+        max_accels: list[float],
+        max_jerks: list[float],
+        lower: list[float],
+        upper: list[float],
+    ) -> None:
+        self.period = period
+        self.lower, self.upper = list(lower), list(upper)
+        self.max_speeds = list(max_speeds)
+        self._otg = Ruckig(_DOFS, period)
+        self._offline = Ruckig(_DOFS)
+        self._inp = self._input(max_speeds, max_accels, max_jerks)
+        self._brake_inp = self._input(max_speeds, max_accels, max_jerks)
+        self._brake_inp.control_interface = ControlInterface.Velocity
+        self._brake_inp.synchronization = Synchronization.No
+        self._brake_inp.target_velocity = [0.0] * _DOFS
+        self._out = OutputParameter(_DOFS)
+        self._brake_traj = Trajectory(_DOFS)
+        self.position = [0.0] * _DOFS
+        self.velocity = [0.0] * _DOFS
+        self.acceleration = [0.0] * _DOFS
+
+    @staticmethod
+    def _input(speeds: list[float], accels: list[float], jerks: list[float]) -> InputParameter:
+        inp = InputParameter(_DOFS)
+        inp.max_velocity = list(speeds)
+        inp.max_acceleration = list(accels)
+        inp.max_jerk = list(jerks)
+        return inp
+
+    def reset(self, position: list[float]) -> None:
+        """Start from rest at ``position``, rad."""
+        self.position = [float(p) for p in position]
+        self.velocity = [0.0] * _DOFS
+        self.acceleration = [0.0] * _DOFS
+
+    @property
+    def at_rest(self) -> bool:
+        """Every joint's commanded velocity and acceleration are (numerically) zero."""
+        return all(abs(v) < REST_TOL for v in self.velocity) and all(
+            abs(a) < REST_TOL for a in self.acceleration
+        )
+
+    def _update(self) -> Result:
+        inp, out = self._inp, self._out
+        inp.current_position = self.position
+        inp.current_velocity = self.velocity
+        inp.current_acceleration = self.acceleration
+        result = self._otg.update(inp, out)
+        if result not in (Result.Working, Result.Finished):
+            raise PlanError(
+                f"online trajectory generation failed ({result.name}) from joints "
+                f"{np.round(self.position, 6).tolist()} rad, velocities "
+                f"{np.round(self.velocity, 6).tolist()} rad/s"
+            )
+        return result
+
+    def _commit(self, finished: bool, **flags: object) -> MotionStep:
+        out = self._out
+        self.position = list(out.new_position)
+        self.velocity = list(out.new_velocity)
+        self.acceleration = list(out.new_acceleration)
+        return MotionStep(self.position, self.velocity, self.acceleration, finished, **flags)  # type: ignore[arg-type]
+
+    def to_position(self, target: list[float]) -> MotionStep:
+        """One cycle toward joint ``target`` (rad, at rest), synchronised, inside the ranges
+        (see the module docstring for a retarget that would overshoot a range)."""
+        inp = self._inp
+        inp.control_interface = ControlInterface.Position
+        inp.synchronization = Synchronization.Time
+        inp.target_position = target
+        inp.target_velocity = [0.0] * _DOFS
+        inp.target_acceleration = [0.0] * _DOFS
+        result = self._update()
+        out = self._out
+        if out.new_calculation and self._leaves_range(out.trajectory):
+            return self.at_rate([0.0] * _DOFS, held_back=True)
+        return self._commit(result == Result.Finished)
+
+    def _leaves_range(self, traj: Trajectory) -> bool:
+        lows, highs = extrema(traj)
+        return any(
+            lo < low - 1e-12 or hi > up + 1e-12
+            for lo, hi, low, up in zip(lows, highs, self.lower, self.upper, strict=True)
+        )
+
+    def at_rate(self, rates: list[float], *, held_back: bool = False) -> MotionStep:
+        """One cycle toward joint ``rates`` (rad/s, each within its speed limit), braking any
+        joint whose stopping point would otherwise pass its range's end."""
+        for k, (rate, limit) in enumerate(zip(rates, self.max_speeds, strict=True)):
+            if not abs(rate) <= limit * (1.0 + 1e-9):  # Ruckig would go beyond max_velocity
+                raise PlanError(f"joint {k}: rate {rate!r} rad/s beyond its speed limit {limit!r}")
+        inp = self._inp
+        inp.control_interface = ControlInterface.Velocity
+        inp.synchronization = Synchronization.No
+        inp.target_acceleration = [0.0] * _DOFS
+        wanted = list(rates)
+        limited = [False] * _DOFS
+        while True:
+            inp.target_velocity = wanted
+            result = self._update()
+            late = self._overrun(limited)
+            if not late:
+                break
+            for k in late:
+                wanted[k] = 0.0
+                limited[k] = True
+        finished = result == Result.Finished
+        return self._commit(finished, limited=tuple(limited), held_back=held_back)
+
+    def _overrun(self, limited: list[bool]) -> list[int]:
+        """Joints (not yet braked) whose time-optimal stop from the state after this cycle
+        would end outside their range."""
+        out, brake = self._out, self._brake_inp
+        if all(math.isinf(lo) for lo in self.lower) and all(math.isinf(u) for u in self.upper):
+            return []
+        brake.current_position = list(out.new_position)
+        brake.current_velocity = list(out.new_velocity)
+        brake.current_acceleration = list(out.new_acceleration)
+        if self._offline.calculate(brake, self._brake_traj) not in (
+            Result.Working,
+            Result.Finished,
+        ):
+            return [k for k in range(_DOFS) if not limited[k]]
+        lows, highs = extrema(self._brake_traj)
+        return [
+            k
+            for k in range(_DOFS)
+            if not limited[k]
+            and (lows[k] < self.lower[k] or highs[k] > self.upper[k])
+            and out.new_velocity[k] != 0.0
+        ]
