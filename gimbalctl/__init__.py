@@ -38,6 +38,7 @@ if TYPE_CHECKING:
     from gimbalctl.controller import MoveReport
     from gimbalctl.formats.config import GimbalConfig, load_config
     from gimbalctl.gimbal import Gimbal, GimbalStatus, open
+    from gimbalctl.live import LiveControl, LiveState, MoveHandle
     from gimbalctl.planning.geometry import GimbalGeometry, Joint
     from gimbalctl.planning.kinematics import fk, ik
     from gimbalctl.planning.lookat import look_at
@@ -58,6 +59,9 @@ _LAZY = {
     "Gimbal": "gimbalctl.gimbal",
     "GimbalStatus": "gimbalctl.gimbal",
     "open": "gimbalctl.gimbal",
+    "LiveControl": "gimbalctl.live",
+    "LiveState": "gimbalctl.live",
+    "MoveHandle": "gimbalctl.live",
     "fk": "gimbalctl.planning.kinematics",
     "ik": "gimbalctl.planning.kinematics",
     "look_at": "gimbalctl.planning.lookat",
@@ -98,7 +102,10 @@ __all__ = [
     "InputError",
     "Joint",
     "LimitError",
+    "LiveControl",
+    "LiveState",
     "ModelMismatchError",
+    "MoveHandle",
     "MoveReport",
     "NonUnitQuaternionWarning",
     "PlanError",

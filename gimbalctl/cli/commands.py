@@ -26,8 +26,10 @@ import numpy as np
 
 import gimbalctl
 from gimbalctl import Gimbal, MoveReport, Waypoint
+from gimbalctl.cli.jog import cmd_jog
 from gimbalctl.cli.plotting import plot_trajectory, write_csv
 from gimbalctl.cli.targets import move_waypoint
+from gimbalctl.cli.track import cmd_track
 from gimbalctl.formats.config import default_config_path
 from gimbalctl.formats.waypoints import load_waypoints
 
@@ -252,4 +254,6 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "torque": cmd_torque,
     "sim": cmd_sim,
     "demo": cmd_demo,
+    "track": cmd_track,
+    "jog": cmd_jog,
 }

@@ -141,7 +141,8 @@ class LiveControl:
         self._fault_delivered = False
         self._closed = False
         self._halt = False
-        self._arrived = True
+        self._posted = 0  # commands posted so far (any kind)
+        self._arrived_at = 0  # the value of _posted the latest arrival was seen with, else -1
         self._health: dict[int, ServoHealth] = {}
         self._cycles = 0
         self.late_cycles = 0
@@ -289,6 +290,7 @@ class LiveControl:
         now = self.clock.now()
         with self._lock:
             command, self._pending = self._pending, None
+            seen = self._posted
         if command is not None:
             self._apply(command, now)
         if self._mode == "rate" and now > self._rate_deadline:
@@ -309,9 +311,8 @@ class LiveControl:
         moving = not (self._motion.at_rest and settled)
         with self._lock:
             self._snapshot = (now, present, np.array(step.velocity), goal, moving)
-            self._arrived = (
-                self._mode in ("idle", "target") and step.finished and self._motion.at_rest
-            ) and settled
+            done = self._mode in ("idle", "target") and step.finished and self._motion.at_rest
+            self._arrived_at = seen if done and settled else -1
             self._lock.notify_all()
 
     def _apply(self, command: tuple[str, Any, float], now: float) -> None:
@@ -410,10 +411,11 @@ class LiveControl:
                 self.generation += 1
                 value = (value, self.generation)
             self._pending = (kind, value, self.clock.now())
-            self._arrived = False
+            self._posted += 1
 
     def _is_arrived(self) -> bool:
-        return self._pending is None and self._arrived
+        """Arrived, as seen by a cycle that had taken the latest command."""
+        return self._arrived_at == self._posted
 
     def _in_range(self, joints: np.ndarray, where: str) -> list[float]:
         for k, name in enumerate(self.servo_map.names):

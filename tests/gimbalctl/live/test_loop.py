@@ -369,3 +369,39 @@ def test_a_flood_of_targets_keeps_memory_flat_and_the_latest_wins(gimbal):
         assert late - early < 200_000, (early, late)
         assert live.wait(5.0)
     assert held_ticks(gimbal) == expected_ticks(targets[-1])
+
+
+def test_threaded_wait_right_after_set_target_waits_for_that_target(gimbal):
+    """A cycle in progress while a target is posted must not report the old arrival."""
+    rng = np.random.default_rng(5)
+    with gimbal.live() as live:
+        for _ in range(8):
+            target = rng.uniform([-90, -45, -45], [90, 45, 45])
+            live.set_target(target, degrees=True)
+            assert live.wait(5.0)
+            assert held_ticks(gimbal) == expected_ticks(target)
+
+
+def test_a_cycle_in_progress_does_not_report_an_arrival_for_a_newer_command(gimbal):
+    """Deterministic form of the race above: a target posted while a cycle runs (here from
+    an observer, which runs inside the cycle) is not 'arrived' by that cycle's end state."""
+    live = gimbal.live(thread=False)
+    seen = []
+
+    class Probe:
+        def on_cycle(self, sample):
+            if not seen:
+                live.set_target((60.0, 0.0, 0.0), degrees=True)
+            seen.append(live.wait(0.0))
+
+        def on_health(self, t, health):
+            pass
+
+        def on_event(self, event):
+            pass
+
+    gimbal.telemetry.subscribe(Probe())
+    live.step()
+    live.step()
+    assert seen == [False, False]
+    live.close()
