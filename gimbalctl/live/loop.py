@@ -147,9 +147,13 @@ class LiveControl:
         self._cycles = 0
         self.late_cycles = 0
         """Cycles that started more than one period after they were due."""
-        present = servo_map.to_rad(bus.read_positions())
-        self._motion.reset(present.tolist())
-        self._snapshot = (clock.now(), present, np.zeros(3), present, False)
+        self._zero = servo_map.zero_tick.astype(float).tolist()
+        self._scale = (servo_map.direction * servo_map.ticks_per_rad).tolist()  # ticks/rad
+        self._tolerance_ticks = (tolerance * servo_map.ticks_per_rad).tolist()
+        ticks = bus.read_positions()
+        start = servo_map.to_rad(ticks).tolist()
+        self._motion.reset(start)
+        self._snapshot = (clock.now(), ticks.tolist(), [0.0] * 3, start, False)
         self._stack = contextlib.ExitStack()
         self._stack.enter_context(bus.streaming())
         self._next_t = clock.now()
@@ -236,12 +240,13 @@ class LiveControl:
             t, present, velocity, goal, moving = self._snapshot
             mode, limited, health = self._mode, self._limited, dict(self._health)
             fault = None if self._fault is None else str(self._fault)
+        joints = self.servo_map.to_rad(present)
         return LiveState(
             t=t,
-            joints=present,
-            velocities=velocity,
-            goal=goal,
-            orientation=fk(self.geometry, present),
+            joints=joints,
+            velocities=np.array(velocity),
+            goal=np.array(goal),
+            orientation=fk(self.geometry, joints),
             moving=moving,
             mode=mode,
             at_limit=limited,
@@ -297,20 +302,25 @@ class LiveControl:
             self._mode = "stopping"
             self.telemetry.event(now, "stop", "rate input stopped (dead-man): braking to rest")
         step = self._advance()
-        goal = np.array(step.position)
-        ticks = self.servo_map.to_ticks(goal)
-        self.bus.write_goals(ticks)
-        present = self.servo_map.to_rad(self.bus.read_positions())
+        goal = step.position
+        exact = [z + k * a for z, k, a in zip(self._zero, self._scale, goal, strict=True)]
+        ticks = [round(x) for x in exact]  # half to even, as numpy's rint in ServoMap.to_ticks
+        self.bus.write_goals(ticks)  # raises LimitError outside a range (the motion stays in)
+        present = self.bus.read_positions().tolist()
         if self._cycles % self.status_every == 0:
             self._read_health(now)
         self._cycles += 1
         telemetry = self.telemetry
         if telemetry.active:
-            telemetry.cycle(CycleSample(now, goal, ticks, present, "live"))
-        settled = bool(np.all(np.abs(present - goal) <= self.tolerance))
+            sample = CycleSample(
+                now, np.array(goal), np.array(ticks), self.servo_map.to_rad(present), "live"
+            )
+            telemetry.cycle(sample)
+        tol = self._tolerance_ticks
+        settled = all(abs(p - x) <= t for p, x, t in zip(present, exact, tol, strict=True))
         moving = not (self._motion.at_rest and settled)
         with self._lock:
-            self._snapshot = (now, present, np.array(step.velocity), goal, moving)
+            self._snapshot = (now, present, step.velocity, goal, moving)
             done = self._mode in ("idle", "target") and step.finished and self._motion.at_rest
             self._arrived_at = seen if done and settled else -1
             self._lock.notify_all()
@@ -429,6 +439,11 @@ class LiveControl:
         return [float(a) for a in joints]
 
     # -- lifecycle -----------------------------------------------------------------------------
+
+    @property
+    def cycles(self) -> int:
+        """Control cycles run so far."""
+        return self._cycles
 
     @property
     def closed(self) -> bool:

@@ -92,14 +92,16 @@ def extrema(traj: Trajectory) -> tuple[list[float], list[float]]:
     profiles' segments (brake pre-trajectory and the seven jerk-constant phases)."""
     lows: list[float] = []
     highs: list[float] = []
-    for dof in range(traj.degrees_of_freedom):
-        profile = traj.profiles[0][dof]
-        start = profile.brake.p[0] if profile.brake.duration > 0 else profile.p[0]
-        lo = hi = start
-        for part in (profile.brake, profile):
-            for k, (t, j) in enumerate(zip(part.t, part.j, strict=False)):
+    for profile in traj.profiles[0]:  # each attribute read copies: read every list once
+        brake = profile.brake
+        parts = [(profile.t, profile.j, profile.p, profile.v, profile.a)]
+        if brake.duration > 0:
+            parts.insert(0, (brake.t, brake.j, brake.p, brake.v, brake.a))
+        lo = hi = parts[0][2][0]
+        for times, jerks, ps, vs, accs in parts:
+            for k, (t, j) in enumerate(zip(times, jerks, strict=False)):
                 if t > 0:
-                    lo, hi = _segment_extrema(part.p[k], part.v[k], part.a[k], j, t, lo, hi)
+                    lo, hi = _segment_extrema(ps[k], vs[k], accs[k], j, t, lo, hi)
         lows.append(lo)
         highs.append(hi)
     return lows, highs
@@ -213,16 +215,19 @@ class JointMotion:
         for k, (rate, limit) in enumerate(zip(rates, self.max_speeds, strict=True)):
             if not abs(rate) <= limit * (1.0 + 1e-9):  # Ruckig would go beyond max_velocity
                 raise PlanError(f"joint {k}: rate {rate!r} rad/s beyond its speed limit {limit!r}")
+        wanted = list(rates)
+        braking = not any(wanted)
+        if braking and self.at_rest:  # holding still: nothing to compute
+            return MotionStep(self.position, self.velocity, self.acceleration, True)
         inp = self._inp
         inp.control_interface = ControlInterface.Velocity
         inp.synchronization = Synchronization.No
         inp.target_acceleration = [0.0] * _DOFS
-        wanted = list(rates)
         limited = [False] * _DOFS
         while True:
             inp.target_velocity = wanted
             result = self._update()
-            late = self._overrun(limited)
+            late = [] if braking else self._overrun(limited)  # a brake is the stop itself
             if not late:
                 break
             for k in late:
