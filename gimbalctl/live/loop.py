@@ -147,6 +147,10 @@ class LiveControl:
         self._cycles = 0
         self.late_cycles = 0
         """Cycles that started more than one period after they were due."""
+        self.watchdog_rearms = 0
+        """Re-arms of the Bus Watchdog after a stall inside a cycle (see :meth:`_rearm`)."""
+        # 3/4 of the watchdog period (as the bus's own re-arm rule), s; inf without watchdog
+        self._rearm_s = 0.75e-3 * bus.watchdog_ms if bus.watchdog_ms else math.inf
         self._zero = servo_map.zero_tick.astype(float).tolist()
         self._scale = (servo_map.direction * servo_map.ticks_per_rad).tolist()  # ticks/rad
         self._tolerance_ticks = (tolerance * servo_map.ticks_per_rad).tolist()
@@ -306,7 +310,10 @@ class LiveControl:
         exact = [z + k * a for z, k, a in zip(self._zero, self._scale, goal, strict=True)]
         ticks = [round(x) for x in exact]  # half to even, as numpy's rint in ServoMap.to_ticks
         self.bus.write_goals(ticks)  # raises LimitError outside a range (the motion stays in)
+        sent = self.clock.now()
         present = self.bus.read_positions().tolist()
+        if self.clock.now() - sent > self._rearm_s:
+            self._rearm(ticks)
         if self._cycles % self.status_every == 0:
             self._read_health(now)
         self._cycles += 1
@@ -325,12 +332,27 @@ class LiveControl:
             self._arrived_at = seen if done and settled else -1
             self._lock.notify_all()
 
+    def _rearm(self, ticks: list[int]) -> None:
+        """The process stalled between the Sync Write and the Sync Read (a loaded host): the
+        Bus Watchdog may have tripped, and a tripped servo ignores every later goal while the
+        bus only re-arms after a pause *before* a write. Re-arm (clears a trip) and rewrite."""
+        self._stack.close()
+        self._stack = contextlib.ExitStack()
+        self._stack.enter_context(self.bus.streaming())
+        self.bus.write_goals(ticks)
+        self.watchdog_rearms += 1
+        self.telemetry.event(
+            self.clock.now(), "watchdog", "stalled mid-cycle: Bus Watchdog re-armed", ticks=ticks
+        )
+
     def _apply(self, command: tuple[str, Any, float], now: float) -> None:
         kind, value, t_call = command
         if kind == "target":
             target, generation = value
             self._target, self._applied = target, generation
             self._mode = "target"
+            if not self.telemetry.active:  # a retarget may come every cycle: build it only then
+                return
             self.telemetry.event(
                 now,
                 "retarget",

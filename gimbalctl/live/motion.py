@@ -203,6 +203,16 @@ class JointMotion:
         return self._commit(result == Result.Finished)
 
     def _leaves_range(self, traj: Trajectory) -> bool:
+        # no joint can move further than its top speed times the duration: when that keeps
+        # every joint inside, the exact extrema are not needed (the usual case when tracking)
+        reach = traj.duration
+        if all(
+            low <= p - max(vmax, abs(v)) * reach and p + max(vmax, abs(v)) * reach <= up
+            for p, v, vmax, low, up in zip(
+                self.position, self.velocity, self.max_speeds, self.lower, self.upper, strict=True
+            )
+        ):
+            return False
         lows, highs = extrema(traj)
         return any(
             lo < low - 1e-12 or hi > up + 1e-12

@@ -388,10 +388,9 @@ def flood(seconds: float) -> None:
             if pause > 0:
                 time.sleep(pause)
         marks["late"] = (*proc_stats(run.pid), time.monotonic() - start)
-        run.stdin.close()
         ended = time.monotonic()
-        out = run.stdout.read()
-        code = run.wait(60)
+        out, err = run.communicate(timeout=60)  # closes stdin: the end of input
+        code = run.returncode
         drained = time.monotonic() - ended
     finally:
         if run.poll() is None:
@@ -400,6 +399,8 @@ def flood(seconds: float) -> None:
         server.wait(10)
         os.unlink(fh.name)
     doc = json.loads(out) if code == 0 else {}
+    if code:
+        print(f"   track failed: {err.decode(errors='replace').strip().splitlines()[-1:]}")
     joints = [doc["status"]["joints_deg"][n] for n in ("yaw", "pitch", "roll")] if doc else []
     (rss0, cpu0, t0), (rss1, cpu1, t1) = marks["early"], marks["late"]
     print(

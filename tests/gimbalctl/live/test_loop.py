@@ -405,3 +405,24 @@ def test_a_cycle_in_progress_does_not_report_an_arrival_for_a_newer_command(gimb
     live.step()
     assert seen == [False, False]
     live.close()
+
+
+def test_a_stall_between_write_and_read_that_trips_the_watchdog_is_recovered(gimbal, recorder):
+    """A host descheduled for 150 ms right after a Sync Write (seen under load: the servos'
+    Bus Watchdog tripped and they ignored every later goal) is re-armed and the move goes on."""
+    real_read = gimbal.bus.read_positions
+    stalls = []
+
+    def stalled_read():
+        if len(stalls) == 1:
+            gimbal.clock.sleep(0.15)  # longer than watchdog_ms = 100: the servos trip
+        stalls.append(gimbal.clock.now())
+        return real_read()
+
+    with gimbal.live(thread=False) as live:
+        live.set_target((50.0, 0.0, 0.0), degrees=True)
+        live.step()
+        gimbal.bus.read_positions = stalled_read
+        assert live.wait(5.0)
+        assert live.watchdog_rearms == 1 and "watchdog" in recorder.kinds()
+    assert held_ticks(gimbal) == expected_ticks([50, 0, 0])
