@@ -13,14 +13,17 @@ number measured in the same run.
    Sync Write of goals that carries it, on the simulator's clock (median, worst), and call ->
    the first changed goal tick starting from rest (jerk-limited: a slower start).
 4. cost: 100 Hz over the pty set-up of ``tests/bench/cpu.py`` (``python -m simulator --pty``,
-   wire timing, Return Delay Time 500 µs): the threaded live loop tracking a target that
-   changes every cycle (a producer thread) vs, in the same run, the bare SDK loop and the
-   planned ``Controller.run`` of cpu.py; CPU/wall of the whole process and host CPU per cycle.
+   wire timing, Return Delay Time 500 µs): the bare SDK loop of cpu.py, then in interleaved
+   rounds on one server with one config (RDT 500 µs, 16 ms latency budget): a planned
+   ``Controller.run`` (the baseline) and the threaded live loop holding, or tracking a target
+   that a producer thread changes every cycle (joint angles; yaw, pitch, roll with IK at each
+   call). CPU/wall of the whole process, and host CPU per cycle.
 5. dead-man: rate input stops -> at rest, vs timeout + the jerk-limited braking time.
-6. flood: a producer at 1 kHz for ``--flood-seconds`` (wall clock, threaded loop, in-process
-   simulator with its recorder off): RSS and traced memory early vs late; latest target wins.
+6. flood: ``producer | gimbalctl track`` over the pty simulator, one JSON line per ms for
+   ``--flood-seconds``: track's resident memory after 1 s vs at the end, its CPU/wall, and
+   that every line was taken and the last one is where the gimbal ends up (latest wins).
 
-Run: ``python tests/bench/live.py [--seconds S] [--flood-seconds S] [--skip-pty]``.
+Run: ``python tests/bench/live.py [--only N ...] [--seconds S] [--rounds R] [--flood-seconds S]``.
 """
 
 from __future__ import annotations
@@ -378,8 +381,11 @@ def flood(seconds: float) -> None:
         last = np.zeros(3)
         while (elapsed := time.monotonic() - start) < seconds:
             last = np.round(rng.uniform([-90, -45, -45], [90, 45, 45]), 3)
-            run.stdin.write(json.dumps({"ypr_deg": last.tolist()}).encode() + b"\n")
-            run.stdin.flush()
+            try:
+                run.stdin.write(json.dumps({"ypr_deg": last.tolist()}).encode() + b"\n")
+                run.stdin.flush()
+            except BrokenPipeError:  # track exited (its error is printed below)
+                break
             posted += 1
             if "early" not in marks and elapsed >= 1.0:
                 marks["early"] = (*proc_stats(run.pid), elapsed)
@@ -387,7 +393,10 @@ def flood(seconds: float) -> None:
             pause = deadline - time.monotonic()
             if pause > 0:
                 time.sleep(pause)
-        marks["late"] = (*proc_stats(run.pid), time.monotonic() - start)
+        if run.poll() is None:
+            marks["late"] = (*proc_stats(run.pid), time.monotonic() - start)
+        marks.setdefault("early", marks.get("late", (0, 0.0, 0.0)))
+        marks.setdefault("late", marks["early"])
         ended = time.monotonic()
         out, err = run.communicate(timeout=60)  # closes stdin: the end of input
         code = run.returncode
