@@ -222,11 +222,13 @@ class Gimbal:
     def close(self) -> None:
         """Release the port (the servos keep holding their last goal, torque on); a live loop
         still on is braked to rest and closed first."""
-        if self._live is not None:
-            self._live.close()
-        if self._bus is not None:
-            self._bus.close()
-        self._bus = self._controller = None
+        try:
+            if self._live is not None:
+                self._live.close()  # may raise a fault of the loop never raised before
+        finally:
+            if self._bus is not None:
+                self._bus.close()
+            self._bus = self._controller = None
 
     def __enter__(self) -> Gimbal:
         return self

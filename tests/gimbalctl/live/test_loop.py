@@ -5,6 +5,7 @@ DESIGN.md's tick formula, the configured limits, and Ruckig's own trajectories.
 """
 
 import math
+import time
 import tracemalloc
 
 import numpy as np
@@ -426,3 +427,16 @@ def test_a_stall_between_write_and_read_that_trips_the_watchdog_is_recovered(gim
         assert live.wait(5.0)
         assert live.watchdog_rearms == 1 and "watchdog" in recorder.kinds()
     assert held_ticks(gimbal) == expected_ticks([50, 0, 0])
+
+
+def test_a_fault_never_waited_on_is_raised_by_gimbal_close_and_the_port_released(gimbal):
+    handle = gimbal.move_to((120.0, 0.0, 0.0), degrees=True, wait=False)
+    gimbal.simulator.faults.silence(1)
+    deadline = time.monotonic() + 60.0
+    while not handle.live.closed:  # the background loop runs into the fault on its own
+        assert time.monotonic() < deadline, "no fault within 60 s"
+        handle.live.state()
+    with pytest.raises(gimbalctl.BusTimeoutError, match="ID 1"):
+        gimbal.close()
+    with pytest.raises(gimbalctl.InputError, match="not connected"):
+        gimbal.bus  # noqa: B018
