@@ -38,6 +38,7 @@ if TYPE_CHECKING:
     from gimbalctl.controller import MoveReport
     from gimbalctl.formats.config import GimbalConfig, load_config
     from gimbalctl.gimbal import Gimbal, GimbalStatus, find_config, open, packaged_configs
+    from gimbalctl.live import LiveControl, LiveState, MoveHandle
     from gimbalctl.planning.geometry import GimbalGeometry, Joint
     from gimbalctl.planning.kinematics import fk, ik
     from gimbalctl.planning.lookat import look_at
@@ -60,6 +61,9 @@ _LAZY = {
     "open": "gimbalctl.gimbal",
     "find_config": "gimbalctl.gimbal",
     "packaged_configs": "gimbalctl.gimbal",
+    "LiveControl": "gimbalctl.live",
+    "LiveState": "gimbalctl.live",
+    "MoveHandle": "gimbalctl.live",
     "fk": "gimbalctl.planning.kinematics",
     "ik": "gimbalctl.planning.kinematics",
     "look_at": "gimbalctl.planning.lookat",
@@ -100,7 +104,10 @@ __all__ = [
     "InputError",
     "Joint",
     "LimitError",
+    "LiveControl",
+    "LiveState",
     "ModelMismatchError",
+    "MoveHandle",
     "MoveReport",
     "NonUnitQuaternionWarning",
     "PlanError",

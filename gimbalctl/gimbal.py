@@ -29,23 +29,24 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from gimbalctl.bringup import BringUp
 from gimbalctl.clock import Clock, MonotonicClock
 from gimbalctl.controller import Controller, MoveReport
 from gimbalctl.dynamixel.bus import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
-from gimbalctl.dynamixel.calibration import Calibrator
-from gimbalctl.dynamixel.doctor import HostFacts, run_doctor
-from gimbalctl.dynamixel.setup import ServoSetup
-from gimbalctl.errors import ConfigError, InputError, LimitError
+from gimbalctl.errors import ConfigError, InputError
 from gimbalctl.formats.config import GimbalConfig, default_config_path, load_config
-from gimbalctl.planning.geometry import GimbalGeometry
-from gimbalctl.planning.kinematics import fk, ik
+from gimbalctl.formats.geometry import geometry_from_config
+from gimbalctl.formats.packaged import find_config, packaged_configs
+from gimbalctl.live import LiveControl, MoveHandle
+from gimbalctl.live.inputs import as_quaternion
+from gimbalctl.planning.kinematics import fk
 from gimbalctl.planning.lookat import look_at as _look_at
 from gimbalctl.planning.planner import plan
 from gimbalctl.planning.trajectory import Trajectory
@@ -72,24 +73,6 @@ log = logging.getLogger(__name__)
 #: angles (rad, joint order); with ``step_ticks=True`` the third argument is the present
 #: positions in servo ticks instead.
 StepCallback = Callable[[int, float, NDArray[Any]], None]
-
-_PACKAGED = Path(__file__).parent / "data"
-
-
-def packaged_configs() -> list[str]:
-    """The names of the configs shipped in the package (``gimbal``, ``sim``, ``tour``, ...)."""
-    return sorted(p.stem for p in _PACKAGED.glob("*.toml"))
-
-
-def find_config(name: str | Path) -> Path:
-    """The file ``name`` names: the path itself when it exists, else the packaged config of
-    that name (``"sim"`` or ``"sim.toml"`` -> ``gimbalctl/data/sim.toml``). A name that is
-    neither is returned as given, so reading it reports the missing file."""
-    path = Path(name)
-    if path.exists() or len(path.parts) != 1:
-        return path
-    packaged = _PACKAGED / (path.name if path.suffix == ".toml" else f"{path.name}.toml")
-    return packaged if packaged.is_file() else path
 
 
 @dataclass(frozen=True)
@@ -128,66 +111,12 @@ class GimbalStatus:
         }
 
 
-def to_quaternion(orientation: Quaternion | ArrayLike, where: str = "orientation") -> Quaternion:
-    """A :class:`Quaternion`, or (yaw, pitch, roll) in rad (intrinsic ZYX), as a Quaternion."""
-    if isinstance(orientation, Quaternion):
-        if not orientation.single:
-            raise InputError(f"{where}: expected one orientation, got {len(orientation)}")
-        return orientation
-    try:
-        if isinstance(orientation, str | bytes):
-            raise TypeError("text")
-        values = np.asarray(orientation, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(
-            f"{where}: expected a Quaternion or (yaw, pitch, roll) in rad, got {orientation!r}"
-            " (for degrees: Quaternion.from_euler('ZYX', [yaw, pitch, roll], degrees=True))"
-        ) from None
-    if values.shape != (3,):
-        raise InputError(
-            f"{where}: expected a Quaternion or (yaw, pitch, roll) in rad, got {orientation!r}"
-        )
-    return Quaternion.from_euler("ZYX", values)
-
-
-def geometry_from_config(config: GimbalConfig) -> GimbalGeometry:
-    """The kinematic geometry (axis chain, limits, home joints) of a validated config.
-
-    Raises ConfigError naming ``gimbal.home_ypr_deg`` when no joint solution of the home pose
-    lies inside the joint ranges."""
-    limits = _geometry_without_home(config)
-    home = Quaternion.from_euler("ZYX", config.home)
-    try:
-        home_joints = ik(limits, home, np.zeros(3))
-    except LimitError:
-        nearest = ik(limits.without_angle_limits(), home, np.zeros(3))
-        joint, angle = next(
-            (j, a)
-            for j, a in zip(limits.joints, nearest, strict=True)
-            if not j.lower <= a <= j.upper
-        )
-        raise ConfigError(
-            f"joint {joint.name!r} home {math.degrees(angle):.1f} deg is outside "
-            f"[{math.degrees(joint.min_angle):.1f}, {math.degrees(joint.max_angle):.1f}] deg",
-            path=config.source,
-            key="gimbal.home_ypr_deg",
-        ) from None
-    yaw, pitch, roll = (float(a) for a in home_joints)
-    return replace(limits, home=(yaw, pitch, roll))
-
-
-def _geometry_without_home(config: GimbalConfig) -> GimbalGeometry:
-    joints = config.joints
-    return GimbalGeometry.from_values(
-        config.sequence,
-        max_speeds=[j.max_speed for j in joints],
-        max_accels=[j.max_accel for j in joints],
-        min_angles=[j.min_angle for j in joints],
-        max_angles=[j.max_angle for j in joints],
-        continuous=[j.continuous for j in joints],
-        names=[j.name for j in joints],
-        max_jerks=[j.max_jerk for j in joints],
-    )
+def to_quaternion(
+    orientation: Quaternion | ArrayLike, where: str = "orientation", *, degrees: bool = False
+) -> Quaternion:
+    """A :class:`Quaternion`, or (yaw, pitch, roll) in rad (deg with ``degrees``; intrinsic
+    ZYX), as a Quaternion; radians beyond one turn are refused (:mod:`gimbalctl.live.inputs`)."""
+    return as_quaternion(orientation, degrees=degrees, where=where)
 
 
 def simulated_bus(config: GimbalConfig, clock: Clock | None = None) -> Any:
@@ -206,7 +135,7 @@ def simulated_bus(config: GimbalConfig, clock: Clock | None = None) -> Any:
         raise ConfigError(message, path=exc.path, key=exc.key) from None
 
 
-class Gimbal:
+class Gimbal(BringUp):
     """A configured gimbal; use :func:`open` to make one.
 
     Parameters
@@ -236,6 +165,8 @@ class Gimbal:
         self._clock = clock
         self._bus: DynamixelBus | None = None
         self._controller: Controller | None = None
+        self._live: LiveControl | None = None
+        self._live_implicit = False  # started by move_to(wait=False), ended by a planned move
         self.simulator: Any = None
         """The in-process ``simulator.SimulatedBus`` when the port is ``sim`` (for faults and
         assertions in tests), else None."""
@@ -312,10 +243,15 @@ class Gimbal:
         self.servo_map = ServoMap.from_joints(config.joints)
 
     def close(self) -> None:
-        """Release the port (the servos keep holding their last goal, torque on)."""
-        if self._bus is not None:
-            self._bus.close()
-        self._bus = self._controller = None
+        """Release the port (the servos keep holding their last goal, torque on); a live loop
+        still on is braked to rest and closed first."""
+        try:
+            if self._live is not None:
+                self._live.close()  # may raise a fault of the loop never raised before
+        finally:
+            if self._bus is not None:
+                self._bus.close()
+            self._bus = self._controller = None
 
     def __enter__(self) -> Gimbal:
         return self
@@ -372,57 +308,6 @@ class Gimbal:
         finally:
             bus.close()
 
-    def doctor(self, *, sysfs: str | Path | None = None, proc: str | Path | None = None) -> Any:
-        """Check the host and the bus without writing anything -> a
-        :class:`~gimbalctl.dynamixel.doctor.DoctorReport` (``.ok``, ``.lines()``,
-        ``.as_dict()``). ``sysfs`` / ``proc``: where the OS facts are read (default ``/sys``,
-        ``/proc``). Not while connected (it opens the port itself)."""
-        if self._bus is not None:
-            raise InputError("doctor: close the gimbal first (doctor opens the port itself)")
-        bus_cfg, control = self.config.bus, self.config.control
-        host = HostFacts(
-            sysfs=Path(sysfs) if sysfs is not None else Path("/sys"),
-            proc=Path(proc) if proc is not None else Path("/proc"),
-        )
-        source: Any = self._port if self.simulator is not None else bus_cfg.port
-        return run_doctor(
-            source,
-            bus_cfg.port,
-            self._servo_specs(),
-            baudrate=bus_cfg.baudrate,
-            protocol=bus_cfg.protocol,
-            latency_ms=bus_cfg.latency_timer_ms,
-            return_delay_us=round(control.return_delay_s * 1e6),
-            rate_hz=control.rate_hz,
-            host=host,
-        )
-
-    def servo_setup(self) -> ServoSetup:
-        """Scans and ID / baud-rate assignment on this gimbal's port (servos connected one at
-        a time; see :class:`~gimbalctl.dynamixel.setup.ServoSetup`). Not while connected."""
-        if self._bus is not None:
-            raise InputError("setup: close the gimbal first (setup opens the port itself)")
-        source: Any = self._port if self.simulator is not None else self.config.bus.port
-        return ServoSetup(source, latency_ms=self.config.bus.latency_timer_ms)
-
-    def calibrator(self) -> Calibrator:
-        """Zero-tick and direction measurements on the configured servos, torque off (a
-        context manager; see :class:`~gimbalctl.dynamixel.calibration.Calibrator`)."""
-        if self._bus is not None:
-            raise InputError("calibrate: close the gimbal first (it opens the port itself)")
-        bus_cfg = self.config.bus
-        specs = [
-            ServoSpec(j.servo_id, j.model, multi_turn=j.continuous) for j in self.config.joints
-        ]
-        return Calibrator(
-            self._port(),
-            specs,
-            baudrate=bus_cfg.baudrate,
-            protocol=bus_cfg.protocol,
-            latency_ms=bus_cfg.latency_timer_ms,
-            clock=self._clock,
-        )
-
     # -- planning and moving ----------------------------------------------------------------------
 
     def plan(
@@ -465,6 +350,7 @@ class Gimbal:
         goal, and said so: a warning in the log, a ``torque`` telemetry event and the report's
         ``torque_switched_on`` (servo IDs).
         """
+        self._end_live("a planned move")
         callback = on_step
         if on_step is not None and not step_ticks:
             to_rad, user = self.servo_map.to_rad, on_step
@@ -502,6 +388,21 @@ class Gimbal:
         traj = self.plan(waypoints, smooth=smooth)
         return self.run(traj, on_step=on_step, step_ticks=step_ticks)
 
+    @overload
+    def move_to(
+        self,
+        orientation: Quaternion | ArrayLike,
+        *,
+        duration: float | None = ...,
+        speed: float | None = ...,
+        on_step: StepCallback | None = ...,
+        degrees: bool = ...,
+        wait: Literal[True] = ...,
+    ) -> MoveReport: ...
+    @overload
+    def move_to(
+        self, orientation: Quaternion | ArrayLike, *, degrees: bool = ..., wait: Literal[False]
+    ) -> MoveHandle: ...
     def move_to(
         self,
         orientation: Quaternion | ArrayLike,
@@ -510,12 +411,63 @@ class Gimbal:
         speed: float | None = None,
         on_step: StepCallback | None = None,
         step_ticks: bool = False,
-    ) -> MoveReport:
-        """Move the camera to ``orientation`` in ``duration`` s (min-jerk), at most ``speed``
-        rad/s, or as fast as the limits allow (``on_step``: see :meth:`run`)."""
-        target = to_quaternion(orientation, "move_to: orientation")
+        degrees: bool = False,
+        wait: bool = True,
+    ) -> MoveReport | MoveHandle:
+        """Move the camera to ``orientation`` (yaw, pitch, roll in rad, or deg with
+        ``degrees``) in ``duration`` s (min-jerk), at most ``speed`` rad/s, or as fast as the
+        limits allow (``on_step``: see :meth:`run`). ``wait=False`` starts a jerk-limited live
+        move (a background loop, see :meth:`live`) and returns its
+        :class:`~gimbalctl.live.MoveHandle` at once."""
+        target = to_quaternion(orientation, "move_to: orientation", degrees=degrees)
+        if not wait:
+            if duration is not None or speed is not None or on_step is not None:
+                raise InputError("move_to(wait=False): duration, speed and on_step need wait=True")
+            live = self._live
+            if live is None:
+                live = self.live()
+                self._live_implicit = True
+            live.set_target(target)
+            return MoveHandle(live, live.generation)
         waypoint = Waypoint(target, duration=duration, speed=speed)
         return self.follow([waypoint], on_step=on_step, step_ticks=step_ticks)
+
+    def live(self, *, thread: bool = True) -> LiveControl:
+        """Start live control (see :mod:`gimbalctl.live.loop`): a loop that owns the bus until
+        its ``close()`` (or the end of its ``with`` block) and follows ``set_target`` /
+        ``set_rate`` from the present state. ``thread=False``: the caller runs the cycles with
+        ``step()``. Raises InputError if live control is already on."""
+        if self._live is not None:
+            if not self._live_implicit:
+                raise InputError("live control is already on: use it, or close() it first")
+            self._end_live("live()")
+        control = self.config.control
+        self._live = LiveControl(
+            self.bus,
+            self.servo_map,
+            self.geometry,
+            self.clock,
+            self.telemetry,
+            rate_hz=control.rate_hz,
+            status_rate_hz=control.status_rate_hz,
+            tolerance=control.position_tolerance,
+            thread=thread,
+            on_close=self._forget_live,
+        )
+        self._live_implicit = False
+        return self._live
+
+    def _forget_live(self) -> None:
+        self._live, self._live_implicit = None, False
+
+    def _end_live(self, what: str) -> None:
+        """Close the background loop of ``move_to(wait=False)``; refuse while the caller's own
+        live loop is on."""
+        if self._live is None:
+            return
+        if not self._live_implicit:
+            raise InputError(f"{what}: live control is on; close() it first")
+        self._live.close()
 
     def look_at(
         self, point: ArrayLike, *, duration: float | None = None, speed: float | None = None

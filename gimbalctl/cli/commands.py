@@ -30,11 +30,13 @@ from gimbalctl.cli import simstate
 from gimbalctl.cli.calibrate import cmd_calibrate
 from gimbalctl.cli.completion import script
 from gimbalctl.cli.doctor import cmd_doctor
+from gimbalctl.cli.jog import cmd_jog
 from gimbalctl.cli.output import emit, note, plan_dict, report_dict, status_text
 from gimbalctl.cli.parser import build_parser
 from gimbalctl.cli.plotting import check_output, plot_trajectory, write_csv
 from gimbalctl.cli.setup import cmd_setup
 from gimbalctl.cli.targets import move_waypoint
+from gimbalctl.cli.track import cmd_track
 from gimbalctl.errors import UsageError
 from gimbalctl.formats.config import default_config_path
 from gimbalctl.formats.waypoints import load_waypoints
@@ -397,4 +399,6 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "setup": cmd_setup,
     "calibrate": cmd_calibrate,
     "completion": cmd_completion,
+    "track": cmd_track,
+    "jog": cmd_jog,
 }

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from typing import Any, NoReturn
 
 from gimbalctl import __version__
-from gimbalctl.cli import calibrate, completion, doctor, setup
+from gimbalctl.cli import calibrate, completion, doctor, jog, setup, track
 from gimbalctl.errors import UsageError
 
 __all__ = [
@@ -195,6 +195,8 @@ def build_parser() -> Parser:
     sub.add_parser(
         "demo", help="a tour with live progress: on a fresh in-process simulator, or on --port"
     )
+    track.add_parser(sub)
+    jog.add_parser(sub)
     for command in (doctor, setup, calibrate):  # first time with real servos (README)
         command.add_parser(sub)
     completion.add_parser(sub)
