@@ -160,6 +160,7 @@ def parse_config(
     joints = tuple(_read_joint(t) for t in top.tables("joint"))
     _check_joints(top, joints)
     top.skip("simulator")  # the simulator's own section; `python -m simulator` validates it
+    top.skip("mavlink")  # the MAVLink device's section; formats/mavlinkconfig.py validates it
     top.finish()
     return GimbalConfig(source, bus, control, sequence, home, joints, data)  # type: ignore[arg-type]
 

@@ -1,0 +1,125 @@
+"""The ``[mavlink]`` section of a gimbal config: how the MAVLink gimbal device presents itself.
+
+Keys (all optional)::
+
+    [mavlink]
+    system_id = 1                 # the vehicle's system id (1..255)
+    component_id = 154            # MAV_COMP_ID_GIMBAL (1..255)
+    status_rate_hz = 20           # GIMBAL_DEVICE_ATTITUDE_STATUS rate, Hz (0.1..200)
+    accept_system_ids = [1]       # who may command the gimbal (default: system_id)
+    retract_ypr_deg = [0, 90, 0]  # the RETRACT pose, yaw/pitch/roll deg like home_ypr_deg
+    signing_key_file = "gimbal.key"   # MAVLink 2 signing: 32 bytes, or 64 hex digits
+    rate_timeout_s = 0.5          # dead-man time of a rate setpoint, s
+    attitude_timeout_s = 1.0      # AUTOPILOT_STATE_FOR_GIMBAL_DEVICE older than this is stale, s
+
+Angles in the file are degrees in gimbalctl's convention (REP 103: positive pitch looks down);
+:class:`MavlinkConfig` holds radians and seconds. A relative ``signing_key_file`` is read
+relative to the config file's folder. Every error is a :class:`~gimbalctl.errors.ConfigError`
+naming the file and the key.
+
+Owns :class:`MavlinkConfig` and :func:`mavlink_config`. Imports the TOML reader, the config
+type and the error tree; must not import the MAVLink wing (it imports this module).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from gimbalctl.formats.config import GimbalConfig
+from gimbalctl.formats.tomlreader import TableReader
+
+__all__ = ["SIGNING_KEY_BYTES", "MavlinkConfig", "mavlink_config"]
+
+SIGNING_KEY_BYTES = 32
+
+
+@dataclass(frozen=True)
+class MavlinkConfig:
+    """The MAVLink device's settings.
+
+    Attributes: ``system_id``, ``component_id``; ``status_rate_hz`` (Hz);
+    ``accept_system_ids`` (the systems whose messages are obeyed); ``retract`` ((yaw, pitch,
+    roll) rad, intrinsic ZYX, or None when no retract pose is configured); ``signing_key``
+    (32 bytes or None); ``rate_timeout_s`` (s); ``attitude_timeout_s`` (s); ``source`` (the
+    config file, for messages).
+    """
+
+    system_id: int = 1
+    component_id: int = 154
+    status_rate_hz: float = 20.0
+    accept_system_ids: tuple[int, ...] = (1,)
+    retract: tuple[float, float, float] | None = None
+    signing_key: bytes | None = None
+    rate_timeout_s: float = 0.5
+    attitude_timeout_s: float = 1.0
+    source: str = "<config>"
+
+
+def mavlink_config(config: GimbalConfig) -> MavlinkConfig:
+    """Validate the ``[mavlink]`` section of ``config`` (defaults when the section is absent)."""
+    raw = config.raw.get("mavlink", {})
+    t = TableReader(raw, config.source, "mavlink")
+    system_id = t.integer("system_id", 1, low=1, high=255)
+    component_id = t.integer("component_id", 154, low=1, high=255)
+    status_rate = t.number("status_rate_hz", 20, low=0.1, high=200)
+    accept = _system_ids(t, raw.get("accept_system_ids"), system_id)
+    retract = None
+    if t.has("retract_ypr_deg"):
+        ypr = t.numbers("retract_ypr_deg", 3)
+        retract = (math.radians(ypr[0]), math.radians(ypr[1]), math.radians(ypr[2]))
+    key = None
+    if t.has("signing_key_file"):
+        key = _signing_key(t, t.string("signing_key_file"), Path(config.source).parent)
+    settings = MavlinkConfig(
+        system_id=system_id,
+        component_id=component_id,
+        status_rate_hz=status_rate,
+        accept_system_ids=accept,
+        retract=retract,
+        signing_key=key,
+        rate_timeout_s=t.number("rate_timeout_s", 0.5, positive=True, high=10),
+        attitude_timeout_s=t.number("attitude_timeout_s", 1.0, positive=True, high=60),
+        source=config.source,
+    )
+    t.finish()
+    return settings
+
+
+def _system_ids(t: TableReader, value: object, own: int) -> tuple[int, ...]:
+    t.skip("accept_system_ids")
+    if value is None:
+        return (own,)
+    if not isinstance(value, list) or not value:
+        raise t.error("accept_system_ids", f"expected a non-empty array of ids, got {value!r}")
+    for item in value:
+        if isinstance(item, bool) or not isinstance(item, int) or not 1 <= item <= 255:
+            raise t.error("accept_system_ids", f"{item!r} is not a system id 1..255")
+    return tuple(dict.fromkeys(value))
+
+
+def _signing_key(t: TableReader, name: str, folder: Path) -> bytes:
+    path = Path(name) if Path(name).is_absolute() else folder / name
+    try:
+        with path.open("rb") as fh:
+            data = fh.read(4 * SIGNING_KEY_BYTES + 1)  # bounded: the name may be /dev/zero
+    except OSError as exc:
+        raise t.error("signing_key_file", f"cannot read {path}: {exc.strerror or exc}") from None
+    key = data if len(data) == SIGNING_KEY_BYTES else _hex_key(data)
+    if len(key) != SIGNING_KEY_BYTES:
+        raise t.error(
+            "signing_key_file",
+            f"{path} holds {len(data)} bytes: expected a {SIGNING_KEY_BYTES}-byte key or "
+            f"{2 * SIGNING_KEY_BYTES} hex digits",
+        )
+    if not any(key):
+        raise t.error("signing_key_file", f"{path}: the key is all zero")
+    return key
+
+
+def _hex_key(data: bytes) -> bytes:
+    try:
+        return bytes.fromhex(data.strip().decode("ascii"))
+    except (UnicodeDecodeError, ValueError):
+        return b""

@@ -1,0 +1,215 @@
+"""Helpers of the MAVLink tests, handed out by fixtures (``--import-mode=importlib``).
+
+- ``FakeLive``: a stand-in for ``Gimbal.live()`` (the LiveControl contract) on a virtual
+  clock: joints move toward the goal at their speed limit, rates are integrated through the
+  joint axes, a rate's dead-man timeout stops it, health and faults are settable;
+- ``Wire``: a ground station's MAVLink 2 encoder/decoder and the device's, so every message
+  in a unit test goes through real bytes (pymavlink packs and parses them);
+- ``make_device``: a :class:`GimbalDevice` of ``config/sim.toml`` on a FakeLive and a Wire.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mav
+
+import simulator
+from gimbalctl.dynamixel.health import ServoHealth
+from gimbalctl.formats.config import load_config
+from gimbalctl.formats.mavlinkconfig import MavlinkConfig
+from gimbalctl.gimbal import geometry_from_config
+from gimbalctl.mavlink import GimbalDevice
+from gimbalctl.planning.jacobian import axes
+from gimbalctl.planning.kinematics import fk
+from gimbalctl.rotation.quaternion import Quaternion
+
+ROOT = Path(__file__).resolve().parents[3]
+SIM = ROOT / "config" / "sim.toml"
+
+
+@dataclass(frozen=True)
+class FakeState:
+    t: float
+    joints: np.ndarray
+    velocities: np.ndarray
+    goal: np.ndarray
+    orientation: Quaternion
+    moving: bool
+    mode: str
+    at_limit: tuple[bool, bool, bool]
+    health: dict[int, ServoHealth]
+    fault: str | None
+
+
+@dataclass
+class FakeLive:
+    geometry: object
+    clock: object
+    servo_ids: tuple[int, ...]
+    joints: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    velocities: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    goal: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    mode: str = "idle"
+    rate: np.ndarray | None = None
+    rate_deadline: float = math.inf
+    fault: str | None = None
+    raise_next: Exception | None = None
+    calls: list = field(default_factory=list)
+    closed: bool = False
+
+    def __post_init__(self):
+        self.health = {sid: ServoHealth(sid, 0, (), 40.0, 12.0) for sid in self.servo_ids}
+
+    def _check(self):
+        if self.raise_next is not None:
+            exc, self.raise_next = self.raise_next, None
+            raise exc
+
+    def set_target(self, orientation, *, degrees=False):
+        self._check()
+        self.calls.append(("set_target", orientation))
+
+    def set_joint_target(self, joints_rad):
+        self._check()
+        self.calls.append(("set_joint_target", np.array(joints_rad, dtype=float)))
+        self.goal, self.mode, self.rate = np.array(joints_rad, dtype=float), "target", None
+
+    def set_rate(self, angular_velocity, *, frame="camera", degrees=False, timeout_s=None):
+        self._check()
+        omega = np.array(angular_velocity, dtype=float)
+        self.calls.append(("set_rate", omega, frame, timeout_s))
+        assert frame == "base"
+        self.rate, self.mode = omega, "rate"
+        self.rate_deadline = self.clock.now() + (timeout_s if timeout_s is not None else 0.5)
+
+    def stop(self):
+        self.calls.append(("stop",))
+        self.goal, self.mode, self.rate = self.joints.copy(), "stopping", None
+
+    def state(self):
+        self._check()
+        lower, upper = self.geometry.lower, self.geometry.upper
+        at_limit = tuple(
+            bool(j <= lo + 1e-9 or j >= hi - 1e-9)
+            for j, lo, hi in zip(self.joints, lower, upper, strict=True)
+        )
+        return FakeState(
+            self.clock.now(),
+            self.joints.copy(),
+            self.velocities.copy(),
+            self.goal.copy(),
+            fk(self.geometry, self.joints),
+            bool(np.any(self.velocities)),
+            self.mode,
+            at_limit,
+            dict(self.health),
+            self.fault,
+        )
+
+    def step(self, dt=0.01):
+        """One control cycle of dt s: advance the clock, move the joints."""
+        self.clock.sleep(dt)
+        speeds = self.geometry.max_speeds
+        if self.mode == "rate" and self.rate is not None:
+            if self.clock.now() > self.rate_deadline:
+                self.stop()
+            else:
+                qdot = np.linalg.solve(axes(self.geometry, self.joints), self.rate)
+                qdot = np.clip(qdot, -speeds, speeds)
+                new = np.clip(self.joints + qdot * dt, self.geometry.lower, self.geometry.upper)
+                self.velocities, self.joints = (new - self.joints) / dt, new
+                self.goal = self.joints.copy()
+                return
+        step = np.clip(self.goal - self.joints, -speeds * dt, speeds * dt)
+        self.velocities, self.joints = step / dt, self.joints + step
+
+    def close(self):
+        self.closed = True
+
+
+class Wire:
+    """Real MAVLink 2 bytes between a ground station (system ``gcs_system``) and the device."""
+
+    def __init__(self, gcs_system=1, gcs_component=190, device=(1, 154), key=None):
+        self.gcs = mav.MAVLink(None, srcSystem=gcs_system, srcComponent=gcs_component)
+        self.gcs.robust_parsing = True
+        self.device_out = mav.MAVLink(None, srcSystem=device[0], srcComponent=device[1])
+        self.device_in = mav.MAVLink(None, srcSystem=device[0], srcComponent=device[1])
+        self.device_in.robust_parsing = True
+        if key is not None:
+            for m in (self.gcs, self.device_out, self.device_in):
+                m.signing.secret_key = key
+            self.gcs.signing.sign_outgoing = self.device_out.signing.sign_outgoing = True
+        self.received = []
+
+    def to_device(self, message, mav_from=None):
+        """``message`` packed by the ground station and parsed by the device's parser."""
+        sender = mav_from or self.gcs
+        buf = message.pack(sender)
+        sender.seq = (sender.seq + 1) % 256
+        out = self.device_in.parse_buffer(buf)
+        assert out and len(out) == 1
+        return out[0]
+
+    def send(self, message):
+        """The device's ``send``: packed as the device, parsed by the ground station."""
+        buf = message.pack(self.device_out)
+        self.device_out.seq = (self.device_out.seq + 1) % 256
+        out = self.gcs.parse_buffer(buf)
+        assert out and len(out) == 1 and out[0].get_type() != "BAD_DATA", out
+        self.received.append(out[0])
+
+    def of_type(self, kind):
+        return [m for m in self.received if m.get_type() == kind]
+
+
+@dataclass
+class Rig:
+    device: GimbalDevice
+    live: FakeLive
+    wire: Wire
+    clock: object
+    geometry: object
+
+    def deliver(self, message, mav_from=None):
+        self.device.handle(self.wire.to_device(message, mav_from))
+
+    def run(self, seconds, dt=0.01, each=None):
+        """Step live control and tick the device for ``seconds`` s of virtual time."""
+        for _ in range(round(seconds / dt)):
+            if each is not None:
+                each(self.clock.now())
+            self.live.step(dt)
+            self.device.tick()
+
+
+@pytest.fixture
+def make_rig():
+    def make(settings=None, *, gcs_system=1, key=None):
+        config = load_config(SIM, env={})
+        geometry = geometry_from_config(config)
+        clock = simulator.VirtualClock()
+        live = FakeLive(geometry, clock, config.servo_ids)
+        settings = settings or MavlinkConfig()
+        wire = Wire(
+            gcs_system=gcs_system, device=(settings.system_id, settings.component_id), key=key
+        )
+        device = GimbalDevice(
+            live,
+            geometry,
+            settings,
+            servo_ids=config.servo_ids,
+            home=Quaternion.identity(),
+            clock=clock,
+            send=wire.send,
+            model="XM430-W350 gimbal",
+            version="0.1.0",
+        )
+        return Rig(device, live, wire, clock, geometry)
+
+    return make
