@@ -291,18 +291,19 @@ class GimbalDevice:
 
     def _on_command(self, msg: Any) -> None:
         command = int(msg.command)
+        message_id = _message_id(msg.param1)
         reply: list[Any] = []
         if command == mav.MAV_CMD_REQUEST_MESSAGE:
-            message = self._requested(int(msg.param1))
+            message = self._requested(message_id)
             result = mav.MAV_RESULT_DENIED if message is None else mav.MAV_RESULT_ACCEPTED
             reply = [] if message is None else [message]
         elif command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = self._set_interval(int(msg.param1), float(msg.param2))
+            result = self._set_interval(message_id, float(msg.param2))
         elif command == mav.MAV_CMD_GET_MESSAGE_INTERVAL:
-            interval = self._interval_of(int(msg.param1))
+            interval = self._interval_of(message_id)
             result = mav.MAV_RESULT_ACCEPTED if interval is not None else mav.MAV_RESULT_DENIED
             if interval is not None:
-                reply = [messages.message_interval(int(msg.param1), interval)]
+                reply = [messages.message_interval(message_id, interval)]
         else:
             result = mav.MAV_RESULT_UNSUPPORTED
         self.send(
@@ -486,6 +487,15 @@ class GimbalDevice:
             cap_flags=cap_flags(self.geometry, self.axes, self.retract is not None),
             ranges=axis_ranges(self.geometry, self.axes),
         )
+
+
+def _message_id(param: float) -> int:
+    """A command's message-id parameter as an int; -1 (no such message) when it is not a
+    whole number in 0..2^24 (NaN, inf and fractions from a fuzzer included)."""
+    value = float(param)
+    if not math.isfinite(value) or value != int(value) or not 0 <= value < 1 << 24:
+        return -1
+    return int(value)
 
 
 def _next(previous: float, interval: float, now: float) -> float:

@@ -20,10 +20,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from gimbalctl.errors import InputError
 from gimbalctl.rotation.arrays import FloatArray
 from gimbalctl.rotation.quaternion import Quaternion
 
 __all__ = [
+    "NORM_TOL",
     "from_mavlink_q",
     "is_nan_quaternion",
     "rate_from_mavlink",
@@ -32,6 +34,7 @@ __all__ = [
     "ypr_to_mavlink",
 ]
 
+NORM_TOL = 0.1  # a MAVLink quaternion whose norm is further than this from 1 is refused
 _FLIP = np.array([1.0, -1.0, -1.0])  # conjugation by C = diag(1, -1, -1) on a vector
 
 
@@ -45,10 +48,14 @@ def is_nan_quaternion(wxyz: Sequence[float]) -> bool:
 def from_mavlink_q(wxyz: Sequence[float]) -> Quaternion:
     """A MAVLink (w, x, y, z) quaternion in FRD/NED as gimbalctl's Quaternion (REP 103/NWU).
 
-    Raises InputError (from :class:`Quaternion`) on a non-finite or zero quaternion; check
+    Normalised; raises InputError on a non-finite quaternion or one whose norm is not within
+    :data:`NORM_TOL` of 1 (not an attitude: a corrupt or mis-scaled field). Check
     :func:`is_nan_quaternion` first.
     """
     w, x, y, z = (float(c) for c in wxyz)
+    norm = math.sqrt(w * w + x * x + y * y + z * z) if max(map(abs, (w, x, y, z))) < 1e150 else 0
+    if not abs(norm - 1.0) <= NORM_TOL:
+        raise InputError(f"MAVLink quaternion {(w, x, y, z)!r}: norm {norm:.6g} is not 1")
     return Quaternion.from_xyzw([x, -y, -z, w])
 
 

@@ -213,3 +213,73 @@ def make_rig():
         return Rig(device, live, wire, clock, geometry)
 
     return make
+
+
+class UdpGcs:
+    """A pymavlink ground station on a UDP socket of 127.0.0.1, talking to ``port``.
+
+    ``send`` packs with its own MAVLink 2 encoder (signed when ``key`` is given); ``receive``
+    parses what arrives within a bounded wait."""
+
+    def __init__(self, port, *, system=1, component=190, key=None, timestamp=None):
+        import socket
+        import time
+
+        from gimbalctl.mavlink.transport import signing_timestamp
+
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        self.addr = ("127.0.0.1", port)
+        self.mav = mav.MAVLink(None, srcSystem=system, srcComponent=component)
+        self.mav.robust_parsing = True
+        if key is not None:
+            self.mav.signing.secret_key = key
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.timestamp = (
+                signing_timestamp(time.time()) if timestamp is None else timestamp
+            )
+        self.received = []
+
+    def send(self, message):
+        buf = message.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        self.sock.sendto(buf, self.addr)
+
+    def send_raw(self, data):
+        self.sock.sendto(data, self.addr)
+
+    def receive(self, timeout=0.0):
+        """Every message that arrived (waiting at most ``timeout`` s for the first)."""
+        import select
+
+        out = []
+        if select.select([self.sock], [], [], timeout)[0]:
+            while True:
+                try:
+                    data, _ = self.sock.recvfrom(65536)
+                except BlockingIOError:
+                    break
+                out += self.mav.parse_buffer(data) or []
+        self.received += out
+        return out
+
+    def of_type(self, kind):
+        return [m for m in self.received if m.get_type() == kind]
+
+    def close(self):
+        self.sock.close()
+
+
+@pytest.fixture
+def udp_gcs():
+    made = []
+
+    def make(port, **kwargs):
+        gcs = UdpGcs(port, **kwargs)
+        made.append(gcs)
+        return gcs
+
+    yield make
+    for gcs in made:
+        gcs.close()
