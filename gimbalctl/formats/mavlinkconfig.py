@@ -11,6 +11,7 @@ Keys (all optional)::
     signing_key_file = "gimbal.key"   # MAVLink 2 signing: 32 bytes, or 64 hex digits
     rate_timeout_s = 0.5          # dead-man time of a rate setpoint, s
     attitude_timeout_s = 1.0      # AUTOPILOT_STATE_FOR_GIMBAL_DEVICE older than this is stale, s
+    manager = false               # also act as its own gimbal manager (no autopilot present)
 
 Angles in the file are degrees in gimbalctl's convention (REP 103: positive pitch looks down);
 :class:`MavlinkConfig` holds radians and seconds. A relative ``signing_key_file`` is read
@@ -42,8 +43,8 @@ class MavlinkConfig:
     Attributes: ``system_id``, ``component_id``; ``status_rate_hz`` (Hz);
     ``accept_system_ids`` (the systems whose messages are obeyed); ``retract`` ((yaw, pitch,
     roll) rad, intrinsic ZYX, or None when no retract pose is configured); ``signing_key``
-    (32 bytes or None); ``rate_timeout_s`` (s); ``attitude_timeout_s`` (s); ``source`` (the
-    config file, for messages).
+    (32 bytes or None); ``rate_timeout_s`` (s); ``attitude_timeout_s`` (s); ``manager`` (also
+    answer as the gimbal's own manager); ``source`` (the config file, for messages).
     """
 
     system_id: int = 1
@@ -54,6 +55,7 @@ class MavlinkConfig:
     signing_key: bytes | None = None
     rate_timeout_s: float = 0.5
     attitude_timeout_s: float = 1.0
+    manager: bool = False
     source: str = "<config>"
 
 
@@ -81,6 +83,7 @@ def mavlink_config(config: GimbalConfig) -> MavlinkConfig:
         signing_key=key,
         rate_timeout_s=t.number("rate_timeout_s", 0.5, positive=True, high=10),
         attitude_timeout_s=t.number("attitude_timeout_s", 1.0, positive=True, high=60),
+        manager=t.boolean("manager", False),
         source=config.source,
     )
     t.finish()

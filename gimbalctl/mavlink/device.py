@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar, Protocol
 
 import numpy as np
@@ -43,6 +43,7 @@ from gimbalctl.mavlink.frames import (
     rate_to_mavlink,
     to_mavlink_q,
 )
+from gimbalctl.mavlink.manager import GimbalManager
 from gimbalctl.mavlink.setpoint import (
     LOCK_FLAGS,
     euler_rates_to_base,
@@ -168,16 +169,19 @@ class GimbalDevice:
         """True while a lock was asked for and no recent vehicle attitude is known."""
         self.last_goal_t: float | None = None
         """Clock time (s) of the last setpoint handed to live control."""
-        self._t0 = clock.now()
+        self.started = clock.now()
+        """Clock time (s) the device started (time_boot_ms counts from it)."""
         self._status_interval: float | None = 1.0 / settings.status_rate_hz
         self._heartbeat_interval: float | None = HEARTBEAT_INTERVAL_S
-        self._next_status = self._next_heartbeat = self._t0
+        self._next_status = self._next_heartbeat = self.started
         self._manager_t: float | None = None
         self._vehicle: tuple[Quaternion, float] | None = None
         self._setpoint: tuple[Quaternion, int] | None = None
         self._flags = _VEHICLE_FRAME
         self._stopped = (False, False, False)
         self._last_state: Any = None
+        self.manager = GimbalManager(self) if settings.manager else None
+        """The device's own gimbal manager (``[mavlink] manager = true``), or None."""
 
     # -- receiving ------------------------------------------------------------------------
 
@@ -194,12 +198,16 @@ class GimbalDevice:
             self.counters["not_for_us"] += 1
             return
         handler = self._HANDLERS.get(kind)
-        if handler is None:
+        extra = self.manager.handlers.get(kind) if self.manager is not None else None
+        if handler is None and extra is None:
             self.counters["ignored"] += 1
             return
         self._manager_t = self.clock.now()
         self.counters["handled"] += 1
-        handler(self, msg)
+        if handler is not None:
+            handler(self, msg)
+        elif extra is not None:
+            extra(msg)
 
     def _for_us(self, msg: Any) -> bool:
         system = getattr(msg, "target_system", 0)
@@ -222,38 +230,45 @@ class GimbalDevice:
             self._apply_setpoint()
 
     def _on_set_attitude(self, msg: Any) -> None:
-        flags = int(msg.flags)
-        both = (
-            mav.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME
-            | mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME
-        )
+        rates = (msg.angular_velocity_x, msg.angular_velocity_y, msg.angular_velocity_z)
+        self.command_attitude(msg.q, int(msg.flags), rates)
+
+    def command_attitude(
+        self, q_wxyz: Sequence[float], flags: int, rates_frd: Sequence[float]
+    ) -> bool:
+        """Obey one attitude setpoint in MAVLink's terms (GIMBAL_DEVICE_SET_ATTITUDE's
+        fields): the quaternion (w, x, y, z, FRD; NaN: ignore), the GIMBAL_DEVICE_FLAGS and
+        the angular rates (rad/s, FRD; used when the quaternion is NaN). Returns False for a
+        setpoint the protocol does not allow (counted ``invalid``); nothing moves then."""
+        both = _VEHICLE_FRAME | mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME
         if flags & both == both:  # not allowed by the protocol
             self.counters["invalid"] += 1
-            return
+            return False
         if flags & mav.GIMBAL_DEVICE_FLAGS_RETRACT:
             pose = self.retract if self.retract is not None else self.home
             flag = mav.GIMBAL_DEVICE_FLAGS_RETRACT if self.retract is not None else 0
             self._go_to_pose(pose, flag or mav.GIMBAL_DEVICE_FLAGS_NEUTRAL)
-            return
+            return True
         if flags & mav.GIMBAL_DEVICE_FLAGS_NEUTRAL:
             self._go_to_pose(self.home, mav.GIMBAL_DEVICE_FLAGS_NEUTRAL)
-            return
-        if not is_nan_quaternion(msg.q):
+            return True
+        if not is_nan_quaternion(q_wxyz):
             try:
-                setpoint = from_mavlink_q(msg.q)
+                setpoint = from_mavlink_q(q_wxyz)
             except InputError:
                 self.counters["invalid"] += 1
-                return
+                return False
             self._setpoint = (setpoint, flags)
             self._apply_setpoint()
-            return
-        rates = [msg.angular_velocity_x, msg.angular_velocity_y, msg.angular_velocity_z]
+            return True
+        rates = [float(r) for r in rates_frd]
         if all(math.isnan(r) for r in rates):
-            return  # nothing to do: hold the last setpoint
+            return True  # nothing to do: hold the last setpoint
         if not all(math.isfinite(r) or math.isnan(r) for r in rates):
             self.counters["invalid"] += 1
-            return
+            return False
         self._apply_rates(rates)
+        return True
 
     def _go_to_pose(self, pose: Quaternion, flag: int) -> None:
         self._setpoint = None
@@ -305,7 +320,8 @@ class GimbalDevice:
             if interval is not None:
                 reply = [messages.message_interval(message_id, interval)]
         else:
-            result = mav.MAV_RESULT_UNSUPPORTED
+            managed = self.manager.command(msg) if self.manager is not None else None
+            result = mav.MAV_RESULT_UNSUPPORTED if managed is None else managed
         self.send(
             messages.command_ack(command, result, msg.get_srcSystem(), msg.get_srcComponent())
         )
@@ -319,7 +335,7 @@ class GimbalDevice:
             return self.status()
         if message_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
             return self.heartbeat()
-        return None
+        return self.manager.requested(message_id) if self.manager is not None else None
 
     def _set_interval(self, message_id: int, interval_us: float) -> int:
         if message_id not in (
@@ -377,6 +393,8 @@ class GimbalDevice:
             self._apply_setpoint()
         if self._heartbeat_interval is not None and now >= self._next_heartbeat:
             self.send(self.heartbeat())
+            if self.manager is not None:
+                self.send(self.manager.status())
             self._next_heartbeat = _next(self._next_heartbeat, self._heartbeat_interval, now)
         if self._status_interval is not None and now >= self._next_status:
             self.send(self.status())
@@ -460,7 +478,7 @@ class GimbalDevice:
         if self.fallback or vehicle is None:
             flags = (flags & ~LOCK_FLAGS) | _VEHICLE_FRAME
         return messages.attitude_status(
-            now - self._t0,
+            now - self.started,
             flags,
             to_mavlink_q(q),
             rate_to_mavlink(omega),
@@ -478,7 +496,7 @@ class GimbalDevice:
             self.settings.component_id,
         )
         return messages.device_information(
-            self.clock.now() - self._t0,
+            self.clock.now() - self.started,
             vendor="gimbalctl",
             model=self.model,
             custom_name=", ".join(self.geometry.names),
