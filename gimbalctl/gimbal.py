@@ -27,7 +27,7 @@ must not import the CLI.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, overload
@@ -40,6 +40,7 @@ from gimbalctl.controller import Controller, MoveReport, StepCallback
 from gimbalctl.dynamixel.bus import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
 from gimbalctl.errors import ConfigError, InputError
 from gimbalctl.formats.config import GimbalConfig, default_config_path, load_config
+from gimbalctl.formats.mavlinkconfig import MavlinkConfig
 from gimbalctl.live import LiveControl, MoveHandle
 from gimbalctl.live.inputs import as_quaternion
 from gimbalctl.planning.geometry import GimbalGeometry
@@ -449,6 +450,38 @@ class Gimbal:
         if self.simulator is None:
             raise InputError("simulated_goals: the port is not the in-process simulator (sim)")
         return [(goal.servo_id, goal.position) for goal in self.simulator.recorder.goals]
+
+    # -- MAVLink -----------------------------------------------------------------------------
+
+    def serve_mavlink(
+        self,
+        url: str | None = None,
+        *,
+        settings: MavlinkConfig | None = None,
+        ready: Callable[[Any], None] | None = None,
+        should_stop: Callable[[], bool] | None = None,
+    ) -> Any:
+        """Run as a MAVLink gimbal device (Gimbal Protocol v2, :mod:`gimbalctl.mavlink`) on
+        ``url`` (pymavlink connection string; default ``udpin:127.0.0.1:14560``) with live
+        control in a background thread, until ``should_stop()`` or Ctrl-C/SIGTERM; then brake,
+        hold and release the link. ``settings``: the config's ``[mavlink]`` section by
+        default; ``ready(device)`` is called once serving starts. Returns the device."""
+        from gimbalctl.formats.mavlinkconfig import mavlink_config
+        from gimbalctl.mavlink import DEFAULT_URL, run_device
+
+        models = "/".join(dict.fromkeys(j.model for j in self.config.joints))
+        return run_device(
+            url or DEFAULT_URL,
+            settings or mavlink_config(self.config),
+            geometry=self.geometry,
+            servo_ids=self.config.servo_ids,
+            home=self.home_orientation,
+            clock=self.clock,
+            start_live=self.live,
+            model=f"{models} gimbal",
+            ready=ready,
+            should_stop=should_stop or (lambda: False),
+        )
 
 
 def open(

@@ -26,6 +26,7 @@ import numpy as np
 
 import gimbalctl
 from gimbalctl import Gimbal, MoveReport, Waypoint
+from gimbalctl.cli.mavlink import cmd_mavlink
 from gimbalctl.cli.plotting import plot_trajectory, write_csv
 from gimbalctl.cli.targets import move_waypoint
 from gimbalctl.formats.config import default_config_path
@@ -252,4 +253,5 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "torque": cmd_torque,
     "sim": cmd_sim,
     "demo": cmd_demo,
+    "mavlink": cmd_mavlink,
 }

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NoReturn
 
+from gimbalctl.cli import mavlink as mavlink_cli
 from gimbalctl.errors import UsageError
 
 __all__ = ["ORIENTATION_FLAGS", "OrientationFlag", "Parser", "build_parser", "normalise_argv"]
@@ -103,6 +104,7 @@ def build_parser() -> Parser:
     where.add_argument("--pty", action="store_true", help="on a pseudo-terminal (default)")
     where.add_argument("--tcp", type=int, metavar="PORT", help="on TCP 127.0.0.1:PORT")
     sub.add_parser("demo", help="a tour on the in-process simulator, with live progress")
+    mavlink_cli.add_parser(sub)
     return parser
 
 

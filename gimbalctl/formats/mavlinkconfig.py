@@ -9,7 +9,7 @@ Keys (all optional)::
     accept_system_ids = [1]       # who may command the gimbal (default: system_id)
     retract_ypr_deg = [0, 90, 0]  # the RETRACT pose, yaw/pitch/roll deg like home_ypr_deg
     signing_key_file = "gimbal.key"   # MAVLink 2 signing: 32 bytes, or 64 hex digits
-    rate_timeout_s = 0.5          # dead-man time of a rate setpoint, s
+    rate_timeout_s = 0.2          # dead-man time of a rate setpoint, s (default: live control's)
     attitude_timeout_s = 1.0      # AUTOPILOT_STATE_FOR_GIMBAL_DEVICE older than this is stale, s
     manager = false               # also act as its own gimbal manager (no autopilot present)
 
@@ -43,8 +43,9 @@ class MavlinkConfig:
     Attributes: ``system_id``, ``component_id``; ``status_rate_hz`` (Hz);
     ``accept_system_ids`` (the systems whose messages are obeyed); ``retract`` ((yaw, pitch,
     roll) rad, intrinsic ZYX, or None when no retract pose is configured); ``signing_key``
-    (32 bytes or None); ``rate_timeout_s`` (s); ``attitude_timeout_s`` (s); ``manager`` (also
-    answer as the gimbal's own manager); ``source`` (the config file, for messages).
+    (32 bytes or None); ``rate_timeout_s`` (s, None: live control's own dead-man time);
+    ``attitude_timeout_s`` (s); ``manager`` (also answer as the gimbal's own manager);
+    ``source`` (the config file, for messages).
     """
 
     system_id: int = 1
@@ -53,7 +54,7 @@ class MavlinkConfig:
     accept_system_ids: tuple[int, ...] = (1,)
     retract: tuple[float, float, float] | None = None
     signing_key: bytes | None = None
-    rate_timeout_s: float = 0.5
+    rate_timeout_s: float | None = None
     attitude_timeout_s: float = 1.0
     manager: bool = False
     source: str = "<config>"
@@ -81,7 +82,9 @@ def mavlink_config(config: GimbalConfig) -> MavlinkConfig:
         accept_system_ids=accept,
         retract=retract,
         signing_key=key,
-        rate_timeout_s=t.number("rate_timeout_s", 0.5, positive=True, high=10),
+        rate_timeout_s=(
+            t.number("rate_timeout_s", positive=True, high=10) if t.has("rate_timeout_s") else None
+        ),
         attitude_timeout_s=t.number("attitude_timeout_s", 1.0, positive=True, high=60),
         manager=t.boolean("manager", False),
         source=config.source,

@@ -425,6 +425,8 @@ class GimbalDevice:
             self._last_state = self.live.state()
         except GimbalError as exc:
             self.fault = exc
+        if self.fault is None and getattr(self._last_state, "fault", None):
+            self._call(self.live.stop)  # the loop stopped on a fault: stop() raises it, typed
         return self._last_state
 
     def _call(self, fn: Callable[..., None], *args: Any, **kwargs: Any) -> bool:

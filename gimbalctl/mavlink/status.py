@@ -71,10 +71,11 @@ def failure_flags(
     at_limit: Iterable[bool],
 ) -> int:
     """GIMBAL_DEVICE_ERROR_FLAGS of the servos ``servo_ids`` (joint order), their latest
-    ``health`` (servo ID -> health; a missing ID is a silent servo), each joint's axis name
+    ``health`` (servo ID -> health; a missing ID is a silent servo, an empty map means not
+    read yet), each joint's axis name
     ``axes`` and whether each joint is at its range ``at_limit``."""
     flags = 0
-    for servo_id in servo_ids:
+    for servo_id in servo_ids if health else ():  # empty: not read yet
         record = health.get(servo_id)
         if record is None:
             flags |= mav.GIMBAL_DEVICE_ERROR_FLAGS_COMMS_ERROR

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from importlib import metadata
 from typing import Any
 
 from pymavlink import mavutil
@@ -33,7 +34,14 @@ from gimbalctl.mavlink.device import GimbalDevice, LiveLike
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.rotation.quaternion import Quaternion
 
-__all__ = ["DEFAULT_URL", "MavlinkLink", "run_device", "serve", "signing_timestamp"]
+__all__ = [
+    "DEFAULT_URL",
+    "MavlinkLink",
+    "package_version",
+    "run_device",
+    "serve",
+    "signing_timestamp",
+]
 
 DEFAULT_URL = "udpin:127.0.0.1:14560"
 _SCHEMES = ("udpin:", "udpout:", "udp:", "tcp:", "tcpin:")
@@ -166,6 +174,14 @@ def serve(
         device.tick()
 
 
+def package_version() -> str:
+    """gimbalctl's installed version (GIMBAL_DEVICE_INFORMATION.firmware_version)."""
+    try:
+        return metadata.version("gimbalctl")
+    except metadata.PackageNotFoundError:
+        return "0.0.0"
+
+
 def run_device(
     url: str,
     settings: MavlinkConfig,
@@ -176,7 +192,7 @@ def run_device(
     clock: Clock,
     start_live: Callable[[], LiveLike],
     model: str,
-    version: str,
+    version: str | None = None,
     ready: Callable[[GimbalDevice], None] | None = None,
     should_stop: Callable[[], bool] = lambda: False,
 ) -> GimbalDevice:
@@ -202,7 +218,7 @@ def run_device(
                 clock=clock,
                 send=link.send,
                 model=model,
-                version=version,
+                version=version or package_version(),
             )
             if ready is not None:
                 ready(device)
