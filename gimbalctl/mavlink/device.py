@@ -448,14 +448,12 @@ class GimbalDevice:
         if state is not None:
             at_limit = [bool(a) or s for a, s in zip(state.at_limit, self._stopped, strict=True)]
             flags = failure_flags(self.servo_ids, state.health, self.axes, at_limit)
-            if state.fault:
-                flags |= mav.GIMBAL_DEVICE_ERROR_FLAGS_SOFTWARE_ERROR
         if isinstance(self.fault, BusError):
             flags |= mav.GIMBAL_DEVICE_ERROR_FLAGS_COMMS_ERROR
         elif isinstance(self.fault, ServoError):
             flags |= mav.GIMBAL_DEVICE_ERROR_FLAGS_MOTOR_ERROR
-        elif self.fault is not None:
-            flags |= mav.GIMBAL_DEVICE_ERROR_FLAGS_SOFTWARE_ERROR
+        elif self.fault is not None or (state is not None and state.fault):
+            flags |= mav.GIMBAL_DEVICE_ERROR_FLAGS_SOFTWARE_ERROR  # any other loop fault
         now = self.clock.now()
         if self._manager_t is None or now - self._manager_t > MANAGER_TIMEOUT_S:
             flags |= mav.GIMBAL_DEVICE_ERROR_FLAGS_NO_MANAGER

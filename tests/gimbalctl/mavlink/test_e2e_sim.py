@@ -20,6 +20,7 @@ from scipy.spatial.transform import Rotation
 
 import gimbalctl
 import simulator
+from gimbalctl.errors import GimbalError
 from gimbalctl.formats.mavlinkconfig import MavlinkConfig
 from gimbalctl.live.loop import DEAD_MAN_S
 from gimbalctl.mavlink import GimbalDevice, MavlinkLink
@@ -65,6 +66,7 @@ class Harness:
             send=self.link.send,
             model="XM430-W350 gimbal",
         )
+        self.loop_fault = None
 
     def pump(self, seconds, each=None):
         """Serve for ``seconds`` of virtual time, one control cycle per pass."""
@@ -75,7 +77,11 @@ class Harness:
             for message in self.link.receive(0.0):
                 self.device.handle(message)
             self.device.tick()
-            self.live.step()
+            try:
+                self.live.step()
+            except GimbalError as exc:  # the loop stopped on a fault (a thread would just end)
+                self.loop_fault = exc
+                self.clock.sleep(0.01)
 
     def present_joints(self):
         """Joint angles (rad) of the simulator's Present Positions, by DESIGN.md's formula."""
@@ -352,3 +358,35 @@ def test_fuzz_on_the_real_loop_no_crash_still_answering(harness, udp_gcs):
     assert gcs.of_type("GIMBAL_DEVICE_INFORMATION")
     assert h.live.state().fault is None and h.device.fault is None
     assert h.device.counters["bad_data"] > 3000
+
+
+@pytest.mark.parametrize(
+    ("inject", "flag"),
+    [
+        (lambda f: f.overheat(1), mav.GIMBAL_DEVICE_ERROR_FLAGS_MOTOR_ERROR),
+        (lambda f: f.set_absent(2), mav.GIMBAL_DEVICE_ERROR_FLAGS_COMMS_ERROR),
+    ],
+    ids=["overheating", "silent servo"],
+)
+def test_servo_faults_become_failure_flags_and_the_device_keeps_answering(
+    harness, udp_gcs, inject, flag
+):
+    h = harness()
+    gcs = udp_gcs(h.port)
+    gcs.send(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+    h.pump(0.5)
+    gcs.receive(0.5)
+    assert status_of(gcs).failure_flags & flag == 0
+    inject(h.gimbal.simulator.faults)
+    h.pump(1.5)
+    gcs.receive(0.5)
+    status = status_of(gcs)
+    print(f"\nfailure flags 0x{status.failure_flags:x}, device fault: {h.device.fault!r}")
+    assert status.failure_flags & flag
+    assert not status.failure_flags & mav.GIMBAL_DEVICE_ERROR_FLAGS_SOFTWARE_ERROR
+    assert gcs.of_type("HEARTBEAT")[-1].system_status == mav.MAV_STATE_CRITICAL
+    gcs.received.clear()
+    gcs.send(mav.MAVLink_command_long_message(1, 154, 512, 0, 283, 0, 0, 0, 0, 0, 0))
+    h.pump(0.05)
+    gcs.receive(1.0)
+    assert gcs.of_type("GIMBAL_DEVICE_INFORMATION")
