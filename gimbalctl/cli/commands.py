@@ -31,6 +31,7 @@ from gimbalctl.cli.calibrate import cmd_calibrate
 from gimbalctl.cli.completion import script
 from gimbalctl.cli.doctor import cmd_doctor
 from gimbalctl.cli.jog import cmd_jog
+from gimbalctl.cli.mavlink import cmd_mavlink
 from gimbalctl.cli.output import emit, note, plan_dict, report_dict, status_text
 from gimbalctl.cli.parser import build_parser
 from gimbalctl.cli.plotting import check_output, plot_trajectory, write_csv
@@ -401,4 +402,5 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "completion": cmd_completion,
     "track": cmd_track,
     "jog": cmd_jog,
+    "mavlink": cmd_mavlink,
 }

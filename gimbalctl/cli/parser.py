@@ -27,6 +27,7 @@ from typing import Any, NoReturn
 
 from gimbalctl import __version__
 from gimbalctl.cli import calibrate, completion, doctor, jog, setup, track
+from gimbalctl.cli import mavlink as mavlink_cli
 from gimbalctl.errors import UsageError
 
 __all__ = [
@@ -197,6 +198,7 @@ def build_parser() -> Parser:
     )
     track.add_parser(sub)
     jog.add_parser(sub)
+    mavlink_cli.add_parser(sub)
     for command in (doctor, setup, calibrate):  # first time with real servos (README)
         command.add_parser(sub)
     completion.add_parser(sub)
