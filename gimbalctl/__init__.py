@@ -44,6 +44,7 @@ if TYPE_CHECKING:
     from gimbalctl.planning.planner import plan
     from gimbalctl.planning.trajectory import Trajectory
     from gimbalctl.planning.waypoint import Waypoint
+    from gimbalctl.recording import Recorder, Recording, read_recording, summarise_recording
     from gimbalctl.rotation.quaternion import Quaternion
     from gimbalctl.rotation.slerp import slerp, slerp_chain
 
@@ -67,6 +68,10 @@ _LAZY = {
     "slerp": "gimbalctl.rotation.slerp",
     "slerp_chain": "gimbalctl.rotation.slerp",
     "Trajectory": "gimbalctl.planning.trajectory",
+    "Recorder": "gimbalctl.recording",
+    "Recording": "gimbalctl.recording",
+    "read_recording": "gimbalctl.recording",
+    "summarise_recording": "gimbalctl.recording",
 }
 
 
@@ -104,6 +109,8 @@ __all__ = [
     "PlanError",
     "PortInUseError",
     "Quaternion",
+    "Recorder",
+    "Recording",
     "ServoAlarmError",
     "ServoError",
     "ServoStatusError",
@@ -116,6 +123,8 @@ __all__ = [
     "look_at",
     "open",
     "plan",
+    "read_recording",
     "slerp",
     "slerp_chain",
+    "summarise_recording",
 ]

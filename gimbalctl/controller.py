@@ -12,10 +12,16 @@ Faults: any bus or servo error mid-move stops every servo where it is
 Ctrl-C (KeyboardInterrupt) decelerates every joint at its acceleration limit to rest, holds,
 and re-raises; a second Ctrl-C during the deceleration stops at once.
 
+Telemetry: every streamed sample (and every braking goal) is published as a
+:class:`~gimbalctl.telemetry.CycleSample` (``source="move"``), every health read as health, and
+``plan``, ``move_start``, ``move_end``, ``fault`` and ``stop`` as events, to the
+:class:`~gimbalctl.telemetry.Telemetry` given; with nobody subscribed a cycle costs one
+``telemetry.active`` test.
+
 Owns :class:`Controller`, :class:`MoveReport` and :data:`StepCallback`. Imports the driver's bus,
-the planned :class:`~gimbalctl.planning.trajectory.Trajectory`, the servo map, the clock and the
-error tree; must not import the planner's insides, the file formats, ``Gimbal``, the CLI or
-the simulator.
+the planned :class:`~gimbalctl.planning.trajectory.Trajectory`, the servo map, the clock, the
+telemetry and the error tree; must not import the planner's insides, the file formats,
+``Gimbal``, the CLI or the simulator.
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ from gimbalctl.dynamixel.bus import DynamixelBus
 from gimbalctl.errors import GimbalError, ServoAlarmError, ServoError
 from gimbalctl.planning.trajectory import Trajectory
 from gimbalctl.servo_map import ServoMap
+from gimbalctl.telemetry import CycleSample, Telemetry
 
 __all__ = ["Controller", "MoveReport", "StepCallback"]
 
@@ -85,6 +92,8 @@ class Controller:
         A move is done when every joint is within this of its goal, rad.
     settle_timeout_s : float
         How long to wait for the final pose after the last sample, s.
+    telemetry : Telemetry or None
+        Where cycles, health reads and events are published (default: a private one).
     """
 
     def __init__(
@@ -97,6 +106,7 @@ class Controller:
         status_rate_hz: float,
         tolerance: float,
         settle_timeout_s: float,
+        telemetry: Telemetry | None = None,
     ) -> None:
         self.bus = bus
         self.servo_map = servo_map
@@ -105,6 +115,7 @@ class Controller:
         self.status_every = max(1, round(rate_hz / status_rate_hz))
         self.tolerance_ticks = tolerance * servo_map.ticks_per_rad
         self.settle_timeout_s = settle_timeout_s
+        self.telemetry = Telemetry() if telemetry is None else telemetry
         self.last_report: MoveReport | None = None
         """The report of the last move, also when it ended in an exception."""
 
@@ -133,12 +144,17 @@ class Controller:
         start = self.clock.now()
         stats_before = dict(vars(self.bus.stats))
         step = 0
+        telemetry = self.telemetry
+        if telemetry.active:
+            self._publish_start(traj, start)
         with self.bus.streaming():
             try:
                 for step in range(len(goals)):
                     self._pace(start + times[step], report)
                     self.bus.write_goals(goals[step])
                     present = self.bus.read_positions()
+                    if telemetry.active:
+                        self._publish_cycle(traj.joints[step], ticks[step], present)
                     if step:
                         pairs = zip(present.tolist(), goals[step - 1], strict=True)
                         for k, (p, g) in enumerate(pairs):
@@ -151,6 +167,8 @@ class Controller:
                 self._settle(ticks[-1], report)
             except KeyboardInterrupt:
                 report.stopped = True
+                if telemetry.active:
+                    telemetry.event(self.clock.now(), "stop", "Ctrl-C: braking to rest", step=step)
                 self._decelerate(traj, step)
                 raise
             except GimbalError as exc:
@@ -158,12 +176,62 @@ class Controller:
                 report.fault = str(exc)
                 self.bus.stop()
                 exc.add_note(f"during the move, at step {step} (t = {traj.t[step]:.3f} s)")
+                if telemetry.active:
+                    telemetry.event(
+                        self.clock.now(),
+                        "fault",
+                        str(exc),
+                        step=step,
+                        error=type(exc).__name__,
+                        servo_id=getattr(exc, "servo_id", None),
+                    )
                 raise
             finally:
                 report.max_tracking_error = float(np.max(lag / self.servo_map.ticks_per_rad))
                 report.elapsed_s = self.clock.now() - start
                 report.bus = {k: v - stats_before[k] for k, v in vars(self.bus.stats).items()}
+                if telemetry.active:
+                    self._publish_end(report)
         return report
+
+    def _publish_start(self, traj: Trajectory, start: float) -> None:
+        """The ``plan`` event (waypoint times and targets) and ``move_start``, at ``start`` s."""
+        index = traj.waypoint
+        ends = [*np.flatnonzero(np.diff(index) != 0).tolist(), len(index) - 1]
+        self.telemetry.event(
+            start,
+            "plan",
+            f"{len(traj.t)} samples, {traj.duration:.3f} s, {len(ends)} waypoints",
+            duration_s=traj.duration,
+            samples=len(traj.t),
+            rate_hz=1.0 / self.period,
+            waypoint_t=[float(traj.t[i]) for i in ends],
+            waypoint_joints=traj.joints[ends].tolist(),
+            start_joints=traj.joints[0].tolist(),
+        )
+        self.telemetry.event(start, "move_start", f"move of {traj.duration:.3f} s started")
+
+    def _publish_cycle(
+        self, goal: NDArray[np.float64], goal_ticks: NDArray[np.int64], present: NDArray[np.int64]
+    ) -> None:
+        sample = CycleSample(
+            self.clock.now(), goal, goal_ticks, self.servo_map.to_rad(present), "move"
+        )
+        self.telemetry.cycle(sample)
+
+    def _publish_end(self, report: MoveReport) -> None:
+        outcome = "stopped" if report.stopped else "ended at its goal"
+        self.telemetry.event(
+            self.clock.now(),
+            "move_end",
+            f"move {outcome} after {report.steps} steps ({report.late_steps} late)",
+            steps=report.steps,
+            late_steps=report.late_steps,
+            stopped=report.stopped,
+            fault=report.fault,
+            max_tracking_error=report.max_tracking_error,
+            final_error=list(report.final_error),
+        )
 
     def _pace(self, target: float, report: MoveReport) -> None:
         delay = target - self.clock.now()
@@ -174,7 +242,10 @@ class Controller:
 
     def _check_health(self, report: MoveReport) -> None:
         report.health_checks += 1
-        for servo_id, health in self.bus.read_health().items():
+        healths = self.bus.read_health()
+        if self.telemetry.active:
+            self.telemetry.health(self.clock.now(), healths)
+        for servo_id, health in healths.items():
             if health.hardware_error:
                 raise ServoAlarmError(
                     f"hardware error {', '.join(health.errors) or hex(health.hardware_error)} "
@@ -209,13 +280,16 @@ class Controller:
             times = np.arange(1, int(np.ceil(t_stop.max() / self.period)) + 1) * self.period
             tt = np.minimum(times[:, None], t_stop[None, :])
             path = q0 + v0 * tt - 0.5 * np.sign(v0) * accel * tt**2
-            ticks = self.servo_map.to_ticks(path).tolist()
+            ticks = self.servo_map.to_ticks(path)
             start = self.clock.now()
-            for i, goal in enumerate(ticks):
+            for i, goal in enumerate(ticks.tolist()):
                 delay = start + (i + 1) * self.period - self.clock.now()
                 if delay > 0:
                     self.clock.sleep(delay)
                 self.bus.write_goals(goal)
+                if self.telemetry.active:
+                    sample = CycleSample(self.clock.now(), path[i], ticks[i], None, "move")
+                    self.telemetry.cycle(sample)
         except (GimbalError, KeyboardInterrupt) as exc:  # hold where the servos are now
             log.warning("braking after Ctrl-C cut short (%s); holding in place", exc or "Ctrl-C")
         finally:

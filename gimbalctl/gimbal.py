@@ -27,10 +27,11 @@ must not import the CLI.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -49,6 +50,9 @@ from gimbalctl.planning.waypoint import Waypoint
 from gimbalctl.rotation.quaternion import Quaternion
 from gimbalctl.servo_map import ServoMap
 from gimbalctl.telemetry import Telemetry
+
+if TYPE_CHECKING:
+    from gimbalctl.recording import Recorder
 
 __all__ = [
     "Gimbal",
@@ -193,6 +197,7 @@ class Gimbal:
             status_rate_hz=control.status_rate_hz,
             tolerance=control.position_tolerance,
             settle_timeout_s=control.settle_timeout_s,
+            telemetry=self.telemetry,
         )
         return self.connect_report
 
@@ -360,6 +365,26 @@ class Gimbal:
     def torque(self, on: bool) -> None:
         """Switch every servo's torque on (holding where it is) or off (free)."""
         self.bus.torque(on)
+
+    @contextmanager
+    def record(self, path: str | Path) -> Iterator[Recorder]:
+        """Record every cycle, health read and event of this gimbal's moves (planned and live)
+        into the MCAP file ``path`` while the block runs; opens in Foxglove as it is. Written
+        from a thread of its own (see :mod:`gimbalctl.recording`); raises InputError before
+        anything moves if the file cannot be created."""
+        from gimbalctl.recording import GimbalInfo, Recorder  # foxglove-sdk only when recording
+
+        control = self.config.control
+        info = GimbalInfo(
+            self.geometry, self.config.servo_ids, control.rate_hz, str(self.config.source)
+        )
+        recorder = Recorder(path, info)
+        unsubscribe = self.telemetry.subscribe(recorder)
+        try:
+            yield recorder
+        finally:
+            unsubscribe()
+            recorder.close()
 
     # -- servo ticks -----------------------------------------------------------------------------
 

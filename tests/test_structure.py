@@ -158,6 +158,8 @@ FORBIDDEN = {
                             "gimbalctl.servo_map", "simulator"),
     "gimbalctl.formats": ("gimbalctl.dynamixel.bus", "gimbalctl.cli", "gimbalctl.controller",
                           "gimbalctl.gimbal", "simulator"),
+    "gimbalctl.recording": ("gimbalctl.cli", "gimbalctl.controller", "gimbalctl.gimbal",
+                            "gimbalctl.dynamixel.bus", "gimbalctl.formats", "simulator"),
     "simulator": ("gimbalctl",),
 }
 

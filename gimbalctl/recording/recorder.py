@@ -1,0 +1,160 @@
+"""Record what a gimbal's loops publish into one MCAP file, off the control loop's thread.
+
+:class:`Recorder` is a :class:`~gimbalctl.telemetry.Observer`: on the loop's thread each
+callback only appends the sample to a bounded queue (a ``deque`` append, no lock, no I/O); a
+writer thread wakes every ``flush_s`` seconds, takes everything queued, computes the camera
+orientations of the batch at once and writes the messages (:class:`~.writer.McapSink`). When
+the queue is full (the writer cannot keep up) new samples are dropped and counted, never
+waited for: the loop's timing wins over the recording.
+
+Owns :class:`Recorder`. Imports :mod:`.writer` and the telemetry types; must not import the
+controller, ``Gimbal``, the CLI or the simulator.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections import deque
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from gimbalctl.dynamixel.health import ServoHealth
+from gimbalctl.errors import GimbalError
+from gimbalctl.recording.writer import GimbalInfo, McapSink
+from gimbalctl.telemetry import CycleSample, Event
+
+__all__ = ["Recorder"]
+
+log = logging.getLogger(__name__)
+
+
+class Recorder:
+    """Writes one MCAP file from telemetry; subscribe it, then :meth:`close` it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The MCAP file to create (replaced if it exists).
+    info : GimbalInfo
+        The gimbal (names, limits, servo IDs, rate) for the metadata and the orientations.
+    max_queued : int
+        Samples, health reads and events held for the writer at most; more are dropped.
+    flush_s : float
+        How often the writer thread wakes to write what is queued, s.
+
+    Attributes: ``cycles``, ``healths``, ``events`` (written so far), ``dropped`` (samples the
+    full queue refused), ``path``. Raises InputError naming the file if it cannot be created.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        info: GimbalInfo,
+        *,
+        max_queued: int = 100_000,
+        flush_s: float = 0.05,
+    ) -> None:
+        self.path = Path(path)
+        self.max_queued = max_queued
+        self.flush_s = flush_s
+        self.cycles = self.healths = self.events = self.dropped = 0
+        self._sink: McapSink | None = McapSink(self.path, info)
+        self._queue: deque[tuple[str, Any, Any]] = deque()
+        self._wake = threading.Event()
+        self._closing = False
+        self._failure: BaseException | None = None
+        self._thread = threading.Thread(
+            target=self._write_loop, name=f"recorder {self.path.name}", daemon=True
+        )
+        self._thread.start()
+
+    # -- on the control loop's thread: append only -----------------------------------------
+
+    def on_cycle(self, sample: CycleSample) -> None:
+        """Queue one control cycle."""
+        if len(self._queue) < self.max_queued:
+            self._queue.append(("c", sample, None))
+        else:
+            self.dropped += 1
+
+    def on_health(self, t: float, health: Mapping[int, ServoHealth]) -> None:
+        """Queue one health read (servo ID -> health) at loop time ``t``, s."""
+        if len(self._queue) < self.max_queued:
+            self._queue.append(("h", t, dict(health)))
+        else:
+            self.dropped += 1
+
+    def on_event(self, event: Event) -> None:
+        """Queue one event (kept even when the queue is full: events are rare and matter)."""
+        self._queue.append(("e", event, None))
+
+    # -- the writer thread -------------------------------------------------------------------
+
+    def _write_loop(self) -> None:
+        while True:
+            closing = self._closing
+            try:
+                self._drain()
+            except BaseException as exc:  # keep the loop running; the caller learns at close()
+                self._failure = exc
+                self._queue.clear()
+                return
+            if closing:
+                return
+            self._wake.wait(self.flush_s)
+
+    def _drain(self) -> None:
+        queue, sink = self._queue, self._sink
+        if sink is None:
+            return
+        cycles: list[CycleSample] = []
+        while queue:
+            kind, a, b = queue.popleft()
+            if kind == "c":
+                cycles.append(a)
+                continue
+            sink.write_cycles(cycles)  # keep the order of cycles, health reads and events
+            self.cycles += len(cycles)
+            cycles = []
+            if kind == "h":
+                sink.write_health(a, b)
+                self.healths += 1
+            else:
+                sink.write_event(a)
+                self.events += 1
+        sink.write_cycles(cycles)
+        self.cycles += len(cycles)
+
+    # -- lifecycle ---------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Write what is queued, finish the file and join the writer thread. Raises a
+        GimbalError naming the file if writing failed (the loop itself was never stopped)."""
+        if self._sink is None:
+            return
+        self._closing = True
+        self._wake.set()
+        self._thread.join()
+        sink, self._sink = self._sink, None
+        counts = {
+            "cycles": self.cycles,
+            "healths": self.healths,
+            "events": self.events,
+            "dropped": self.dropped,
+        }
+        try:
+            sink.close(counts)
+        except Exception as exc:
+            self._failure = self._failure or exc
+        if self._failure is not None:
+            raise GimbalError(f"recording {self.path}: writing failed: {self._failure}")
+        if self.dropped:
+            log.warning("recording %s: %d samples dropped (queue full)", self.path, self.dropped)
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
