@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
 from mcap.records import Channel, Footer, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader
 
@@ -123,11 +124,16 @@ def _stream(path: Path, data: Any, size: int) -> _Collected:
     try:
         for record in reader.records:
             got.add(record)
+    except (EndOfFile, RecordLengthLimitExceeded):  # a record runs past the end of the file
+        raise InputError(
+            f"{path}: truncated MCAP file (a record at byte {data.tell()} runs past the end "
+            f"at {size} bytes; was the recording cut short?); " + got.readable()
+        ) from None
     except Exception as exc:  # the mcap library's, zstd's, json's: all mean a damaged file
-        offset = data.tell()
         what = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
         raise InputError(
-            f"{path}: damaged MCAP file near byte {offset} of {size} ({what}); " + got.readable()
+            f"{path}: damaged MCAP file near byte {data.tell()} of {size} ({what}); "
+            + got.readable()
         ) from None
     if not got.footer:
         raise InputError(f"{path}: truncated MCAP file (no footer); " + got.readable())
