@@ -44,7 +44,13 @@ if TYPE_CHECKING:
     from gimbalctl.planning.planner import plan
     from gimbalctl.planning.trajectory import Trajectory
     from gimbalctl.planning.waypoint import Waypoint
-    from gimbalctl.recording import Recorder, Recording, read_recording, summarise_recording
+    from gimbalctl.recording import (
+        Recorder,
+        Recording,
+        camera_speed,
+        read_recording,
+        summarise_recording,
+    )
     from gimbalctl.rotation.quaternion import Quaternion
     from gimbalctl.rotation.slerp import slerp, slerp_chain
 
@@ -71,6 +77,7 @@ _LAZY = {
     "Recorder": "gimbalctl.recording",
     "Recording": "gimbalctl.recording",
     "read_recording": "gimbalctl.recording",
+    "camera_speed": "gimbalctl.recording",
     "summarise_recording": "gimbalctl.recording",
 }
 
@@ -117,6 +124,7 @@ __all__ = [
     "Trajectory",
     "Waypoint",
     "__version__",
+    "camera_speed",
     "fk",
     "ik",
     "load_config",

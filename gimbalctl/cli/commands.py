@@ -27,7 +27,10 @@ import numpy as np
 import gimbalctl
 from gimbalctl import Gimbal, MoveReport, Waypoint
 from gimbalctl.cli.plotting import plot_trajectory, write_csv
+from gimbalctl.cli.record import recording
+from gimbalctl.cli.report import cmd_report
 from gimbalctl.cli.targets import move_waypoint
+from gimbalctl.cli.watch import cmd_watch
 from gimbalctl.formats.config import default_config_path
 from gimbalctl.formats.waypoints import load_waypoints
 
@@ -102,7 +105,7 @@ def _move(
 ) -> int:
     traj = gimbal.plan(waypoints, smooth=smooth)  # validated whole before anything moves
     print(f"{label}: moving, {traj.duration:.2f} s planned", file=sys.stderr, flush=True)
-    with _progress(args, traj.duration, label) as update:
+    with recording(args, gimbal), _progress(args, traj.duration, label) as update:
         on_step = None
         if update is not None:
             names = gimbal.servo_map.names
@@ -152,7 +155,9 @@ def cmd_scan(args: argparse.Namespace) -> int:
 
 
 def cmd_status(args: argparse.Namespace) -> int:
-    """Print joint angles, camera orientation and servo health."""
+    """Print joint angles, camera orientation and servo health (``--watch``: until Ctrl-C)."""
+    if getattr(args, "watch", False):
+        return cmd_watch(args)
     with open_gimbal(args) as gimbal:
         status = gimbal.status().as_dict()
         report = gimbal.connect_report
@@ -252,4 +257,5 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "torque": cmd_torque,
     "sim": cmd_sim,
     "demo": cmd_demo,
+    "report": cmd_report,
 }

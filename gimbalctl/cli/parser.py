@@ -7,7 +7,8 @@ negative first number (:func:`normalise_argv`). A malformed argument raises
 :class:`~gimbalctl.errors.UsageError`; nothing here exits.
 
 Imports only the standard library and :mod:`gimbalctl.errors` (``gimbalctl --help`` must stay
-cheap): not numpy, not the API, not the other CLI modules.
+cheap): not numpy, not the API, not the other CLI modules but those that add their own
+subcommand's arguments and import only the standard library at the top (record, report, watch).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NoReturn
 
+from gimbalctl.cli import record, report, watch
 from gimbalctl.errors import UsageError
 
 __all__ = ["ORIENTATION_FLAGS", "OrientationFlag", "Parser", "build_parser", "normalise_argv"]
@@ -82,15 +84,18 @@ def build_parser() -> Parser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     sub.add_parser("scan", help="list the servos on the bus (ID, model, firmware)")
-    sub.add_parser("status", help="joint angles, camera orientation, servo health")
+    status = sub.add_parser("status", help="joint angles, camera orientation, servo health")
+    watch.add_watch_options(status)
     move = sub.add_parser("move", help="move the camera to one orientation")
     for option in ORIENTATION_FLAGS:
         move.add_argument(option.flag, dest=option.dest, metavar=option.metavar, help=option.help)
     timing = move.add_mutually_exclusive_group()
     timing.add_argument("--duration", type=float, metavar="S", help="move duration (s)")
     timing.add_argument("--speed", type=float, metavar="DEG_S", help="camera speed (deg/s)")
+    record.add_record_option(move)
     run = sub.add_parser("run", help="follow the waypoints of a TOML file")
     run.add_argument("waypoints", help="waypoint TOML file")
+    record.add_record_option(run)
     plan = sub.add_parser("plan", help="plan a waypoint file without moving (no bus)")
     plan.add_argument("waypoints", help="waypoint TOML file")
     plan.add_argument("--plot", metavar="FILE.png", help="plot joints, speeds and camera path")
@@ -102,7 +107,9 @@ def build_parser() -> Parser:
     where = sim.add_mutually_exclusive_group()
     where.add_argument("--pty", action="store_true", help="on a pseudo-terminal (default)")
     where.add_argument("--tcp", type=int, metavar="PORT", help="on TCP 127.0.0.1:PORT")
-    sub.add_parser("demo", help="a tour on the in-process simulator, with live progress")
+    demo = sub.add_parser("demo", help="a tour on the in-process simulator, with live progress")
+    record.add_record_option(demo)
+    report.add_parser(sub)
     return parser
 
 

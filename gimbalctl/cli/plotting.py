@@ -1,7 +1,9 @@
 """Write a planned trajectory as CSV, or plot it (matplotlib, the optional ``plot`` extra).
 
-The plot shows the joint angles, the joint speeds against their limits, and the camera path
-(the direction of the camera's x axis as azimuth and elevation). Degrees in both outputs.
+The plot shows the joint angles with their limits and the waypoint times, the joint speeds
+against their limits, and the camera path (the direction of the camera's x axis as azimuth and
+elevation). Degrees in both outputs. The style helpers (:func:`pyplot`, :func:`mark_limits`,
+:func:`mark_waypoints`, :func:`save_figure`) are shared with ``gimbalctl report --plot``.
 
 Owns ``gimbalctl plan``'s ``--csv`` and ``--plot`` outputs; it stays in the CLI (not in
 :mod:`gimbalctl.formats`, which reads files) because its messages name those flags and it is a
@@ -13,14 +15,71 @@ imported only when a plot is asked for.
 from __future__ import annotations
 
 import csv
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from gimbalctl import Quaternion, Trajectory
 from gimbalctl.errors import ConfigError, InputError
 
-__all__ = ["camera_direction", "plot_trajectory", "write_csv"]
+__all__ = [
+    "camera_direction",
+    "mark_limits",
+    "mark_waypoints",
+    "plot_trajectory",
+    "pyplot",
+    "save_figure",
+    "waypoint_times",
+    "write_csv",
+]
+
+
+def pyplot(flag: str = "--plot") -> Any:
+    """``matplotlib.pyplot`` on the Agg backend; ConfigError naming ``flag`` if absent."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise ConfigError(
+            "plotting needs matplotlib: pip install 'gimbalctl[plot]'", key=flag
+        ) from None
+    return plt
+
+
+def mark_limits(ax: Any, lower_deg: float, upper_deg: float, color: Any) -> None:
+    """Dotted horizontal lines at a joint's limits (deg); none for an unbounded side."""
+    for value in (lower_deg, upper_deg):
+        if np.isfinite(value):
+            ax.axhline(value, color=color, linestyle=":", linewidth=1)
+
+
+def mark_waypoints(ax: Any, times: Sequence[float]) -> None:
+    """Thin dashed grey vertical lines at the times (s) the waypoints are reached."""
+    for i, t in enumerate(times):
+        ax.axvline(
+            t, color="0.6", linestyle="--", linewidth=0.8, label="waypoint" if i == 0 else None
+        )
+
+
+def save_figure(plt: Any, fig: Any, path: str | Path, flag: str = "--plot") -> None:
+    """Save ``fig`` as PNG at ``path`` and close it; InputError naming ``flag`` on failure."""
+    try:
+        fig.savefig(path, dpi=100)
+    except OSError as exc:
+        raise InputError(f"{flag} {path}: cannot write: {exc.strerror or exc}") from None
+    finally:
+        plt.close(fig)
+
+
+def waypoint_times(traj: Trajectory) -> list[float]:
+    """The times (s) at which ``traj`` reaches (the end of) each of its waypoints."""
+    index = traj.waypoint
+    ends = [*np.flatnonzero(np.diff(index) != 0).tolist(), len(index) - 1]
+    return [float(traj.t[i]) for i in ends]
 
 
 def camera_direction(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
@@ -49,24 +108,20 @@ def write_csv(traj: Trajectory, path: str | Path) -> None:
 
 
 def plot_trajectory(traj: Trajectory, path: str | Path) -> None:
-    """Save a PNG of joint angles, joint speeds with their limits, and the camera path."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise ConfigError(
-            "plotting needs matplotlib: pip install 'gimbalctl[plot]'", key="--plot"
-        ) from None
+    """Save a PNG of joint angles (limits and waypoints marked), joint speeds with their
+    limits, and the camera path."""
+    plt = pyplot()
     names, limits = traj.geometry.names, np.degrees(traj.geometry.max_speeds)
+    lower, upper = np.degrees(traj.geometry.lower), np.degrees(traj.geometry.upper)
     fig, (ax_q, ax_v, ax_c) = plt.subplots(3, 1, figsize=(9, 10), constrained_layout=True)
     for k, name in enumerate(names):
         (line,) = ax_q.plot(traj.t, np.degrees(traj.joints[:, k]), label=name)
+        mark_limits(ax_q, lower[k], upper[k], line.get_color())
         ax_v.plot(traj.t, np.degrees(traj.velocities[:, k]), color=line.get_color(), label=name)
         for sign in (1, -1):
             ax_v.axhline(sign * limits[k], color=line.get_color(), linestyle=":", linewidth=1)
-    ax_q.set(ylabel="joint angle (deg)", title="joint angles")
+    mark_waypoints(ax_q, waypoint_times(traj))
+    ax_q.set(ylabel="joint angle (deg)", title="joint angles (dotted: limits, dashed: waypoints)")
     ax_v.set(xlabel="t (s)", ylabel="joint speed (deg/s)", title="joint speeds (dotted: limits)")
     azimuth, elevation = camera_direction(traj)
     ax_c.plot(azimuth, elevation, ".-", markersize=2)
@@ -75,9 +130,4 @@ def plot_trajectory(traj: Trajectory, path: str | Path) -> None:
         ax.legend(loc="upper right")
         ax.grid(True, alpha=0.3)
     ax_c.grid(True, alpha=0.3)
-    try:
-        fig.savefig(path, dpi=100)
-    except OSError as exc:
-        raise InputError(f"--plot {path}: cannot write: {exc.strerror or exc}") from None
-    finally:
-        plt.close(fig)
+    save_figure(plt, fig, path)

@@ -8,8 +8,11 @@ keys say so), seconds.
 Definitions: a cycle is *late* when it started more than one control period after the
 previous cycle was due (interval > 2 periods), not counting the first cycle of a move; the
 tracking error of a cycle is its present angle minus the previous cycle's goal (the servos were
-read right after the new goal was written); speeds are finite differences between consecutive
-cycles of one move (gaps longer than 2 periods are not differentiated across).
+read right after the new goal was written); commanded speeds are differences of consecutive
+samples over the control period (planned samples are uniform in plan time, whatever the loop's
+jitter), measured speeds differences over :data:`MEASURED_LAG` cycles over the loop clock's
+time (a one-tick step in one period would read as 8.8 deg/s); never across a move's start or a
+pause (:func:`_segments`).
 
 Owns :func:`summarise_recording` and :func:`camera_speed`. Imports the
 :class:`~.reader.Recording` type and numpy only.
@@ -25,7 +28,7 @@ import numpy as np
 from gimbalctl.recording.reader import Recording
 from gimbalctl.rotation.arrays import FloatArray
 
-__all__ = ["camera_speed", "summarise_recording"]
+__all__ = ["camera_speed", "joint_speeds", "summarise_recording"]
 
 
 def _move_starts(rec: Recording) -> set[int]:
@@ -34,35 +37,59 @@ def _move_starts(rec: Recording) -> set[int]:
     return {int(i) for i in np.searchsorted(rec.t, starts)}
 
 
-def _contiguous(rec: Recording) -> np.ndarray:
-    """(N-1,) True where cycle i+1 follows cycle i within one move (no gap, no new move)."""
-    if len(rec.t) < 2:
-        return np.zeros(0, bool)
-    ok = np.diff(rec.t) <= 2.0 / rec.rate_hz
-    ok &= np.diff(rec.t) > 0
+#: Cycles apart that measured speeds are taken over (smooths the 1-tick quantisation).
+MEASURED_LAG = 5
+#: A pause in the cycles longer than this starts a new segment (no loop ran in between), s.
+PAUSE_S = 0.5
+
+
+def _segments(rec: Recording) -> np.ndarray:
+    """(N,) segment number of every cycle: a new one at each move start and after a pause."""
+    new = np.zeros(len(rec.t), bool)
+    new[1:] = np.diff(rec.t) > PAUSE_S
     for i in _move_starts(rec):
         if 0 < i < len(rec.t):
-            ok[i - 1] = False
-    return ok
+            new[i] = True
+    return np.cumsum(new)
 
 
-def _rates(values: FloatArray, t: FloatArray, ok: np.ndarray) -> FloatArray:
-    """Finite-difference rates of (N, k) ``values`` at the contiguous steps, (M, k)."""
-    if len(t) < 2:
-        return np.zeros((0, values.shape[1]))
-    return (np.diff(values, axis=0) / np.diff(t)[:, None])[ok]
+def _lagged(rec: Recording, lag: int, nominal: bool) -> tuple[np.ndarray, np.ndarray, FloatArray]:
+    """(i, j, dt): index pairs ``lag`` cycles apart in one segment and their time apart (s):
+    ``lag`` control periods when ``nominal`` (commanded samples are uniform in plan time),
+    else the loop clock's."""
+    n = len(rec.t)
+    if n <= lag:
+        return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
+    i = np.arange(n - lag)
+    j = i + lag
+    seg = _segments(rec)
+    keep = seg[i] == seg[j]
+    dt = np.full(len(i), lag / rec.rate_hz) if nominal else rec.t[j] - rec.t[i]
+    keep &= dt > 0
+    return i[keep], j[keep], dt[keep]
 
 
-def camera_speed(rec: Recording) -> tuple[FloatArray, FloatArray]:
-    """(times s, camera angular speed rad/s) of the measured orientation between cycles."""
-    if len(rec.t) < 2:
-        return np.zeros(0), np.zeros(0)
-    dots = np.abs(np.sum(rec.quat[1:] * rec.quat[:-1], axis=1))
-    angle = 2.0 * np.arccos(np.clip(dots, 0.0, 1.0))
-    dt = np.diff(rec.t)
-    speed = np.divide(angle, dt, out=np.full_like(angle, np.nan), where=dt > 0)
-    speed[~_contiguous(rec)] = np.nan
-    return rec.t[1:], speed
+def joint_speeds(rec: Recording, which: str = "goal") -> tuple[FloatArray, FloatArray]:
+    """(times s, (M, 3) joint speeds rad/s): commanded (``which="goal"``, between consecutive
+    samples, at the control period) or measured (``"present"``, over :data:`MEASURED_LAG`
+    cycles on the loop clock, where read)."""
+    commanded = which == "goal"
+    i, j, dt = _lagged(rec, 1 if commanded else MEASURED_LAG, commanded)
+    values = rec.goal if commanded else rec.present
+    speeds = (values[j] - values[i]) / dt[:, None]
+    read = np.all(np.isfinite(speeds), axis=1)
+    return rec.t[j][read], speeds[read]
+
+
+def camera_speed(rec: Recording, which: str = "quat") -> tuple[FloatArray, FloatArray]:
+    """(times s, camera angular speed rad/s): commanded (``which="goal_quat"``, consecutive
+    samples at the control period) or measured (``"quat"``, over :data:`MEASURED_LAG` cycles on
+    the loop clock)."""
+    commanded = which == "goal_quat"
+    i, j, dt = _lagged(rec, 1 if commanded else MEASURED_LAG, commanded)
+    q = rec.goal_quat if commanded else rec.quat
+    dots = np.abs(np.sum(q[j] * q[i], axis=1))
+    return rec.t[j], 2.0 * np.arccos(np.clip(dots, 0.0, 1.0)) / dt
 
 
 def _deg(values: FloatArray) -> list[float | None]:
@@ -76,21 +103,14 @@ def _per_joint(rec: Recording, values: FloatArray) -> dict[str, float | None]:
 def summarise_recording(rec: Recording) -> dict[str, Any]:
     """A JSON-ready summary of ``rec`` (see the module docstring for the definitions)."""
     n = len(rec.t)
-    ok = _contiguous(rec)
     starts = _move_starts(rec)
     intervals = np.diff(rec.t)
     late = sum(1 for i in range(1, n) if intervals[i - 1] > 2.0 / rec.rate_hz and i not in starts)
     error = rec.error[np.all(np.isfinite(rec.error), axis=1)]
     worst = np.abs(error).max(axis=0) if len(error) else np.full(3, np.nan)
     rms = np.sqrt(np.mean(error**2, axis=0)) if len(error) else np.full(3, np.nan)
-    commanded = np.abs(_rates(rec.goal, rec.t, ok))
-    read = np.all(np.isfinite(rec.present), axis=1)
-    both = ok & read[1:] & read[:-1] if n > 1 else ok
-    measured = np.abs(_rates(np.nan_to_num(rec.present), rec.t, both))
-    peak_cmd = commanded.max(axis=0) if len(commanded) else np.full(3, np.nan)
-    peak_meas = measured.max(axis=0) if len(measured) else np.full(3, np.nan)
-    _, cam = camera_speed(rec)
-    cam = cam[np.isfinite(cam)]
+    peak_cmd, peak_meas = (_peak(np.abs(joint_speeds(rec, w)[1]), 3) for w in ("goal", "present"))
+    cam_peaks = np.array([_peak(camera_speed(rec, w)[1], 0) for w in ("goal_quat", "quat")])
     sources: dict[str, int] = {}
     for s in rec.source:
         sources[s] = sources.get(s, 0) + 1
@@ -113,7 +133,9 @@ def summarise_recording(rec: Recording) -> dict[str, Any]:
             "measured": _per_joint(rec, peak_meas),
             "limit": _per_joint(rec, rec.max_speeds),
         },
-        "peak_camera_speed_deg_s": _deg(np.array([cam.max() if len(cam) else np.nan]))[0],
+        "peak_camera_speed_deg_s": dict(
+            zip(("commanded", "measured"), _deg(cam_peaks), strict=True)
+        ),
         "health": _health(rec),
         "faults": [
             {"t": round(e["t"], 4), "kind": e["kind"], "text": e["text"]}
@@ -127,6 +149,13 @@ def summarise_recording(rec: Recording) -> dict[str, Any]:
             for topic in sorted(rec.counts)
         },
     }
+
+
+def _peak(values: FloatArray, width: int) -> Any:
+    """Column maxima of ``values`` (NaN when there are none); a scalar when ``width`` is 0."""
+    if width == 0:
+        return float(values.max()) if len(values) else math.nan
+    return values.max(axis=0) if len(values) else np.full(width, math.nan)
 
 
 def _health(rec: Recording) -> dict[str, dict[str, Any]]:

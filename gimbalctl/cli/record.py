@@ -1,0 +1,54 @@
+"""``--record FILE.mcap``: one reusable option and one context helper for every command that
+moves the gimbal (``move``, ``run``, ``demo`` here; ``track``, ``jog``, ``mavlink`` add it the
+same way)::
+
+    add_record_option(sub_parser)                 # in the parser
+    with recording(args, gimbal):                 # in the handler, around the motion
+        gimbal.run(traj)
+
+Owns :func:`add_record_option` and :func:`recording`. Imports only the standard library at
+the top (the parser imports this module, and ``gimbalctl --help`` must stay cheap); the
+recording itself is ``Gimbal.record``, the public API.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from gimbalctl import Gimbal
+
+__all__ = ["add_record_option", "recording"]
+
+
+def add_record_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--record FILE.mcap`` to a subcommand's parser (stored as ``args.record``)."""
+    parser.add_argument(
+        "--record",
+        metavar="FILE.mcap",
+        help="record every control cycle, health read and event to an MCAP file "
+        "(opens in Foxglove; summarise with 'gimbalctl report')",
+    )
+
+
+@contextmanager
+def recording(args: argparse.Namespace, gimbal: Gimbal) -> Iterator[None]:
+    """Record ``gimbal`` into ``args.record`` while the block runs (nothing when the option is
+    absent or empty); the file is finished also when the block raises (a fault, Ctrl-C). Says
+    on stderr what was written."""
+    path = getattr(args, "record", None)
+    if not path:
+        yield
+        return
+    with gimbal.record(path) as recorder:
+        yield
+    dropped = f", {recorder.dropped} dropped" if recorder.dropped else ""
+    print(
+        f"recorded {recorder.cycles} cycles, {recorder.healths} health reads, "
+        f"{recorder.events} events to {path}{dropped}",
+        file=sys.stderr,
+    )
