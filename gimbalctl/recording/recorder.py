@@ -54,7 +54,7 @@ class Recorder:
         info: GimbalInfo,
         *,
         max_queued: int = 100_000,
-        flush_s: float = 0.05,
+        flush_s: float = 0.25,
     ) -> None:
         self.path = Path(path)
         self.max_queued = max_queued

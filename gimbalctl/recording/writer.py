@@ -70,6 +70,14 @@ def _schema(body: dict[str, Any]) -> foxglove.Schema:
     )
 
 
+_ORIGIN = Vector3(x=0.0, y=0.0, z=0.0)
+
+
+def _floats(values: Sequence[float]) -> str:
+    """A JSON array of finite floats (``repr`` round-trips a float exactly)."""
+    return f"[{','.join(map(repr, values))}]"
+
+
 def _stamp(ns: int) -> Timestamp:
     return Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
 
@@ -121,46 +129,51 @@ class McapSink:
         return self.epoch_ns + max(0, round((t - self.t0) * 1e9))
 
     def write_cycles(self, samples: Sequence[CycleSample]) -> None:
-        """Write a batch of cycles (``/gimbal/cycle`` and ``/tf``), oldest first."""
+        """Write a batch of cycles (``/gimbal/cycle`` and ``/tf``), oldest first.
+
+        Orientations come from one forward-kinematics call for the whole batch; each JSON
+        message is formatted directly (floats by ``repr``, which round-trips exactly), which
+        costs a third of ``json.dumps`` of a dict."""
         if not samples:
             return
+        n = len(samples)
         goals = np.array([s.goal for s in samples], dtype=float)
+        read = [s.present is not None for s in samples]
         measured = np.array(
             [s.goal if s.present is None else s.present for s in samples], dtype=float
         )
-        quats = fk_array(self.info.geometry, np.concatenate([goals, measured]))
-        goal_quats, quats_measured = quats[: len(samples)].tolist(), quats[len(samples) :]
+        quats = fk_array(self.info.geometry, np.concatenate([goals, measured])).tolist()
+        goal_rows, measured_rows = goals.tolist(), measured.tolist()
+        ticks = np.array([s.goal_ticks for s in samples], dtype=np.int64).tolist()
+        cycle_log, tf_log = self.cycle.log, self.tf.log
         for k, sample in enumerate(samples):
-            goal = goals[k].tolist()
-            present = None if sample.present is None else measured[k].tolist()
+            goal, q = goal_rows[k], quats[n + k]
+            present = measured_rows[k] if read[k] else None
             previous = self.previous_goal
-            error = (
-                None
-                if present is None or previous is None
-                else [p - g for p, g in zip(present, previous, strict=True)]
-            )
             self.previous_goal = goal
+            if present is None:
+                present_text = error_text = "null"
+            else:
+                present_text = _floats(present)
+                error_text = (
+                    "null"
+                    if previous is None
+                    else _floats([p - g for p, g in zip(present, previous, strict=True)])
+                )
             ns = self.log_time(sample.t)
-            q = quats_measured[k].tolist()
-            self.cycle.log(
-                {
-                    "t": sample.t,
-                    "source": sample.source,
-                    "goal": goal,
-                    "goal_ticks": [int(v) for v in sample.goal_ticks],
-                    "present": present,
-                    "error": error,
-                    "goal_quat": goal_quats[k],
-                    "quat": q,
-                },
-                log_time=ns,
+            text = (
+                f'{{"t":{float(sample.t)!r},"source":{json.dumps(sample.source)},'
+                f'"goal":{_floats(goal)},"goal_ticks":[{",".join(map(str, ticks[k]))}],'
+                f'"present":{present_text},"error":{error_text},'
+                f'"goal_quat":{_floats(quats[k])},"quat":{_floats(q)}}}'
             )
-            self.tf.log(
+            cycle_log(text.encode(), log_time=ns)
+            tf_log(
                 FrameTransform(
                     timestamp=_stamp(ns),
                     parent_frame_id="base",
                     child_frame_id="camera",
-                    translation=Vector3(x=0.0, y=0.0, z=0.0),
+                    translation=_ORIGIN,
                     rotation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]),
                 ),
                 log_time=ns,

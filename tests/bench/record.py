@@ -1,0 +1,191 @@
+"""Benchmark: what recording costs the control loop, recording off vs on in the same run.
+
+1. In-process (``config/sim.toml`` on the simulator's virtual clock, so bus time is free and
+   what is timed is host CPU): ``Controller.run`` of the same planned moves, alternating rounds
+   with nobody subscribed and with ``Gimbal.record`` on. Per cycle: the loop thread's own CPU
+   (``time.thread_time``: what the observer costs on the hot path), the process CPU (loop +
+   writer thread) and wall time. Medians over the rounds, with min-max.
+2. Over a pty at 100 Hz on the wall clock (a ``python -m simulator --pty`` process, wire timing,
+   Return Delay Time 500 µs, as ``tests/bench/cpu.py``): ``Controller.run`` of a planned move
+   with recording off and on, alternating; CPU/wall of this process (writer thread included),
+   late cycles, and the file size per minute of recording.
+
+Live moves are not measured here (the live loop is on another branch).
+Run: ``python tests/bench/record.py [--rounds N] [--seconds S] [--pty-seconds S]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+sys.path.append(str(ROOT / "tests" / "bench"))  # after ROOT: bench/simulator.py must not shadow
+
+import gimbalctl  # noqa: E402
+import simulator  # noqa: E402
+from gimbalctl.clock import MonotonicClock  # noqa: E402
+
+TARGETS = ([40.0, -15.0, 10.0], [-40.0, 15.0, -10.0])
+
+
+def plan_moves(g: gimbalctl.Gimbal, seconds: float) -> list[gimbalctl.Trajectory]:
+    """Two moves of ``seconds`` each, there and back, planned from the present pose."""
+    first = gimbalctl.Waypoint(
+        gimbalctl.Quaternion.from_euler("ZYX", TARGETS[0], degrees=True), duration=seconds
+    )
+    second = gimbalctl.Waypoint(
+        gimbalctl.Quaternion.from_euler("ZYX", TARGETS[1], degrees=True), duration=seconds
+    )
+    there = g.plan([first])
+    back = g.plan([second], start=there.joints[-1])
+    return [there, back]
+
+
+def in_process_round(record: Path | None, seconds: float) -> dict[str, float]:
+    """Per-cycle costs (s) of one round of two moves, recording into ``record`` or not."""
+    with gimbalctl.open(ROOT / "config" / "sim.toml", clock=simulator.VirtualClock()) as g:
+        g.simulator.recorder.enabled = False
+        moves = plan_moves(g, seconds)
+        cycles = sum(len(m.t) for m in moves)
+        recorder = g.record(record) if record else None
+        if recorder:
+            recorder.__enter__()
+        cpu0, thread0, wall0 = time.process_time(), time.thread_time(), time.perf_counter()
+        for move in moves:
+            g.run(move)
+        thread_cpu, wall = time.thread_time() - thread0, time.perf_counter() - wall0
+        if recorder:
+            recorder.__exit__(None, None, None)  # the writer finishes: its CPU counts too
+        cpu = time.process_time() - cpu0
+    return {"loop": thread_cpu / cycles, "process": cpu / cycles, "wall": wall / cycles}
+
+
+def pty_run(path: str, record: Path | None, seconds: float) -> tuple[float, int, int]:
+    """(CPU/wall, late cycles, cycles) of one planned move over the pty at 100 Hz."""
+    text = (ROOT / "config" / "sim.toml").read_text()
+    text = text.replace("return_delay_us = 0 ", "return_delay_us = 500 ")
+    with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as fh:
+        fh.write(text)
+    try:
+        with gimbalctl.open(fh.name, port=path, clock=MonotonicClock()) as g:
+            target = gimbalctl.Quaternion.from_euler("ZYX", TARGETS[0], degrees=True)
+            traj = g.plan([gimbalctl.Waypoint(target, duration=seconds)])
+            recorder = g.record(record) if record else None
+            if recorder:
+                recorder.__enter__()
+            cpu0, wall0 = time.process_time(), time.monotonic()
+            report = g.controller.run(traj)
+            if recorder:
+                recorder.__exit__(None, None, None)
+            ratio = (time.process_time() - cpu0) / (time.monotonic() - wall0)
+            return ratio, report.late_steps, report.steps
+    finally:
+        os.unlink(fh.name)
+
+
+def spread(values: list[float], scale: float = 1e6) -> str:
+    return (
+        f"{statistics.median(values) * scale:7.2f} "
+        f"({min(values) * scale:.2f}-{max(values) * scale:.2f})"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=7, help="in-process rounds per setting")
+    parser.add_argument("--seconds", type=float, default=10.0, help="move length in-process, s")
+    parser.add_argument("--pty-seconds", type=float, default=10.0, help="move length, pty, s")
+    parser.add_argument("--pty-rounds", type=int, default=2, help="pty runs per setting")
+    parser.add_argument("--only", choices=["in-process", "pty"], help="run one part only")
+    args = parser.parse_args()
+    out = Path(tempfile.mkdtemp()) / "bench.mcap"
+    print(f"CPU: {os.cpu_count()} cores; threads alive: {threading.active_count()}")
+
+    if args.only != "pty":
+        run_in_process(args, out)
+    if args.only != "in-process":
+        run_pty(args, out)
+
+
+def run_in_process(args: argparse.Namespace, out: Path) -> None:
+    results: dict[str, list[dict[str, float]]] = {"off": [], "on": []}
+    in_process_round(None, 2.0)  # warm-up (imports, caches)
+    in_process_round(out, 2.0)
+    for _ in range(args.rounds):
+        results["off"].append(in_process_round(None, args.seconds))
+        results["on"].append(in_process_round(out, args.seconds))
+    cycles = 2 * int(args.seconds * 100) + 2
+    print(f"\nin-process, virtual clock: {args.rounds} rounds x {cycles} cycles per setting")
+    print("  us per cycle, median (min-max)     loop thread CPU      process CPU          wall")
+    for name in ("off", "on"):
+        rows = results[name]
+        print(
+            f"  recording {name:3s}                   "
+            + "   ".join(spread([r[k] for r in rows]) for k in ("loop", "process", "wall"))
+        )
+    for k in ("loop", "process", "wall"):
+        ratios = [on[k] / off[k] for on, off in zip(results["on"], results["off"], strict=True)]
+        print(
+            f"  on / off, {k:8s}: median {statistics.median(ratios):.3f} "
+            f"({min(ratios):.3f}-{max(ratios):.3f})"
+        )
+
+
+def run_pty(args: argparse.Namespace, out: Path) -> None:
+    import cpu as cpu_bench  # tests/bench/cpu.py: the pty server
+
+    print(
+        f"\npty at 100 Hz, wire timing, RDT 500 µs: {args.pty_seconds:g} s move, "
+        f"{args.pty_rounds} runs per setting, alternating"
+    )
+    rows: dict[str, list[tuple[float, int, int]]] = {"off": [], "on": []}
+    sizes: list[int] = []
+    failures: list[str] = []
+    for _ in range(args.pty_rounds):
+        for name in ("off", "on"):
+            for _attempt in range(3):  # a loaded shared machine can starve the server
+                proc, path = cpu_bench.serve_pty()
+                try:
+                    record = out if name == "on" else None
+                    rows[name].append(pty_run(path, record, args.pty_seconds))
+                    if record:
+                        sizes.append(out.stat().st_size)
+                    break
+                except gimbalctl.GimbalError as exc:
+                    failures.append(f"{name}: {exc}")
+                finally:
+                    proc.terminate()
+                    proc.wait(timeout=10)
+    for name in ("off", "on"):
+        ratios = [r[0] for r in rows[name]]
+        if not ratios:
+            print(f"  recording {name:3s}: no run finished (the machine is too loaded?)")
+            continue
+        print(
+            f"  recording {name:3s}: CPU/wall {statistics.median(ratios):.4f} "
+            f"({min(ratios):.4f}-{max(ratios):.4f}), late cycles "
+            f"{[r[1] for r in rows[name]]} of {rows[name][0][2]}"
+        )
+    for failure in failures:
+        print(f"  (run repeated after a bus fault: {failure})")
+    if not sizes:
+        return
+    per_minute = statistics.median(sizes) / (args.pty_seconds / 60.0)
+    print(
+        f"  file: {statistics.median(sizes) / 1e3:.1f} kB for {args.pty_seconds:g} s "
+        f"= {per_minute / 1e6:.2f} MB per minute of recording at 100 Hz"
+    )
+    rec = gimbalctl.read_recording(out)
+    print(f"  last file: {len(rec.t)} cycles, counts {rec.counts}")
+
+
+if __name__ == "__main__":
+    main()
