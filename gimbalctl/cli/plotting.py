@@ -58,10 +58,14 @@ def mark_limits(ax: Any, lower_deg: float, upper_deg: float, color: Any) -> None
 
 
 def mark_waypoints(ax: Any, times: Sequence[float]) -> None:
-    """Thin dashed grey vertical lines at the times (s) the waypoints are reached."""
+    """Thin dashed grey vertical lines at the waypoint (or live target) times, s."""
     for i, t in enumerate(times):
         ax.axvline(
-            t, color="0.6", linestyle="--", linewidth=0.8, label="waypoint" if i == 0 else None
+            t,
+            color="0.6",
+            linestyle="--",
+            linewidth=0.8,
+            label="waypoint / target" if i == 0 else None,
         )
 
 

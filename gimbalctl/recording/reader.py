@@ -69,12 +69,15 @@ class Recording:
 
     @property
     def waypoint_times(self) -> list[float]:
-        """Loop times (s) at which each planned move reaches each of its waypoints."""
+        """Loop times (s) at which each planned move leaves each of its waypoints (after its
+        hold), and of every live retarget."""
         out: list[float] = []
         for event in self.events:
             if event["kind"] == "plan":
                 out += [event["t"] + w for w in event["data"].get("waypoint_t", [])]
-        return out
+            elif event["kind"] == "retarget":
+                out.append(event["t"])
+        return sorted(out)
 
 
 class _Collected:

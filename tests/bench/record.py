@@ -68,6 +68,27 @@ def in_process_round(record: Path | None, seconds: float) -> dict[str, float]:
     return {"loop": thread_cpu / cycles, "process": cpu / cycles, "wall": wall / cycles}
 
 
+def live_round(record: Path | None, cycles: int) -> dict[str, float]:
+    """Per-cycle costs (s) of ``cycles`` live cycles (``Gimbal.live(thread=False)``), the target
+    switching between the two orientations every 100 cycles."""
+    with gimbalctl.open(ROOT / "config" / "sim.toml", clock=simulator.VirtualClock()) as g:
+        g.simulator.recorder.enabled = False
+        recorder = g.record(record) if record else None
+        if recorder:
+            recorder.__enter__()
+        with g.live(thread=False) as live:
+            cpu0, thread0, wall0 = time.process_time(), time.thread_time(), time.perf_counter()
+            for k in range(cycles):
+                if k % 100 == 0:
+                    live.set_target(TARGETS[(k // 100) % 2], degrees=True)
+                live.step()
+            thread_cpu, wall = time.thread_time() - thread0, time.perf_counter() - wall0
+        if recorder:
+            recorder.__exit__(None, None, None)
+        cpu = time.process_time() - cpu0
+    return {"loop": thread_cpu / cycles, "process": cpu / cycles, "wall": wall / cycles}
+
+
 def pty_run(path: str, record: Path | None, seconds: float) -> tuple[float, int, int]:
     """(CPU/wall, late cycles, cycles) of one planned move over the pty at 100 Hz."""
     text = (ROOT / "config" / "sim.toml").read_text()
@@ -116,14 +137,21 @@ def main() -> None:
 
 
 def run_in_process(args: argparse.Namespace, out: Path) -> None:
-    results: dict[str, list[dict[str, float]]] = {"off": [], "on": []}
-    in_process_round(None, 2.0)  # warm-up (imports, caches)
-    in_process_round(out, 2.0)
-    for _ in range(args.rounds):
-        results["off"].append(in_process_round(None, args.seconds))
-        results["on"].append(in_process_round(out, args.seconds))
     cycles = 2 * int(args.seconds * 100) + 2
-    print(f"\nin-process, virtual clock: {args.rounds} rounds x {cycles} cycles per setting")
+    planned = lambda record: in_process_round(record, args.seconds)  # noqa: E731
+    live = lambda record: live_round(record, cycles)  # noqa: E731
+    for label, one in (("planned moves", planned), ("live moves", live)):
+        in_process_report(label, one, args.rounds, cycles, out)
+
+
+def in_process_report(label: str, one, rounds: int, cycles: int, out: Path) -> None:
+    results: dict[str, list[dict[str, float]]] = {"off": [], "on": []}
+    one(None)  # warm-up (imports, caches)
+    one(out)
+    for _ in range(rounds):
+        results["off"].append(one(None))
+        results["on"].append(one(out))
+    print(f"\n{label}, in-process, virtual clock: {rounds} rounds x {cycles} cycles per setting")
     print("  us per cycle, median (min-max)     loop thread CPU      process CPU          wall")
     for name in ("off", "on"):
         rows = results[name]
