@@ -16,6 +16,7 @@ pytest runs a short variant; the long one is a script:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import time
 from collections import Counter
@@ -122,11 +123,14 @@ def _check_held(g: gimbalctl.Gimbal, result: SoakResult) -> None:
     result.not_held_after_fault += before != after
 
 
-def run_soak(cycles: int, seed: int = 1) -> SoakResult:
-    """Run moves between random orientations until ``cycles`` control steps have streamed."""
+def run_soak(cycles: int, seed: int = 1, record: Path | None = None) -> SoakResult:
+    """Run moves between random orientations until ``cycles`` control steps have streamed
+    (recorded into the MCAP file ``record`` when given)."""
     result = SoakResult()
     wall = time.perf_counter()
     g = gimbalctl.open(SIM, clock=simulator.VirtualClock())
+    recording = g.record(record) if record else contextlib.nullcontext()
+    recording.__enter__()
     g.simulator.recorder.clear()
     faults = g.simulator.faults
     rules = {
@@ -183,6 +187,7 @@ def run_soak(cycles: int, seed: int = 1) -> SoakResult:
     result.detected.update(vars(g.bus.stats))
     for name, rule in rules.items():
         result.injected[name] = rule.fired
+    recording.__exit__(None, None, None)
     result.wall_s = time.perf_counter() - wall
     result.virtual_s = g.clock.now()
     g.close()
@@ -216,9 +221,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description="gimbalctl soak on the simulated bus")
     parser.add_argument("--cycles", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--record", type=Path, metavar="FILE.mcap", help="record the soak")
     args = parser.parse_args()
     logging.disable(logging.ERROR)  # the driver logs each stop; the summary below counts them
-    result = run_soak(args.cycles, args.seed)
+    result = run_soak(args.cycles, args.seed, args.record)
     print(f"cycles run           {result.cycles}")
     print(
         f"moves                {result.moves_completed} completed, {result.moves_aborted} aborted, "
@@ -241,7 +247,25 @@ def main() -> None:
         f"({result.cycles / result.wall_s:,.0f} cycles/s)"
     )
     _assert_passes(result, args.cycles)
+    if args.record:
+        _report_recording(args.record, result)
     print("PASS")
+
+
+def _report_recording(path: Path, result: SoakResult) -> None:
+    """Read the soak's recording back: one cycle per streamed step, one fault per abort."""
+    rec = gimbalctl.read_recording(path)
+    summary = gimbalctl.summarise_recording(rec)
+    faults = sum(e["kind"] == "fault" for e in rec.events)
+    minutes = (rec.t[-1] - rec.t[0]) / 60.0
+    size = path.stat().st_size
+    print(
+        f"recording            {size / 1e6:.1f} MB for {minutes:.1f} min of loop time = "
+        f"{size / 1e6 / minutes:.2f} MB/min; {len(rec.t)} cycles, {faults} faults, "
+        f"{summary['dropped']} dropped, {summary['late_cycles']} late"
+    )
+    assert len(rec.t) == result.cycles and faults == result.moves_aborted
+    assert summary["dropped"] == 0
 
 
 if __name__ == "__main__":
