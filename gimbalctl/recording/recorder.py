@@ -3,7 +3,8 @@
 :class:`Recorder` is a :class:`~gimbalctl.telemetry.Observer`: on the loop's thread each
 callback only appends the sample to a bounded queue (a ``deque`` append, no lock, no I/O); a
 writer thread wakes every ``flush_s`` seconds, takes everything queued, computes the camera
-orientations of the batch at once and writes the messages (:class:`~.writer.McapSink`). When
+orientations of each batch of :data:`BATCH` cycles at once and writes the messages
+(:class:`~.writer.McapSink`), handing the GIL back to the loop between batches. When
 the queue is full (the writer cannot keep up) new samples are dropped and counted, never
 waited for: the loop's timing wins over the recording.
 
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections import deque
 from collections.abc import Mapping
 from pathlib import Path
@@ -28,6 +30,9 @@ from gimbalctl.telemetry import CycleSample, Event
 __all__ = ["Recorder"]
 
 log = logging.getLogger(__name__)
+
+#: Cycles written between two yields of the GIL (about 0.3 ms of the writer's work).
+BATCH = 10
 
 
 class Recorder:
@@ -114,6 +119,11 @@ class Recorder:
             kind, a, b = queue.popleft()
             if kind == "c":
                 cycles.append(a)
+                if len(cycles) == BATCH:
+                    sink.write_cycles(cycles)
+                    self.cycles += BATCH
+                    cycles = []
+                    time.sleep(0)  # hand the GIL to the control loop if it is waiting
                 continue
             sink.write_cycles(cycles)  # keep the order of cycles, health reads and events
             self.cycles += len(cycles)
