@@ -34,7 +34,7 @@ def status_table(status: dict[str, Any], t: float) -> Any:
 
     table = Table(title=f"gimbalctl status  (t = {t:.1f} s, Ctrl-C to stop)", title_justify="left")
     table.add_column("joint")
-    table.add_column("angle (deg)", justify="right")
+    table.add_column("value (angles in deg)", justify="right")
     for name, angle in status["joints_deg"].items():
         table.add_row(name, f"{angle:8.3f}")
     q = ", ".join(f"{c:+.5f}" for c in status["quaternion_xyzw"])
