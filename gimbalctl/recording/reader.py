@@ -26,6 +26,7 @@ from mcap.stream_reader import StreamReader
 from gimbalctl.errors import InputError
 from gimbalctl.recording import topics
 from gimbalctl.rotation.arrays import FloatArray, IntArray
+from gimbalctl.rotation.euler import euler_to_quat
 
 __all__ = ["Recording", "read_recording"]
 
@@ -39,7 +40,9 @@ class Recording:
     Attributes: ``path``; ``names``, ``servo_ids`` (joint order); ``lower``, ``upper`` (3,)
     joint limits, rad; ``max_speeds`` (3,) rad/s; ``rate_hz`` (Hz); per cycle (N rows): ``t``
     (s), ``source`` ("move"/"live"), ``goal`` (N, 3) rad, ``goal_ticks`` (N, 3), ``present``
-    and ``error`` (N, 3) rad (NaN where not read), ``goal_quat`` and ``quat`` (N, 4);
+    and ``error`` (N, 3) rad (NaN where not read), ``goal_quat`` and ``quat`` (N, 4: the
+    commanded and measured camera orientation, forward kinematics of ``goal`` and ``present``,
+    of ``goal`` where not read, as on ``/tf``);
     ``health`` (``{"t", "servos"}`` dicts), ``events`` (``{"t", "kind", "text", "data"}``
     dicts); ``counts`` (topic -> messages), ``schemas`` (topic -> schema name),
     ``message_encodings`` (topic -> encoding), ``metadata`` (record name -> dict).
@@ -192,6 +195,7 @@ def _rows(cycles: list[dict[str, Any]], key: str, width: int) -> FloatArray:
 def _build(path: Path, got: _Collected, counts: dict[str, int]) -> Recording:
     meta = got.metadata[topics.META_GIMBAL]
     cycles = got.decoded.get(topics.CYCLE_TOPIC, [])
+    goal, present = _rows(cycles, "goal", 3), _rows(cycles, "present", 3)
     schemas = {
         c.topic: got.schemas[c.schema_id].name if c.schema_id in got.schemas else ""
         for c in got.channels.values()
@@ -206,12 +210,12 @@ def _build(path: Path, got: _Collected, counts: dict[str, int]) -> Recording:
         rate_hz=float(meta["rate_hz"]),
         t=np.array([c["t"] for c in cycles], float),
         source=tuple(c["source"] for c in cycles),
-        goal=_rows(cycles, "goal", 3),
+        goal=goal,
         goal_ticks=np.array([c["goal_ticks"] for c in cycles], np.int64).reshape(-1, 3),
-        present=_rows(cycles, "present", 3),
+        present=present,
         error=_rows(cycles, "error", 3),
-        goal_quat=_rows(cycles, "goal_quat", 4),
-        quat=_rows(cycles, "quat", 4),
+        goal_quat=euler_to_quat(meta["sequence"], goal),
+        quat=euler_to_quat(meta["sequence"], np.where(np.isnan(present), goal, present)),
         health=got.decoded.get(topics.HEALTH_TOPIC, []),
         events=got.decoded.get(topics.EVENTS_TOPIC, []),
         counts=counts,

@@ -59,7 +59,7 @@ class Recorder:
         info: GimbalInfo,
         *,
         max_queued: int = 100_000,
-        flush_s: float = 0.25,
+        flush_s: float = 1.0,
     ) -> None:
         self.path = Path(path)
         self.max_queued = max_queued

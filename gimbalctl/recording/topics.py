@@ -9,9 +9,9 @@ topic               schema                    one message per
 ==================  ========================  ==================================================
 ``/tf``             foxglove.FrameTransform   control cycle: ``base`` -> ``camera`` (measured,
                                               from the present angles; commanded when not read)
-``/gimbal/cycle``   gimbalctl.Cycle (JSON)    control cycle: commanded angles (rad) and ticks,
-                                              present angles (rad), tracking error (rad),
-                                              commanded and measured quaternions (x, y, z, w)
+``/gimbal/cycle``   gimbalctl.Cycle (JSON)    control cycle: loop time (s), source, commanded
+                                              angles (rad) and ticks, present angles (rad),
+                                              tracking error (rad)
 ``/gimbal/health``  gimbalctl.Health (JSON)   health read: per servo temperature (°C), voltage
                                               (V), Hardware Error Status bits and names
 ``/gimbal/events``  gimbalctl.Event (JSON)    event: kind, text and data (plan, move start/end,
@@ -57,7 +57,6 @@ LOG_LEVELS = {"fault": "Error", "stop": "Warning", "watchdog": "Warning", "limit
 
 _VEC3 = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
 _NULLABLE_VEC3 = {"anyOf": [_VEC3, {"type": "null"}]}
-_QUAT = {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4}
 
 CYCLE_SCHEMA: dict[str, Any] = {
     "title": "gimbalctl.Cycle",
@@ -73,10 +72,8 @@ CYCLE_SCHEMA: dict[str, Any] = {
             **_NULLABLE_VEC3,
             "description": "present minus the previous cycle's goal, rad (one step behind)",
         },
-        "goal_quat": {**_QUAT, "description": "commanded camera orientation"},
-        "quat": {**_QUAT, "description": "measured camera orientation (commanded if not read)"},
     },
-    "required": ["t", "source", "goal", "goal_ticks", "present", "error", "goal_quat", "quat"],
+    "required": ["t", "source", "goal", "goal_ticks", "present", "error"],
 }
 
 HEALTH_SCHEMA: dict[str, Any] = {

@@ -73,9 +73,10 @@ def _schema(body: dict[str, Any]) -> foxglove.Schema:
 _ORIGIN = Vector3(x=0.0, y=0.0, z=0.0)
 
 
-def _floats(values: Sequence[float]) -> str:
-    """A JSON array of finite floats (``repr`` round-trips a float exactly)."""
-    return f"[{','.join(map(repr, values))}]"
+_HEAD = '{"t":%r,"source":"%s","goal":[%r,%r,%r],"goal_ticks":[%d,%d,%d],'
+_CYCLE = _HEAD + '"present":[%r,%r,%r],"error":[%r,%r,%r]}'
+_CYCLE_FIRST = _HEAD + '"present":[%r,%r,%r],"error":null}'
+_CYCLE_UNREAD = _HEAD + '"present":null,"error":null}'
 
 
 def _stamp(ns: int) -> Timestamp:
@@ -131,43 +132,51 @@ class McapSink:
     def write_cycles(self, samples: Sequence[CycleSample]) -> None:
         """Write a batch of cycles (``/gimbal/cycle`` and ``/tf``), oldest first.
 
-        Orientations come from one forward-kinematics call for the whole batch; each JSON
-        message is formatted directly (floats by ``repr``, which round-trips exactly), which
-        costs a third of ``json.dumps`` of a dict."""
+        The measured orientations come from one forward-kinematics call for the whole batch;
+        each JSON message is one ``%`` format (floats by ``%r``, which round-trips exactly),
+        a fraction of the cost of ``json.dumps``."""
         if not samples:
             return
-        n = len(samples)
-        goals = np.array([s.goal for s in samples], dtype=float)
-        read = [s.present is not None for s in samples]
         measured = np.array(
             [s.goal if s.present is None else s.present for s in samples], dtype=float
         )
-        quats = fk_array(self.info.geometry, np.concatenate([goals, measured])).tolist()
-        goal_rows, measured_rows = goals.tolist(), measured.tolist()
-        ticks = np.array([s.goal_ticks for s in samples], dtype=np.int64).tolist()
+        quats = fk_array(self.info.geometry, measured).tolist()
         cycle_log, tf_log = self.cycle.log, self.tf.log
         for k, sample in enumerate(samples):
-            goal, q = goal_rows[k], quats[n + k]
-            present = measured_rows[k] if read[k] else None
+            goal = sample.goal.tolist()
             previous = self.previous_goal
             self.previous_goal = goal
-            if present is None:
-                present_text = error_text = "null"
-            else:
-                present_text = _floats(present)
-                error_text = (
-                    "null"
-                    if previous is None
-                    else _floats([p - g for p, g in zip(present, previous, strict=True)])
-                )
             ns = self.log_time(sample.t)
-            text = (
-                f'{{"t":{float(sample.t)!r},"source":{json.dumps(sample.source)},'
-                f'"goal":{_floats(goal)},"goal_ticks":[{",".join(map(str, ticks[k]))}],'
-                f'"present":{present_text},"error":{error_text},'
-                f'"goal_quat":{_floats(quats[k])},"quat":{_floats(q)}}}'
-            )
+            if sample.present is None:
+                text = _CYCLE_UNREAD % (
+                    float(sample.t),
+                    sample.source,
+                    *goal,
+                    *sample.goal_ticks.tolist(),
+                )
+            elif previous is None:
+                present = sample.present.tolist()
+                text = _CYCLE_FIRST % (
+                    float(sample.t),
+                    sample.source,
+                    *goal,
+                    *sample.goal_ticks.tolist(),
+                    *present,
+                )
+            else:
+                present = sample.present.tolist()
+                text = _CYCLE % (
+                    float(sample.t),
+                    sample.source,
+                    *goal,
+                    *sample.goal_ticks.tolist(),
+                    *present,
+                    present[0] - previous[0],
+                    present[1] - previous[1],
+                    present[2] - previous[2],
+                )
             cycle_log(text.encode(), log_time=ns)
+            q = quats[k]
             tf_log(
                 FrameTransform(
                     timestamp=_stamp(ns),
