@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 from gimbalctl.clock import Clock, MonotonicClock
 from gimbalctl.controller import Controller, MoveReport, StepCallback
 from gimbalctl.dynamixel.bus import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
-from gimbalctl.errors import ConfigError, InputError
+from gimbalctl.errors import ConfigError, GimbalError, InputError
 from gimbalctl.formats.config import GimbalConfig, default_config_path, load_config
 from gimbalctl.live import LiveControl, MoveHandle
 from gimbalctl.live.inputs import as_quaternion
@@ -450,9 +450,15 @@ class Gimbal:
         unsubscribe = self.telemetry.subscribe(recorder)
         try:
             yield recorder
-        finally:
+        except BaseException as exc:  # a fault or Ctrl-C in the block: it stays the error
             unsubscribe()
-            recorder.close()
+            try:
+                recorder.close()
+            except GimbalError as failed:
+                exc.add_note(str(failed))
+            raise
+        unsubscribe()
+        recorder.close()
 
     # -- servo ticks -----------------------------------------------------------------------------
 

@@ -1,8 +1,10 @@
 """Benchmark: what recording costs the control loop, recording off vs on in the same run.
 
 1. In-process (``config/sim.toml`` on the simulator's virtual clock, so bus time is free and
-   what is timed is host CPU): ``Controller.run`` of the same planned moves, alternating rounds
-   with nobody subscribed and with ``Gimbal.record`` on. Per cycle: the loop thread's own CPU
+   what is timed is host CPU): ``Controller.run`` of the same planned moves, and as many live
+   cycles (``Gimbal.live(thread=False)``), in rounds alternating nobody subscribed ("off"), a
+   recorder subscribed whose writer sleeps until the end ("held": the loop's own cost of
+   publishing) and ``Gimbal.record`` on ("on"). Per cycle: the loop thread's own CPU
    (``time.thread_time``: what the observer costs on the hot path), the process CPU (loop +
    writer thread) and wall time. Medians over the rounds, with min-max.
 2. Over a pty at 100 Hz on the wall clock (a ``python -m simulator --pty`` process, wire timing,
@@ -10,19 +12,20 @@
    with recording off and on, alternating; CPU/wall of this process (writer thread included),
    late cycles, and the file size per minute of recording.
 
-Live moves are not measured here (the live loop is on another branch).
 Run: ``python tests/bench/record.py [--rounds N] [--seconds S] [--pty-seconds S]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import statistics
 import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -32,6 +35,7 @@ sys.path.append(str(ROOT / "tests" / "bench"))  # after ROOT: bench/simulator.py
 import gimbalctl  # noqa: E402
 import simulator  # noqa: E402
 from gimbalctl.clock import MonotonicClock  # noqa: E402
+from gimbalctl.recording import GimbalInfo, Recorder  # noqa: E402
 
 TARGETS = ([40.0, -15.0, 10.0], [-40.0, 15.0, -10.0])
 
@@ -49,48 +53,62 @@ def plan_moves(g: gimbalctl.Gimbal, seconds: float) -> list[gimbalctl.Trajectory
     return [there, back]
 
 
-def in_process_round(record: Path | None, seconds: float) -> dict[str, float]:
-    """Per-cycle costs (s) of one round of two moves, recording into ``record`` or not."""
+@contextlib.contextmanager
+def recording(g: gimbalctl.Gimbal, path: Path, mode: str) -> Iterator[None]:
+    """``mode`` "off": nobody subscribed; "on": ``Gimbal.record(path)``; "held": a Recorder
+    subscribed whose writer sleeps until the end (the loop's own publishing cost alone)."""
+    if mode == "off":
+        yield
+    elif mode == "on":
+        with g.record(path):
+            yield
+    else:
+        info = GimbalInfo(g.geometry, g.config.servo_ids, g.config.control.rate_hz)
+        recorder = Recorder(path, info, flush_s=3600.0, max_queued=10**7)
+        unsubscribe = g.telemetry.subscribe(recorder)
+        try:
+            yield
+        finally:
+            unsubscribe()
+            recorder.close()
+
+
+def in_process_round(mode: str, path: Path, seconds: float) -> dict[str, float]:
+    """Per-cycle costs (s) of one round of two moves in recording ``mode``."""
     with gimbalctl.open(ROOT / "config" / "sim.toml", clock=simulator.VirtualClock()) as g:
         g.simulator.recorder.enabled = False
         moves = plan_moves(g, seconds)
         cycles = sum(len(m.t) for m in moves)
-        recorder = g.record(record) if record else None
-        if recorder:
-            recorder.__enter__()
-        cpu0, thread0, wall0 = time.process_time(), time.thread_time(), time.perf_counter()
-        for move in moves:
-            g.run(move)
-        thread_cpu, wall = time.thread_time() - thread0, time.perf_counter() - wall0
-        if recorder:
-            recorder.__exit__(None, None, None)  # the writer finishes: its CPU counts too
+        cpu0 = time.process_time()
+        with recording(g, path, mode):  # the writer finishes inside: its CPU counts too
+            thread0, wall0 = time.thread_time(), time.perf_counter()
+            for move in moves:
+                g.run(move)
+            thread_cpu, wall = time.thread_time() - thread0, time.perf_counter() - wall0
         cpu = time.process_time() - cpu0
     return {"loop": thread_cpu / cycles, "process": cpu / cycles, "wall": wall / cycles}
 
 
-def live_round(record: Path | None, cycles: int) -> dict[str, float]:
+def live_round(mode: str, path: Path, cycles: int) -> dict[str, float]:
     """Per-cycle costs (s) of ``cycles`` live cycles (``Gimbal.live(thread=False)``), the target
     switching between the two orientations every 100 cycles."""
     with gimbalctl.open(ROOT / "config" / "sim.toml", clock=simulator.VirtualClock()) as g:
         g.simulator.recorder.enabled = False
-        recorder = g.record(record) if record else None
-        if recorder:
-            recorder.__enter__()
-        with g.live(thread=False) as live:
-            cpu0, thread0, wall0 = time.process_time(), time.thread_time(), time.perf_counter()
+        cpu0 = time.process_time()
+        with recording(g, path, mode), g.live(thread=False) as live:
+            thread0, wall0 = time.thread_time(), time.perf_counter()
             for k in range(cycles):
                 if k % 100 == 0:
                     live.set_target(TARGETS[(k // 100) % 2], degrees=True)
                 live.step()
             thread_cpu, wall = time.thread_time() - thread0, time.perf_counter() - wall0
-        if recorder:
-            recorder.__exit__(None, None, None)
         cpu = time.process_time() - cpu0
     return {"loop": thread_cpu / cycles, "process": cpu / cycles, "wall": wall / cycles}
 
 
-def pty_run(path: str, record: Path | None, seconds: float) -> tuple[float, int, int]:
-    """(CPU/wall, late cycles, cycles) of one planned move over the pty at 100 Hz."""
+def pty_run(path: str, record: Path | None, seconds: float) -> tuple[float, int, int, float]:
+    """(process CPU/wall, late cycles, cycles, loop thread CPU/wall) of one planned move over
+    the pty at 100 Hz (the process's CPU includes the recorder's writer thread)."""
     text = (ROOT / "config" / "sim.toml").read_text()
     text = text.replace("return_delay_us = 0 ", "return_delay_us = 500 ")
     with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as fh:
@@ -102,12 +120,14 @@ def pty_run(path: str, record: Path | None, seconds: float) -> tuple[float, int,
             recorder = g.record(record) if record else None
             if recorder:
                 recorder.__enter__()
-            cpu0, wall0 = time.process_time(), time.monotonic()
+            cpu0, wall0, loop0 = time.process_time(), time.monotonic(), time.thread_time()
             report = g.controller.run(traj)
+            loop = time.thread_time() - loop0
             if recorder:
                 recorder.__exit__(None, None, None)
-            ratio = (time.process_time() - cpu0) / (time.monotonic() - wall0)
-            return ratio, report.late_steps, report.steps
+            wall = time.monotonic() - wall0
+            ratio = (time.process_time() - cpu0) / wall
+            return ratio, report.late_steps, report.steps, loop / wall
     finally:
         os.unlink(fh.name)
 
@@ -138,33 +158,35 @@ def main() -> None:
 
 def run_in_process(args: argparse.Namespace, out: Path) -> None:
     cycles = 2 * int(args.seconds * 100) + 2
-    planned = lambda record: in_process_round(record, args.seconds)  # noqa: E731
-    live = lambda record: live_round(record, cycles)  # noqa: E731
+    planned = lambda mode: in_process_round(mode, out, args.seconds)  # noqa: E731
+    live = lambda mode: live_round(mode, out, cycles)  # noqa: E731
     for label, one in (("planned moves", planned), ("live moves", live)):
         in_process_report(label, one, args.rounds, cycles, out)
 
 
 def in_process_report(label: str, one, rounds: int, cycles: int, out: Path) -> None:
-    results: dict[str, list[dict[str, float]]] = {"off": [], "on": []}
-    one(None)  # warm-up (imports, caches)
-    one(out)
+    results: dict[str, list[dict[str, float]]] = {"off": [], "held": [], "on": []}
+    for mode in results:  # warm-up (imports, caches)
+        one(mode)
     for _ in range(rounds):
-        results["off"].append(one(None))
-        results["on"].append(one(out))
+        for mode, rows in results.items():
+            rows.append(one(mode))
     print(f"\n{label}, in-process, virtual clock: {rounds} rounds x {cycles} cycles per setting")
     print("  us per cycle, median (min-max)     loop thread CPU      process CPU          wall")
-    for name in ("off", "on"):
-        rows = results[name]
+    for name, rows in results.items():
         print(
-            f"  recording {name:3s}                   "
+            f"  recording {name:4s}                  "
             + "   ".join(spread([r[k] for r in rows]) for k in ("loop", "process", "wall"))
         )
-    for k in ("loop", "process", "wall"):
-        ratios = [on[k] / off[k] for on, off in zip(results["on"], results["off"], strict=True)]
-        print(
-            f"  on / off, {k:8s}: median {statistics.median(ratios):.3f} "
-            f"({min(ratios):.3f}-{max(ratios):.3f})"
-        )
+    for mode in ("held", "on"):
+        for k in ("loop", "process", "wall"):
+            pairs = zip(results[mode], results["off"], strict=True)
+            ratios = [a[k] / b[k] for a, b in pairs]
+            print(
+                f"  {mode} / off, {k:8s}: median {statistics.median(ratios):.3f} "
+                f"({min(ratios):.3f}-{max(ratios):.3f})"
+            )
+    print("  (held: subscribed, writer asleep until the end: the loop's own publishing cost)")
 
 
 def run_pty(args: argparse.Namespace, out: Path) -> None:
@@ -174,7 +196,7 @@ def run_pty(args: argparse.Namespace, out: Path) -> None:
         f"\npty at 100 Hz, wire timing, RDT 500 µs: {args.pty_seconds:g} s move, "
         f"{args.pty_rounds} runs per setting, alternating"
     )
-    rows: dict[str, list[tuple[float, int, int]]] = {"off": [], "on": []}
+    rows: dict[str, list[tuple[float, int, int, float]]] = {"off": [], "on": []}
     sizes: list[int] = []
     failures: list[str] = []
     for _ in range(args.pty_rounds):
@@ -199,7 +221,8 @@ def run_pty(args: argparse.Namespace, out: Path) -> None:
             continue
         print(
             f"  recording {name:3s}: CPU/wall {statistics.median(ratios):.4f} "
-            f"({min(ratios):.4f}-{max(ratios):.4f}), late cycles "
+            f"({min(ratios):.4f}-{max(ratios):.4f}), loop thread alone "
+            f"{statistics.median([r[3] for r in rows[name]]):.4f}, late cycles "
             f"{[r[1] for r in rows[name]]} of {rows[name][0][2]}"
         )
     for failure in failures:

@@ -88,3 +88,24 @@ def test_a_full_queue_drops_new_samples_instead_of_blocking(sim, tmp_path):
     assert len(rec.t) == recorder.cycles
     assert rec.metadata["recording"]["dropped"] == str(recorder.dropped)
     assert gimbalctl.summarise_recording(rec)["dropped"] == recorder.dropped
+
+
+def test_a_failing_writer_never_stops_the_move_and_is_reported_at_the_end(
+    sim, tmp_path, monkeypatch
+):
+    from gimbalctl.recording.writer import McapSink
+
+    def disk_full(self, samples):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(McapSink, "write_cycles", disk_full)
+    path = tmp_path / "full-disk.mcap"
+    with pytest.raises(gimbalctl.GimbalError, match=r"full-disk\.mcap: writing failed.*space"):  # noqa: SIM117
+        with sim.record(path):
+            report = sim.move_to(np.radians([20.0, 0.0, 0.0]))
+    assert not report.stopped and report.steps > 0  # the move ran to its end
+    with pytest.raises(KeyboardInterrupt) as info:  # noqa: SIM117
+        with sim.record(path):
+            sim.move_to(np.radians([0.0, 0.0, 0.0]))
+            raise KeyboardInterrupt
+    assert any("writing failed" in note for note in info.value.__notes__)
