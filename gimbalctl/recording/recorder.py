@@ -31,8 +31,9 @@ __all__ = ["Recorder"]
 
 log = logging.getLogger(__name__)
 
-#: Cycles written between two yields of the GIL (about 0.3 ms of the writer's work).
-BATCH = 10
+#: Cycles written between two yields of the GIL (about 1 ms of the writer's work), with one
+#: forward-kinematics call for all of them (its fixed cost is ~50 µs).
+BATCH = 50
 
 
 class Recorder:

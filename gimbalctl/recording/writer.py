@@ -141,7 +141,9 @@ class McapSink:
             [s.goal if s.present is None else s.present for s in samples], dtype=float
         )
         quats = fk_array(self.info.geometry, measured).tolist()
-        cycle_log, tf_log = self.cycle.log, self.tf.log
+        # the JSON channel's own BaseChannel: the Channel.log wrapper's type checks cost more
+        # than the write itself, and these are bytes already
+        cycle_log, tf_log = self.cycle.base.log, self.tf.log
         for k, sample in enumerate(samples):
             goal = sample.goal.tolist()
             previous = self.previous_goal
@@ -175,7 +177,7 @@ class McapSink:
                     present[1] - previous[1],
                     present[2] - previous[2],
                 )
-            cycle_log(text.encode(), log_time=ns)
+            cycle_log(text.encode(), ns, None)
             q = quats[k]
             tf_log(
                 FrameTransform(

@@ -106,7 +106,7 @@ def live_round(mode: str, path: Path, cycles: int) -> dict[str, float]:
     return {"loop": thread_cpu / cycles, "process": cpu / cycles, "wall": wall / cycles}
 
 
-def pty_run(path: str, record: Path | None, seconds: float) -> tuple[float, int, int, float]:
+def pty_run(path: str, mode: str, out: Path, seconds: float) -> tuple[float, int, int, float]:
     """(process CPU/wall, late cycles, cycles, loop thread CPU/wall) of one planned move over
     the pty at 100 Hz (the process's CPU includes the recorder's writer thread)."""
     text = (ROOT / "config" / "sim.toml").read_text()
@@ -117,14 +117,11 @@ def pty_run(path: str, record: Path | None, seconds: float) -> tuple[float, int,
         with gimbalctl.open(fh.name, port=path, clock=MonotonicClock()) as g:
             target = gimbalctl.Quaternion.from_euler("ZYX", TARGETS[0], degrees=True)
             traj = g.plan([gimbalctl.Waypoint(target, duration=seconds)])
-            recorder = g.record(record) if record else None
-            if recorder:
-                recorder.__enter__()
-            cpu0, wall0, loop0 = time.process_time(), time.monotonic(), time.thread_time()
-            report = g.controller.run(traj)
-            loop = time.thread_time() - loop0
-            if recorder:
-                recorder.__exit__(None, None, None)
+            cpu0, wall0 = time.process_time(), time.monotonic()
+            with recording(g, out, mode):
+                loop0 = time.thread_time()
+                report = g.controller.run(traj)
+                loop = time.thread_time() - loop0
             wall = time.monotonic() - wall0
             ratio = (time.process_time() - cpu0) / wall
             return ratio, report.late_steps, report.steps, loop / wall
@@ -196,17 +193,16 @@ def run_pty(args: argparse.Namespace, out: Path) -> None:
         f"\npty at 100 Hz, wire timing, RDT 500 µs: {args.pty_seconds:g} s move, "
         f"{args.pty_rounds} runs per setting, alternating"
     )
-    rows: dict[str, list[tuple[float, int, int, float]]] = {"off": [], "on": []}
+    rows: dict[str, list[tuple[float, int, int, float]]] = {"off": [], "held": [], "on": []}
     sizes: list[int] = []
     failures: list[str] = []
     for _ in range(args.pty_rounds):
-        for name in ("off", "on"):
+        for name in rows:
             for _attempt in range(3):  # a loaded shared machine can starve the server
                 proc, path = cpu_bench.serve_pty()
                 try:
-                    record = out if name == "on" else None
-                    rows[name].append(pty_run(path, record, args.pty_seconds))
-                    if record:
+                    rows[name].append(pty_run(path, name, out, args.pty_seconds))
+                    if name == "on":
                         sizes.append(out.stat().st_size)
                     break
                 except gimbalctl.GimbalError as exc:
@@ -214,13 +210,13 @@ def run_pty(args: argparse.Namespace, out: Path) -> None:
                 finally:
                     proc.terminate()
                     proc.wait(timeout=10)
-    for name in ("off", "on"):
+    for name in rows:
         ratios = [r[0] for r in rows[name]]
         if not ratios:
-            print(f"  recording {name:3s}: no run finished (the machine is too loaded?)")
+            print(f"  recording {name:4s}: no run finished (the machine is too loaded?)")
             continue
         print(
-            f"  recording {name:3s}: CPU/wall {statistics.median(ratios):.4f} "
+            f"  recording {name:4s}: CPU/wall {statistics.median(ratios):.4f} "
             f"({min(ratios):.4f}-{max(ratios):.4f}), loop thread alone "
             f"{statistics.median([r[3] for r in rows[name]]):.4f}, late cycles "
             f"{[r[1] for r in rows[name]]} of {rows[name][0][2]}"
