@@ -73,7 +73,7 @@ def _schema(body: dict[str, Any]) -> foxglove.Schema:
 _ORIGIN = Vector3(x=0.0, y=0.0, z=0.0)
 
 
-_HEAD = '{"t":%r,"source":"%s","goal":[%r,%r,%r],"goal_ticks":[%d,%d,%d],'
+_HEAD = '{"t":%r,"source":%s,"goal":[%r,%r,%r],"goal_ticks":[%d,%d,%d],'
 _CYCLE = _HEAD + '"present":[%r,%r,%r],"error":[%r,%r,%r]}'
 _CYCLE_FIRST = _HEAD + '"present":[%r,%r,%r],"error":null}'
 _CYCLE_UNREAD = _HEAD + '"present":null,"error":null}'
@@ -116,6 +116,7 @@ class McapSink:
         self.epoch_ns = time.time_ns()
         self.t0: float | None = None
         self.previous_goal: list[float] | None = None
+        self._sources: dict[str, str] = {}
 
     def _json(self, topic: str, body: dict[str, Any]) -> foxglove.Channel:
         return foxglove.Channel(
@@ -128,6 +129,13 @@ class McapSink:
         if self.t0 is None:
             self.t0 = t
         return self.epoch_ns + max(0, round((t - self.t0) * 1e9))
+
+    def _quoted(self, source: str) -> str:
+        """``source`` as a JSON string (memoised: there are two)."""
+        text = self._sources.get(source)
+        if text is None:
+            text = self._sources[source] = json.dumps(source)
+        return text
 
     def write_cycles(self, samples: Sequence[CycleSample]) -> None:
         """Write a batch of cycles (``/gimbal/cycle`` and ``/tf``), oldest first.
@@ -152,7 +160,7 @@ class McapSink:
             if sample.present is None:
                 text = _CYCLE_UNREAD % (
                     float(sample.t),
-                    sample.source,
+                    self._quoted(sample.source),
                     *goal,
                     *sample.goal_ticks.tolist(),
                 )
@@ -160,7 +168,7 @@ class McapSink:
                 present = sample.present.tolist()
                 text = _CYCLE_FIRST % (
                     float(sample.t),
-                    sample.source,
+                    self._quoted(sample.source),
                     *goal,
                     *sample.goal_ticks.tolist(),
                     *present,
@@ -169,7 +177,7 @@ class McapSink:
                 present = sample.present.tolist()
                 text = _CYCLE % (
                     float(sample.t),
-                    sample.source,
+                    self._quoted(sample.source),
                     *goal,
                     *sample.goal_ticks.tolist(),
                     *present,
