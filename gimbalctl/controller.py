@@ -116,11 +116,11 @@ class Controller:
         self.tolerance_ticks = tolerance * servo_map.ticks_per_rad
         self.settle_timeout_s = settle_timeout_s
         self.telemetry = Telemetry() if telemetry is None else telemetry
-        # ServoMap.to_rad's arithmetic with its arrays built once (to_rad rebuilds ticks/rad
-        # from the models on every call: ~10 us, too much for a cycle that publishes)
+        # ServoMap.to_rad's arithmetic in two array operations with its arrays built once
+        # (to_rad rebuilds ticks/rad from the models on every call: ~10 us, too much for a
+        # cycle that publishes); equal to to_rad within an ulp
         self._zero_tick = servo_map.zero_tick
-        self._direction = servo_map.direction
-        self._ticks_per_rad = servo_map.ticks_per_rad
+        self._rad_per_tick = servo_map.direction / servo_map.ticks_per_rad
         self.last_report: MoveReport | None = None
         """The report of the last move, also when it ended in an exception."""
 
@@ -219,7 +219,7 @@ class Controller:
     def _publish_cycle(
         self, goal: NDArray[np.float64], goal_ticks: NDArray[np.int64], present: NDArray[np.int64]
     ) -> None:
-        rad = (present - self._zero_tick) * self._direction / self._ticks_per_rad
+        rad = (present - self._zero_tick) * self._rad_per_tick
         sample = CycleSample(self.clock.now(), goal, goal_ticks, rad, "move")
         self.telemetry.cycle(sample)
 
