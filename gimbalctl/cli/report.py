@@ -86,7 +86,10 @@ def summary_text(s: dict[str, Any]) -> str:
     lines += [f"  t = {f['t']:8.3f} s  {f['kind']}: {f['text']}" for f in faults]
     lines.append(
         "channels     "
-        + ", ".join(f"{t} ({c['schema']}) {c['messages']}" for t, c in s["channels"].items())
+        + (
+            ", ".join(f"{t} ({c['schema']}) {c['messages']}" for t, c in s["channels"].items())
+            or "none"
+        )
     )
     return "\n".join(lines)
 

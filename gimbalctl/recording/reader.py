@@ -174,10 +174,10 @@ def read_recording(path: str | Path) -> Recording:
         wrong = {t: (n, counts.get(t, 0)) for t, n in stated.items() if counts.get(t, 0) != n}
         if wrong:
             raise InputError(f"{path}: message counts disagree with the file's statistics: {wrong}")
-    if topics.CYCLE_TOPIC not in by_topic or topics.META_GIMBAL not in got.metadata:
+    if topics.META_GIMBAL not in got.metadata:  # (a recording of no cycle has no channels)
         raise InputError(
-            f"{path}: not a gimbalctl recording (no {topics.CYCLE_TOPIC} channel or "
-            f"'{topics.META_GIMBAL}' metadata)"
+            f"{path}: not a gimbalctl recording (no '{topics.META_GIMBAL}' metadata; "
+            f"channels: {', '.join(sorted(by_topic)) or 'none'})"
         )
     try:
         return _build(path, got, counts)

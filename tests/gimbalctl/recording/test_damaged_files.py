@@ -109,3 +109,17 @@ def test_a_failing_writer_never_stops_the_move_and_is_reported_at_the_end(
             sim.move_to(np.radians([0.0, 0.0, 0.0]))
             raise KeyboardInterrupt
     assert any("writing failed" in note for note in info.value.__notes__)
+
+
+def test_a_recording_of_nothing_reads_as_zero_cycles_and_reports(sim, tmp_path, capsys):
+    from gimbalctl.cli import main
+
+    path = tmp_path / "nothing.mcap"
+    with sim.record(path):
+        pass
+    rec = gimbalctl.read_recording(path)
+    assert rec.t.shape == (0,) and rec.goal.shape == (0, 3) and rec.counts == {}
+    summary = gimbalctl.summarise_recording(rec)
+    assert summary["cycles"] == 0 and summary["tracking_error_deg"]["worst"]["yaw"] is None
+    assert main(["report", str(path), "--plot", str(tmp_path / "nothing.png")]) == 0
+    assert "0 cycles" in capsys.readouterr().out
