@@ -435,18 +435,20 @@ class Gimbal:
         self.bus.torque(on)
 
     @contextmanager
-    def record(self, path: str | Path) -> Iterator[Recorder]:
+    def record(self, path: str | Path, *, live_view_port: int | None = None) -> Iterator[Recorder]:
         """Record every cycle, health read and event of this gimbal's moves (planned and live)
         into the MCAP file ``path`` while the block runs; opens in Foxglove as it is. Written
         from a thread of its own (see :mod:`gimbalctl.recording`); raises InputError before
-        anything moves if the file cannot be created."""
+        anything moves if the file cannot be created. ``live_view_port``: also serve it live
+        to Foxglove on 127.0.0.1 at that port (0: any free one, see the recorder's
+        ``live_view_port``)."""
         from gimbalctl.recording import GimbalInfo, Recorder  # foxglove-sdk only when recording
 
         control = self.config.control
         info = GimbalInfo(
             self.geometry, self.config.servo_ids, control.rate_hz, str(self.config.source)
         )
-        recorder = Recorder(path, info)
+        recorder = Recorder(path, info, live_view_port=live_view_port)
         unsubscribe = self.telemetry.subscribe(recorder)
         try:
             yield recorder

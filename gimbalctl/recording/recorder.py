@@ -47,8 +47,11 @@ class Recorder:
         The gimbal (names, limits, servo IDs, rate) for the metadata and the orientations.
     max_queued : int
         Samples, health reads and events held for the writer at most; more are dropped.
-    flush_s : float
-        How often the writer thread wakes to write what is queued, s.
+    flush_s : float or None
+        How often the writer thread wakes to write what is queued, s (default 1 s, 0.1 s with a
+        live view).
+    live_view_port : int or None
+        Also serve the channels live to Foxglove on 127.0.0.1 at this port (0: any free one).
 
     Attributes: ``cycles``, ``healths``, ``events`` (written so far), ``dropped`` (samples the
     full queue refused), ``path``. Raises InputError naming the file if it cannot be created.
@@ -60,13 +63,16 @@ class Recorder:
         info: GimbalInfo,
         *,
         max_queued: int = 100_000,
-        flush_s: float = 1.0,
+        flush_s: float | None = None,
+        live_view_port: int | None = None,
     ) -> None:
         self.path = Path(path)
         self.max_queued = max_queued
-        self.flush_s = flush_s
+        self.flush_s = flush_s or (1.0 if live_view_port is None else 0.1)
         self.cycles = self.healths = self.events = self.dropped = 0
-        self._sink: McapSink | None = McapSink(self.path, info)
+        self._sink: McapSink | None = McapSink(self.path, info, live_view_port=live_view_port)
+        self.live_view_port = self._sink.live_view_port
+        """The live view's TCP port on 127.0.0.1, or None."""
         self._queue: deque[tuple[str, Any, Any]] = deque()
         self._wake = threading.Event()
         self._closing = False

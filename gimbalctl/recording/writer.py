@@ -92,11 +92,16 @@ class McapSink:
         The file to create; an existing file is replaced.
     info : GimbalInfo
         Written as the ``gimbal`` metadata record; its geometry gives the camera orientation.
+    live_view_port : int or None
+        Also serve the same channels live to Foxglove (its WebSocket protocol, ``foxglove-sdk``'s
+        server) on 127.0.0.1 at this TCP port (0: any free port; see :attr:`live_view_port`).
 
-    Raises InputError naming the file when it cannot be created.
+    Raises InputError naming the file (or the port) when it cannot be created (or listened on).
     """
 
-    def __init__(self, path: str | Path, info: GimbalInfo) -> None:
+    def __init__(
+        self, path: str | Path, info: GimbalInfo, *, live_view_port: int | None = None
+    ) -> None:
         self.path = Path(path)
         self.info = info
         self.context = foxglove.Context()
@@ -113,6 +118,17 @@ class McapSink:
         self.health = self._json(topics.HEALTH_TOPIC, topics.HEALTH_SCHEMA)
         self.events = self._json(topics.EVENTS_TOPIC, topics.EVENT_SCHEMA)
         self.writer.write_metadata(topics.META_GIMBAL, info.metadata())
+        self.server: Any = None
+        if live_view_port is not None:
+            try:  # loopback only: a gimbal's telemetry is not for the network unless asked
+                self.server = foxglove.start_server(
+                    name="gimbalctl", host="127.0.0.1", port=live_view_port, context=self.context
+                )
+            except Exception as exc:
+                self.writer.close()
+                raise InputError(
+                    f"--live-view {live_view_port}: cannot listen on 127.0.0.1: {exc}"
+                ) from None
         self.epoch_ns = time.time_ns()
         self.t0: float | None = None
         self.previous_goal: list[float] | None = None
@@ -122,6 +138,11 @@ class McapSink:
         return foxglove.Channel(
             topic, schema=_schema(body), message_encoding="json", context=self.context
         )
+
+    @property
+    def live_view_port(self) -> int | None:
+        """The TCP port the live view listens on (127.0.0.1), or None without one."""
+        return None if self.server is None else int(self.server.port)
 
     def log_time(self, t: float) -> int:
         """Nanoseconds since the Unix epoch of loop time ``t`` (s): the recording's wall-clock
@@ -232,5 +253,7 @@ class McapSink:
 
     def close(self, counts: Mapping[str, int]) -> None:
         """Write the ``recording`` metadata (``counts``) and finish the file (summary, index)."""
+        if self.server is not None:
+            self.server.stop()
         self.writer.write_metadata(topics.META_RECORDING, {k: str(v) for k, v in counts.items()})
         self.writer.close()

@@ -35,7 +35,8 @@ def _move_options() -> set[str]:
 
 def test_the_flag_list_is_every_orientation_option_of_move():
     assert {flag for flag, _ in FLAGS} == {o.flag for o in ORIENTATION_FLAGS}
-    assert _move_options() == {flag for flag, _ in FLAGS} | {"--duration", "--speed", "--record"}
+    recording = {"--record", "--live-view"}
+    assert _move_options() == {flag for flag, _ in FLAGS} | {"--duration", "--speed"} | recording
     assert {(o.flag, o.count) for o in ORIENTATION_FLAGS} == set(FLAGS)
 
 

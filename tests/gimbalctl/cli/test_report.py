@@ -33,7 +33,7 @@ def raw_messages(path):
     """topic -> [decoded JSON or raw bytes], read by the mcap library alone."""
     out = {}
     with open(path, "rb") as f:
-        for schema, channel, message in make_reader(f).iter_messages():
+        for _schema, channel, message in make_reader(f).iter_messages():
             body = json.loads(message.data) if channel.message_encoding == "json" else message.data
             out.setdefault(channel.topic, []).append(body)
     return out
@@ -102,7 +102,8 @@ def test_report_json_numbers_match_the_plan_and_the_simulators_recorder(capsys, 
 def test_report_text_and_global_json_flag(capsys, demo_recording):
     code, out, _ = run(capsys, "report", str(demo_recording))
     assert code == 0
-    assert "609 cycles" in out and "tracking error worst (deg)" in out and "faults       none" in out
+    assert "609 cycles" in out and "tracking error worst (deg)" in out
+    assert "faults       none" in out
     code, out, _ = run(capsys, "--json", "report", str(demo_recording))
     assert code == 0 and json.loads(out)["report"]["cycles"] == 609
 
@@ -111,7 +112,7 @@ def test_report_plot_writes_a_png(capsys, demo_recording, tmp_path):
     import matplotlib.image
 
     png = tmp_path / "report.png"
-    code, out, _ = run(capsys, "report", str(demo_recording), "--plot", str(png))
+    code, _, _ = run(capsys, "report", str(demo_recording), "--plot", str(png))
     assert code == 0
     image = matplotlib.image.imread(png)
     assert image.shape[0] == 1500 and image.shape[1] == 1000  # 5 panels, 10 x 15 in at 100 dpi
@@ -162,14 +163,16 @@ class StopAfter(simulator.VirtualClock):
 
 def test_status_watch_refreshes_until_ctrl_c_then_exits_0(capsys):
     clock = StopAfter(0.5, 3)
-    code, out, _ = run(capsys, "--config", SIM, "--json", "status", "--watch", "--rate", "2",
-                       clock=clock)
+    code, out, _ = run(
+        capsys, "--config", SIM, "--json", "status", "--watch", "--rate", "2", clock=clock
+    )
     assert code == 0
     docs = [json.loads(line) for line in out.splitlines()]
     assert [d["t"] for d in docs] == pytest.approx([0.0, 0.5, 1.0, 1.5], abs=0.01)
     assert all(set(d["servos"]) == {"1", "2", "3"} for d in docs)
-    code, out, _ = run(capsys, "--config", SIM, "status", "--watch", "--rate", "2",
-                       clock=StopAfter(0.5, 2))
+    code, out, _ = run(
+        capsys, "--config", SIM, "status", "--watch", "--rate", "2", clock=StopAfter(0.5, 2)
+    )
     assert code == 0
     assert "yaw" in out and "quaternion (x, y, z, w)" in out and "servo 3" in out
 
