@@ -9,10 +9,13 @@
    writer thread) and wall time. Medians over the rounds, with min-max.
 2. Over a pty at 100 Hz on the wall clock (a ``python -m simulator --pty`` process, wire timing,
    Return Delay Time 500 µs, as ``tests/bench/cpu.py``): ``Controller.run`` of a planned move
-   with recording off and on, alternating; CPU/wall of this process (writer thread included),
-   late cycles, and the file size per minute of recording.
+   with recording off, held and on, alternating; CPU/wall of this process (writer thread
+   included) and of the loop thread alone, late cycles, and the file size per minute of
+   recording. A run that ends in a bus fault (a starved server on a loaded machine) is repeated
+   (up to 3 tries) and listed.
 
-Run: ``python tests/bench/record.py [--rounds N] [--seconds S] [--pty-seconds S]``.
+Run: ``python tests/bench/record.py [--rounds N] [--seconds S] [--pty-rounds N]
+[--pty-seconds S] [--only in-process|pty]``.
 """
 
 from __future__ import annotations
