@@ -45,6 +45,13 @@ if TYPE_CHECKING:
     from gimbalctl.planning.planner import plan
     from gimbalctl.planning.trajectory import Trajectory
     from gimbalctl.planning.waypoint import Waypoint
+    from gimbalctl.recording import (
+        Recorder,
+        Recording,
+        camera_speed,
+        read_recording,
+        summarise_recording,
+    )
     from gimbalctl.rotation.quaternion import Quaternion
     from gimbalctl.rotation.slerp import slerp, slerp_chain
 
@@ -73,6 +80,11 @@ _LAZY = {
     "slerp": "gimbalctl.rotation.slerp",
     "slerp_chain": "gimbalctl.rotation.slerp",
     "Trajectory": "gimbalctl.planning.trajectory",
+    "Recorder": "gimbalctl.recording",
+    "Recording": "gimbalctl.recording",
+    "read_recording": "gimbalctl.recording",
+    "camera_speed": "gimbalctl.recording",
+    "summarise_recording": "gimbalctl.recording",
 }
 
 
@@ -113,12 +125,15 @@ __all__ = [
     "PlanError",
     "PortInUseError",
     "Quaternion",
+    "Recorder",
+    "Recording",
     "ServoAlarmError",
     "ServoError",
     "ServoStatusError",
     "Trajectory",
     "Waypoint",
     "__version__",
+    "camera_speed",
     "find_config",
     "fk",
     "ik",
@@ -127,6 +142,8 @@ __all__ = [
     "open",
     "packaged_configs",
     "plan",
+    "read_recording",
     "slerp",
     "slerp_chain",
+    "summarise_recording",
 ]

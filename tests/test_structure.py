@@ -160,6 +160,8 @@ FORBIDDEN = {
                           "gimbalctl.gimbal", "simulator"),
     "gimbalctl.mavlink": ("gimbalctl.dynamixel.bus", "gimbalctl.cli", "gimbalctl.controller",
                           "gimbalctl.gimbal", "simulator"),
+    "gimbalctl.recording": ("gimbalctl.cli", "gimbalctl.controller", "gimbalctl.gimbal",
+                            "gimbalctl.dynamixel.bus", "gimbalctl.formats", "simulator"),
     "gimbalctl.live": ("gimbalctl.cli", "gimbalctl.controller", "gimbalctl.gimbal",
                        "gimbalctl.formats", "simulator"),
     "simulator": ("gimbalctl",),

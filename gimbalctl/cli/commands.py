@@ -35,9 +35,12 @@ from gimbalctl.cli.mavlink import cmd_mavlink
 from gimbalctl.cli.output import emit, note, plan_dict, report_dict, status_text
 from gimbalctl.cli.parser import build_parser
 from gimbalctl.cli.plotting import check_output, plot_trajectory, write_csv
+from gimbalctl.cli.record import recording
+from gimbalctl.cli.report import cmd_report
 from gimbalctl.cli.setup import cmd_setup
 from gimbalctl.cli.targets import move_waypoint
 from gimbalctl.cli.track import cmd_track
+from gimbalctl.cli.watch import cmd_watch
 from gimbalctl.errors import UsageError
 from gimbalctl.formats.config import default_config_path
 from gimbalctl.formats.waypoints import load_waypoints
@@ -155,7 +158,7 @@ def _stream(args: argparse.Namespace, gimbal: Gimbal, traj: Trajectory, label: s
     names = gimbal.servo_map.names
     note(args, f"{label}: moving, {traj.duration:.2f} s planned ({_paths_text(traj.paths)})")
     try:
-        with _progress(args, traj.duration, label) as update:
+        with recording(args, gimbal), _progress(args, traj.duration, label) as update:
             on_step = None
             if update is not None:
 
@@ -179,7 +182,6 @@ def _stream(args: argparse.Namespace, gimbal: Gimbal, traj: Trajectory, label: s
     note(args, f"bus: {counters}; {report.health_checks} health reads", verbose=1)
     emit(
         args,
-
         f"done in {report.elapsed_s:.2f} s ({report.steps} steps, {report.late_steps} late, "
         f"tracking error <= {np.degrees(report.max_tracking_error):.2f}°)\n" + status_text(status),
         move=report_dict(report, names),
@@ -247,7 +249,10 @@ def cmd_scan(args: argparse.Namespace) -> int:
 
 
 def cmd_status(args: argparse.Namespace) -> int:
-    """Print joint angles, camera orientation, torque and servo health."""
+    """Print joint angles, camera orientation, torque and servo health (``--watch``: until
+    Ctrl-C)."""
+    if getattr(args, "watch", False):
+        return cmd_watch(args)
     with open_gimbal(args) as gimbal:
         status = gimbal.status().as_dict()
         report = gimbal.connect_report
@@ -403,4 +408,5 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "track": cmd_track,
     "jog": cmd_jog,
     "mavlink": cmd_mavlink,
+    "report": cmd_report,
 }

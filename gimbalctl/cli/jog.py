@@ -25,6 +25,7 @@ import time
 from typing import Any
 
 import gimbalctl
+from gimbalctl.cli.record import add_record_option, recording
 from gimbalctl.errors import UsageError
 
 __all__ = ["KEYS", "add_parser", "cmd_jog", "split_keys"]
@@ -50,6 +51,7 @@ _DRAW_S = 0.1
 def add_parser(sub: Any) -> None:
     """Add ``jog`` to the subcommands ``sub`` (an argparse sub-parsers object)."""
     jog = sub.add_parser("jog", help="drive the gimbal from the keyboard (arrows, [ ], + -, q)")
+    add_record_option(jog)
     jog.add_argument(
         "--speed", type=float, default=30.0, metavar="DEG_S", help="start speed (deg/s)"
     )
@@ -112,7 +114,7 @@ def cmd_jog(args: argparse.Namespace) -> int:
         names = gimbal.servo_map.names
         top = math.degrees(float(max(gimbal.geometry.max_speeds)))
         speed = min(args.speed, top)
-        with gimbal.live() as live:
+        with recording(args, gimbal), gimbal.live() as live:
             tty.setcbreak(fd)
             try:
                 print(HELP, file=out, flush=True)

@@ -14,6 +14,8 @@ import argparse
 import sys
 from typing import Any
 
+from gimbalctl.cli.record import add_record_option, recording
+
 __all__ = ["DEFAULT_URL", "add_parser", "cmd_mavlink"]
 
 DEFAULT_URL = "udpin:127.0.0.1:14560"
@@ -22,6 +24,7 @@ DEFAULT_URL = "udpin:127.0.0.1:14560"
 def add_parser(sub: Any) -> None:
     """Add the ``mavlink`` subcommand to the subparsers ``sub``."""
     p = sub.add_parser("mavlink", help="run as a MAVLink gimbal device (Gimbal Protocol v2)")
+    add_record_option(p)
     p.add_argument(
         "--url",
         default=DEFAULT_URL,
@@ -36,7 +39,8 @@ def cmd_mavlink(args: argparse.Namespace) -> int:
     from gimbalctl.formats.config import default_config_path
     from gimbalctl.formats.mavlinkconfig import mavlink_config
 
-    config = gimbalctl.load_config(args.config or default_config_path(), port=args.port)
+    path = default_config_path() if args.config is None else gimbalctl.find_config(args.config)
+    config = gimbalctl.load_config(path, port=args.port)
     settings = mavlink_config(config)
 
     def ready(device: Any) -> None:
@@ -47,7 +51,7 @@ def cmd_mavlink(args: argparse.Namespace) -> int:
             flush=True,
         )
 
-    with gimbalctl.open(config, clock=args.clock) as gimbal:
+    with gimbalctl.open(config, clock=args.clock) as gimbal, recording(args, gimbal):
         device = gimbal.serve_mavlink(args.url, settings=settings, ready=ready)
     if device.fault is not None:
         print(f"mavlink: last fault: {device.fault}", file=sys.stderr)

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from typing import Any, NoReturn
 
 from gimbalctl import __version__
-from gimbalctl.cli import calibrate, completion, doctor, jog, setup, track
+from gimbalctl.cli import calibrate, completion, doctor, jog, record, report, setup, track, watch
 from gimbalctl.cli import mavlink as mavlink_cli
 from gimbalctl.errors import UsageError
 
@@ -148,7 +148,8 @@ def build_parser() -> Parser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=CommandParser)
 
     sub.add_parser("scan", help="list the servos on the bus (ID, model, firmware)")
-    sub.add_parser("status", help="joint angles, camera orientation, torque, servo health")
+    status = sub.add_parser("status", help="joint angles, camera orientation, torque, servo health")
+    watch.add_watch_options(status)
     move = sub.add_parser("move", help="move the camera to one orientation")
     for option in ORIENTATION_FLAGS:
         move.add_argument(option.flag, dest=option.dest, metavar=option.metavar, help=option.help)
@@ -167,8 +168,10 @@ def build_parser() -> Parser:
     move.add_argument(
         "--dry-run", action="store_true", help="plan and print the move; no bus, nothing moves"
     )
+    record.add_record_option(move)
     run = sub.add_parser("run", help="follow the waypoints of a TOML file")
     run.add_argument("waypoints", help="waypoint TOML file or packaged name (tour, zenith)")
+    record.add_record_option(run)
     plan = sub.add_parser("plan", help="plan a waypoint file without moving (no bus)")
     plan.add_argument("waypoints", help="waypoint TOML file or packaged name (tour, zenith)")
     plan.add_argument(
@@ -193,9 +196,11 @@ def build_parser() -> Parser:
         action="store_true",
         help="forget where the built-in simulator's servos are (delete its state file), exit",
     )
-    sub.add_parser(
+    demo = sub.add_parser(
         "demo", help="a tour with live progress: on a fresh in-process simulator, or on --port"
     )
+    record.add_record_option(demo)
+    report.add_parser(sub)
     track.add_parser(sub)
     jog.add_parser(sub)
     mavlink_cli.add_parser(sub)

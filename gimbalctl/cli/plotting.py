@@ -1,10 +1,12 @@
 """Write a planned trajectory as CSV, or plot it (matplotlib, the optional ``plot`` extra).
 
-The plot shows the joint angles, the joint speeds against their limits, and the camera path
-(the direction of the camera's x axis as azimuth and elevation). Degrees in both outputs.
+The plot shows the joint angles with their limits and the waypoint times, the joint speeds
+against their limits, and the camera path (the direction of the camera's x axis as azimuth and
+elevation). Degrees in both outputs. The style helpers (:func:`pyplot`, :func:`mark_limits`,
+:func:`mark_waypoints`, :func:`save_figure`) are shared with ``gimbalctl report --plot``.
 :func:`check_output` validates a ``--csv``/``--plot`` argument before anything is planned (a
 directory, a missing parent directory or an unknown image format is a usage error); ``-``
-means stdout. Both writers return the name they wrote, for the ``wrote FILE`` line.
+means stdout. The writers return the name they wrote, for the ``wrote FILE`` line.
 
 Owns ``gimbalctl plan``'s ``--csv`` and ``--plot`` outputs; it stays in the CLI (not in
 :mod:`gimbalctl.formats`, which reads files) because its messages name those flags and it is a
@@ -31,28 +33,34 @@ __all__ = [
     "STDOUT",
     "camera_direction",
     "check_output",
+    "mark_limits",
+    "mark_waypoints",
     "plot_formats",
     "plot_trajectory",
+    "pyplot",
+    "save_figure",
+    "waypoint_times",
     "write_csv",
 ]
 
 STDOUT = "-"
 
 
-def _pyplot() -> Any:
+def pyplot(flag: str = "--plot") -> Any:
+    """``matplotlib.pyplot`` on the Agg backend; UsageError naming ``flag`` if absent."""
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        raise UsageError("--plot needs matplotlib: pip install 'gimbalctl[plot]'") from None
+        raise UsageError(f"{flag} needs matplotlib: pip install 'gimbalctl[plot]'") from None
     return plt
 
 
 def plot_formats() -> list[str]:
     """The file suffixes (without the dot) matplotlib's Agg canvas can save."""
-    _pyplot()
+    pyplot()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     return sorted(FigureCanvasAgg.get_supported_filetypes())
@@ -78,6 +86,50 @@ def check_output(flag: str, value: str, formats: Sequence[str] | None) -> str:
             names = ", ".join(f".{k}" for k in known)
             raise UsageError(f"{flag} {value}: {what}; use one of {names}")
     return value
+
+
+def mark_limits(ax: Any, lower_deg: float, upper_deg: float, color: Any) -> None:
+    """Dotted horizontal lines at a joint's limits (deg); none for an unbounded side."""
+    for value in (lower_deg, upper_deg):
+        if np.isfinite(value):
+            ax.axhline(value, color=color, linestyle=":", linewidth=1)
+
+
+def mark_waypoints(ax: Any, times: Sequence[float]) -> None:
+    """Thin dashed grey vertical lines at the waypoint (or live target) times, s."""
+    for i, t in enumerate(times):
+        ax.axvline(
+            t,
+            color="0.6",
+            linestyle="--",
+            linewidth=0.8,
+            label="waypoint / target" if i == 0 else None,
+        )
+
+
+def save_figure(plt: Any, fig: Any, path: str | Path, flag: str = "--plot") -> str:
+    """Save ``fig`` at ``path`` in the format of its suffix (PNG to stdout for ``-``) and close
+    it; returns the name written. InputError naming ``flag`` on failure."""
+    try:
+        if str(path) == STDOUT:
+            buffer = io.BytesIO()
+            fig.savefig(buffer, format="png", dpi=100)
+            sys.stdout.buffer.write(buffer.getvalue())
+            sys.stdout.flush()
+            return "<stdout>"
+        fig.savefig(path, dpi=100)
+    except OSError as exc:
+        raise InputError(f"{flag} {path}: cannot write: {exc.strerror or exc}") from None
+    finally:
+        plt.close(fig)
+    return str(path)
+
+
+def waypoint_times(traj: Trajectory) -> list[float]:
+    """The times (s) at which ``traj`` reaches (the end of) each of its waypoints."""
+    index = traj.waypoint
+    ends = [*np.flatnonzero(np.diff(index) != 0).tolist(), len(index) - 1]
+    return [float(traj.t[i]) for i in ends]
 
 
 def camera_direction(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
@@ -114,17 +166,21 @@ def write_csv(traj: Trajectory, path: str | Path) -> str:
 
 
 def plot_trajectory(traj: Trajectory, path: str | Path) -> str:
-    """Save a plot of joint angles, joint speeds with their limits, and the camera path, in
-    the format of the file's suffix (PNG to stdout for ``-``); returns the name written."""
-    plt = _pyplot()
+    """Save a plot of joint angles (limits and waypoints marked), joint speeds with their
+    limits, and the camera path, in the format of the file's suffix (PNG to stdout for ``-``);
+    returns the name written."""
+    plt = pyplot()
     names, limits = traj.geometry.names, np.degrees(traj.geometry.max_speeds)
+    lower, upper = np.degrees(traj.geometry.lower), np.degrees(traj.geometry.upper)
     fig, (ax_q, ax_v, ax_c) = plt.subplots(3, 1, figsize=(9, 10), constrained_layout=True)
     for k, name in enumerate(names):
         (line,) = ax_q.plot(traj.t, np.degrees(traj.joints[:, k]), label=name)
+        mark_limits(ax_q, lower[k], upper[k], line.get_color())
         ax_v.plot(traj.t, np.degrees(traj.velocities[:, k]), color=line.get_color(), label=name)
         for sign in (1, -1):
             ax_v.axhline(sign * limits[k], color=line.get_color(), linestyle=":", linewidth=1)
-    ax_q.set(ylabel="joint angle (deg)", title="joint angles")
+    mark_waypoints(ax_q, waypoint_times(traj))
+    ax_q.set(ylabel="joint angle (deg)", title="joint angles (dotted: limits, dashed: waypoints)")
     ax_v.set(xlabel="t (s)", ylabel="joint speed (deg/s)", title="joint speeds (dotted: limits)")
     azimuth, elevation = camera_direction(traj)
     ax_c.plot(azimuth, elevation, ".-", markersize=2)
@@ -133,16 +189,4 @@ def plot_trajectory(traj: Trajectory, path: str | Path) -> str:
         ax.legend(loc="upper right")
         ax.grid(True, alpha=0.3)
     ax_c.grid(True, alpha=0.3)
-    try:
-        if str(path) == STDOUT:
-            buffer = io.BytesIO()
-            fig.savefig(buffer, format="png", dpi=100)
-            sys.stdout.buffer.write(buffer.getvalue())
-            sys.stdout.flush()
-            return "<stdout>"
-        fig.savefig(path, dpi=100)
-    except OSError as exc:
-        raise InputError(f"--plot {path}: cannot write: {exc.strerror or exc}") from None
-    finally:
-        plt.close(fig)
-    return str(path)
+    return save_figure(plt, fig, path)

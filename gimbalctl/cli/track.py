@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import gimbalctl
+from gimbalctl.cli.record import add_record_option, recording
 from gimbalctl.errors import InputError, PlanError, ServoError, UsageError
 
 __all__ = ["TARGET_KEYS", "TrackCommand", "add_parser", "cmd_track", "parse_line"]
@@ -54,6 +55,7 @@ class TrackCommand:
 def add_parser(sub: Any) -> None:
     """Add ``track`` to the subcommands ``sub`` (an argparse sub-parsers object)."""
     track = sub.add_parser("track", help="follow targets read as JSON lines from stdin, live")
+    add_record_option(track)
     track.add_argument(
         "--strict", action="store_true", help="exit 2 at the first bad line (default: skip it)"
     )
@@ -115,7 +117,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     counts = {"lines": 0, "targets": 0, "rates": 0}
     rejected: list[dict[str, Any]] = []
     with gimbalctl.open(args.config, port=args.port, clock=args.clock) as gimbal:
-        with gimbal.live() as live:
+        with recording(args, gimbal), gimbal.live() as live:
             print("track: following JSON lines from stdin", file=sys.stderr, flush=True)
             for number, line in enumerate(sys.stdin, 1):
                 counts["lines"] = number

@@ -36,7 +36,7 @@ def _move_options() -> set[str]:
 
 def test_the_flag_list_is_every_orientation_option_of_move():
     assert {flag for flag, _ in FLAGS} == {o.flag for o in ORIENTATION_FLAGS}
-    others = {"--duration", "--speed", "--relative", "--dry-run"}
+    others = {"--duration", "--speed", "--relative", "--dry-run", "--record", "--live-view"}
     assert _move_options() == {flag for flag, _ in FLAGS} | others
     assert {(o.flag, o.count) for o in ORIENTATION_FLAGS} == set(FLAGS)
 
