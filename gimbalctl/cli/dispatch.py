@@ -18,6 +18,7 @@ and, inside :func:`main`, the parser and the commands; nothing imports this modu
 from __future__ import annotations
 
 import json
+import os
 import signal
 import sys
 import threading
@@ -51,6 +52,7 @@ __all__ = [
 
 EXIT_OK, EXIT_USAGE, EXIT_REFUSED, EXIT_FAULT = 0, 2, 3, 4
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143  # 128 + SIGINT, 128 + SIGTERM
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a writer whose reader left
 SCHEMA_VERSION = 1  # of the JSON documents (the same as gimbalctl.cli.output.SCHEMA_VERSION)
 
 
@@ -172,3 +174,7 @@ def main(argv: Sequence[str] | None = None, *, clock: Clock | None = None) -> in
             print(_failure(command, text, type(exc).__name__, log, interrupted=True, **fields))
         print(text, file=sys.stderr)
         return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
+    except BrokenPipeError:  # `gimbalctl status | head -1`: the reader left; say nothing more
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so the interpreter's final flush cannot fail
+        return EXIT_BROKEN_PIPE

@@ -110,7 +110,9 @@ def cmd_jog(args: argparse.Namespace) -> int:
     fd = sys.stdin.fileno()
     saved = termios.tcgetattr(fd)
     out = sys.stdout
-    with gimbalctl.open(args.config, port=args.port, clock=args.clock) as gimbal:
+    from gimbalctl.cli.session import open_gimbal  # the API, only when it runs
+
+    with open_gimbal(args, torque_on=True) as gimbal:
         names = gimbal.servo_map.names
         top = math.degrees(float(max(gimbal.geometry.max_speeds)))
         speed = min(args.speed, top)

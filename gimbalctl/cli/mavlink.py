@@ -36,6 +36,7 @@ def add_parser(sub: Any) -> None:
 def cmd_mavlink(args: argparse.Namespace) -> int:
     """Serve until interrupted; prints one line when serving starts and one when it ends."""
     import gimbalctl
+    from gimbalctl.cli.session import open_gimbal
     from gimbalctl.formats.config import default_config_path
     from gimbalctl.formats.mavlinkconfig import mavlink_config
 
@@ -51,7 +52,7 @@ def cmd_mavlink(args: argparse.Namespace) -> int:
             flush=True,
         )
 
-    with gimbalctl.open(config, clock=args.clock) as gimbal, recording(args, gimbal):
+    with open_gimbal(args, torque_on=True) as gimbal, recording(args, gimbal):
         device = gimbal.serve_mavlink(args.url, settings=settings, ready=ready)
     if device.fault is not None:
         print(f"mavlink: last fault: {device.fault}", file=sys.stderr)

@@ -116,7 +116,9 @@ def cmd_track(args: argparse.Namespace) -> int:
         raise UsageError(f"--rate-timeout {timeout!r}: expected a positive number of seconds")
     counts = {"lines": 0, "targets": 0, "rates": 0}
     rejected: list[dict[str, Any]] = []
-    with gimbalctl.open(args.config, port=args.port, clock=args.clock) as gimbal:
+    from gimbalctl.cli.session import open_gimbal  # the API, only when it runs
+
+    with open_gimbal(args, torque_on=True) as gimbal:
         with recording(args, gimbal), gimbal.live() as live:
             print("track: following JSON lines from stdin", file=sys.stderr, flush=True)
             for number, line in enumerate(sys.stdin, 1):

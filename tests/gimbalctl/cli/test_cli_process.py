@@ -120,3 +120,24 @@ def test_ctrl_c_during_start_up_is_exit_130_without_a_traceback(line_reader, aft
     said = [line for line in err.splitlines() if not line.startswith("import time:")]
     assert said == ["interrupted before any move started; nothing moved"]
     assert json.loads(proc.stdout.read())["interrupted"] is True
+
+
+def test_a_reader_that_leaves_early_ends_the_command_quietly_with_141():
+    """`gimbalctl status | head -1`: the pipe closes after the first line; no traceback."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gimbalctl", "status"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None and proc.stderr is not None
+        os.close(proc.stdout.fileno())  # before anything is written: every write must fail
+        err = proc.stderr.read()
+        code = proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert code == 141, err
+    assert "Traceback" not in err and "BrokenPipeError" not in err

@@ -234,3 +234,16 @@ def test_kill_9_in_live_mode_the_bus_watchdog_stops_the_servos(event_sim, host_c
     held = read_with_stock_sdk(device, PRESENT_POSITION)
     assert 2048 < held[0] < ticks_of(160)  # stopped on its way
     assert not any(read_with_stock_sdk(device, MOVING))
+
+
+def test_track_moves_the_remembered_gimbal_that_status_shows_and_switches_torque_on(
+    monkeypatch, capsys
+):
+    assert main(["torque", "off"], clock=simulator.VirtualClock()) == 0
+    capsys.readouterr()
+    code, doc, _ = track(monkeypatch, capsys, ['{"ypr_deg": [25, -5, 0]}'])
+    assert code == 0 and joints(doc) == pytest.approx([25, -5, 0], abs=TICK)
+    assert main(["--json", "status"], clock=simulator.VirtualClock()) == 0
+    status = json.loads(capsys.readouterr().out)["status"]
+    assert joints({"status": status}) == pytest.approx([25, -5, 0], abs=TICK)
+    assert all(servo["torque"] for servo in status["servos"].values())
