@@ -314,9 +314,7 @@ class DynamixelBus:
         with link.lock:
             pkt = streams.goals.build(values)
             port = link.require_port()
-            if self._armed and port.getCurrentTime() - link.last_tx_ms > self._rearm_ms:
-                self._arm_watchdog()
-                link.stats.watchdog_rearms += 1
+            self._rearm_after_silence(port)
             link.send(pkt, "Sync Write of goal positions", port)
 
     def read_positions(self) -> NDArray[np.int64]:
@@ -337,8 +335,20 @@ class DynamixelBus:
         streams = self._streams
         if streams is None:
             raise InputError("no servos are configured on this bus")
-        values, _ = streams.positions.read("read Present Position", alert_ok=False)
+        with self.link.lock:
+            if self._armed:
+                self._rearm_after_silence(self.link.require_port())
+            values, _ = streams.positions.read("read Present Position", alert_ok=False)
         return np.array(values, dtype=np.int64)
+
+    def _rearm_after_silence(self, port: Any) -> None:
+        """Inside :meth:`streaming`: after a silence longer than 3/4 of the watchdog period
+        (the host was descheduled between two packets, e.g. after a Sync Write), re-arm the
+        Bus Watchdog before the next packet; that also clears a trip, which would otherwise
+        make the servos ignore every later goal."""
+        if self._armed and port.getCurrentTime() - self.link.last_tx_ms > self._rearm_ms:
+            self._arm_watchdog()
+            self.link.stats.watchdog_rearms += 1
 
     @contextlib.contextmanager
     def streaming(self) -> Iterator[DynamixelBus]:

@@ -107,3 +107,27 @@ def test_every_goal_sent_before_a_fault_was_a_planned_sample_or_a_hold():
         for record in list(g.simulator.recorder.goals)[start:]:
             column = planned[:, IDS.index(record.servo_id)]
             assert record.position in column or record.position == held[record.servo_id]
+
+
+def test_a_stall_between_a_goal_write_and_its_read_does_not_leave_the_servos_tripped():
+    """The host is descheduled 150 ms right after a cycle's Sync Write (a loaded machine): the
+    servos' 100 ms Bus Watchdog trips and latches. The next packet re-arms it (clearing the
+    trip), so the move still ends at its goal instead of the servos ignoring every later goal."""
+    with open_sim() as g:
+        watchdog_s = g.config.control.watchdog_s
+        bus, calls = g.bus, [0]
+        read = bus.read_positions
+
+        def stalled_read():
+            calls[0] += 1
+            if calls[0] == 20:
+                g.clock.sleep(1.5 * watchdog_s)  # silent on the bus past the watchdog period
+                assert all(g.simulator.servo(i).watchdog_tripped for i in IDS)
+            return read()
+
+        bus.read_positions = stalled_read
+        report = g.move_to(TARGET)
+        assert calls[0] > 20 and report.bus["watchdog_rearms"] >= 1
+        assert not any(g.simulator.servo(i).watchdog_tripped for i in IDS)
+        expected = np.rint(TARGET * 4096 / (2 * np.pi)).astype(int) + 2048  # sim.toml zero, +1
+        assert [g.simulator.servo(i).present_position for i in IDS] == expected.tolist()
