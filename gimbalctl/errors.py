@@ -32,6 +32,8 @@ heavy), so ``import gimbalctl`` and ``gimbalctl --help`` stay cheap.
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = [
     "BusError",
     "BusTimeoutError",
@@ -100,13 +102,22 @@ class LimitError(PlanError):
         The joint's name, e.g. ``"pitch"``.
     waypoint : int or None
         The index of the waypoint whose segment breaks the limit.
+    details : dict or None
+        Machine-readable particulars (JSON-able), e.g. of an unreachable target: the angle
+        needed (deg), the range (deg) and the nearest reachable joint angles (deg).
     """
 
     def __init__(
-        self, message: str, *, joint: str | None = None, waypoint: int | None = None
+        self,
+        message: str,
+        *,
+        joint: str | None = None,
+        waypoint: int | None = None,
+        details: dict[str, Any] | None = None,
     ) -> None:
         self.joint = joint
         self.waypoint = waypoint
+        self.details = details
         where = []
         if waypoint is not None:
             where.append(f"waypoint {waypoint}")

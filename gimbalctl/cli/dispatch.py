@@ -163,7 +163,9 @@ def main(argv: Sequence[str] | None = None, *, clock: Clock | None = None) -> in
                     result = COMMANDS[command](args)
             except GimbalError as exc:
                 if args.json:
-                    print(_failure(command, str(exc), type(exc).__name__, log))
+                    details = getattr(exc, "details", None)
+                    extra = {"details": details} if details else {}
+                    print(_failure(command, str(exc), type(exc).__name__, log, **extra))
                 print(f"error: {exc}", file=sys.stderr)
                 return exit_code(exc)
         return int(result or 0)

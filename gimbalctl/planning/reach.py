@@ -103,6 +103,21 @@ def unreachable_error(
         f"({away:.3f} deg away)",
         joint=spec.name,
         waypoint=index,
+        details={
+            "request": what,
+            "orientation_xyzw": [float(c) for c in q],
+            "joint": spec.name,
+            "needed_deg": round(math.degrees(float(need[j])), 6),
+            "range_deg": [
+                round(math.degrees(spec.min_angle), 6),
+                round(math.degrees(spec.max_angle), 6),
+            ],
+            "nearest_joints_deg": {
+                n: round(math.degrees(float(a)), 6)
+                for n, a in zip(geom.names, clamped, strict=True)
+            },
+            "nearest_away_deg": round(away, 6),
+        },
     )
 
 

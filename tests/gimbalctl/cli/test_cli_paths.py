@@ -87,6 +87,22 @@ def test_move_json_reports_the_path_kind(capsys):
     assert "(waypoint 0: shortest arc)" in err
 
 
+def test_a_json_refusal_carries_the_details_the_message_gives_in_words(capsys, validate):
+    code, out, _ = run(capsys, "--config", SIM, "--json", "move", "--ypr", "0,120,0")
+    assert code == 3
+    doc = json.loads(out)
+    validate(doc)
+    details = doc["details"]
+    assert details["request"] == "--ypr 0,120,0" and details["joint"] == "pitch"
+    assert details["needed_deg"] == pytest.approx(120.0)
+    limits = tomllib.loads(Path(SIM).read_text())["joint"][1]
+    assert details["range_deg"] == [limits["min_deg"], limits["max_deg"]]
+    assert details["nearest_joints_deg"] == pytest.approx({"yaw": 0.0, "pitch": 100.0, "roll": 0.0})
+    assert details["nearest_away_deg"] == pytest.approx(20.0)
+    half = math.radians(120) / 2  # the request as a quaternion: 120 deg about y
+    assert details["orientation_xyzw"] == pytest.approx([0, math.sin(half), 0, math.cos(half)])
+
+
 @pytest.fixture
 def pty_sim(first_line, stop_process):
     proc = subprocess.Popen(
