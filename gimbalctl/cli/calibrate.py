@@ -19,7 +19,7 @@ from typing import Any
 import gimbalctl
 from gimbalctl.errors import ConfigError, UsageError
 
-__all__ = ["POSITIVE", "add_parser", "ask", "cmd_calibrate"]
+__all__ = ["POSITIVE", "add_parser", "ask", "cmd_calibrate", "refuse_packaged"]
 
 ask: Callable[[str], str] = input
 """How a question is put to the person (tests replace it)."""
@@ -60,6 +60,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
     if args.config is None:
         raise UsageError("calibrate writes the config: give your file with --config")
+    refuse_packaged(args.config)
     g = gimbalctl.open(args.config, port=args.port, clock=args.clock, connect=False)
     joints = g.config.joints
     zeros: dict[str, int] = {}
@@ -108,3 +109,14 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     document = {"zero_tick": zeros, "direction": directions, "written": str(args.config)}
     print(json.dumps(document, indent=2) if args.json else "\n".join(lines))
     return 0
+
+
+def refuse_packaged(config: str) -> None:
+    """A shipped example config is not the user's file to write (UsageError with the fix)."""
+    from gimbalctl.formats.packaged import find_config, is_packaged
+
+    if is_packaged(find_config(config)):
+        raise UsageError(
+            f"--config {config}: that is a config shipped with gimbalctl; copy it first "
+            f"(cp {find_config(config)} my-gimbal.toml) and give the copy"
+        )

@@ -21,6 +21,7 @@ from collections.abc import Callable
 from typing import Any
 
 import gimbalctl
+from gimbalctl.cli.calibrate import refuse_packaged
 from gimbalctl.errors import UsageError
 
 __all__ = ["add_parser", "ask", "cmd_setup"]
@@ -68,6 +69,7 @@ def cmd_setup(args: argparse.Namespace) -> int:
             return 0
         if args.config is None:
             raise UsageError("setup writes the IDs and baud rate into the config: give --config")
+        refuse_packaged(args.config)
         baud = args.baud or g.config.bus.baudrate
         by_name = {j.name: j for j in g.config.joints}
         if args.assign:

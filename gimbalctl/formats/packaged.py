@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["find_config", "packaged_configs"]
+__all__ = ["find_config", "is_packaged", "packaged_configs"]
 
 _PACKAGED = Path(__file__).parents[1] / "data"
 
@@ -14,6 +14,14 @@ _PACKAGED = Path(__file__).parents[1] / "data"
 def packaged_configs() -> list[str]:
     """The names of the configs shipped in the package (``gimbal``, ``sim``, ``tour``, ...)."""
     return sorted(p.stem for p in _PACKAGED.glob("*.toml"))
+
+
+def is_packaged(path: str | Path) -> bool:
+    """Whether ``path`` is (or links to) one of the shipped files: those are read-only
+    examples (in a checkout they are symbolic links to ``config/``)."""
+    target = Path(path).resolve()
+    shipped = {p.resolve() for p in _PACKAGED.glob("*.toml")} | {_PACKAGED.resolve()}
+    return target in shipped or _PACKAGED.resolve() in target.parents
 
 
 def find_config(name: str | Path) -> Path:

@@ -271,3 +271,17 @@ def test_setup_of_an_ax12a_on_protocol_1(capsys, tmp_path, monkeypatch):
     )
     assert (ax.id, ax.baudrate) == (2, 57_143)  # 2 Mbps / 35: the AX-12A's nearest rate
     assert tomllib.loads(path.read_text())["bus"]["baudrate"] == 57_600
+
+
+@pytest.mark.parametrize("command", ["setup", "calibrate"])
+@pytest.mark.parametrize("given", ["sim", str(ROOT / "gimbalctl" / "data" / "sim.toml"), str(SIM)])
+def test_setup_and_calibrate_refuse_to_write_a_shipped_config(capsys, command, given):
+    """By name, through the package's link, or the checkout's file it links to: nothing is
+    written and the message says to copy it first."""
+    before = SIM.read_bytes()
+    argv = ["--config", given, command] + (
+        ["--assign", "yaw=1"] if command == "setup" else ["--yes"]
+    )
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and "shipped with gimbalctl; copy it first" in err
+    assert SIM.read_bytes() == before
