@@ -49,7 +49,10 @@ def copy_tree(dest: Path) -> None:
     """The tracked and untracked (not ignored) files of the work tree, copied to ``dest``."""
     listed = subprocess.run(
         ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
-        cwd=ROOT, check=True, capture_output=True, text=True,
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
     ).stdout.split("\0")
     for name in filter(None, listed):
         src = ROOT / name
@@ -75,7 +78,11 @@ def run_suite(tree: Path, tests: list[str], markers: str | None) -> tuple[int, l
     env = os.environ | {"PYTHONPATH": str(tree), "PYTHONDONTWRITEBYTECODE": "1"}
     check = subprocess.run(
         [sys.executable, "-c", "import gimbalctl, simulator; print(gimbalctl.__file__)"],
-        cwd=tree, env=env, check=True, capture_output=True, text=True,
+        cwd=tree,
+        env=env,
+        check=True,
+        capture_output=True,
+        text=True,
     ).stdout.strip()
     if not Path(check).is_relative_to(tree):
         raise SystemExit(f"the copy imports gimbalctl from {check}, not from {tree}")

@@ -37,7 +37,8 @@ def config_with(directions, zeros=(2048, 2048, 2048), limit_deg=(90.0, 90.0, 90.
 def true_ticks(angles, zeros, directions):
     """The e-Manual/DESIGN formula, rounded to the nearest tick."""
     return [
-        int(np.rint(z + d * a / TICK_RAD)) for a, z, d in zip(angles, zeros, directions, strict=True)
+        int(np.rint(z + d * a / TICK_RAD))
+        for a, z, d in zip(angles, zeros, directions, strict=True)
     ]
 
 
