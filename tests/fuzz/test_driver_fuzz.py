@@ -4,9 +4,11 @@ A fake port (duck-typing ``dynamixel_sdk.PortHandler``, the full method list of
 ``simulator/port.py``) forwards every instruction to a real simulator, then answers with its
 reply mutated: bits flipped, cut short, extended, replaced by random bytes, dropped,
 duplicated, delayed past the timeout, or re-framed with a *valid* CRC around a wrong ID, error
-byte or length. Time is a virtual clock; a read with nothing to deliver jumps it to the packet
-deadline, so every timeout happens at once. ``DynamixelBus`` (connect, read_positions,
-read_health, write_goals, stop, close) must then raise only GimbalError subclasses.
+byte or length, or (Fast Sync Read) with two segments swapped or one segment's ID changed. Time
+is a virtual clock; a read with nothing to deliver jumps it to the packet deadline, so every
+timeout happens at once. ``DynamixelBus`` (connect, read_positions, read_health, write_goals,
+stop, close) must then raise only GimbalError subclasses, and every position read it accepts
+must equal what the simulator's servos really hold (they rest at distinct positions).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from hypothesis import strategies as st
 import simulator
 from gimbalctl.dynamixel.bus import DynamixelBus
 from gimbalctl.errors import GimbalError
-from simulator import framing
+from simulator import checksum, framing
 
 SCALE = float(os.environ.get("GIMBALCTL_FUZZ_SCALE", "1"))
 XM, AX = "XM430-W350", "AX-12A"
@@ -31,7 +33,10 @@ MAX_VIRTUAL_S = 3600.0
 # "pass" first (what hypothesis shrinks towards); the valid-CRC "reframe" modes weigh triple:
 # a reply with a bad CRC is refused early, a well-framed lie goes deeper
 MODES = ["pass", "flip", "cut", "extend", "random", "drop", "dup", "delay", "noise",
-         "garbage_prefix", *["reframe_id", "reframe_error", "reframe_length"] * 3]
+         "garbage_prefix", *["reframe_id", "reframe_error", "reframe_length"] * 3,
+         *["reframe_segments"] * 3]
+# where the servos rest (distinct, so that a reply handed to the wrong servo shows)
+POSITIONS = {2.0: {1: 1500, 2: 2048, 3: 2600}, 1.0: {1: 400, 2: 512, 3: 600}}
 
 
 class Hang(BaseException):  # not an Exception: the driver must not swallow it
@@ -210,6 +215,10 @@ class FuzzPort:
             return [(draw(st.sampled_from([0.002, 0.005, 0.02, 0.2])), reply)]
         if mode == "garbage_prefix":
             return [(0.0, draw(st.binary(min_size=1, max_size=16)) + reply)]
+        if mode == "reframe_segments":
+            if p2 and reply[4] == 0xFE and (len(reply) - 8) % 3 == 0:
+                return [(0.0, self._reframe_segments(reply))]
+            mode = "reframe_id"
         # re-framed with a valid CRC / checksum around a wrong ID, error byte or length
         if p2:
             sid, body = reply[4], bytearray(framing.unstuff(reply[7:-2]))  # 0x55 ERR params
@@ -229,6 +238,24 @@ class FuzzPort:
         if p2:
             return [(0.0, framing.status2(sid, body[1] if len(body) > 1 else 0, bytes(body[2:])))]
         return [(0.0, framing.status1(sid, body[0] if body else 0, bytes(body[1:])))]
+
+
+    def _reframe_segments(self, reply: bytes) -> bytes:
+        """A Fast Sync Read reply (3 segments) with two segments swapped or one segment's ID
+        changed, every cumulative segment CRC recomputed (so the packet is well framed)."""
+        size = (len(reply) - 8) // 3
+        segs = [bytearray(reply[8 + k * size : 6 + (k + 1) * size]) for k in range(3)]
+        i, j = self.draw(st.sampled_from([(0, 1), (0, 2), (1, 2)]))
+        if self.draw(st.booleans()):
+            segs[i], segs[j] = segs[j], segs[i]
+        else:
+            segs[i][1] = self.draw(st.integers(0, 255).filter(lambda v: v != segs[i][1]))
+        out = bytearray(reply[:8])
+        for seg in segs:
+            out += seg
+            crc = checksum.crc16(out)
+            out += bytes((crc & 0xFF, crc >> 8))
+        return bytes(out)
 
 
 def fuzz_settings(n: int) -> settings:
@@ -260,19 +287,23 @@ def _exercise(port: FuzzPort, protocol: float, *, retries: int = 2,
     """connect, then stream, read health, stop and close; the outcome of each step.
 
     ``stream_rate`` (percent) replaces the port's mutation rate once connect has succeeded.
+    The goals are where the servos rest, so every accepted position read must equal it.
     """
     _servo_models, specs = _servos(protocol)
+    truth = [port.bus.servo(i).present_position for i in (1, 2, 3)]
     dxl = DynamixelBus(port, specs, protocol=protocol, latency_ms=1, retries=retries,
                        return_delay_us=0, watchdog_ms=100 if protocol == 2.0 else 0)
     outcomes = [_only_gimbal_errors(dxl.connect)]
     if not isinstance(outcomes[0], GimbalError):
         if stream_rate is not None:
             port.rate = stream_rate
-        goals = [2048, 2048, 2048] if protocol == 2.0 else [512, 512, 512]
         with _quiet_streaming(dxl):
             for _ in range(3):
-                outcomes.append(_only_gimbal_errors(dxl.write_goals, goals))
+                outcomes.append(_only_gimbal_errors(dxl.write_goals, truth))
                 outcomes.append(_only_gimbal_errors(dxl.read_positions))
+                if not isinstance(outcomes[-1], GimbalError):
+                    assert outcomes[-1].tolist() == truth, port.mutations
+                assert [port.bus.servo(i).present_position for i in (1, 2, 3)] == truth
         outcomes.append(_only_gimbal_errors(dxl.read_health))
     failed = dxl.stop()  # documented: never raises a GimbalError
     assert isinstance(failed, dict)
@@ -304,7 +335,7 @@ def test_mutated_replies_raise_only_gimbal_errors(protocol, connect_rate, stream
                                                   data):
     """Every step ends in a result or a GimbalError; no IndexError, struct.error, hang..."""
     servos, _ = _servos(protocol)
-    bus = simulator.SimulatedBus(servos, protocol=protocol)
+    bus = simulator.SimulatedBus(servos, protocol=protocol, positions=POSITIONS[protocol])
     port = FuzzPort(bus, data.draw, connect_rate)
     _exercise(port, protocol, retries=retries, stream_rate=stream_rate)
 
