@@ -1,0 +1,90 @@
+"""``Trajectory.check`` refuses each breach on its own, not only when another limit also breaks.
+
+The trajectories here are built by hand: joints at rest or at a gentle constant speed (well
+inside the speed and acceleration limits), quaternions from SciPy's ``from_euler`` of the
+gimbal's sequence (ZYX intrinsic, the camera's orientation), so only the one breach under test
+can trip. Limits are config/gimbal.toml's: yaw ±170°, pitch ±100°, roll ±150°, 180 deg/s.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from gimbalctl.errors import LimitError, PlanError
+from gimbalctl.planning.trajectory import Trajectory
+
+RATE = 100.0  # Hz
+
+
+def trajectory(geom, joints_deg, *, cap=None, velocities=None):
+    joints = np.radians(np.asarray(joints_deg, dtype=float))
+    n = len(joints)
+    t = np.arange(n) / RATE
+    if velocities is None:
+        velocities = np.gradient(joints, t, axis=0) if n > 1 else np.zeros((n, 3))
+    quats = Rotation.from_euler("ZYX", joints).as_quat()  # xyzw
+    return Trajectory(geom, t, quats, joints, np.asarray(velocities), np.zeros(n, dtype=int), cap)
+
+
+def ramp(start, end, n=50):
+    return np.linspace(start, end, n)
+
+
+def test_a_gentle_move_inside_every_limit_passes(geom):
+    trajectory(geom, ramp([0, 0, 0], [10, -5, 3])).check()
+
+
+@pytest.mark.parametrize(
+    ("joint", "k", "limit"), [("yaw", 0, 170.0), ("pitch", 1, 100.0), ("roll", 2, 150.0)]
+)
+@pytest.mark.parametrize("sign", [1, -1])
+def test_a_joint_resting_just_outside_its_range_is_refused_and_named(geom, joint, k, limit, sign):
+    rest = np.zeros((20, 3))
+    rest[:, k] = sign * (limit + 0.01)  # at rest: no speed or acceleration to trip instead
+    with pytest.raises(LimitError, match=rf"angle {sign * (limit + 0.01):.4f} deg outside") as e:
+        trajectory(geom, rest).check()
+    assert e.value.joint == joint
+
+
+@pytest.mark.parametrize(("k", "limit"), [(0, 170.0), (1, 100.0), (2, 150.0)])
+def test_a_joint_resting_exactly_on_its_limit_passes(geom, k, limit):
+    for sign in (1, -1):
+        rest = np.zeros((20, 3))
+        rest[:, k] = sign * limit
+        trajectory(geom, rest).check()
+
+
+def test_a_slow_drift_past_the_limit_is_refused_at_the_first_sample_outside(geom):
+    joints = ramp([0, 0, 149.0], [0, 0, 151.0], n=101)  # 2 deg in 1 s: far under 180 deg/s
+    with pytest.raises(LimitError, match=r"sample (\d+) .*angle 150\.0\d+ deg outside") as e:
+        trajectory(geom, joints).check()
+    first_outside = int(np.argmax(joints[:, 2] > 150.0))
+    assert f"sample {first_outside} " in str(e.value)
+    assert e.value.joint == "roll"
+
+
+def test_a_stored_velocity_over_the_limit_is_refused_even_if_the_joints_rest(geom):
+    rest = np.zeros((10, 3))
+    vel = np.zeros((10, 3))
+    vel[4, 1] = math.radians(181.0)
+    with pytest.raises(LimitError, match=r"stored velocity 181\.0000 deg/s exceeds") as e:
+        trajectory(geom, rest, velocities=vel).check()
+    assert e.value.joint == "pitch"
+
+
+def test_a_quaternion_that_is_not_the_joints_orientation_is_refused(geom):
+    traj = trajectory(geom, ramp([0, 0, 0], [5, 5, 5], n=10))
+    quats = traj.quaternions.copy()
+    quats[3] = Rotation.from_euler("ZYX", np.radians([5.0, 5.0, 5.0])).as_quat()
+    bad = Trajectory(geom, traj.t, quats, traj.joints, traj.velocities, traj.waypoint)
+    with pytest.raises(PlanError, match="sample 3: quaternion differs"):
+        bad.check()
+
+
+def test_the_camera_speed_cap_is_checked_on_its_own(geom):
+    joints = ramp([0, 0, 0], [30, 0, 0], n=101)  # 30 deg/s yaw
+    trajectory(geom, joints, cap=math.radians(31.0)).check()
+    with pytest.raises(LimitError, match=r"camera speed 30\.\d+ deg/s exceeds the cap 29\.0"):
+        trajectory(geom, joints, cap=math.radians(29.0)).check()
