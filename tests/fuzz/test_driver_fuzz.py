@@ -367,6 +367,6 @@ def test_the_hang_guard_trips():
     servos, _ = _servos(2.0)
     port = FuzzPort(simulator.SimulatedBus(servos), lambda s: 0, 0)
     port.openPort()
-    with pytest.raises(Hang):
+    with pytest.raises(Hang, match=r"port calls, .* s virtual time"):
         while True:
             port.getBytesAvailable()

@@ -15,6 +15,7 @@ import datetime as dt
 import io
 import math
 import os
+import re
 import tomllib
 import warnings
 from pathlib import Path
@@ -384,7 +385,7 @@ def test_deeply_nested_values_are_a_config_error(scratch, depth, opening, closin
 def test_degenerate_files(scratch, raw):
     """Empty, BOM only, NUL bytes, UTF-16 text, a mistyped port: ConfigError naming the file."""
     path = _write(scratch, "config.toml", raw)
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match=re.escape(f"{path}: ")) as info:
         load_config(path)
     assert str(path) in str(info.value)
 

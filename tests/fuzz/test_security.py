@@ -10,6 +10,7 @@ import inspect
 import io
 import json
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -106,7 +107,7 @@ def test_the_listener_is_unreachable_from_a_non_loopback_address():
         port = sock.getsockname()[1]
         with socket.socket() as client:
             client.settimeout(2.0)
-            with pytest.raises(OSError):
+            with pytest.raises(OSError, match=r"refused|unreachable|timed out|No route to host"):
                 client.connect((address, port))
 
 
@@ -116,7 +117,7 @@ def test_no_way_to_ask_the_simulator_for_another_host(capsys, argv):
     """``python -m simulator`` and ``gimbalctl sim`` have no host option: a usage error."""
     from simulator import main as sim_main
 
-    with pytest.raises(SystemExit) as info:
+    with pytest.raises(SystemExit, match=r"^2$") as info:
         sim_main(["--config", str(SIM), "--tcp", "0", *argv] if argv[0] != "--tcp"
                  else ["--config", str(SIM), *argv])
     assert info.value.code == 2
@@ -246,7 +247,7 @@ def test_waypoint_strings_that_look_like_paths_or_code_are_never_used(scratch, a
     path = scratch / "paths-waypoints.toml"
     path.write_text(raw, encoding="utf-8")
     load_waypoints(TOUR)  # warm caches
-    with recording(audit), pytest.raises(ConfigError) as info:
+    with recording(audit), pytest.raises(ConfigError, match=re.escape(f"{path}: ")) as info:
         load_waypoints(path)
     assert str(path) in str(info.value)
     assert audit.outside({path}) == []

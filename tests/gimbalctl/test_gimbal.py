@@ -126,7 +126,9 @@ def test_every_goal_on_the_bus_is_a_planned_sample():
 def test_a_refused_plan_sends_nothing():
     with open_sim() as g:
         before = len(g.simulator.recorder.goals)
-        with pytest.raises(gimbalctl.LimitError) as info:
+        with pytest.raises(
+            gimbalctl.LimitError, match=r"joint 'roll': .*outside \[-150\.0"
+        ) as info:
             g.move_to(np.radians([0.0, 0.0, 170.0]))  # roll limit is ±150°
         assert info.value.joint == "roll"
         assert len(g.simulator.recorder.goals) == before

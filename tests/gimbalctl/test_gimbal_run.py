@@ -76,7 +76,9 @@ def test_a_bad_simulator_section_is_a_config_error_naming_file_and_key():
     data = tomllib.loads(SIM.read_text())
     data["simulator"]["wire_timing"] = "yes"
     config = parse_config(data, source="bad.toml", env={})
-    with pytest.raises(gimbalctl.ConfigError) as caught:
+    with pytest.raises(
+        gimbalctl.ConfigError, match=r"bad\.toml: simulator\.wire_timing: "
+    ) as caught:
         gimbalctl.Gimbal(config, clock=simulator.VirtualClock())
     exc = caught.value
     assert (exc.path, exc.key) == ("bad.toml", "simulator.wire_timing")

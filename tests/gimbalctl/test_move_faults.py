@@ -41,7 +41,9 @@ def assert_held(g, ids=IDS, seconds=1.0):
 def test_absent_servo_at_connect_names_it():
     g = open_sim(connect=False)
     g.simulator.faults.set_absent(2)
-    with pytest.raises(gimbalctl.BusTimeoutError) as info:
+    with pytest.raises(
+        gimbalctl.BusTimeoutError, match="servo ID 2: ping: no status packet"
+    ) as info:
         g.connect()
     assert info.value.servo_id == 2
 
@@ -49,7 +51,9 @@ def test_absent_servo_at_connect_names_it():
 def test_wrong_model_number_at_connect_names_the_servo_and_both_models():
     g = open_sim(connect=False)
     g.simulator.servo(3).poke(0, 2, 1060)  # Model Number of an XL430-W250
-    with pytest.raises(gimbalctl.ModelMismatchError) as info:
+    with pytest.raises(
+        gimbalctl.ModelMismatchError, match=r"servo ID 3: .*1060 \(XL430-W250\)"
+    ) as info:
         g.connect()
     assert info.value.servo_id == 3
     assert "XL430-W250" in str(info.value) and "XM430-W350" in str(info.value)
@@ -67,7 +71,9 @@ def test_dropped_and_corrupted_replies_are_retried_and_the_move_completes():
 def test_a_servo_that_goes_silent_mid_move_stops_the_gimbal_and_is_named():
     with open_sim() as g:
         traj = g.plan([gimbalctl.Quaternion.from_euler("ZYX", TARGET)])
-        with pytest.raises(gimbalctl.BusTimeoutError) as info:
+        with pytest.raises(
+            gimbalctl.BusTimeoutError, match="servo ID 2: read Present Position"
+        ) as info:
             g.controller.run(traj, at_step(20, lambda: g.simulator.faults.silence(2)))
         assert info.value.servo_id == 2
         assert any("at step" in note for note in info.value.__notes__)
@@ -78,7 +84,7 @@ def test_persistent_corruption_is_reported_after_bounded_retries():
     with open_sim() as g:
         traj = g.plan([gimbalctl.Quaternion.from_euler("ZYX", TARGET)])
         corrupt = lambda: g.simulator.faults.corrupt_reply(rate=1.0)  # noqa: E731
-        with pytest.raises(gimbalctl.CorruptReplyError):
+        with pytest.raises(gimbalctl.CorruptReplyError, match="incorrect status packet"):
             g.controller.run(traj, at_step(10, corrupt))
         # bounded: the streaming read, then the stop's reads, each retried at most `retries`
         assert g.config.bus.retries <= g.bus.stats.retries <= 10 * (g.config.bus.retries + 1)
@@ -89,7 +95,7 @@ def test_persistent_corruption_is_reported_after_bounded_retries():
 def test_overheating_alarm_mid_move_stops_and_names_the_servo():
     with open_sim() as g:
         traj = g.plan([gimbalctl.Quaternion.from_euler("ZYX", TARGET)])
-        with pytest.raises(gimbalctl.ServoAlarmError) as info:
+        with pytest.raises(gimbalctl.ServoAlarmError, match=r"servo ID 1: .*overheating") as info:
             g.controller.run(traj, at_step(15, lambda: g.simulator.faults.overheat(1)))
         assert info.value.servo_id == 1
         assert "overheat" in str(info.value).lower()
@@ -101,7 +107,7 @@ def test_every_goal_sent_before_a_fault_was_a_planned_sample_or_a_hold():
         start = len(g.simulator.recorder.goals)
         traj = g.plan([gimbalctl.Quaternion.from_euler("ZYX", TARGET)])
         planned = g.servo_map.to_ticks(traj.joints)
-        with pytest.raises(gimbalctl.GimbalError):
+        with pytest.raises(gimbalctl.GimbalError, match="servo ID 3: "):
             g.controller.run(traj, at_step(30, lambda: g.simulator.faults.silence(3)))
         held = {i: g.simulator.servo(i).present_position for i in IDS}
         for record in list(g.simulator.recorder.goals)[start:]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import tomllib
 
 import dynamixel_sdk as sdk
@@ -144,7 +145,9 @@ def test_faults_from_the_simulator_section(ph):
 def test_bad_config_names_the_source_and_key(edit, key):
     data = base_config()
     edit(data)
-    with pytest.raises(simulator.SimulatorConfigError) as info:
+    with pytest.raises(
+        simulator.SimulatorConfigError, match=re.escape(f"gimbal.toml: {key}: ")
+    ) as info:
         simulator.SimulatedBus.from_mapping(data, source="gimbal.toml")
     assert info.value.path == "gimbal.toml"
     assert info.value.key == key

@@ -31,7 +31,7 @@ class InterruptingPort(simulator.InProcessPort):
     def _tick(self):
         self.calls += 1
         if self.calls == self.n:
-            raise KeyboardInterrupt
+            raise KeyboardInterrupt("interrupted by the test port")
 
     def writePort(self, packet):
         self._tick()
@@ -63,7 +63,7 @@ def port_calls_in_a_full_move():
 @pytest.mark.parametrize("fraction", np.linspace(0.0, 0.97, POINTS).round(4).tolist())
 def test_ctrl_c_anywhere_in_a_move_stops_and_frees_the_port(fraction, port_calls_in_a_full_move):
     g, traj, port = interrupted_move(n=1 + int(fraction * port_calls_in_a_full_move))
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt, match="interrupted by the test port"):
         g.controller.run(traj)
     sim = g.simulator
     g.clock.sleep(1.0)  # the brake takes at most max speed / max accel = 0.25 s

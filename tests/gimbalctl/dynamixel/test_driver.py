@@ -160,7 +160,9 @@ def test_a_servo_gone_silent_mid_move_is_named(sim, make_bus):
     dxl.connect()
     sim.faults.set_absent(3)
     t0 = sim.clock.now()
-    with pytest.raises(BusTimeoutError) as info:
+    with pytest.raises(
+        BusTimeoutError, match=r"servo ID 3: read Present Position .*no status"
+    ) as info:
         dxl.read_positions()
     assert info.value.servo_id == 3
     # Bounded: 3 attempts plus the pings that isolate the servo, each a few ms of bus time.
@@ -171,7 +173,7 @@ def test_corrupt_replies_raise_after_the_retries(sim, make_bus):
     dxl = make_bus()
     dxl.connect()
     sim.faults.corrupt_reply(rate=1.0)
-    with pytest.raises(CorruptReplyError):
+    with pytest.raises(CorruptReplyError, match=r"read Present Position .*incorrect status packet"):
         dxl.read_positions()
     assert dxl.stats.retries == 2 and dxl.stats.corrupt == 3  # every failed attempt counts
 
@@ -259,22 +261,22 @@ def test_interrupt_between_tx_and_rx_does_not_wedge_the_port(sim, make_bus):
 
     def interrupted(length):
         port.readPort = real_read
-        raise KeyboardInterrupt
+        raise KeyboardInterrupt("interrupted in readPort")
 
     # The trap itself: the bare SDK leaves is_using set and then refuses the port.
     ph = PacketHandler(2.0)
     port.readPort = interrupted
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt, match="interrupted in readPort"):
         ph.read1ByteTxRx(port, 1, 146)
     assert ph.read1ByteTxRx(port, 1, 146)[1] == COMM_PORT_BUSY
     port.is_using = False
     # Our driver resets it, so the next call works.
     port.readPort = interrupted
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt, match="interrupted in readPort"):
         dxl.read(1, "present_temperature")
     assert dxl.read(1, "present_temperature") == 30
     port.readPort = interrupted
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt, match="interrupted in readPort"):
         dxl.read(2, "present_temperature")
     dxl.close()
     assert port.is_using is False and port.is_open is False
@@ -396,10 +398,10 @@ def test_interrupt_inside_a_streaming_read_leaves_the_bus_usable(sim, make_bus):
 
     def interrupted(length):
         port.readPort = real_read
-        raise KeyboardInterrupt
+        raise KeyboardInterrupt("interrupted in readPort")
 
     port.readPort = interrupted
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt, match="interrupted in readPort"):
         dxl.read_positions()
     assert dxl.stop() == {}
     assert dxl.read_positions().tolist() == [sim.servo(i).present_position for i in (1, 2, 3)]
@@ -539,7 +541,9 @@ def test_the_silent_middle_servo_of_a_fast_read_is_named(make_bus, missing):
     dxl = make_bus(bus=sim)
     dxl.connect()
     sim.faults.set_absent(2)
-    with pytest.raises(BusTimeoutError) as info:
+    with pytest.raises(
+        BusTimeoutError, match=r"servo ID 2: read Present Position .*no status"
+    ) as info:
         dxl.read_positions()
     assert info.value.servo_id == 2
 

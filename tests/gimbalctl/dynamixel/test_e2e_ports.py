@@ -109,7 +109,7 @@ def test_a_vanished_device_is_a_bus_error_not_a_serial_exception():
     os.close(master)  # the far end goes away, like an unplugged adapter
     os.close(slave)
     try:
-        with pytest.raises(BusError):
+        with pytest.raises(BusError, match=r"port '/dev/pts/\d+': I/O failed"):
             dxl.connect()
     finally:
         dxl.close()

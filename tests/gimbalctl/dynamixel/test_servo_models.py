@@ -62,7 +62,9 @@ def test_ticks_per_turn():
 def test_ax12_ticks_are_1024_over_300_degrees():
     assert AX_12A.to_ticks(math.radians(150.0), 0, 1) == 512
     assert AX_12A.to_ticks(math.radians(-150.0), 512, 1) == 0
-    with pytest.raises(LimitError):
+    with pytest.raises(
+        LimitError, match=r"AX-12A: tick 1027 \(angle 151\.000 deg\) outside \[0, 1023\]"
+    ):
         AX_12A.to_ticks(math.radians(151.0), 512, 1)
 
 
@@ -110,7 +112,7 @@ def test_velocity_and_acceleration_units_from_the_emanual():
     assert XM430_W350.velocity_to_units(2 * math.pi) == round(60 / 0.229)
     # 214.577 rev/min^2 per unit.
     assert XM430_W350.accel_to_units(2 * math.pi * 214.577 / 3600) == 1
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"speed must be finite and >= 0 rad/s, got -1\.0"):
         XM430_W350.velocity_to_units(-1.0)
 
 

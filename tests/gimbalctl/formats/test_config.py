@@ -1,6 +1,7 @@
 """Configuration: the shipped files load, and every bad key is refused by file, key and value."""
 
 import math
+import re
 import tomllib
 from pathlib import Path
 
@@ -90,7 +91,7 @@ def _mutated(path: list, value=None, delete=False) -> dict:
     ],
 )
 def test_every_bad_value_names_file_key_and_value(path, value, key, words):
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match=f"^g\\.toml: {re.escape(key)}: ") as info:
         parse_config(_mutated(path, value), source="g.toml", env={})
     assert info.value.path == "g.toml"
     assert info.value.key == key

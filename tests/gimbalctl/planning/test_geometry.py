@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from typing import Any
 
 import pytest
@@ -74,7 +75,7 @@ def test_bad_joint_value_names_key_and_value(
 ) -> None:
     gimbal, joints = _tables(config_tables)
     joints[index][key] = value
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match=re.escape(f"g.toml: joint[{index}].{key}: ")) as info:
         _from_config(config_tables, gimbal, joints, source="g.toml")
     assert info.value.path == "g.toml"
     assert info.value.key == f"joint[{index}].{key}"

@@ -141,7 +141,9 @@ def test_unreachable_orientation_names_joint_and_orientation() -> None:
         min_angles=[-math.pi, -30 * DEG, -math.pi],
         max_angles=[math.pi, 30 * DEG, math.pi],
     )
-    with pytest.raises(LimitError) as info:
+    with pytest.raises(
+        LimitError, match=r"joint 'joint1': .*60\.000 deg .*outside \[-30\.000, 30\.000\]"
+    ) as info:
         ik(g, ypr(10.0, 60.0, 0.0), np.zeros(3))
     assert info.value.joint == "joint1"
     assert "xyzw=" in str(info.value) and "60.0" in str(info.value)
@@ -199,9 +201,9 @@ def test_path_derivatives_match_finite_differences() -> None:
 
 
 def test_bad_input_is_refused(geom: GimbalGeometry) -> None:
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"quaternion: .* is not finite"):
         ik(geom, [0.0, 0.0, math.nan, 1.0], np.zeros(3))
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"quaternion: zero quaternion .* \(norm 0\)"):
         ik(geom, [0.0, 0.0, 0.0, 0.0], np.zeros(3))
     with pytest.raises(InputError, match="previous_joints"):
         ik(geom, Quaternion.identity(), np.zeros(2))

@@ -50,9 +50,9 @@ def test_vertical_target_is_continuous_from_the_x_side() -> None:
 def test_bad_targets() -> None:
     with pytest.raises(InputError, match="origin"):
         look_at((1.0, 2.0, 3.0), origin=(1.0, 2.0, 3.0))
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"look_at target: .* is not finite"):
         look_at((1.0, np.nan, 0.0))
     with pytest.raises(InputError, match="zero length"):
         look_at((1.0, 0.0, 0.0), up=(0.0, 0.0, 0.0))
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"look_at target: expected a point .* got shape \(2,\)"):
         look_at((1.0, 0.0))

@@ -159,7 +159,9 @@ def test_check_fails_on_hand_made_trajectories(geom: GimbalGeometry) -> None:
 
 def test_user_duration_min_jerk_and_the_shortest_feasible(geom: GimbalGeometry) -> None:
     target = Waypoint(ypr(90.0, 0.0, 0.0), duration=0.5)
-    with pytest.raises(LimitError) as info:
+    with pytest.raises(
+        LimitError, match=r"waypoint 0, joint 'yaw': duration .* breaks the speed"
+    ) as info:
         plan(geom, np.zeros(3), [target], rate_hz=RATE)
     text = str(info.value)
     assert info.value.waypoint == 0 and info.value.joint == "yaw"
@@ -232,7 +234,9 @@ def test_holds_zero_moves_and_at(geom: GimbalGeometry) -> None:
     k = 37
     mid = traj.at(0.5 * (traj.t[k] + traj.t[k + 1]))
     assert np.allclose(mid.joints, 0.5 * (traj.joints[k] + traj.joints[k + 1]))
-    with pytest.raises(InputError):
+    with pytest.raises(
+        InputError, match=r"Trajectory\.at: t must be a finite time >= 0 s, got -1\.0"
+    ):
         traj.at(-1.0)
     still = plan(geom, np.zeros(3), [Quaternion.identity()], rate_hz=100.0)
     assert len(still) == 1 and still.duration == 0.0
@@ -281,7 +285,9 @@ def test_bad_input_is_refused_before_anything(
 
 
 def test_limit_errors_name_waypoint_and_joint(geom: GimbalGeometry) -> None:
-    with pytest.raises(LimitError) as info:
+    with pytest.raises(
+        LimitError, match=r"joint 'pitch': start angle 120\.000 deg is outside"
+    ) as info:
         plan(geom, np.radians([0.0, 120.0, 0.0]), [ypr(10.0, 0.0, 0.0)])
     assert info.value.joint == "pitch" and "120.000 deg" in str(info.value)
     narrow = GimbalGeometry.from_values(
@@ -292,7 +298,7 @@ def test_limit_errors_name_waypoint_and_joint(geom: GimbalGeometry) -> None:
         max_angles=[math.pi, 30 * DEG, math.pi],
         names=["yaw", "pitch", "roll"],
     )
-    with pytest.raises(LimitError) as info:
+    with pytest.raises(LimitError, match=r"waypoint 1, joint 'pitch': .*no admissible") as info:
         plan(narrow, np.zeros(3), [ypr(10.0, 0.0, 0.0), ypr(0.0, 50.0, 0.0)])
     assert info.value.waypoint == 1 and info.value.joint == "pitch"
     assert "30.000" in str(info.value)

@@ -58,11 +58,11 @@ def test_stack_indexing_and_iteration(rng: np.random.Generator, random_unit) -> 
     np.testing.assert_array_equal(q[1:4].as_xyzw(), a[1:4])
     np.testing.assert_array_equal(q[[0, 5]].as_xyzw(), a[[0, 5]])
     assert [p.as_xyzw().tolist() for p in q] == a.tolist()
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="a single Quaternion has no len"):
         len(q[0])
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="a single Quaternion cannot be indexed"):
         q[0][0]
-    with pytest.raises(IndexError):
+    with pytest.raises(IndexError, match="Quaternion stack of 6: index 6 is out of bounds"):
         q[6]
 
 
@@ -114,7 +114,7 @@ def test_bad_named_components() -> None:
         Quaternion()
     with pytest.raises(InputError, match="not finite"):
         Quaternion(w=float("nan"))
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"Quaternion\(x=\[1\. 2\.\], .*shape mismatch"):
         Quaternion(x=[1.0, 2.0], w=[1.0, 2.0, 3.0])
 
 
@@ -142,7 +142,7 @@ def test_binary_ops_check_lengths(rng: np.random.Generator, random_unit) -> None
         p * q
     with pytest.raises(InputError, match="3 quaternions but 2 vectors"):
         p.rotate(np.ones((2, 3)))
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match=r"unsupported operand type.*'Quaternion' and 'float'"):
         p * 2.0  # type: ignore[operator]
     # single times stack broadcasts
     assert len(p[0] * q) == 4 and len(q * p[0]) == 4
