@@ -41,6 +41,14 @@ def expected_ticks(angles_deg, zero=(2048, 2048, 2048), direction=(1, 1, 1)):
     ]
 
 
+def design_ticks(config, joints):
+    """DESIGN.md's tick = zero_tick + direction · angle · 4096 / 2π (XM430-W350), rounded to the
+    nearest tick, for joints (N, 3) rad: the truth for the goals, not ``servo_map.to_ticks``."""
+    zero = np.array([j.zero_tick for j in config.joints])
+    sign = np.array([j.direction for j in config.joints])
+    return np.rint(zero + sign * np.asarray(joints) * 4096 / (2 * np.pi)).astype(np.int64)
+
+
 def held_ticks(g):
     return [g.simulator.servo(i).read(PRESENT_POSITION, 4, signed=True) for i in (1, 2, 3)]
 
@@ -117,7 +125,7 @@ def test_every_goal_on_the_bus_is_a_planned_sample():
         traj = g.plan([target])
         g.controller.run(traj)
         sent = list(g.simulator.recorder.goals)[before:]
-        planned = g.servo_map.to_ticks(traj.joints)
+        planned = design_ticks(g.config, traj.joints)
         by_servo = {i: [r.position for r in sent if r.servo_id == i] for i in (1, 2, 3)}
         for k, servo_id in enumerate((1, 2, 3)):
             assert by_servo[servo_id] == planned[:, k].tolist()

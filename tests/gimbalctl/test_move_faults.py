@@ -21,6 +21,14 @@ def open_sim(connect=True):
     return gimbalctl.open(SIM, clock=simulator.VirtualClock(), connect=connect)
 
 
+def design_ticks(config, joints):
+    """DESIGN.md's tick = zero_tick + direction · angle · 4096 / 2π (XM430-W350), rounded to the
+    nearest tick, for joints (N, 3) rad: the truth for the goals, not ``servo_map.to_ticks``."""
+    zero = np.array([j.zero_tick for j in config.joints])
+    sign = np.array([j.direction for j in config.joints])
+    return np.rint(zero + sign * np.asarray(joints) * 4096 / (2 * np.pi)).astype(np.int64)
+
+
 def at_step(n, action):
     def on_step(step, t, ticks):
         if step == n:
@@ -106,7 +114,7 @@ def test_every_goal_sent_before_a_fault_was_a_planned_sample_or_a_hold():
     with open_sim() as g:
         start = len(g.simulator.recorder.goals)
         traj = g.plan([gimbalctl.Quaternion.from_euler("ZYX", TARGET)])
-        planned = g.servo_map.to_ticks(traj.joints)
+        planned = design_ticks(g.config, traj.joints)
         with pytest.raises(gimbalctl.GimbalError, match="servo ID 3: "):
             g.controller.run(traj, at_step(30, lambda: g.simulator.faults.silence(3)))
         held = {i: g.simulator.servo(i).present_position for i in IDS}

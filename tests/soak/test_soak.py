@@ -60,16 +60,17 @@ class _GoalAudit:
     def __init__(self, g: gimbalctl.Gimbal, result: SoakResult) -> None:
         self.g, self.result = g, result
         self.max_step = (
-            g.geometry.max_speeds / g.config.control.rate_hz * g.servo_map.ticks_per_rad + 1.0
+            g.geometry.max_speeds / g.config.control.rate_hz * 4096 / (2 * np.pi) + 1.0
         )
         self.last: dict[int, int] = {}
+        joints = g.config.joints  # the tick range: the joint range through DESIGN.md's formula
+        ends = [[j.zero_tick + j.direction * a * 4096 / (2 * np.pi) for a in (j.min_angle,
+                 j.max_angle)] for j in joints]
+        self.lo = np.ceil(np.min(ends, axis=1) - 1e-9).astype(np.int64)
+        self.hi = np.floor(np.max(ends, axis=1) + 1e-9).astype(np.int64)
 
     def check(self, planned: np.ndarray, holds: dict[int, set[int]]) -> None:
-        recorder, lo, hi = (
-            self.g.simulator.recorder,
-            self.g.servo_map.tick_min,
-            self.g.servo_map.tick_max,
-        )
+        recorder, lo, hi = self.g.simulator.recorder, self.lo, self.hi
         allowed = {
             sid: set(planned[:, k].tolist()) | holds.get(sid, set()) for k, sid in enumerate(IDS)
         }
@@ -83,6 +84,14 @@ class _GoalAudit:
                 self.result.too_fast_steps += 1
             self.last[record.servo_id] = record.position
         recorder.clear()
+
+
+def design_ticks(config: gimbalctl.GimbalConfig, joints: np.ndarray) -> np.ndarray:
+    """DESIGN.md's tick = zero_tick + direction · angle · 4096 / 2π (XM430-W350), rounded to the
+    nearest tick, for joints (N, 3) rad: the truth for the goals, not ``servo_map.to_ticks``."""
+    zero = np.array([j.zero_tick for j in config.joints])
+    sign = np.array([j.direction for j in config.joints])
+    return np.rint(zero + sign * np.asarray(joints) * 4096 / (2 * np.pi)).astype(np.int64)
 
 
 def _random_target(rng: np.random.Generator) -> gimbalctl.Quaternion:
@@ -167,7 +176,7 @@ def run_soak(cycles: int, seed: int = 1) -> SoakResult:
             result.errors[type(exc).__name__] += 1
             _recover(g, exc, result)
             continue
-        planned = g.servo_map.to_ticks(traj.joints)
+        planned = design_ticks(g.config, traj.joints)
         try:
             g.controller.run(traj, on_step)
             result.moves_completed += 1

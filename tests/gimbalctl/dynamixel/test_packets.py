@@ -11,6 +11,8 @@ from hypothesis import strategies as st
 
 from gimbalctl.dynamixel import packets as P
 from gimbalctl.errors import InputError
+from simulator import framing  # the simulator's codec, written from the e-Manual
+from simulator.framing import status2
 
 
 def hx(text: str) -> bytes:
@@ -163,7 +165,7 @@ def test_replies_out_of_instruction_order_are_corrupt_naming_the_expected_id():
 
 def test_error_status_without_data_is_kept_with_its_error_byte():
     # A servo answering Access Error (7) with no params: the SDK's IndexError case (B3).
-    err_only = P.instruction_packet(1, P.INST_STATUS, b"\x07")
+    err_only = status2(1, 7)
     ok = hx("FF FF FD 00 02 08 00 55 00 1F 08 00 00 BA BE")
     reader = P.SyncRead(132, [(4, True)], [1, 2], fast=False)
     code, _, values, errors = reader.parse(bytearray(err_only + ok))
@@ -183,7 +185,7 @@ def test_alert_bit_survives_in_the_error_byte():
 
 def test_negative_positions_are_sign_converted():
     data = struct.pack("<i", -5)
-    status = P.instruction_packet(1, P.INST_STATUS, b"\x00" + data)
+    status = status2(1, 0, data)
     reader = P.SyncRead(132, [(4, True)], [1], fast=False)
     assert reader.parse(bytearray(status))[2] == [(-5,)]
 
@@ -230,7 +232,10 @@ def test_sync_write_that_needs_stuffing_is_stuffed():
     writer = P.SyncWrite(116, 4, [1], signed=True)
     value = struct.unpack("<i", b"\xff\xff\xfd\xff")[0]  # -131073, extended-position range
     pkt = writer.build([value])
-    assert pkt == P.instruction_packet(0xFE, P.INST_SYNC_WRITE, hx("74 00 04 00 01 ff ff fd ff"))
+    # e-Manual: FD added after FF FF FD, LEN counted after stuffing (11 body bytes + CRC = 0x0D)
+    head = hx("FF FF FD 00 FE 0D 00 83 74 00 04 00 01 ff ff fd fd ff")
+    crc = crc_bitwise(head)
+    assert pkt == head + bytes((crc & 0xFF, crc >> 8))
     assert b"\xff\xff\xfd\xfd" in pkt
 
 
@@ -342,7 +347,7 @@ def test_random_sync_replies_round_trip():
     ids = [1, 2, 3]
     vals = [rng.randrange(-(2**31), 2**31) for _ in ids]
     replies = b"".join(
-        P.instruction_packet(i, P.INST_STATUS, b"\x00" + struct.pack("<i", v))
+        status2(i, 0, struct.pack("<i", v))
         for i, v in zip(ids, vals, strict=True)
     )
     code, _, values, _ = P.SyncRead(132, [(4, True)], ids, fast=False).parse(bytearray(replies))
@@ -355,7 +360,7 @@ def test_a_stale_packet_before_the_reply_is_skipped():
     code, _, values, _ = fast.parse(bytearray(stale_ping + EMANUAL_FAST_REPLY))
     assert code == COMM_SUCCESS and values == [(166,), (2079,), (1023,)]
     plain = P.SyncRead(132, [(4, True)], [1, 2], fast=False)
-    stray = P.instruction_packet(9, P.INST_STATUS, b"\x00\x01")  # not a listed ID
+    stray = status2(9, 0, b"\x01")  # not a listed ID
     code, _, values, _ = plain.parse(bytearray(stale_ping + stray + EMANUAL_SYNC_REPLIES))
     assert code == COMM_SUCCESS and values == [(166,), (2079,)]
     # Only the stale packets arrived: keep waiting for the real replies.
@@ -379,8 +384,7 @@ def test_sync_write_of_any_size_and_ids_equals_the_sdk_bytes(size, ids, data):
     ours = P.SyncWrite(100, size, ids).build(values)
     if b"\xff\xff\xfd" in sdk_bytes[7:-2]:
         # The SDK sends such a packet unstuffed (B1); ours is stuffed and self-consistent.
-        assert P.unstuff(ours[7:-2]) == sdk_bytes[7:-2] and P.crc16(ours[:-2]) == int.from_bytes(
-            ours[-2:], "little"
-        )
+        assert framing.unstuff(ours[7:-2]) == sdk_bytes[7:-2]
+        assert crc_bitwise(ours[:-2]) == int.from_bytes(ours[-2:], "little")
     else:
         assert ours == sdk_bytes
