@@ -49,3 +49,35 @@ def angle_between(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 
 DEG = math.pi / 180.0
+
+
+def scipy_branches(seq: str, xyzw: np.ndarray) -> list[np.ndarray]:
+    """Both Euler decompositions (rad) of one orientation, by SciPy: its own (middle angle in
+    [-90, 90] deg, Tait-Bryan; [0, 180] deg, proper Euler) and the other branch
+    (a + π, π − b, c + π) resp. (a + π, −b, c + π), each wrapped to (−π, π]."""
+    import warnings
+
+    from scipy.spatial.transform import Rotation
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # gimbal lock: SciPy sets the third to 0
+        a, b, c = Rotation.from_quat(xyzw).as_euler(seq)
+    proper = seq[0].lower() == seq[2].lower()
+    other = np.array([a + math.pi, -b if proper else math.pi - b, c + math.pi])
+    wrap = lambda v: (np.asarray(v) + math.pi) % (2 * math.pi) - math.pi  # noqa: E731
+    return [wrap([a, b, c]), wrap(other)]
+
+
+def scipy_admissible(geom: GimbalGeometry, xyzw: np.ndarray, tol: float = 1e-10) -> bool:
+    """Whether one of the two SciPy branches puts every joint inside its range (any turn: the
+    angle plus a multiple of 2π), with the planner's documented slack ``tol`` (rad)."""
+    for branch in scipy_branches(geom.sequence, xyzw):
+        if all(
+            any(
+                lo - tol <= angle + k * 2 * math.pi <= hi + tol
+                for k in (-1, 0, 1)
+            )
+            for angle, lo, hi in zip(branch, geom.lower, geom.upper, strict=True)
+        ):
+            return True
+    return False

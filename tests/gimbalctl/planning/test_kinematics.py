@@ -8,7 +8,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
@@ -16,7 +16,15 @@ from gimbalctl import GimbalGeometry, InputError, LimitError, Quaternion, fk, ik
 from gimbalctl.planning.jacobian import axes, path_derivatives
 from gimbalctl.planning.kinematics import IK_LOCK_TOL, ik_path
 
-from .conftest import DEG, SEQUENCES, angle_between, free_geometry, ypr
+from .conftest import (
+    DEG,
+    SEQUENCES,
+    angle_between,
+    free_geometry,
+    scipy_admissible,
+    scipy_branches,
+    ypr,
+)
 
 RNG = np.random.default_rng(20261214)
 
@@ -53,12 +61,14 @@ def test_ik_round_trip_random_and_near_lock(seq: str) -> None:
 
 @settings(max_examples=150, deadline=None)
 @given(
-    st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).filter(
-        lambda v: sum(c * c for c in v) > 1e-6
+    # yaw, pitch, roll (deg) in a box: the joint ranges (every example admissible) or a box
+    # wider by 20 deg (about 1 in 4 refused); each outcome checked against SciPy's two branches
+    st.sampled_from([0.0, 20.0]).flatmap(
+        lambda m: st.tuples(*(st.floats(-lim - m, lim + m) for lim in (170.0, 100.0, 150.0)))
     ),
     st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3),
 )
-def test_ik_default_gimbal_is_admissible_or_refused(xyzw: list, prev: list) -> None:
+def test_ik_default_gimbal_is_admissible_or_refused(ypr_deg: tuple, prev: list) -> None:
     from .conftest import CONFIG  # noqa: F401 - the geometry below mirrors config/gimbal.toml
 
     g = GimbalGeometry.from_values(
@@ -68,12 +78,21 @@ def test_ik_default_gimbal_is_admissible_or_refused(xyzw: list, prev: list) -> N
         min_angles=[-170 * DEG, -100 * DEG, -150 * DEG],
         max_angles=[170 * DEG, 100 * DEG, 150 * DEG],
     )
-    q = np.asarray(xyzw) / np.linalg.norm(xyzw)
+    q = Rotation.from_euler("ZYX", ypr_deg, degrees=True).as_quat()
+    admissible = scipy_admissible(g, q)
     try:
         j = ik(g, q, np.asarray(prev))
     except LimitError as exc:
+        event("refused")
         assert exc.joint in g.names
+        assert not admissible, f"refused, yet SciPy has a branch inside the limits: {ypr_deg}"
         return
+    event("admissible")
+    assert admissible, f"accepted, yet neither SciPy branch is inside the limits: {ypr_deg}"
+    assert any(
+        np.allclose(np.angle(np.exp(1j * (j - b))), 0.0, atol=1e-9)
+        for b in scipy_branches("ZYX", q)
+    ) or abs(abs(ypr_deg[1]) - 90.0) < 1e-6  # at the lock any split of yaw/roll is one pose
     assert np.all(j >= g.lower - 1e-10) and np.all(j <= g.upper + 1e-10)
     assert float(angle_between(fk(g, j).as_xyzw(), q)) < 1e-12
 

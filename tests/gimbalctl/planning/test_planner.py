@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
@@ -25,7 +25,7 @@ from gimbalctl import (
 )
 from gimbalctl.planning.planner import LIMIT_SCALE
 
-from .conftest import DEG, angle_between, ypr
+from .conftest import DEG, angle_between, scipy_branches, ypr
 
 RATE = 200.0
 
@@ -72,9 +72,11 @@ def test_camera_follows_the_great_arc_and_euler_interpolation_does_not(
 
 
 def _random_orientation(draw: st.DrawFn) -> Quaternion:
-    yaw = draw(st.floats(-165.0, 165.0))
-    pitch = draw(st.floats(-95.0, 95.0))
-    roll = draw(st.floats(-140.0, 140.0))
+    # a box the great arcs between its corners mostly stay inside (yaw ±170°, pitch ±100°,
+    # roll ±150°): about 9 in 10 tours are planned; the refusals are checked by hand below
+    yaw = draw(st.floats(-120.0, 120.0))
+    pitch = draw(st.floats(-80.0, 80.0))
+    roll = draw(st.floats(-110.0, 110.0))
     return ypr(yaw, pitch, roll)
 
 
@@ -89,9 +91,34 @@ def tours(draw: st.DrawFn) -> list[Waypoint]:
     return out
 
 
-@settings(max_examples=25, deadline=None)
+def _arc_meets_a_limit(geom: GimbalGeometry, wps: list[Waypoint], k: int) -> bool:
+    """Whether the shortest great arc into waypoint ``k`` (from the one before, or from the
+    start pose, identity) passes an orientation where not both SciPy Euler branches are inside
+    the limits: elsewhere either branch could be followed all along, so nothing is refused."""
+    from scipy.spatial.transform import Slerp
+
+    start = Rotation.identity() if k == 0 else Rotation.from_quat(wps[k - 1].orientation.as_xyzw())
+    end = Rotation.from_quat(wps[k].orientation.as_xyzw())
+    arc = Slerp([0.0, 1.0], Rotation.concatenate([start, end]))(np.linspace(0.0, 1.0, 721))
+    for q in arc.as_quat():
+        branches = scipy_branches("ZYX", q)
+        inside = [
+            all(
+                lo - 1e-10 <= a <= hi + 1e-10
+                for a, lo, hi in zip(b, geom.lower, geom.upper, strict=True)
+            )
+            for b in branches
+        ]
+        if not all(inside):
+            return True
+    return False
+
+
+@settings(max_examples=50, deadline=None)
 @given(tours(), st.booleans())
 def test_random_tours_pass_check(geom: GimbalGeometry, wps: list[Waypoint], smooth: bool) -> None:
+    if smooth:  # holds only at the end (smooth mode refuses others): most examples get planned
+        wps = [*(Waypoint(w.orientation, speed=w.speed) for w in wps[:-1]), wps[-1]]
     try:
         traj = plan(
             geom,
@@ -102,11 +129,27 @@ def test_random_tours_pass_check(geom: GimbalGeometry, wps: list[Waypoint], smoo
             max_camera_speed=math.radians(150.0),
         )
     except LimitError as exc:  # a flip the limits forbid: refused with the numbers
+        event("refused: limits")
         assert exc.waypoint is not None and exc.joint in geom.names
+        if not smooth:  # the great arc to that waypoint must meet a limit somewhere
+            assert _arc_meets_a_limit(geom, wps, exc.waypoint), str(exc)
         return
     except PlanError as exc:
-        assert smooth and "smooth mode" in str(exc)
+        event("refused: smooth rule")
+        # the rules of smooth mode, by hand: no hold before the last waypoint, no waypoint
+        # repeating the orientation before it (SciPy's angle; the first follows the start pose)
+        holds = [i for i, w in enumerate(wps[:-1]) if w.hold > 0]
+        quats = [Quaternion.identity().as_xyzw()] + [w.orientation.as_xyzw() for w in wps]
+        repeats = [i for i in range(len(wps)) if angle_between(quats[i], quats[i + 1]) < 1e-9]
+        assert smooth and (holds or repeats), str(exc)
         return
+    event("planned")
+    # independent of check(): every sample inside the ranges, quaternions = SciPy FK
+    assert np.all(traj.joints >= geom.lower - 1e-10) and np.all(traj.joints <= geom.upper + 1e-10)
+    assert (
+        angle_between(Rotation.from_euler("ZYX", traj.joints).as_quat(), traj.quaternions).max()
+        < 1e-9
+    )
     traj.check()
     assert np.allclose(traj.joints[0], 0.0, atol=1e-12)
     assert float(angle_between(traj.quaternions[-1], wps[-1].orientation.as_xyzw())) < 1e-9
