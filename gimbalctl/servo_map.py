@@ -2,7 +2,8 @@
 
 tick = zero_tick + direction · angle · ticks_per_turn / 2π, per joint (its servo's model gives
 ticks per turn). The tick range of each servo is its joint's angle range mapped through this
-formula (it is also written to the servo's position limits at connect, as a hardware
+formula and rounded to the nearest tick like every goal, so an angle on a limit has its tick
+(the range is also written to the servo's position limits at connect, as a hardware
 backstop). A tick outside the range is a :class:`~gimbalctl.errors.LimitError` naming the
 joint and the sample; nothing is clamped.
 
@@ -53,7 +54,8 @@ class ServoMap:
             ends = [
                 j.zero_tick + j.direction * a * m.ticks_per_rad for a in (j.min_angle, j.max_angle)
             ]
-            lo, hi = int(np.ceil(min(ends) - 1e-9)), int(np.floor(max(ends) + 1e-9))
+            # rounded as to_ticks rounds: every angle of the range, its ends too, has its tick
+            lo, hi = int(np.rint(min(ends))), int(np.rint(max(ends)))
             if lo < m.tick_min or hi > m.tick_max:
                 raise LimitError(
                     f"angle range [{np.degrees(j.min_angle):.1f}, {np.degrees(j.max_angle):.1f}]"

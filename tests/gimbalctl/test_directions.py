@@ -102,3 +102,13 @@ def test_two_moves_with_reversed_joints_report_the_right_sign_and_do_not_jump(di
             assert goals[-1] == true_ticks(second, zero, dirs)[k]
         held2 = [g.simulator.servo(i).read(PRESENT_POSITION, 4, signed=True) for i in (1, 2, 3)]
         assert held2 == true_ticks(second, zero, dirs)
+
+
+@pytest.mark.parametrize("pitch_deg", [100.0, -100.0])
+def test_a_move_to_a_joint_limit_itself_is_not_refused(pitch_deg):
+    # sim.toml: pitch ±100°, i.e. 2048 ± 1137.8 ticks; the goal is the nearest tick (DESIGN)
+    with gimbalctl.open(SIM, clock=simulator.VirtualClock()) as g:
+        g.move_to(np.radians([0.0, pitch_deg, 0.0]))
+        held = g.simulator.servo(2).read(PRESENT_POSITION, 4, signed=True)
+        assert held == true_ticks([math.radians(pitch_deg)], [2048], [1])[0]
+        assert held == (3186 if pitch_deg > 0 else 910)
