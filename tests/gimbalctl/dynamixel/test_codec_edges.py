@@ -1,0 +1,238 @@
+"""Edges of the packet codec and the servo map that the mutation run found untested.
+
+Truth is the e-Manual's framing written out by hand (as in test_receive_side: header, LEN
+after stuffing, CRC-16/UMTS bitwise; Protocol 1.0 ``FF FF ID LEN ERR PARAM CHKSUM``) and the
+joint ranges of config/sim.toml through DESIGN.md's tick formula.
+"""
+
+import math
+import struct
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from dynamixel_sdk.robotis_def import COMM_RX_CORRUPT, COMM_RX_WAITING, COMM_SUCCESS
+
+from gimbalctl.dynamixel import packets as P
+from gimbalctl.errors import LimitError, PlanError
+from gimbalctl.formats.config import parse_config
+from gimbalctl.servo_map import ServoMap
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def crc_bitwise(data: bytes) -> int:
+    crc = 0
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else crc << 1
+            crc &= 0xFFFF
+    return crc
+
+
+def frame2(servo_id: int, body: bytes) -> bytes:
+    """A Protocol 2.0 packet around ``body`` (INST..PARAM, already stuffed), CRC by hand."""
+    length = len(body) + 2
+    pkt = b"\xff\xff\xfd\x00" + bytes((servo_id, length & 0xFF, length >> 8)) + body
+    crc = crc_bitwise(pkt)
+    return pkt + bytes((crc & 0xFF, crc >> 8))
+
+
+def status1(servo_id: int, error: int, params: bytes) -> bytes:
+    body = bytes((servo_id, len(params) + 2, error)) + params
+    return b"\xff\xff" + body + bytes((~sum(body) & 0xFF,))
+
+
+# --- parse_status: what a reply must be ---------------------------------------------------------
+
+
+@pytest.mark.parametrize("n", range(0, 11))
+def test_a_fragment_shorter_than_the_smallest_status_waits(n):
+    full = frame2(1, b"\x55\x00")  # 11 bytes: the smallest status packet
+    assert P.parse_status(bytearray(full[:n])) == (COMM_RX_WAITING, 0, None, None, b"")
+
+
+def test_the_smallest_status_parses():
+    full = frame2(1, b"\x55\x00")
+    assert P.parse_status(bytearray(full)) == (COMM_SUCCESS, 11, 1, 0, b"")
+
+
+def test_our_own_request_echoed_back_is_not_a_status():
+    # half-duplex adapters can echo the request: a valid packet, but an instruction
+    ping = frame2(1, b"\x01")
+    assert ping == bytes.fromhex("FF FF FD 00 01 03 00 01 19 4E")  # e-Manual Ping
+    read = frame2(1, b"\x02\x84\x00\x04\x00")
+    for pkt in (read, frame2(1, b"\x03\x74\x00\x00\x02\x00\x00")):
+        assert P.parse_status(bytearray(pkt)) == (COMM_RX_CORRUPT, 0, 1, None, b"")
+
+
+@pytest.mark.parametrize("length", [0, 1, 2, 3])
+def test_a_length_too_small_for_a_status_is_corrupt(length):
+    pkt = b"\xff\xff\xfd\x00\x01" + bytes((length, 0)) + b"\x55\x00\x00\x00\x00"
+    assert P.parse_status(bytearray(pkt)) == (COMM_RX_CORRUPT, 0, 1, None, b"")
+
+
+def test_a_long_status_with_a_high_length_byte_parses():
+    params = bytes(range(256)) + bytes(44)  # 300 bytes: LEN = 304 = 0x0130
+    pkt = frame2(5, b"\x55\x00" + params)
+    assert pkt[5:7] == b"\x30\x01"
+    assert P.parse_status(bytearray(pkt)) == (COMM_SUCCESS, len(pkt), 5, 0, params)
+
+
+def test_the_largest_packet_parses_and_one_byte_more_is_corrupt():
+    biggest = frame2(5, b"\x55\x00" + bytes(P.MAX_PACKET - 11))
+    assert len(biggest) == P.MAX_PACKET
+    assert P.parse_status(bytearray(biggest))[0] == COMM_SUCCESS
+    too_big = frame2(5, b"\x55\x00" + bytes(P.MAX_PACKET - 10))
+    assert P.parse_status(bytearray(too_big)) == (COMM_RX_CORRUPT, 0, 5, None, b"")
+
+
+def test_a_bad_crc_is_corrupt_and_skips_the_packet():
+    pkt = bytearray(frame2(1, b"\x55\x00\x01\x02"))
+    pkt[-1] ^= 0xFF
+    assert P.parse_status(pkt) == (COMM_RX_CORRUPT, len(pkt), 1, None, b"")
+
+
+def test_an_incomplete_status_waits_at_its_header():
+    pkt = b"\x00\x00" + frame2(1, b"\x55\x00\x01\x02\x03\x04")
+    assert P.parse_status(bytearray(pkt[:-1])) == (COMM_RX_WAITING, 2, 1, None, b"")
+
+
+# --- SyncRead: lengths and the servo it names ---------------------------------------------------
+
+
+def test_reply_lengths_are_the_emanual_packet_sizes():
+    # status = header 4 + ID + LEN 2 + INST + ERR + data + CRC 2 = 11 + data
+    assert P.SyncRead(132, [(4, True)], [1, 2], fast=False).reply_length == 2 * 15
+    assert P.SyncRead(144, [(2, False), (1, False)], [1, 2, 3], fast=False).reply_length == 42
+    # Fast: header 4 + ID + LEN 2 + INST + per servo (ERR ID data CRC)
+    assert P.SyncRead(132, [(4, True)], [3, 7, 4], fast=True).reply_length == 8 + 3 * 8
+
+
+def test_nothing_received_names_the_first_servo():
+    for fast in (False, True):
+        reader = P.SyncRead(132, [(4, True)], [4, 5, 6], fast=fast)
+        assert reader.parse(bytearray())[:2] == (COMM_RX_WAITING, 4)
+
+
+def fast_reply(ids, values):
+    body = bytearray()
+    pkt = bytearray(b"\xff\xff\xfd\x00\xfe\x00\x00\x55")
+    for sid, v in zip(ids, values, strict=True):
+        body = bytes((0, sid)) + struct.pack("<i", v)
+        pkt += body
+        crc = crc_bitwise(bytes(pkt))
+        pkt += bytes((crc & 0xFF, crc >> 8))
+    length = len(pkt) - 7
+    pkt[5:7] = bytes((length & 0xFF, length >> 8))
+    # recompute every cumulative CRC now that LEN is known
+    out = bytearray(pkt[:8])
+    for k in range(len(ids)):
+        out += pkt[8 + 8 * k : 14 + 8 * k]
+        crc = crc_bitwise(bytes(out))
+        out += bytes((crc & 0xFF, crc >> 8))
+    return bytes(out)
+
+
+@pytest.mark.parametrize("garbage", [b"", b"\x00\x13\xff"])
+def test_a_truncated_fast_reply_names_the_servo_whose_segment_is_missing(garbage):
+    ids = [3, 7, 4, 9]
+    reply = garbage + fast_reply(ids, [10, 20, 30, 40])
+    reader = P.SyncRead(132, [(4, True)], ids, fast=True)
+    head = len(garbage) + 8
+    for whole, named in ((0, 3), (1, 7), (2, 4), (3, 9)):
+        for extra in (0, 5):  # exactly `whole` segments, and part of the next
+            cut = head + 8 * whole + extra
+            assert reader.parse(bytearray(reply[:cut]))[:2] == (COMM_RX_WAITING, named)
+    assert reader.parse(bytearray(reply))[:3] == (COMM_SUCCESS, None, [(10,), (20,), (30,), (40,)])
+
+
+def test_a_fast_reply_longer_than_255_bytes_parses():
+    ids = list(range(1, 41))  # LEN = 1 + 40 * 8 = 321: the high byte is 1
+    values = [1000 + i for i in ids]
+    reply = fast_reply(ids, values)
+    assert reply[6] == 1
+    code, _, got, errors = P.SyncRead(132, [(4, True)], ids, fast=True).parse(bytearray(reply))
+    assert code == COMM_SUCCESS and got == [(v,) for v in values] and errors == [0] * 40
+
+
+# --- Protocol 1.0 status ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("prefix", [b"", b"\xff", b"\xff\xff", b"\x00\x12", b"\x12\xff"])
+def test_protocol1_status_after_extra_ffs_or_garbage_parses(prefix):
+    status = status1(3, 0, b"\x00\x02")
+    assert P.parse_status1(bytearray(prefix + status), 3, 2) == (COMM_SUCCESS, 0, b"\x00\x02")
+
+
+def test_protocol1_status_waits_until_complete():
+    status = status1(3, 0, b"\x00\x02")
+    for n in range(len(status)):
+        assert P.parse_status1(bytearray(status[:n]), 3, 2)[0] == COMM_RX_WAITING, n
+    # a longer status (LEN 6) is waited for past the first 6 bytes
+    long = status1(3, 0, b"\x01\x02\x03\x04")
+    assert P.parse_status1(bytearray(long[:-1]), 3, 4)[0] == COMM_RX_WAITING
+    assert P.parse_status1(bytearray(long), 3, 4) == (COMM_SUCCESS, 0, b"\x01\x02\x03\x04")
+
+
+def test_protocol1_status_of_another_servo_or_length_is_corrupt():
+    status = status1(3, 0, b"\x00\x02")
+    assert P.parse_status1(bytearray(status), 4, 2)[0] == COMM_RX_CORRUPT
+    assert P.parse_status1(bytearray(status), 3, 4)[0] == COMM_RX_CORRUPT
+    assert P.parse_status1(bytearray(b"\xff\xff\x03\x01\x00\xfb"), 3, 2)[0] == COMM_RX_CORRUPT
+
+
+# --- the servo map refuses ticks outside the joint's own range ---------------------------------
+
+
+def sim_map():
+    data = tomllib.loads((ROOT / "config" / "sim.toml").read_text())
+    return ServoMap.from_joints(parse_config(data, source="sim.toml", env={}).joints)
+
+
+@pytest.mark.parametrize(("k", "name", "limit"), [(0, "yaw", 170), (1, "pitch", 100)])
+def test_an_angle_past_the_joint_range_but_inside_the_servo_is_refused(k, name, limit):
+    servo_map = sim_map()
+    angles = np.zeros(3)
+    angles[k] = math.radians(limit + 1.0)  # a tick the XM430 has, but outside the joint range
+    assert 0 <= 2048 + angles[k] * 4096 / (2 * math.pi) <= 4095
+    with pytest.raises(LimitError, match=rf"{name}") as info:
+        servo_map.to_ticks(angles)
+    assert info.value.joint == name
+    angles[k] = math.radians(limit)
+    assert servo_map.to_ticks(angles)[k] == round(2048 + math.radians(limit) * 4096 / (2 * math.pi))
+
+
+# --- Trajectory.check: non-finite samples and repeated times -----------------------------------
+
+
+def test_check_names_the_first_non_finite_sample_and_a_repeated_time(geom_sim):
+    from scipy.spatial.transform import Rotation
+
+    from gimbalctl.planning.trajectory import Trajectory
+
+    n = 6
+    t = np.arange(n) / 100.0
+    joints = np.zeros((n, 3))
+    quats = Rotation.from_euler("ZYX", joints).as_quat()
+    vel = np.zeros((n, 3))
+    wp = np.zeros(n, dtype=int)
+    bad = joints.copy()
+    bad[3, 1] = np.nan
+    bad[5, 0] = np.inf
+    with pytest.raises(PlanError, match=r"Trajectory\.joints: sample 3 is not finite"):
+        Trajectory(geom_sim, t, quats, bad, vel, wp).check()
+    same = t.copy()
+    same[4] = same[3]
+    with pytest.raises(PlanError, match="times not increasing at sample 4"):
+        Trajectory(geom_sim, same, quats, joints, vel, wp).check()
+
+
+@pytest.fixture
+def geom_sim():
+    from gimbalctl.gimbal import geometry_from_config
+
+    data = tomllib.loads((ROOT / "config" / "sim.toml").read_text())
+    return geometry_from_config(parse_config(data, source="sim.toml", env={}))
