@@ -36,4 +36,4 @@ def test_subscribers_receive_everything_until_they_leave():
         ("cycle", 0.01),
         ("event", (0.02, "retarget", "new target", {"ypr_deg": [1, 2, 3]})),
     ]
-    assert b.seen == a.seen + [("health", (0.03, {}))]
+    assert b.seen == [*a.seen, ("health", (0.03, {}))]
