@@ -167,6 +167,15 @@ def test_protocol1_status_after_extra_ffs_or_garbage_parses(prefix):
     assert P.parse_status1(bytearray(prefix + status), 3, 2) == (COMM_SUCCESS, 0, b"\x00\x02")
 
 
+def test_protocol1_status_whose_data_is_ff_ff_parses():
+    status = status1(3, 0, b"\xff\xff")  # a value of 65535: a second FF FF inside the packet
+    assert P.parse_status1(bytearray(status), 3, 2) == (COMM_SUCCESS, 0, b"\xff\xff")
+
+
+def test_sync_read_keeps_its_address():
+    assert P.SyncRead(132, [(4, True)], [1], fast=True).address == 132
+
+
 def test_protocol1_status_waits_until_complete():
     status = status1(3, 0, b"\x00\x02")
     for n in range(len(status)):
@@ -192,11 +201,14 @@ def sim_map():
     return ServoMap.from_joints(parse_config(data, source="sim.toml", env={}).joints)
 
 
-@pytest.mark.parametrize(("k", "name", "limit"), [(0, "yaw", 170), (1, "pitch", 100)])
+@pytest.mark.parametrize(
+    ("k", "name", "limit"),
+    [(0, "yaw", 170), (1, "pitch", 100), (0, "yaw", -170), (1, "pitch", -100)],
+)
 def test_an_angle_past_the_joint_range_but_inside_the_servo_is_refused(k, name, limit):
     servo_map = sim_map()
     angles = np.zeros(3)
-    angles[k] = math.radians(limit + 1.0)  # a tick the XM430 has, but outside the joint range
+    angles[k] = math.radians(limit + math.copysign(1.0, limit))  # a tick the XM430 has
     assert 0 <= 2048 + angles[k] * 4096 / (2 * math.pi) <= 4095
     with pytest.raises(LimitError, match=rf"{name}") as info:
         servo_map.to_ticks(angles)
