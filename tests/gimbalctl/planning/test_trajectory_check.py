@@ -88,3 +88,57 @@ def test_the_camera_speed_cap_is_checked_on_its_own(geom):
     trajectory(geom, joints, cap=math.radians(31.0)).check()
     with pytest.raises(LimitError, match=r"camera speed 30\.\d+ deg/s exceeds the cap 29\.0"):
         trajectory(geom, joints, cap=math.radians(29.0)).check()
+
+
+def test_a_jump_in_joint_speed_is_refused_by_the_acceleration_check_alone(geom):
+    # at rest, then 100 deg/s of yaw from one sample to the next: 10,000 deg/s² > 720 deg/s²;
+    # stored velocities and speeds stay inside their limits
+    joints = np.zeros((20, 3))
+    joints[10:, 0] = np.arange(10) * 1.0  # 1 deg per 10 ms sample
+    vel = np.zeros((20, 3))
+    vel[10:, 0] = math.radians(100.0)
+    with pytest.raises(
+        LimitError, match=r"finite-difference acceleration 10000\.0+ deg/s² exceeds"
+    ) as e:
+        trajectory(geom, joints, velocities=vel).check()
+    assert (e.value.joint, e.value.waypoint) == ("yaw", 0)
+
+
+@pytest.mark.parametrize("n", [2, 3, 5])
+def test_a_step_faster_than_the_speed_limit_is_refused_even_in_a_short_trajectory(geom, n):
+    joints = np.zeros((n, 3))
+    joints[-1, 2] = 2.0  # 2 deg in 10 ms: 200 deg/s > 180 deg/s; stored velocities all zero
+    with pytest.raises(LimitError, match=r"finite-difference speed 200\.0+ deg/s exceeds") as e:
+        trajectory(geom, joints, velocities=np.zeros((n, 3))).check()
+    assert e.value.joint == "roll"
+
+
+def test_speed_and_camera_speed_exactly_at_their_limits_pass(geom):
+    joints = ramp([0, 0, 0], [0, 0, 18.0], n=11)  # 18 deg in 0.1 s: exactly 180 deg/s
+    vel = np.zeros((11, 3))
+    vel[:, 2] = math.radians(180.0)
+    trajectory(geom, joints, velocities=vel, cap=math.radians(180.0)).check()
+    two = ramp([0, 0, 0], [0, 0, 1.8], n=2)  # a two-sample move at the cap
+    trajectory(geom, two, velocities=np.zeros((2, 3)), cap=math.radians(180.0)).check()
+    with pytest.raises(LimitError, match=r"camera speed 180\.0+ deg/s exceeds the cap 179\.9") as e:
+        trajectory(geom, two, velocities=np.zeros((2, 3)), cap=math.radians(179.9)).check()
+    assert e.value.waypoint == 0
+
+
+def test_a_range_breach_names_the_range_and_the_waypoint(geom):
+    rest = np.zeros((5, 3))
+    rest[:, 2] = 151.0
+    traj = trajectory(geom, rest)
+    waypoints = np.array([0, 0, 1, 1, 1])
+    bad = Trajectory(geom, traj.t, traj.quaternions, traj.joints, traj.velocities, waypoints)
+    with pytest.raises(
+        LimitError, match=r"angle 151\.0000 deg outside \[-150\.0000, 150\.0000\]"
+    ) as e:
+        bad.check()
+    assert (e.value.joint, e.value.waypoint) == ("roll", 0)
+    rest[:2, 2] = 0.0
+    traj = trajectory(geom, rest, velocities=np.zeros((5, 3)))
+    moved = Trajectory(geom, traj.t, traj.quaternions, traj.joints, traj.velocities, waypoints)
+    with pytest.raises(LimitError, match="sample 2 ") as e:
+        moved.check()
+    assert e.value.waypoint == 1
