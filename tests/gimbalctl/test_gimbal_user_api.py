@@ -116,7 +116,9 @@ def test_a_refused_move_with_torque_off_leaves_torque_off():
             traj.velocities,
             traj.waypoint,
         )
-        with pytest.raises(gimbalctl.LimitError):
+        with pytest.raises(
+            gimbalctl.LimitError, match=r"joint 'yaw': XM430-W350: tick \d+ .*outside \[114, 3982\]"
+        ):
             g.run(bad)
         assert not any(g.simulator.servo(i).torque_enabled for i in (1, 2, 3))
 

@@ -279,7 +279,7 @@ def test_a_fault_in_the_loop_stops_the_servos_and_is_raised_at_the_next_call(gim
     for _ in range(20):
         live.step()
     gimbal.simulator.faults.silence(2)
-    with pytest.raises(gimbalctl.BusTimeoutError) as info:
+    with pytest.raises(gimbalctl.BusTimeoutError, match=r"servo ID 2") as info:
         for _ in range(50):
             live.step()
     assert info.value.servo_id == 2

@@ -104,10 +104,10 @@ def test_a_failing_writer_never_stops_the_move_and_is_reported_at_the_end(
         with sim.record(path):
             report = sim.move_to(np.radians([20.0, 0.0, 0.0]))
     assert not report.stopped and report.steps > 0  # the move ran to its end
-    with pytest.raises(KeyboardInterrupt) as info:  # noqa: SIM117
+    with pytest.raises(KeyboardInterrupt, match="Ctrl-C after the move") as info:  # noqa: SIM117
         with sim.record(path):
             sim.move_to(np.radians([0.0, 0.0, 0.0]))
-            raise KeyboardInterrupt
+            raise KeyboardInterrupt("Ctrl-C after the move")
     assert any("writing failed" in note for note in info.value.__notes__)
 
 

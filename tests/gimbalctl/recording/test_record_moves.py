@@ -149,10 +149,10 @@ def test_ctrl_c_braking_goals_are_recorded_as_cycles_without_a_read(sim, tmp_pat
 
     def on_step(step, t, ticks):
         if step == 40:
-            raise KeyboardInterrupt
+            raise KeyboardInterrupt("Ctrl-C at step 40")
 
     start = len(sim.simulator.recorder.goals)
-    with pytest.raises(KeyboardInterrupt), sim.record(path):
+    with pytest.raises(KeyboardInterrupt, match="Ctrl-C at step 40"), sim.record(path):
         sim.run(traj, on_step=on_step)
     rec = gimbalctl.read_recording(path)
     assert [e["kind"] for e in rec.events] == ["plan", "move_start", "stop", "move_end"]
