@@ -27,7 +27,8 @@ from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import axes
 from gimbalctl.planning.kinematics import fk
 from gimbalctl.rotation.arrays import FloatArray
-from gimbalctl.rotation.quaternion import Quaternion
+from gimbalctl.rotation.euler import euler_to_quat_one
+from gimbalctl.rotation.quaternion import Quaternion, wrap_trusted
 
 __all__ = ["FRAMES", "angular_velocity", "as_quaternion", "joint_rates"]
 
@@ -66,7 +67,8 @@ def as_quaternion(
             f"{where}: (yaw, pitch, roll) = {values.tolist()!r} rad is beyond one turn "
             "(2π rad); angles are radians: pass degrees=True to give degrees"
         )
-    return Quaternion.from_euler("ZYX", values, degrees=degrees)
+    # = Quaternion.from_euler("ZYX", values, degrees=degrees), without its array set-up
+    return wrap_trusted(np.array(euler_to_quat_one("ZYX", values.tolist(), degrees)))
 
 
 def angular_velocity(

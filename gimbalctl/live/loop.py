@@ -49,7 +49,7 @@ from gimbalctl.live.inputs import FRAMES, as_quaternion, joint_rates
 from gimbalctl.live.motion import JointMotion, MotionStep
 from gimbalctl.live.state import LiveState
 from gimbalctl.planning.geometry import GimbalGeometry
-from gimbalctl.planning.kinematics import fk, ik
+from gimbalctl.planning.kinematics import fk, ik_one
 from gimbalctl.rotation.quaternion import Quaternion
 from gimbalctl.servo_map import ServoMap
 from gimbalctl.telemetry import CycleSample, Telemetry
@@ -175,7 +175,7 @@ class LiveControl:
         joint solution in range) here, and the motion carries on to the last valid target."""
         self._check()
         target = as_quaternion(orientation, degrees=degrees, where="set_target")
-        joints = ik(self.geometry, target, np.array(self._motion.position))
+        joints = ik_one(self.geometry, target.as_xyzw().tolist(), self._motion.position)
         self._post("target", self._in_range(joints, "set_target"))
 
     def set_joint_target(self, joints_rad: ArrayLike) -> None:
@@ -449,7 +449,7 @@ class LiveControl:
         """Arrived, as seen by a cycle that had taken the latest command."""
         return self._arrived_at == self._posted
 
-    def _in_range(self, joints: np.ndarray, where: str) -> list[float]:
+    def _in_range(self, joints: np.ndarray | list[float], where: str) -> list[float]:
         for k, name in enumerate(self.servo_map.names):
             if not self.lower[k] <= joints[k] <= self.upper[k]:
                 raise LimitError(

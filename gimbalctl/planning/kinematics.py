@@ -28,16 +28,20 @@ angle it would need and the orientation.
 
 Units: radians. Arrays: quaternions (..., 4) xyzw, joints (..., 3) in sequence order.
 
-Owns FK (:func:`fk`), IK (:func:`ik`, :func:`ik_path` and their kernels :func:`ik_nearest`,
-:func:`euler_branches`, :func:`ik_at_lock`, :func:`no_solution_error`) and :data:`IK_LOCK_TOL`;
-the joint axes and the IK Jacobian are :mod:`.jacobian`'s. Imports the rotation maths,
-:mod:`.geometry` and :mod:`.limits`; must not import the path, timing or planner modules (they
-import this one) nor anything outside ``rotation/`` and ``planning/``.
+:func:`ik_one` is :func:`ik` for one orientation in Python floats (the live loop validates
+each target with it): the same numbers, bit for bit, at a fraction of the array set-up.
+
+Owns FK (:func:`fk`), IK (:func:`ik`, :func:`ik_one`, :func:`ik_path` and their kernels
+:func:`ik_nearest`, :func:`euler_branches`, :func:`ik_at_lock`, :func:`no_solution_error`)
+and :data:`IK_LOCK_TOL`; the joint axes and the IK Jacobian are :mod:`.jacobian`'s. Imports
+the rotation maths, :mod:`.geometry` and :mod:`.limits`; must not import the path, timing or
+planner modules (they import this one) nor anything outside ``rotation/`` and ``planning/``.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
@@ -48,7 +52,7 @@ from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.limits import ANGLE_TOL, outside_range
 from gimbalctl.rotation import kernels as qk
 from gimbalctl.rotation.arrays import BoolArray, FloatArray
-from gimbalctl.rotation.euler import euler_to_quat, quat_to_euler
+from gimbalctl.rotation.euler import euler_to_quat, quat_to_euler, quat_to_euler_one
 from gimbalctl.rotation.quaternion import Quaternion, wrap_trusted
 from gimbalctl.rotation.validate import fmt, quat_array, stack_array
 
@@ -60,6 +64,7 @@ __all__ = [
     "ik",
     "ik_at_lock",
     "ik_nearest",
+    "ik_one",
     "ik_path",
     "no_solution_error",
 ]
@@ -305,6 +310,67 @@ def ik(
         where = "" if single else f"quaternion {r}: "
         raise no_solution_error(geom, q2[r], prev2[r], where)
     return sol[0] if single else sol
+
+
+def _turn_one(value: float, prev: float, lower: float, upper: float) -> float | None:
+    """:func:`_nearest_turn` of one angle (rad) in floats; None when no turn is admissible."""
+    k0 = float(round((prev - value) / _TWO_PI))  # half to even, as np.round
+    low = (lower - ANGLE_TOL - value) / _TWO_PI
+    high = (upper + ANGLE_TOL - value) / _TWO_PI
+    kmin = float(math.ceil(low)) if math.isfinite(low) else low
+    kmax = float(math.floor(high)) if math.isfinite(high) else high
+    if not kmin <= kmax:
+        return None
+    k = min(max(k0, kmin), kmax)  # np.clip
+    if not math.isfinite(k):
+        k = k0
+    return value + _TWO_PI * k
+
+
+@lru_cache(maxsize=16)
+def _one_constants(
+    geom: GimbalGeometry,
+) -> tuple[list[float], list[float], list[float]]:
+    """(lower, upper, speed weights) of ``geom`` as lists of floats."""
+    weight = 1.0 / geom.max_speeds**2
+    return geom.lower.tolist(), geom.upper.tolist(), weight.tolist()
+
+
+def _ik_as_is(geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]) -> list[float]:
+    # through ik with the components as given (a raw array would be renormalised there)
+    quat = wrap_trusted(np.array(xyzw, dtype=np.float64))
+    joints: list[float] = ik(geom, quat, np.array(prev, dtype=np.float64)).tolist()
+    return joints
+
+
+def ik_one(geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]) -> list[float]:
+    """:func:`ik` of one unit quaternion ``xyzw`` (x, y, z, w) nearest the joints ``prev``
+    (3 floats, rad): joint angles (3 floats, rad), the same numbers as :func:`ik`. At gimbal
+    lock and without an admissible solution it hands over to :func:`ik` (which raises
+    LimitError there). No validation: ``xyzw`` must be a unit quaternion, ``prev`` finite."""
+    ang = quat_to_euler_one(xyzw, geom.sequence, IK_LOCK_TOL)
+    if ang is None:
+        return _ik_as_is(geom, xyzw, prev)
+    lower, upper, weight = _one_constants(geom)
+    a0, a1, a2 = ang
+    other = (a0 + math.pi, -a1 if geom.proper else math.pi - a1, a2 + math.pi)
+    best: list[float] | None = None
+    cost = math.inf
+    for branch in (ang, other):
+        cand = [
+            _turn_one(v, p, lo, up) for v, p, lo, up in zip(branch, prev, lower, upper, strict=True)
+        ]
+        if None in cand:
+            continue
+        c = 0.0
+        for v, p, wt in zip(cand, prev, weight, strict=True):
+            d = v - p  # type: ignore[operator]
+            c += d * d * wt
+        if c < cost:
+            best, cost = cand, c  # type: ignore[assignment]
+    if best is None or not math.isfinite(cost):
+        return _ik_as_is(geom, xyzw, prev)
+    return best
 
 
 def ik_path(

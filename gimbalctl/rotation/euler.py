@@ -35,6 +35,10 @@ Kernels (plain numpy, any leading shape)
 ``euler_to_quat(seq, angles, degrees=False) -> (..., 4)`` from angles (..., 3)
 ``quat_to_euler(q, seq, degrees=False, lock_tol=None) -> (..., 3)`` or
 ``(angles, degenerate)`` when ``lock_tol`` is a number.
+``euler_to_quat_one(seq, angles, degrees=False) -> (x, y, z, w)``: one orientation in floats,
+the same numbers as :func:`euler_to_quat`.
+``quat_to_euler_one(q, seq, lock_tol) -> (a1, a2, a3) or None``: one quaternion in Python
+floats, the same numbers as :func:`quat_to_euler` (None within ``lock_tol`` of the lock).
 
 Owns the Euler kernels, :data:`SEQUENCES` (the one list of accepted sequence strings) and
 :data:`DEGENERATE_EULER_TOL`. Imports only numpy, the error tree and :mod:`.arrays`; must not
@@ -43,6 +47,8 @@ import the other rotation modules (they import this one), ``planning/`` or anyth
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import overload
@@ -58,8 +64,10 @@ __all__ = [
     "SEQUENCES",
     "EulerSeq",
     "euler_to_quat",
+    "euler_to_quat_one",
     "parse_seq",
     "quat_to_euler",
+    "quat_to_euler_one",
 ]
 
 #: Default window (rad) of the middle angle around gimbal lock inside which an Euler
@@ -224,6 +232,34 @@ def _e2q_block(
             col -= second
 
 
+def euler_to_quat_one(
+    seq: str | EulerSeq, angles: Sequence[float], degrees: bool = False
+) -> tuple[float, float, float, float]:
+    """:func:`euler_to_quat` of one set of 3 finite angles (rad, deg if ``degrees``) in Python
+    floats: the same operations in the same order (the same numbers, bit for bit), without
+    the array set-up. No validation."""
+    parsed = _seq(seq)
+    order = (0, 1, 2) if parsed.intrinsic else (2, 1, 0)
+    plan = _compose_plan(tuple(parsed.axes[i] for i in order))
+    scale = (np.pi / 720.0) if degrees else 0.25
+    # numpy's tan (as the array kernel: its SIMD loop may differ from libm's last bit)
+    half = np.tan(np.multiply(np.array(angles, dtype=np.float64), scale)).tolist()
+    f = []
+    for i in order:
+        h = half[i]
+        h2 = h * h
+        r = 1.0 / (h2 + 1.0)
+        f.append(((1.0 - h2) * r, (h * 2.0) * r))
+    out = []
+    for (s1, a1, a2, a3), (s2, c1, c2, c3) in plan:
+        col = f[0][a1] * f[1][a2] * f[2][a3]
+        second = f[0][c1] * f[1][c2] * f[2][c3]
+        if s1 < 0:
+            col = -col
+        out.append(col + second if s2 > 0 else col - second)
+    return out[0], out[1], out[2], out[3]
+
+
 # --- quaternion -> Euler -------------------------------------------------------------------
 
 
@@ -375,3 +411,45 @@ def _fix_undefined(
         rows[:, 0] = _wrap(np.where(lock_zero, 2.0 * half_sum, -2.0 * half_diff))
     rows[:, 2] = 0.0
     out[undef] = rows
+
+
+def quat_to_euler_one(
+    q: Sequence[float], seq: str | EulerSeq, lock_tol: float
+) -> tuple[float, float, float] | None:
+    """:func:`quat_to_euler` of one unit quaternion (x, y, z, w) in Python floats, rad: the
+    same operations in the same order (so the same numbers, bit for bit), without the array
+    set-up. None when its middle angle is within ``lock_tol`` (rad) of gimbal lock or the
+    split is undefined (the caller uses the array kernel there)."""
+    parsed = _seq(seq)
+    i, j, k, sign, proper = _extract_plan(parsed)
+    w = q[3]
+    if proper:
+        a, b, c = w, q[i], q[j]
+        d = q[k] if sign > 0 else -q[k]
+    else:
+        qi, qj, qk = q[i], q[j], q[k]
+        a = w - qj
+        c = qj + w
+        if sign > 0:
+            b = qi + qk
+            d = qk - qi
+        else:
+            b = qi - qk
+            d = -qk - qi
+    np_sq = a * a + b * b
+    nm_sq = c * c + d * d
+    u2 = _UNDEFINED * _UNDEFINED
+    tau2 = float(np.tan(0.5 * lock_tol)) ** 2
+    if nm_sq <= u2 * np_sq or np_sq <= u2 * nm_sq or nm_sq <= tau2 * np_sq or np_sq <= tau2 * nm_sq:
+        return None
+    # numpy's arctan2 (as the array kernel: its SIMD loops may differ from libm's last bit)
+    mid = float(np.arctan2(math.sqrt(nm_sq), math.sqrt(np_sq))) * 2.0
+    if not proper:
+        mid -= np.pi / 2.0
+    ac, bd, bc, ad = a * c, b * d, b * c, a * d
+    first = float(np.arctan2(bc - ad, ac + bd))
+    third = float(np.arctan2(bc + ad, ac - bd))
+    if not proper and sign < 0:
+        third = -third
+    # written order: (θ3, θ2, θ1) intrinsic, (θ1, θ2, θ3) extrinsic
+    return (third, mid, first) if parsed.intrinsic else (first, mid, third)

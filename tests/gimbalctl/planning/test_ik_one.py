@@ -1,0 +1,116 @@
+"""The one-orientation float paths against the array kernels they stand in for: ik_one vs ik,
+quat_to_euler_one vs quat_to_euler, euler_to_quat_one vs euler_to_quat (and the live inputs'
+as_quaternion vs Quaternion.from_euler): the same numbers, bit for bit, on random orientations,
+near and at gimbal lock, in every sequence, with and without angle limits; the same LimitError
+where there is no solution."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from gimbalctl import GimbalGeometry, LimitError, Quaternion
+from gimbalctl.live.inputs import as_quaternion
+from gimbalctl.planning.kinematics import ik, ik_one
+from gimbalctl.rotation.euler import (
+    euler_to_quat,
+    euler_to_quat_one,
+    quat_to_euler,
+    quat_to_euler_one,
+)
+
+from .conftest import DEG, SEQUENCES, free_geometry
+
+N = 120
+
+
+def limited_geometry(seq: str) -> GimbalGeometry:
+    """Limited ranges (so both branches and refusals occur), one continuous joint."""
+    proper = seq[0].lower() == seq[2].lower()
+    mid = (-10 * DEG, 170 * DEG) if proper else (-80 * DEG, 80 * DEG)
+    return GimbalGeometry.from_values(
+        seq,
+        max_speeds=[math.pi, 2.0, 3.0],
+        max_accels=[4 * math.pi] * 3,
+        min_angles=[-120 * DEG, mid[0], -150 * DEG],
+        max_angles=[120 * DEG, mid[1], 150 * DEG],
+        continuous=[False, False, seq.isupper()],
+    )
+
+
+def orientations(seq: str, rng: np.random.Generator) -> np.ndarray:
+    """Random unit quaternions (xyzw): uniform, and near / exactly at the sequence's lock."""
+    uniform = Rotation.random(N, random_state=int(rng.integers(1 << 30))).as_quat()
+    locks = (0.0, math.pi) if seq[0].lower() == seq[2].lower() else (-math.pi / 2, math.pi / 2)
+    ang = rng.uniform(-3.0, 3.0, (N, 3))
+    offsets = rng.choice([-1, 1], N) * 10 ** rng.uniform(-16, -6, N)
+    offsets[:20] = 0.0
+    ang[:, 1] = np.where(np.arange(N) % 2 == 0, locks[0], locks[1]) + offsets
+    return np.concatenate([uniform, Rotation.from_euler(seq, ang).as_quat()])
+
+
+def outcome(call):  # the joints, or the LimitError's text and joint
+    try:
+        return list(call())
+    except LimitError as exc:
+        return (str(exc), exc.joint)
+
+
+@pytest.mark.parametrize("seq", SEQUENCES)
+def test_quat_to_euler_one_is_the_array_kernel(seq: str) -> None:
+    rng = np.random.default_rng(sum(map(ord, seq)))
+    q = orientations(seq, rng)
+    tol = 1e-13
+    ang, locked = quat_to_euler(q, seq, lock_tol=tol)
+    for row, want, lock in zip(q.tolist(), ang.tolist(), locked.tolist(), strict=True):
+        got = quat_to_euler_one(row, seq, tol)
+        assert got is None if lock else got == tuple(want), (row, got, want)
+    assert locked.any() and not locked.all()
+
+
+@pytest.mark.parametrize("seq", SEQUENCES)
+@pytest.mark.parametrize("limits", ["free", "limited"])
+def test_ik_one_gives_the_numbers_of_ik(seq: str, limits: str) -> None:
+    g = free_geometry(seq) if limits == "free" else limited_geometry(seq)
+    rng = np.random.default_rng(sum(map(ord, seq)) + len(limits))
+    q = orientations(seq, rng)
+    prev = rng.uniform(-3.0, 3.0, (len(q), 3))
+    refused = 0
+    for row, p in zip(q, prev, strict=True):
+        quat = Quaternion.from_xyzw(row)  # as set_target hands it over (ik then uses it as is)
+        xyzw = quat.as_xyzw().tolist()
+        want = outcome(lambda: ik(g, quat, p).tolist())  # noqa: B023 - called at once
+        got = outcome(lambda: ik_one(g, xyzw, p.tolist()))  # noqa: B023
+        assert got == want, (xyzw, p.tolist())
+        refused += isinstance(want, tuple)
+    assert (refused > 0) == (limits == "limited")
+
+
+def test_ik_one_hands_back_floats() -> None:
+    g = free_geometry("ZYX")
+    got = ik_one(g, [0.1, 0.2, 0.3, math.sqrt(1 - 0.14)], [0.0, 0.0, 0.0])
+    assert all(type(v) is float for v in got)
+
+
+@pytest.mark.parametrize("seq", SEQUENCES)
+@pytest.mark.parametrize("degrees", [False, True])
+def test_euler_to_quat_one_is_the_array_kernel(seq: str, degrees: bool) -> None:
+    rng = np.random.default_rng(sum(map(ord, seq)) + degrees)
+    span = 400.0 if degrees else 7.0
+    ang = rng.uniform(-span, span, (N, 3))
+    ang[:10] = rng.choice([0.0, 90.0, -90.0, 180.0] if degrees else [0.0, math.pi / 2], (10, 3))
+    want = euler_to_quat(seq, ang, degrees=degrees).tolist()
+    got = [list(euler_to_quat_one(seq, row, degrees)) for row in ang.tolist()]
+    assert got == want
+
+
+def test_as_quaternion_is_from_euler() -> None:
+    rng = np.random.default_rng(5)
+    for degrees, span in ((True, 180.0), (False, 6.0)):
+        for ypr in rng.uniform(-span, span, (N, 3)):
+            got = as_quaternion(tuple(ypr), degrees=degrees).as_xyzw()
+            want = Quaternion.from_euler("ZYX", ypr, degrees=degrees).as_xyzw()
+            assert got.tolist() == want.tolist()
