@@ -182,11 +182,12 @@ class LiveControl:
         """Go to the joint angles ``joints_rad`` (3,) rad; as :meth:`set_target`."""
         self._check()
         joints = np.asarray(joints_rad, dtype=float)
-        if joints.shape != (3,) or not np.all(np.isfinite(joints)):
+        values = joints.tolist()  # floats: cheaper than numpy scalars from here on
+        if joints.shape != (3,) or not all(math.isfinite(a) for a in values):
             raise InputError(
                 f"set_joint_target: expected 3 finite joint angles (rad), got {joints_rad!r}"
             )
-        self._post("target", self._in_range(joints, "set_joint_target"))
+        self._post("target", self._in_range(values, "set_joint_target"))
 
     def set_rate(
         self,
@@ -449,16 +450,18 @@ class LiveControl:
         """Arrived, as seen by a cycle that had taken the latest command."""
         return self._arrived_at == self._posted
 
-    def _in_range(self, joints: np.ndarray | list[float], where: str) -> list[float]:
-        for k, name in enumerate(self.servo_map.names):
-            if not self.lower[k] <= joints[k] <= self.upper[k]:
+    def _in_range(self, joints: list[float], where: str) -> list[float]:
+        """``joints`` (3 floats, rad) as a new list, or LimitError naming the joint outside."""
+        for k, (a, low, up) in enumerate(zip(joints, self.lower, self.upper, strict=True)):
+            if not low <= a <= up:
+                name = self.servo_map.names[k]
                 raise LimitError(
                     f"{where}: it would need {math.degrees(joints[k]):.3f} deg, outside the "
                     f"servo's range [{math.degrees(self.lower[k]):.3f}, "
                     f"{math.degrees(self.upper[k]):.3f}] deg",
                     joint=name,
                 )
-        return [float(a) for a in joints]
+        return list(joints)
 
     # -- lifecycle -----------------------------------------------------------------------------
 

@@ -144,6 +144,7 @@ class JointMotion:
         self.position = [0.0] * _DOFS
         self.velocity = [0.0] * _DOFS
         self.acceleration = [0.0] * _DOFS
+        self._position_mode = False  # _inp holds the position-mode settings of to_position
 
     @staticmethod
     def _input(speeds: list[float], accels: list[float], jerks: list[float]) -> InputParameter:
@@ -191,11 +192,13 @@ class JointMotion:
         """One cycle toward joint ``target`` (rad, at rest), synchronised, inside the ranges
         (see the module docstring for a retarget that would overshoot a range)."""
         inp = self._inp
-        inp.control_interface = ControlInterface.Position
-        inp.synchronization = Synchronization.Time
+        if not self._position_mode:  # set once, until at_rate changes them
+            inp.control_interface = ControlInterface.Position
+            inp.synchronization = Synchronization.Time
+            inp.target_velocity = [0.0] * _DOFS
+            inp.target_acceleration = [0.0] * _DOFS
+            self._position_mode = True
         inp.target_position = target
-        inp.target_velocity = [0.0] * _DOFS
-        inp.target_acceleration = [0.0] * _DOFS
         result = self._update()
         out = self._out
         if out.new_calculation and self._leaves_range(out.trajectory):
@@ -230,6 +233,7 @@ class JointMotion:
         if braking and self.at_rest:  # holding still: nothing to compute
             return MotionStep(self.position, self.velocity, self.acceleration, True)
         inp = self._inp
+        self._position_mode = False
         inp.control_interface = ControlInterface.Velocity
         inp.synchronization = Synchronization.No
         inp.target_acceleration = [0.0] * _DOFS
