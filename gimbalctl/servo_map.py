@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -83,10 +84,12 @@ class ServoMap:
             tick_max=np.array(highs, dtype=np.int64),
         )
 
-    @property
+    @cached_property
     def ticks_per_rad(self) -> NDArray[np.float64]:
-        """Ticks per radian of each joint's servo."""
-        return np.array([m.ticks_per_rad for m in self.models])
+        """Ticks per radian of each joint's servo (built once, read-only)."""
+        array = np.array([m.ticks_per_rad for m in self.models])
+        array.flags.writeable = False
+        return array
 
     def to_ticks(self, joints: ArrayLike) -> NDArray[np.int64]:
         """Joint angles (rad), shape (..., n_joints), to ticks (int64, same shape).

@@ -326,10 +326,11 @@ class LiveControl:
             telemetry.cycle(sample)
         tol = self._tolerance_ticks
         settled = all(abs(p - x) <= t for p, x, t in zip(present, exact, tol, strict=True))
-        moving = not (self._motion.at_rest and settled)
+        rest = self._motion.at_rest
+        moving = not (rest and settled)
         with self._lock:
             self._snapshot = (now, present, step.velocity, goal, moving)
-            done = self._mode in ("idle", "target") and step.finished and self._motion.at_rest
+            done = self._mode in ("idle", "target") and step.finished and rest
             self._arrived_at = seen if done and settled else -1
             self._lock.notify_all()
 
