@@ -49,7 +49,7 @@ from gimbalctl.live.inputs import FRAMES, as_quaternion, joint_rates
 from gimbalctl.live.motion import JointMotion, MotionStep
 from gimbalctl.live.state import LiveState
 from gimbalctl.planning.geometry import GimbalGeometry
-from gimbalctl.planning.kinematics import fk, ik
+from gimbalctl.planning.kinematics import fk, ik_one
 from gimbalctl.rotation.quaternion import Quaternion
 from gimbalctl.servo_map import ServoMap
 from gimbalctl.telemetry import CycleSample, Telemetry
@@ -175,18 +175,19 @@ class LiveControl:
         joint solution in range) here, and the motion carries on to the last valid target."""
         self._check()
         target = as_quaternion(orientation, degrees=degrees, where="set_target")
-        joints = ik(self.geometry, target, np.array(self._motion.position))
+        joints = ik_one(self.geometry, target.as_xyzw().tolist(), self._motion.position)
         self._post("target", self._in_range(joints, "set_target"))
 
     def set_joint_target(self, joints_rad: ArrayLike) -> None:
         """Go to the joint angles ``joints_rad`` (3,) rad; as :meth:`set_target`."""
         self._check()
         joints = np.asarray(joints_rad, dtype=float)
-        if joints.shape != (3,) or not np.all(np.isfinite(joints)):
+        values = joints.tolist()  # floats: cheaper than numpy scalars from here on
+        if joints.shape != (3,) or not all(math.isfinite(a) for a in values):
             raise InputError(
                 f"set_joint_target: expected 3 finite joint angles (rad), got {joints_rad!r}"
             )
-        self._post("target", self._in_range(joints, "set_joint_target"))
+        self._post("target", self._in_range(values, "set_joint_target"))
 
     def set_rate(
         self,
@@ -325,10 +326,11 @@ class LiveControl:
             telemetry.cycle(sample)
         tol = self._tolerance_ticks
         settled = all(abs(p - x) <= t for p, x, t in zip(present, exact, tol, strict=True))
-        moving = not (self._motion.at_rest and settled)
+        rest = self._motion.at_rest
+        moving = not (rest and settled)
         with self._lock:
             self._snapshot = (now, present, step.velocity, goal, moving)
-            done = self._mode in ("idle", "target") and step.finished and self._motion.at_rest
+            done = self._mode in ("idle", "target") and step.finished and rest
             self._arrived_at = seen if done and settled else -1
             self._lock.notify_all()
 
@@ -449,16 +451,18 @@ class LiveControl:
         """Arrived, as seen by a cycle that had taken the latest command."""
         return self._arrived_at == self._posted
 
-    def _in_range(self, joints: np.ndarray, where: str) -> list[float]:
-        for k, name in enumerate(self.servo_map.names):
-            if not self.lower[k] <= joints[k] <= self.upper[k]:
+    def _in_range(self, joints: list[float], where: str) -> list[float]:
+        """``joints`` (3 floats, rad) as a new list, or LimitError naming the joint outside."""
+        for k, (a, low, up) in enumerate(zip(joints, self.lower, self.upper, strict=True)):
+            if not low <= a <= up:
+                name = self.servo_map.names[k]
                 raise LimitError(
                     f"{where}: it would need {math.degrees(joints[k]):.3f} deg, outside the "
                     f"servo's range [{math.degrees(self.lower[k]):.3f}, "
                     f"{math.degrees(self.upper[k]):.3f}] deg",
                     joint=name,
                 )
-        return [float(a) for a in joints]
+        return list(joints)
 
     # -- lifecycle -----------------------------------------------------------------------------
 
