@@ -1,9 +1,15 @@
-"""Helpers of the CLI tests: run ``gimbalctl`` in-process on the simulator's virtual clock, and
-check a JSON document against the published schema (``gimbalctl/cli/output.schema.json``)."""
+"""Helpers of the CLI tests: run ``gimbalctl`` in-process on the simulator's virtual clock,
+check a JSON document against the published schema (``gimbalctl/cli/output.schema.json``),
+and, for the end-to-end tests, a ``gimbalctl sim --pty`` process, a host config for it and
+reads of its servos with the stock SDK."""
 
 import json
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
+import dynamixel_sdk as sdk
 import jsonschema
 import pytest
 
@@ -12,6 +18,8 @@ from gimbalctl.cli import main
 
 ROOT = Path(__file__).resolve().parents[3]
 SCHEMA = json.loads((ROOT / "gimbalctl" / "cli" / "output.schema.json").read_text())
+SIM = ROOT / "config" / "sim.toml"
+PRESENT_POSITION = 132  # XM430-W350 control table (e-Manual)
 
 
 class Runner:
@@ -42,3 +50,51 @@ def cli(capsys):
 @pytest.fixture
 def validate():
     return lambda doc: jsonschema.validate(doc, SCHEMA)
+
+
+@pytest.fixture
+def pty_sim(first_line, stop_process):
+    """The device path of a ``gimbalctl --config config/sim.toml sim --pty`` process (Ctrl-C at
+    the end)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gimbalctl", "--config", str(SIM), "sim", "--pty"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    try:
+        yield first_line(proc.stdout, 20.0)
+    finally:
+        stop_process(proc, signal.SIGINT)
+
+
+@pytest.fixture
+def host_config(tmp_path):
+    """config/sim.toml for the client side of a pty: the SDK's default 16 ms latency budget
+    (its reply timeouts at 1 ms are too tight on a loaded machine)."""
+    path = tmp_path / "host.toml"
+    path.write_text(SIM.read_text().replace("latency_timer_ms = 1 ", "latency_timer_ms = 16 "))
+    assert "latency_timer_ms = 16" in path.read_text()
+    return str(path)
+
+
+def read_with_stock_sdk(device, address):
+    """A 4-byte (Present Position) or 1-byte item of servos 1..3, read with the unmodified SDK."""
+    port, handler = sdk.PortHandler(device), sdk.PacketHandler(2.0)
+    assert port.openPort() and port.setBaudRate(1_000_000)
+    try:
+        values = []
+        for servo_id in (1, 2, 3):
+            read = handler.read4ByteTxRx if address == PRESENT_POSITION else handler.read1ByteTxRx
+            value, result, error = read(port, servo_id, address)
+            assert result == sdk.COMM_SUCCESS and error == 0, (servo_id, result, error)
+            values.append(value)
+        return values
+    finally:
+        port.closePort()
+
+
+@pytest.fixture
+def stock_read():
+    """:func:`read_with_stock_sdk`: ``stock_read(device, address) -> [value of ID 1, 2, 3]``."""
+    return read_with_stock_sdk

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import subprocess
 import sys
 import tomllib
@@ -103,20 +102,6 @@ def test_a_json_refusal_carries_the_details_the_message_gives_in_words(capsys, v
     assert details["orientation_xyzw"] == pytest.approx([0, math.sin(half), 0, math.cos(half)])
 
 
-@pytest.fixture
-def pty_sim(first_line, stop_process):
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "gimbalctl", "--config", SIM, "sim", "--pty"],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-    )
-    try:
-        yield first_line(proc.stdout, 20.0)
-    finally:
-        stop_process(proc, signal.SIGINT)
-
-
 def cli(config, device, *argv, timeout=60.0):
     return subprocess.run(
         [sys.executable, "-m", "gimbalctl", "--config", config, "--port", device, *argv],
@@ -129,13 +114,8 @@ def cli(config, device, *argv, timeout=60.0):
 
 @pytest.mark.e2e
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux ptys")
-def test_yaw_minus_160_to_160_swings_through_zero_over_a_pty(pty_sim, tmp_path):
-    # the SDK's default 16 ms latency budget on the host side (a loaded machine; see
-    # test_cli_pty.py)
-    host = tmp_path / "host.toml"
-    host.write_text(
-        Path(SIM).read_text().replace("latency_timer_ms = 1 ", "latency_timer_ms = 16 ")
-    )
+def test_yaw_minus_160_to_160_swings_through_zero_over_a_pty(pty_sim, host_config):
+    host = host_config  # the SDK's default 16 ms latency budget on the host side (conftest)
     first = cli(str(host), pty_sim, "move", "--ypr", "-160,0,0")
     assert first.returncode == 0, first.stderr
     swing = cli(str(host), pty_sim, "--json", "move", "--ypr", "160,0,0")

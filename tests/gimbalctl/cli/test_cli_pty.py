@@ -12,43 +12,19 @@ import sys
 import time
 from pathlib import Path
 
-import dynamixel_sdk as sdk
 import pytest
 
 ROOT = Path(__file__).resolve().parents[3]
-SIM = str(ROOT / "config" / "sim.toml")
-# The host side of the e2e runs with the SDK's default 16 ms latency budget (a 34 ms reply
-# timeout) instead of the 1 ms of a tuned USB adapter: the simulator is a Python process on a
-# loaded 2-core machine, and its scheduling jitter, not the wire, sets how late a reply is.
-HOST = ROOT / "config" / "sim.toml"
+# pty_sim, host_config and stock_read: tests/gimbalctl/cli/conftest.py. The host side runs with
+# the SDK's default 16 ms latency budget (a 34 ms reply timeout) instead of the 1 ms of a tuned
+# USB adapter: the simulator is a Python process on a loaded 2-core machine, and its scheduling
+# jitter, not the wire, sets how late a reply is.
 PRESENT_POSITION, MOVING = 132, 122  # XM430-W350 control table (e-Manual)
 
 pytestmark = [
     pytest.mark.e2e,
     pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux ptys"),
 ]
-
-
-@pytest.fixture
-def pty_sim(first_line, stop_process):
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "gimbalctl", "--config", SIM, "sim", "--pty"],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-    )
-    try:
-        yield first_line(proc.stdout, 20.0)
-    finally:
-        stop_process(proc, signal.SIGINT)
-
-
-@pytest.fixture(scope="module")
-def host_config(tmp_path_factory):
-    path = tmp_path_factory.mktemp("e2e") / "host.toml"
-    path.write_text(HOST.read_text().replace("latency_timer_ms = 1 ", "latency_timer_ms = 16 "))
-    assert "latency_timer_ms = 16" in path.read_text()
-    return str(path)
 
 
 def cli(config, device, *argv, timeout=60.0):
@@ -61,27 +37,11 @@ def cli(config, device, *argv, timeout=60.0):
     )
 
 
-def read_with_stock_sdk(device, address):
-    """Read a 4- or 1-byte item of servos 1..3 with the unmodified SDK."""
-    port, handler = sdk.PortHandler(device), sdk.PacketHandler(2.0)
-    assert port.openPort() and port.setBaudRate(1_000_000)
-    try:
-        values = []
-        for servo_id in (1, 2, 3):
-            read = handler.read4ByteTxRx if address == PRESENT_POSITION else handler.read1ByteTxRx
-            value, result, error = read(port, servo_id, address)
-            assert result == sdk.COMM_SUCCESS and error == 0, (servo_id, result, error)
-            values.append(value)
-        return values
-    finally:
-        port.closePort()
-
-
-def test_move_then_status_over_a_pty(pty_sim, host_config):
+def test_move_then_status_over_a_pty(pty_sim, host_config, stock_read):
     moved = cli(host_config, pty_sim, "move", "--ypr", "30,20,10")
     assert moved.returncode == 0, moved.stderr
     expected = [round(2048 + math.radians(a) * 4096 / (2 * math.pi)) for a in (30, 20, 10)]
-    assert read_with_stock_sdk(pty_sim, PRESENT_POSITION) == expected
+    assert stock_read(pty_sim, PRESENT_POSITION) == expected
     status = cli(host_config, pty_sim, "--json", "status")
     assert status.returncode == 0, status.stderr
     joints = json.loads(status.stdout)["status"]["joints_deg"]
@@ -93,7 +53,7 @@ def test_move_then_status_over_a_pty(pty_sim, host_config):
     [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")],
 )
 def test_a_signal_stops_the_servos_and_releases_the_port(
-    pty_sim, host_config, signum, code, word, first_line
+    pty_sim, host_config, signum, code, word, first_line, stock_read
 ):
     run = subprocess.Popen(
         [
@@ -121,19 +81,19 @@ def test_a_signal_stops_the_servos_and_releases_the_port(
             run.wait(5)
     assert word in run.stderr.read().decode()
     deadline = time.monotonic() + 5.0
-    while any(read_with_stock_sdk(pty_sim, MOVING)):  # the brake takes < 0.3 s
+    while any(stock_read(pty_sim, MOVING)):  # the brake takes < 0.3 s
         assert time.monotonic() < deadline, "servos still moving 5 s after Ctrl-C"
-    held = read_with_stock_sdk(pty_sim, PRESENT_POSITION)
-    assert not any(read_with_stock_sdk(pty_sim, MOVING))
-    assert read_with_stock_sdk(pty_sim, PRESENT_POSITION) == held
+    held = stock_read(pty_sim, PRESENT_POSITION)
+    assert not any(stock_read(pty_sim, MOVING))
+    assert stock_read(pty_sim, PRESENT_POSITION) == held
     again = cli(host_config, pty_sim, "--json", "status", timeout=30.0)  # the port is free at once
     assert again.returncode == 0, again.stderr
 
 
-def test_demo_with_a_port_tours_the_servos_there(pty_sim, host_config):
+def test_demo_with_a_port_tours_the_servos_there(pty_sim, host_config, stock_read):
     moved = cli(host_config, pty_sim, "move", "--ypr", "30,20,10")
     assert moved.returncode == 0, moved.stderr
     demo = cli(host_config, pty_sim, "--json", "demo", timeout=120.0)
     assert demo.returncode == 0, demo.stderr
     assert json.loads(demo.stdout)["command"] == "demo"
-    assert read_with_stock_sdk(pty_sim, PRESENT_POSITION) == [2048, 2048, 2048]  # tour ends home
+    assert stock_read(pty_sim, PRESENT_POSITION) == [2048, 2048, 2048]  # tour ends home

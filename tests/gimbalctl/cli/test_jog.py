@@ -19,7 +19,6 @@ import termios
 import time
 from pathlib import Path
 
-import dynamixel_sdk as sdk
 import pytest
 
 from gimbalctl.cli.jog import KEYS, split_keys
@@ -197,46 +196,9 @@ def test_jog_refuses_a_stdin_that_is_not_a_terminal():
     assert done.returncode == 2 and "needs a terminal" in done.stderr
 
 
-@pytest.fixture
-def pty_sim(first_line, stop_process):
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "gimbalctl", "--config", str(SIM), "sim", "--pty"],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-    )
-    try:
-        yield first_line(proc.stdout, 20.0)
-    finally:
-        stop_process(proc, signal.SIGINT)
-
-
-@pytest.fixture
-def host_config(tmp_path):
-    path = tmp_path / "host.toml"  # see tests/gimbalctl/cli/test_cli_pty.py: 16 ms reply budget
-    path.write_text(SIM.read_text().replace("latency_timer_ms = 1 ", "latency_timer_ms = 16 "))
-    return str(path)
-
-
-def read_with_stock_sdk(device, address):
-    """Read a 4- or 1-byte item of servos 1..3 with the unmodified SDK."""
-    port, handler = sdk.PortHandler(device), sdk.PacketHandler(2.0)
-    assert port.openPort() and port.setBaudRate(1_000_000)
-    try:
-        values = []
-        for servo_id in (1, 2, 3):
-            read = handler.read4ByteTxRx if address == PRESENT_POSITION else handler.read1ByteTxRx
-            value, result, error = read(port, servo_id, address)
-            assert result == sdk.COMM_SUCCESS and error == 0, (servo_id, result, error)
-            values.append(value)
-        return values
-    finally:
-        port.closePort()
-
-
 @pytest.mark.e2e
 def test_jog_over_a_pty_simulator_moves_the_servos_the_stock_sdk_reads(
-    terminal, pty_sim, host_config
+    terminal, pty_sim, host_config, stock_read
 ):
     term = terminal("--config", host_config, "--port", pty_sim)
     term.next_angles()
@@ -244,10 +206,10 @@ def test_jog_over_a_pty_simulator_moves_the_servos_the_stock_sdk_reads(
     yaw = term.until_rest()[0]
     term.type(b"q")
     assert term.proc.wait(20) == 0, term.stderr()
-    ticks = read_with_stock_sdk(pty_sim, PRESENT_POSITION)
+    ticks = stock_read(pty_sim, PRESENT_POSITION)
     assert ticks[0] > 2048 + 30  # positive yaw (left), at least 2.6°
     assert abs((ticks[0] - 2048) * 360 / 4096 - yaw) < 0.1
-    assert not any(read_with_stock_sdk(pty_sim, MOVING))
+    assert not any(stock_read(pty_sim, MOVING))
 
 
 @pytest.mark.parametrize(
@@ -256,7 +218,7 @@ def test_jog_over_a_pty_simulator_moves_the_servos_the_stock_sdk_reads(
 )
 @pytest.mark.e2e
 def test_ctrl_c_and_sigterm_brake_release_the_port_and_exit_like_move(
-    terminal, pty_sim, host_config, sig, code, word
+    terminal, pty_sim, host_config, sig, code, word, stock_read
 ):
     term = terminal("--config", host_config, "--port", pty_sim)
     term.next_angles()
@@ -268,8 +230,8 @@ def test_ctrl_c_and_sigterm_brake_release_the_port_and_exit_like_move(
     assert term.proc.wait(20) == code
     assert word in term.proc.stderr.read().decode()
     deadline = time.monotonic() + 5.0
-    while any(read_with_stock_sdk(pty_sim, MOVING)):  # the port is free: the SDK can open it
+    while any(stock_read(pty_sim, MOVING)):  # the port is free: the SDK can open it
         assert time.monotonic() < deadline, "servos still moving 5 s after the signal"
-    held = read_with_stock_sdk(pty_sim, PRESENT_POSITION)
+    held = stock_read(pty_sim, PRESENT_POSITION)
     assert held[0] > 2048
-    assert read_with_stock_sdk(pty_sim, PRESENT_POSITION) == held
+    assert stock_read(pty_sim, PRESENT_POSITION) == held

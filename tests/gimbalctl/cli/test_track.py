@@ -17,7 +17,6 @@ import time
 import tomllib
 from pathlib import Path
 
-import dynamixel_sdk as sdk
 import pytest
 
 import simulator
@@ -113,13 +112,6 @@ def test_the_line_parser_names_the_line_and_what_was_wrong():
 
 
 @pytest.fixture
-def host_config(tmp_path):
-    path = tmp_path / "host.toml"  # see tests/gimbalctl/cli/test_cli_pty.py: 16 ms reply budget
-    path.write_text(SIM.read_text().replace("latency_timer_ms = 1 ", "latency_timer_ms = 16 "))
-    return str(path)
-
-
-@pytest.fixture
 def event_sim(line_reader, stop_process):
     """A ``python -m simulator --pty --events`` process: (device path, its event lines)."""
     server = subprocess.Popen(
@@ -155,33 +147,18 @@ def tracker(config, device):
     )
 
 
-def read_with_stock_sdk(device, address):
-    port, handler = sdk.PortHandler(device), sdk.PacketHandler(2.0)
-    assert port.openPort() and port.setBaudRate(1_000_000)
-    try:
-        values = []
-        for servo_id in (1, 2, 3):
-            read = handler.read4ByteTxRx if address == PRESENT_POSITION else handler.read1ByteTxRx
-            value, result, error = read(port, servo_id, address)
-            assert result == sdk.COMM_SUCCESS and error == 0, (servo_id, result, error)
-            values.append(value)
-        return values
-    finally:
-        port.closePort()
-
-
 def ticks_of(deg):
     return round(2048 + math.radians(deg) * 4096 / (2 * math.pi))
 
 
 @pytest.mark.e2e
-def test_track_over_a_pty_simulator_follows_the_piped_targets(event_sim, host_config):
+def test_track_over_a_pty_simulator_follows_the_piped_targets(event_sim, host_config, stock_read):
     device, _ = event_sim
     run = tracker(host_config, device)
     out, err = run.communicate(b'{"ypr_deg": [-60, 0, 0]}\n{"ypr_deg": [25, -15, 10]}\n', 60)
     assert run.returncode == 0, err.decode()
     assert b"2 targets" in out
-    assert read_with_stock_sdk(device, PRESENT_POSITION) == [ticks_of(a) for a in (25, -15, 10)]
+    assert stock_read(device, PRESENT_POSITION) == [ticks_of(a) for a in (25, -15, 10)]
 
 
 @pytest.mark.parametrize(
@@ -190,7 +167,7 @@ def test_track_over_a_pty_simulator_follows_the_piped_targets(event_sim, host_co
 )
 @pytest.mark.e2e
 def test_ctrl_c_and_sigterm_brake_release_the_port_and_exit_like_move(
-    event_sim, host_config, first_line, sig, code, word
+    event_sim, host_config, first_line, sig, code, word, stock_read
 ):
     device, events = event_sim
     run = tracker(host_config, device)
@@ -207,13 +184,13 @@ def test_ctrl_c_and_sigterm_brake_release_the_port_and_exit_like_move(
             run.wait(5)
     assert word in run.stderr.read().decode()
     wait_events(events, "stopped", 1, timeout=5.0)
-    held = read_with_stock_sdk(device, PRESENT_POSITION)  # the port is free again
+    held = stock_read(device, PRESENT_POSITION)  # the port is free again
     assert 2048 < held[0] < ticks_of(160)  # braked on its way, not at the target
-    assert not any(read_with_stock_sdk(device, MOVING))
+    assert not any(stock_read(device, MOVING))
 
 
 @pytest.mark.e2e
-def test_kill_9_in_live_mode_the_bus_watchdog_stops_the_servos(event_sim, host_config):
+def test_kill_9_in_live_mode_the_bus_watchdog_stops_the_servos(event_sim, host_config, stock_read):
     device, events = event_sim
     run = tracker(host_config, device)
     try:
@@ -231,9 +208,9 @@ def test_kill_9_in_live_mode_the_bus_watchdog_stops_the_servos(event_sim, host_c
     trips = wait_events(events, "tripped", 3, timeout=5.0)
     assert sorted(trips) == [1, 2, 3]
     assert all(t - killed_at <= WATCHDOG_S + 0.05 for t in trips.values()), trips
-    held = read_with_stock_sdk(device, PRESENT_POSITION)
+    held = stock_read(device, PRESENT_POSITION)
     assert 2048 < held[0] < ticks_of(160)  # stopped on its way
-    assert not any(read_with_stock_sdk(device, MOVING))
+    assert not any(stock_read(device, MOVING))
 
 
 def test_track_moves_the_remembered_gimbal_that_status_shows_and_switches_torque_on(
