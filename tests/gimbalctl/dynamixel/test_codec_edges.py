@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from dynamixel_sdk import Protocol2PacketHandler
 from dynamixel_sdk.robotis_def import COMM_RX_CORRUPT, COMM_RX_WAITING, COMM_SUCCESS
 
 from gimbalctl.dynamixel import packets as P
@@ -23,13 +24,9 @@ ROOT = Path(__file__).resolve().parents[3]
 
 
 def crc_bitwise(data: bytes) -> int:
-    crc = 0
-    for byte in data:
-        crc ^= byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else crc << 1
-            crc &= 0xFFFF
-    return crc
+    """CRC-16/UMTS by the stock SDK (its table-driven code, not ours; test_packets checks it
+    against the definition, poly 0x8005, MSB first, init 0)."""
+    return int(Protocol2PacketHandler().updateCRC(0, list(data), len(data)))
 
 
 def frame2(servo_id: int, body: bytes) -> bytes:

@@ -10,6 +10,7 @@ None of it uses ``gimbalctl.dynamixel.packets`` to build what it then checks.
 import struct
 
 import pytest
+from dynamixel_sdk import Protocol2PacketHandler
 from dynamixel_sdk.robotis_def import COMM_RX_CORRUPT, COMM_SUCCESS
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -32,14 +33,9 @@ CAPTURED_STUFFED_STATUS = bytes.fromhex("ff ff fd 00 01 09 00 55 00 ff ff fd fd 
 
 
 def crc_bitwise(data: bytes) -> int:
-    """CRC-16/UMTS from its definition (poly 0x8005, MSB first, init 0)."""
-    crc = 0
-    for byte in data:
-        crc ^= byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else crc << 1
-            crc &= 0xFFFF
-    return crc
+    """CRC-16/UMTS by the stock SDK (its table-driven code, not ours; test_packets checks it
+    against the definition, poly 0x8005, MSB first, init 0)."""
+    return int(Protocol2PacketHandler().updateCRC(0, list(data), len(data)))
 
 
 def stuff_rule(body: bytes) -> bytes:
