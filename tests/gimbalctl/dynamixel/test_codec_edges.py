@@ -5,6 +5,7 @@ after stuffing, CRC-16/UMTS bitwise; Protocol 1.0 ``FF FF ID LEN ERR PARAM CHKSU
 joint ranges of config/sim.toml through DESIGN.md's tick formula.
 """
 
+import dataclasses
 import math
 import struct
 import tomllib
@@ -245,3 +246,59 @@ def geom_sim():
 
     data = tomllib.loads((ROOT / "config" / "sim.toml").read_text())
     return geometry_from_config(parse_config(data, source="sim.toml", env={}))
+
+
+# --- the servo map's tick ranges: reversed and asymmetric, the servo's ends, slip rings ---------
+
+
+def sim_joints(**yaw):
+    """config/sim.toml's joints, the yaw joint's keys replaced by ``yaw`` (validated config)."""
+    data = tomllib.loads((ROOT / "config" / "sim.toml").read_text())
+    data["joint"][0].update(yaw)
+    return parse_config(data, source="sim.toml", env={}).joints
+
+
+def test_a_reversed_asymmetric_range_maps_by_the_design_formula():
+    # tick = zero_tick + direction * angle * 4096 / 360 (XM430, degrees): -1 reverses the ends
+    servo_map = ServoMap.from_joints(sim_joints(min_deg=-30.0, max_deg=90.0, direction=-1))
+    ends = sorted(round(2048 - a * 4096 / 360) for a in (-30.0, 90.0))
+    assert [servo_map.tick_min[0], servo_map.tick_max[0]] == ends == [1024, 2389]
+
+
+def test_a_range_onto_the_servos_own_end_ticks_is_accepted():
+    top = 2047 * 360 / 4096  # 179.91 deg: tick 4095 exactly
+    servo_map = ServoMap.from_joints(sim_joints(min_deg=-180.0, max_deg=top))
+    assert [servo_map.tick_min[0], servo_map.tick_max[0]] == [0, 4095]
+
+
+def test_a_continuous_joint_spans_the_extended_position_range():
+    servo_map = ServoMap.from_joints(sim_joints(continuous=True))
+    # e-Manual, XM430 Extended Position Control Mode: -1,048,575 ~ 1,048,575 (±256 rev)
+    assert [servo_map.tick_min[0], servo_map.tick_max[0]] == [-1_048_575, 1_048_575]
+    assert servo_map.to_ticks([math.radians(3 * 360.0), 0, 0])[0] == 2048 + 3 * 4096
+
+
+@pytest.mark.parametrize(
+    ("zero_tick", "ticks"), [(3000, r"\[1066, 4934\]"), (1000, r"\[-934, 2934\]")]
+)
+def test_a_joint_built_past_its_servos_ticks_on_one_side_is_refused(zero_tick, ticks):
+    # the config refuses this already; joints built in code meet the servo map's own check
+    yaw = dataclasses.replace(sim_joints()[0], zero_tick=zero_tick)
+    with pytest.raises(
+        LimitError,
+        match=rf"angle range \[-170\.0, 170\.0\] deg maps to ticks {ticks}, outside "
+        rf"XM430-W350's \[0, 4095\] \(zero_tick {zero_tick}\)",
+    ) as info:
+        ServoMap.from_joints([yaw, *sim_joints()[1:]])
+    assert info.value.joint == "yaw"
+
+
+def test_a_continuous_joint_on_a_servo_without_extended_position_is_refused():
+    yaw = dataclasses.replace(sim_joints()[0], model="AX-12A", zero_tick=512, continuous=True)
+    with pytest.raises(
+        LimitError,
+        match=r"continuous = true needs a servo with Extended Position Mode \(X series\); "
+        r"AX-12A has none",
+    ) as info:
+        ServoMap.from_joints([yaw, *sim_joints()[1:]])
+    assert info.value.joint == "yaw"
