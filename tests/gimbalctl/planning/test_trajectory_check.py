@@ -18,14 +18,17 @@ from gimbalctl.planning.trajectory import Trajectory
 RATE = 100.0  # Hz
 
 
-def trajectory(geom, joints_deg, *, cap=None, velocities=None):
+def trajectory(geom, joints_deg, *, cap=None, velocities=None, jerk_limited=False):
     joints = np.radians(np.asarray(joints_deg, dtype=float))
     n = len(joints)
     t = np.arange(n) / RATE
     if velocities is None:
         velocities = np.gradient(joints, t, axis=0) if n > 1 else np.zeros((n, 3))
     quats = Rotation.from_euler("ZYX", joints).as_quat()  # xyzw
-    return Trajectory(geom, t, quats, joints, np.asarray(velocities), np.zeros(n, dtype=int), cap)
+    waypoint = np.zeros(n, dtype=int)
+    return Trajectory(
+        geom, t, quats, joints, np.asarray(velocities), waypoint, cap, jerk_limited=jerk_limited
+    )
 
 
 def ramp(start, end, n=50):
@@ -142,3 +145,28 @@ def test_a_range_breach_names_the_range_and_the_waypoint(geom):
     with pytest.raises(LimitError, match="sample 2 ") as e:
         moved.check()
     assert e.value.waypoint == 1
+
+
+# A step of x deg at the last of 4 samples, 10 ms apart: speed x/dt, acceleration x/dt² (the
+# second difference over the mean step), jerk x/dt³. The gimbal's limits: 180 deg/s, 720 deg/s²,
+# 7200 deg/s³ (config/gimbal.toml).
+@pytest.mark.parametrize(("k", "joint"), [(0, "yaw"), (1, "pitch"), (2, "roll")])
+def test_a_jerk_limited_trajectory_is_refused_on_its_jerk_alone(geom, k, joint):
+    joints = np.zeros((4, 3))
+    joints[3, k] = 0.05  # 5 deg/s, 500 deg/s², 50,000 deg/s³
+    samples = trajectory(geom, joints, velocities=np.zeros((4, 3)), jerk_limited=True)
+    with pytest.raises(
+        LimitError,
+        match=r"sample 0 \(t = 0\.0000 s\): finite-difference jerk 50000\.0000 deg/s³ exceeds "
+        r"the limit 7200\.0000 deg/s³",
+    ) as e:
+        samples.check()
+    assert e.value.joint == joint
+    # the same samples planned without jerk limits keep every other limit
+    trajectory(geom, joints, velocities=np.zeros((4, 3))).check()
+
+
+def test_a_jerk_just_inside_the_limit_passes(geom):
+    joints = np.zeros((4, 3))
+    joints[3, 0] = 0.0071  # 7,100 deg/s³
+    trajectory(geom, joints, velocities=np.zeros((4, 3)), jerk_limited=True).check()
