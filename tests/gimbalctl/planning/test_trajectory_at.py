@@ -1,0 +1,80 @@
+"""``Trajectory.at(t)``: the state between samples, against independent interpolation.
+
+Truth: ``numpy.interp`` per joint for the joints and velocities, SciPy's ``Slerp`` for the
+quaternion (sign-insensitive comparison), the samples themselves at their own times; the
+trajectory is a planned move on config/gimbal.toml.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation, Slerp
+
+from gimbalctl import Quaternion
+from gimbalctl.errors import InputError
+from gimbalctl.planning.planner import plan
+
+
+@pytest.fixture(scope="module")
+def traj(geom):
+    """A stop-to-stop move of all three joints (geom: config/gimbal.toml, planning conftest)."""
+    target = Quaternion.from_euler("ZYX", [40.0, -25.0, 10.0], degrees=True)
+    return plan(geom, np.zeros(3), [target], rate_hz=100.0)
+
+
+def angle(q1, q2):
+    """The rotation angle (rad) between two xyzw quaternions, by SciPy."""
+    return float(
+        np.linalg.norm((Rotation.from_quat(q1).inv() * Rotation.from_quat(q2)).as_rotvec())
+    )
+
+
+@settings(max_examples=200, deadline=None)
+@given(u=st.floats(0.0, 1.0, allow_nan=False))
+def test_between_samples_the_state_is_interpolated(traj, u):
+    t = float(u * traj.t[-1] * 0.999999)
+    s = traj.at(t)
+    assert s.t == t
+    for j in range(3):
+        assert s.joints[j] == pytest.approx(np.interp(t, traj.t, traj.joints[:, j]), abs=1e-12)
+        assert s.velocity[j] == pytest.approx(np.interp(t, traj.t, traj.velocities[:, j]), abs=1e-9)
+    expected = Slerp(traj.t, Rotation.from_quat(traj.quaternions))([t]).as_quat()[0]
+    assert angle(np.asarray(s.quaternion), expected) < 1e-9
+
+
+def test_at_a_sample_time_it_is_that_sample(traj):
+    for k in (0, 1, len(traj) // 2, len(traj) - 2):
+        s = traj.at(float(traj.t[k]))
+        np.testing.assert_allclose(s.joints, traj.joints[k], atol=1e-12)
+        np.testing.assert_allclose(s.velocity, traj.velocities[k], atol=1e-9)
+        assert angle(np.asarray(s.quaternion), traj.quaternions[k]) < 1e-9
+
+
+def test_at_and_after_the_end_it_rests_at_the_last_sample(traj):
+    end = traj.at(float(traj.t[-1]))
+    np.testing.assert_array_equal(end.joints, traj.joints[-1])
+    np.testing.assert_array_equal(end.velocity, traj.velocities[-1])
+    later = traj.at(float(traj.t[-1]) + 3.0)
+    np.testing.assert_array_equal(later.joints, traj.joints[-1])
+    np.testing.assert_array_equal(later.velocity, np.zeros(3))
+    assert later.t == float(traj.t[-1]) + 3.0
+    later.joints[0] = 99.0  # a copy: the trajectory is untouched
+    assert traj.joints[-1, 0] != 99.0
+
+
+@pytest.mark.parametrize(
+    ("t", "message"),
+    [
+        ("soon", r"Trajectory\.at: t must be a time in s, got 'soon'"),
+        (None, r"Trajectory\.at: t must be a time in s, got None"),
+        (-0.5, r"Trajectory\.at: t must be a finite time >= 0 s, got -0\.5"),
+        (math.nan, r"Trajectory\.at: t must be a finite time >= 0 s, got nan"),
+        (math.inf, r"Trajectory\.at: t must be a finite time >= 0 s, got inf"),
+    ],
+)
+def test_a_bad_time_is_refused(traj, t, message):
+    with pytest.raises(InputError, match=message):
+        traj.at(t)
