@@ -558,3 +558,58 @@ def test_old_firmware_falls_back_to_plain_sync_read(sim, make_bus):
     assert sim.recorder.instructions_with(SYNC_READ) and not sim.recorder.instructions_with(
         FAST_SYNC_READ
     )
+
+
+# --- Protocol 1.0 (no Sync Read: one Read per servo) names the servo and the read -----------------
+
+
+@pytest.fixture
+def ax_bus():
+    """Three AX-12A on Protocol 1.0, connected; the simulator beside the driver."""
+    sim1 = simulator.SimulatedBus({1: "AX-12A", 2: "AX-12A", 3: "AX-12A"}, protocol=1.0)
+    dxl = DynamixelBus(
+        simulator.InProcessPort(sim1),
+        [(1, "AX-12A"), (2, "AX-12A"), (3, "AX-12A")],
+        protocol=1.0,
+        latency_ms=1,
+        return_delay_us=0,
+    )
+    dxl.connect()
+    try:
+        yield sim1, dxl
+    finally:
+        dxl.close()
+
+
+def test_protocol1_a_silent_servo_is_named_after_the_retries(ax_bus):
+    sim1, dxl = ax_bus
+    sim1.faults.set_absent(2)
+    with pytest.raises(
+        BusTimeoutError,
+        match=r"servo ID 2: read Present Position: no status packet .*Protocol 1\.0",
+    ) as info:
+        dxl.read_positions()
+    assert info.value.servo_id == 2
+    assert dxl.stats.retries == 2  # three attempts on servo 2; servo 1 answered at once
+
+
+def test_protocol1_an_overheating_servo_is_an_alarm_naming_it(ax_bus):
+    sim1, dxl = ax_bus
+    sim1.faults.overheat(3)
+    sim1.clock.sleep(0.01)
+    with pytest.raises(ServoAlarmError, match=r"servo ID 3: read Present Position: .*overheat"):
+        dxl.read_positions()
+
+
+def test_protocol1_corrupt_replies_of_one_servo_name_it(ax_bus):
+    sim1, dxl = ax_bus
+    sim1.faults.corrupt_reply(rate=1.0, servo_id=3)
+    with pytest.raises(
+        CorruptReplyError, match=r"servo ID 3: read Present Position: incorrect status packet"
+    ) as info:
+        dxl.read_positions()
+    assert info.value.servo_id == 3
+    assert dxl.stats.corrupt == 3
+    sim1.faults.clear()
+    positions = dxl.read_positions().tolist()  # the line is clean again, values true
+    assert positions == [sim1.servo(i).present_position for i in (1, 2, 3)]
