@@ -16,6 +16,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from gimbalctl import Quaternion
 from gimbalctl.errors import InputError
 from gimbalctl.planning.planner import plan
+from gimbalctl.planning.trajectory import Trajectory
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +58,9 @@ def test_at_and_after_the_end_it_rests_at_the_last_sample(traj):
     end = traj.at(float(traj.t[-1]))
     np.testing.assert_array_equal(end.joints, traj.joints[-1])
     np.testing.assert_array_equal(end.velocity, traj.velocities[-1])
+    assert angle(np.asarray(end.quaternion), traj.quaternions[-1]) == 0.0
     later = traj.at(float(traj.t[-1]) + 3.0)
+    assert angle(np.asarray(later.quaternion), traj.quaternions[-1]) == 0.0
     np.testing.assert_array_equal(later.joints, traj.joints[-1])
     np.testing.assert_array_equal(later.velocity, np.zeros(3))
     assert later.t == float(traj.t[-1]) + 3.0
@@ -78,3 +81,18 @@ def test_at_and_after_the_end_it_rests_at_the_last_sample(traj):
 def test_a_bad_time_is_refused(traj, t, message):
     with pytest.raises(InputError, match=message):
         traj.at(t)
+
+
+def test_a_trajectory_that_ends_moving_gives_its_last_velocity_at_the_end_and_rest_after(geom):
+    # built by hand: yaw at a constant 20 deg/s over 3 samples, its velocity stored
+    t = np.array([0.0, 0.01, 0.02])
+    joints = np.zeros((3, 3))
+    joints[:, 0] = np.radians([0.0, 0.2, 0.4])
+    vel = np.zeros((3, 3))
+    vel[:, 0] = math.radians(20.0)
+    quats = Rotation.from_euler("ZYX", joints).as_quat()
+    moving = Trajectory(geom, t, quats, joints, vel, np.zeros(3, dtype=int))
+    np.testing.assert_array_equal(moving.at(0.02).velocity, vel[-1])
+    np.testing.assert_array_equal(moving.at(0.03).velocity, np.zeros(3))
+    two = Trajectory(geom, t[:2], quats[:2], joints[:2], vel[:2], np.zeros(2, dtype=int))
+    assert two.at(0.005).joints[0] == pytest.approx(math.radians(0.1), abs=1e-15)

@@ -18,10 +18,10 @@ from gimbalctl.planning.trajectory import Trajectory
 RATE = 100.0  # Hz
 
 
-def trajectory(geom, joints_deg, *, cap=None, velocities=None, jerk_limited=False):
+def trajectory(geom, joints_deg, *, cap=None, velocities=None, jerk_limited=False, t=None):
     joints = np.radians(np.asarray(joints_deg, dtype=float))
     n = len(joints)
-    t = np.arange(n) / RATE
+    t = np.arange(n) / RATE if t is None else np.asarray(t, dtype=float)
     if velocities is None:
         velocities = np.gradient(joints, t, axis=0) if n > 1 else np.zeros((n, 3))
     quats = Rotation.from_euler("ZYX", joints).as_quat()  # xyzw
@@ -170,3 +170,27 @@ def test_a_jerk_just_inside_the_limit_passes(geom):
     joints = np.zeros((4, 3))
     joints[3, 0] = 0.0071  # 7,100 deg/s³
     trajectory(geom, joints, velocities=np.zeros((4, 3)), jerk_limited=True).check()
+
+
+def test_three_samples_are_enough_for_the_acceleration_check(geom):
+    joints = np.zeros((3, 3))
+    joints[2, 0] = 0.1  # at rest, then 10 deg/s within 10 ms: 1,000 deg/s² > 720
+    with pytest.raises(
+        LimitError, match=r"sample 0 .*finite-difference acceleration 1000\.0+ deg/s² exceeds"
+    ):
+        trajectory(geom, joints, velocities=np.zeros((3, 3))).check()
+
+
+def test_the_acceleration_of_uneven_steps_uses_the_mean_of_its_own_two_steps(geom):
+    # steps of 20, 10 and 40 ms, yaw still and then 0.4 deg in the last step (10 deg/s): the
+    # last second difference over the mean of its two steps (25 ms) is 400 deg/s² (inside 720;
+    # over the first and last steps it would be 333); 0.8 deg gives 800: refused
+    t = [0.0, 0.02, 0.03, 0.07]
+    joints = np.zeros((4, 3))
+    joints[3, 0] = 0.4
+    trajectory(geom, joints, velocities=np.zeros((4, 3)), t=t).check()
+    joints[3, 0] = 0.8
+    with pytest.raises(
+        LimitError, match=r"sample 1 .*finite-difference acceleration 800\.0+ deg/s² exceeds"
+    ):
+        trajectory(geom, joints, velocities=np.zeros((4, 3)), t=t).check()
