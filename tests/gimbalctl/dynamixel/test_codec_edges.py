@@ -17,7 +17,7 @@ from dynamixel_sdk import Protocol2PacketHandler
 from dynamixel_sdk.robotis_def import COMM_RX_CORRUPT, COMM_RX_WAITING, COMM_SUCCESS
 
 from gimbalctl.dynamixel import packets as P
-from gimbalctl.errors import LimitError, PlanError
+from gimbalctl.errors import InputError, LimitError, PlanError
 from gimbalctl.formats.config import parse_config
 from gimbalctl.servo_map import ServoMap
 
@@ -302,3 +302,105 @@ def test_a_continuous_joint_on_a_servo_without_extended_position_is_refused():
     ) as info:
         ServoMap.from_joints([yaw, *sim_joints()[1:]])
     assert info.value.joint == "yaw"
+
+
+# --- the write side's bounds (e-Manual: Protocol 2.0 IDs 0..252, 253 reserved, 254 broadcast;
+# --- Protocol 1.0 IDs 0..253; LEN is 2 bytes little-endian; the SDK's 1024-byte packet) ----------
+
+PING, WRITE = 0x01, 0x03  # instruction codes (e-Manual)
+
+
+@pytest.mark.parametrize("servo_id", [0, 1, 252, 254])
+def test_protocol2_ids_that_may_be_addressed(servo_id):
+    assert P.instruction_packet(servo_id, PING)[4] == servo_id
+
+
+@pytest.mark.parametrize("servo_id", [-1, 253, 255])
+def test_protocol2_ids_that_may_not(servo_id):
+    with pytest.raises(
+        InputError, match=rf"servo ID must be 0\.\.252 or 254 \(broadcast\), got {servo_id}"
+    ):
+        P.instruction_packet(servo_id, PING)
+
+
+@pytest.mark.parametrize("servo_id", [0, 253, 254])
+def test_protocol1_ids_that_may_be_addressed(servo_id):
+    assert P.instruction_packet1(servo_id, PING)[2] == servo_id
+
+
+@pytest.mark.parametrize("servo_id", [-1, 255])
+def test_protocol1_ids_that_may_not(servo_id):
+    with pytest.raises(
+        InputError, match=rf"servo ID must be 0\.\.253 or 254 \(broadcast\), got {servo_id}"
+    ):
+        P.instruction_packet1(servo_id, PING)
+
+
+def test_a_length_past_255_has_its_high_byte():
+    pkt = P.instruction_packet(1, WRITE, bytes(300))  # INST + 300 params + CRC = 303
+    assert (pkt[5], pkt[6]) == (303 & 0xFF, 303 >> 8) == (0x2F, 1)
+    assert len(pkt) == 7 + 303
+
+
+def test_the_largest_instruction_packets_and_one_byte_more():
+    assert len(P.instruction_packet(1, WRITE, bytes(1014))) == 1024
+    with pytest.raises(InputError, match=r"instruction packet of 1025 bytes exceeds 1024"):
+        P.instruction_packet(1, WRITE, bytes(1015))
+    assert len(P.instruction_packet1(1, WRITE, bytes(244))) == 250
+    with pytest.raises(InputError, match=r"Protocol 1\.0 packet of 251 bytes exceeds 250"):
+        P.instruction_packet1(1, WRITE, bytes(245))
+
+
+def test_sync_write_ids_are_checked():
+    with pytest.raises(InputError, match=r"at least one servo ID is needed"):
+        P.SyncWrite(116, 4, [])
+    assert P.SyncWrite(116, 4, [252]).ids == (252,)
+    with pytest.raises(InputError, match=r"servo ID must be 0\.\.252, got 253"):
+        P.SyncWrite(116, 4, [253])
+    assert P.SyncWrite1(30, 2, [253]).ids == (253,)
+    with pytest.raises(InputError, match=r"servo ID must be 0\.\.253, got 254"):
+        P.SyncWrite1(30, 2, [254])
+
+
+@pytest.mark.parametrize(
+    ("size", "signed", "lo", "hi"),
+    [
+        (1, False, 0, 255),
+        (2, False, 0, 65535),
+        (4, False, 0, 2**32 - 1),
+        (2, True, -(2**15), 2**15 - 1),
+        (4, True, -(2**31), 2**31 - 1),
+    ],
+)
+def test_sync_write_values_fit_their_item_to_the_last_value(size, signed, lo, hi):
+    write = P.SyncWrite(116, size, [1, 2], signed=signed)
+    pkt = write.build([lo, hi])
+    fmt = "<" + {1: "b", 2: "h", 4: "i"}[size] if signed else "<" + {1: "B", 2: "H", 4: "I"}[size]
+    data = pkt[12:-2]  # after header, ID, LEN, INST, address and size; before the CRC
+    assert (data[0], struct.unpack(fmt, data[1 : 1 + size])[0]) == (1, lo)
+    assert struct.unpack(fmt, data[2 + size : 2 + 2 * size])[0] == hi
+    for bad in (lo - 1, hi + 1):
+        with pytest.raises(
+            InputError,
+            match=rf"value {bad} for servo ID (1|2) does not fit a {size}-byte item "
+            rf"\[{lo}, {hi}\] at address 116",
+        ):
+            write.build([bad, 0] if bad < lo else [0, bad])
+
+
+def test_protocol1_sync_write_sizes_counts_and_values():
+    with pytest.raises(InputError, match=r"Protocol 1\.0 item size must be 1 or 2 bytes, got 4"):
+        P.SyncWrite1(30, 4, [1])
+    write = P.SyncWrite1(30, 2, [1, 200])  # ID 200: an unsigned byte
+    pkt = write.build([1023, 0])
+    # FF FF FE LEN 83 30 2 | 1 FF 03 | C8 00 00 | checksum
+    assert pkt[2:7] == bytes((0xFE, 4 + 2 * 3, 0x83, 30, 2))
+    assert pkt[7:13] == bytes((1, 0xFF, 0x03, 200, 0, 0))
+    assert pkt[-1] == ~sum(pkt[2:-1]) & 0xFF
+    with pytest.raises(InputError, match=r"expected 2 values for IDs \[1, 200\], got 1"):
+        write.build([5])
+    with pytest.raises(
+        InputError, match=r"values \[70000, 1\] do not fit a 2-byte unsigned item at address 30"
+    ):
+        write.build([70000, 1])
+    assert P.SyncWrite1(25, 1, [3]).build([1])[7:9] == bytes((3, 1))
