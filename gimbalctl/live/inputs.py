@@ -10,9 +10,9 @@
   uniformly (direction kept) so that no joint exceeds its speed limit: a joystick at full
   deflection turns at the fastest speed the joints allow.
 
-Owns :func:`as_quaternion`, :func:`angular_velocity`, :func:`joint_rates` and :data:`FRAMES`.
-Imports the rotation maths, the planning geometry, kinematics and Jacobian, and the error tree;
-no bus, no clock.
+Owns :func:`as_quaternion`, :func:`as_xyzw`, :func:`angular_velocity`, :func:`joint_rates` and
+:data:`FRAMES`. Imports the rotation maths, the planning geometry, kinematics and Jacobian,
+and the error tree; no bus, no clock.
 """
 
 from __future__ import annotations
@@ -30,12 +30,17 @@ from gimbalctl.rotation.arrays import FloatArray
 from gimbalctl.rotation.euler import euler_to_quat_one
 from gimbalctl.rotation.quaternion import Quaternion, wrap_trusted
 
-__all__ = ["FRAMES", "angular_velocity", "as_quaternion", "joint_rates"]
+__all__ = ["FRAMES", "angular_velocity", "as_quaternion", "as_xyzw", "joint_rates"]
 
 FRAMES = ("camera", "base")
 """The frames an angular velocity may be given in."""
 
 _TURN = 2.0 * math.pi
+
+
+_PLAIN = (float, int, np.float64)
+"""Exact types a (yaw, pitch, roll) tuple or list may hold for the fast path of
+:func:`_three_floats` (``float()`` of each is what ``np.asarray(..., dtype=float)`` gives)."""
 
 
 def _three(values: ArrayLike, where: str, what: str) -> FloatArray:
@@ -45,9 +50,27 @@ def _three(values: ArrayLike, where: str, what: str) -> FloatArray:
         raise InputError(f"{where}: expected {what}, got {values!r}") from None
     if array.shape != (3,):
         raise InputError(f"{where}: expected {what}, got {values!r}")
-    if not np.all(np.isfinite(array)):
-        raise InputError(f"{where}: numbers must be finite, got {array.tolist()!r}")
+    _finite(array.tolist(), where)
     return array
+
+
+def _finite(values: list[float], where: str) -> None:
+    if not all(math.isfinite(v) for v in values):  # floats: cheaper than np.isfinite + np.all
+        raise InputError(f"{where}: numbers must be finite, got {values!r}")
+
+
+def _three_floats(values: ArrayLike, where: str, what: str) -> list[float]:
+    """:func:`_three` as a list of 3 floats; a tuple or list of 3 plain numbers skips numpy."""
+    if (
+        isinstance(values, tuple | list)
+        and len(values) == 3
+        and all(type(v) in _PLAIN for v in values)
+    ):
+        floats = [float(v) for v in values]
+        _finite(floats, where)
+        return floats
+    floats = _three(values, where, what).tolist()
+    return floats
 
 
 def as_quaternion(
@@ -57,18 +80,39 @@ def as_quaternion(
     intrinsic ZYX as a Quaternion. Raises InputError naming ``where`` for a wrong shape, a
     non-finite number, or radians beyond one turn."""
     if isinstance(orientation, Quaternion):
-        if not orientation.single:
-            raise InputError(f"{where}: expected one orientation, got {len(orientation)}")
-        return orientation
+        return _single(orientation, where)
+    # = Quaternion.from_euler("ZYX", values, degrees=degrees), without its array set-up
+    return wrap_trusted(np.array(_ypr_xyzw(orientation, degrees, where)))
+
+
+def as_xyzw(
+    orientation: Quaternion | ArrayLike, *, degrees: bool = False, where: str = "orientation"
+) -> list[float]:
+    """The components (x, y, z, w) of :func:`as_quaternion` ``(orientation)`` as 4 floats (the
+    same numbers and checks, without building the Quaternion of a yaw, pitch, roll)."""
+    if isinstance(orientation, Quaternion):
+        xyzw: list[float] = _single(orientation, where).as_xyzw().tolist()
+        return xyzw
+    return list(_ypr_xyzw(orientation, degrees, where))
+
+
+def _single(orientation: Quaternion, where: str) -> Quaternion:
+    if not orientation.single:
+        raise InputError(f"{where}: expected one orientation, got {len(orientation)}")
+    return orientation
+
+
+def _ypr_xyzw(
+    orientation: ArrayLike, degrees: bool, where: str
+) -> tuple[float, float, float, float]:
     unit = "deg" if degrees else "rad"
-    values = _three(orientation, where, f"a Quaternion or (yaw, pitch, roll) in {unit}")
-    if not degrees and np.any(np.abs(values) > _TURN):
+    values = _three_floats(orientation, where, f"a Quaternion or (yaw, pitch, roll) in {unit}")
+    if not degrees and any(abs(v) > _TURN for v in values):
         raise InputError(
-            f"{where}: (yaw, pitch, roll) = {values.tolist()!r} rad is beyond one turn "
+            f"{where}: (yaw, pitch, roll) = {values!r} rad is beyond one turn "
             "(2π rad); angles are radians: pass degrees=True to give degrees"
         )
-    # = Quaternion.from_euler("ZYX", values, degrees=degrees), without its array set-up
-    return wrap_trusted(np.array(euler_to_quat_one("ZYX", values.tolist(), degrees)))
+    return euler_to_quat_one("ZYX", values, degrees)
 
 
 def angular_velocity(

@@ -45,7 +45,7 @@ from gimbalctl.clock import Clock
 from gimbalctl.dynamixel.bus import DynamixelBus, ServoHealth
 from gimbalctl.errors import InputError, LimitError, ServoAlarmError
 from gimbalctl.live import inputs
-from gimbalctl.live.inputs import FRAMES, as_quaternion, joint_rates
+from gimbalctl.live.inputs import FRAMES, as_xyzw, joint_rates
 from gimbalctl.live.motion import JointMotion, MotionStep
 from gimbalctl.live.state import LiveState
 from gimbalctl.planning.geometry import GimbalGeometry
@@ -174,8 +174,8 @@ class LiveControl:
         allow; returns at once. Latest wins. Raises InputError (bad value) or LimitError (no
         joint solution in range) here, and the motion carries on to the last valid target."""
         self._check()
-        target = as_quaternion(orientation, degrees=degrees, where="set_target")
-        joints = ik_one(self.geometry, target.as_xyzw().tolist(), self._motion.position)
+        xyzw = as_xyzw(orientation, degrees=degrees, where="set_target")
+        joints = ik_one(self.geometry, xyzw, self._motion.position)
         self._post("target", self._in_range(joints, "set_target"))
 
     def set_joint_target(self, joints_rad: ArrayLike) -> None:

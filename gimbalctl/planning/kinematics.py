@@ -327,13 +327,21 @@ def _turn_one(value: float, prev: float, lower: float, upper: float) -> float | 
     return value + _TWO_PI * k
 
 
-@lru_cache(maxsize=16)
-def _one_constants(
-    geom: GimbalGeometry,
-) -> tuple[list[float], list[float], list[float]]:
-    """(lower, upper, speed weights) of ``geom`` as lists of floats."""
+_OneConstants = tuple[list[float], list[float], list[float]]
+_one_last: tuple[GimbalGeometry, _OneConstants] | None = None
+
+
+def _one_constants(geom: GimbalGeometry) -> _OneConstants:
+    """(lower, upper, speed weights) of ``geom`` as lists of floats (read-only), kept for the
+    geometry of the last call (hashing a geometry costs more than computing them)."""
+    global _one_last
+    last = _one_last
+    if last is not None and last[0] is geom:
+        return last[1]
     weight = 1.0 / geom.max_speeds**2
-    return geom.lower.tolist(), geom.upper.tolist(), weight.tolist()
+    constants = (geom.lower.tolist(), geom.upper.tolist(), weight.tolist())
+    _one_last = (geom, constants)
+    return constants
 
 
 def _ik_as_is(geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]) -> list[float]:

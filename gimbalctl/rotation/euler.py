@@ -232,15 +232,23 @@ def _e2q_block(
             col -= second
 
 
+@lru_cache(maxsize=64)
+def _one_plan(
+    seq: str | EulerSeq,
+) -> tuple[tuple[int, int, int], tuple[tuple[tuple[int, int, int, int], ...], ...]]:
+    """(factor order, :func:`_compose_plan`) of ``seq`` for :func:`euler_to_quat_one`."""
+    parsed = _seq(seq)
+    order = (0, 1, 2) if parsed.intrinsic else (2, 1, 0)
+    return order, _compose_plan(tuple(parsed.axes[i] for i in order))
+
+
 def euler_to_quat_one(
     seq: str | EulerSeq, angles: Sequence[float], degrees: bool = False
 ) -> tuple[float, float, float, float]:
     """:func:`euler_to_quat` of one set of 3 finite angles (rad, deg if ``degrees``) in Python
     floats: the same operations in the same order (the same numbers, bit for bit), without
     the array set-up. No validation."""
-    parsed = _seq(seq)
-    order = (0, 1, 2) if parsed.intrinsic else (2, 1, 0)
-    plan = _compose_plan(tuple(parsed.axes[i] for i in order))
+    order, plan = _one_plan(seq)
     scale = (np.pi / 720.0) if degrees else 0.25
     # numpy's tan (as the array kernel: its SIMD loop may differ from libm's last bit)
     half = np.tan(np.multiply(np.array(angles, dtype=np.float64), scale)).tolist()
@@ -420,8 +428,7 @@ def quat_to_euler_one(
     same operations in the same order (so the same numbers, bit for bit), without the array
     set-up. None when its middle angle is within ``lock_tol`` (rad) of gimbal lock or the
     split is undefined (the caller uses the array kernel there)."""
-    parsed = _seq(seq)
-    i, j, k, sign, proper = _extract_plan(parsed)
+    i, j, k, sign, proper, intrinsic = _one_extract(seq)
     w = q[3]
     if proper:
         a, b, c = w, q[i], q[j]
@@ -439,17 +446,33 @@ def quat_to_euler_one(
     np_sq = a * a + b * b
     nm_sq = c * c + d * d
     u2 = _UNDEFINED * _UNDEFINED
-    tau2 = float(np.tan(0.5 * lock_tol)) ** 2
+    tau2 = _tan_half_sq(lock_tol)
     if nm_sq <= u2 * np_sq or np_sq <= u2 * nm_sq or nm_sq <= tau2 * np_sq or np_sq <= tau2 * nm_sq:
         return None
-    # numpy's arctan2 (as the array kernel: its SIMD loops may differ from libm's last bit)
-    mid = float(np.arctan2(math.sqrt(nm_sq), math.sqrt(np_sq))) * 2.0
+    ac, bd, bc, ad = a * c, b * d, b * c, a * d
+    # numpy's arctan2 (as the array kernel: its SIMD loops may differ from libm's last bit),
+    # element-wise, so the three angles in one call
+    mid, first, third = np.arctan2(
+        np.array((math.sqrt(nm_sq), bc - ad, bc + ad)),
+        np.array((math.sqrt(np_sq), ac + bd, ac - bd)),
+    ).tolist()
+    mid *= 2.0
     if not proper:
         mid -= np.pi / 2.0
-    ac, bd, bc, ad = a * c, b * d, b * c, a * d
-    first = float(np.arctan2(bc - ad, ac + bd))
-    third = float(np.arctan2(bc + ad, ac - bd))
     if not proper and sign < 0:
         third = -third
     # written order: (θ3, θ2, θ1) intrinsic, (θ1, θ2, θ3) extrinsic
-    return (third, mid, first) if parsed.intrinsic else (first, mid, third)
+    return (third, mid, first) if intrinsic else (first, mid, third)
+
+
+@lru_cache(maxsize=64)
+def _one_extract(seq: str | EulerSeq) -> tuple[int, int, int, int, bool, bool]:
+    """:func:`_extract_plan` of ``seq`` and whether it is intrinsic."""
+    parsed = _seq(seq)
+    return (*_extract_plan(parsed), parsed.intrinsic)
+
+
+@lru_cache(maxsize=16)
+def _tan_half_sq(lock_tol: float) -> float:
+    """tan(lock_tol / 2)² as :func:`quat_to_euler` computes it (numpy's tan)."""
+    return float(np.tan(0.5 * lock_tol)) ** 2

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gimbalctl import GimbalGeometry, LimitError, Quaternion
-from gimbalctl.live.inputs import as_quaternion
+from gimbalctl import GimbalGeometry, InputError, LimitError, Quaternion
+from gimbalctl.live.inputs import as_quaternion, as_xyzw
 from gimbalctl.planning.kinematics import ik, ik_one
 from gimbalctl.rotation.euler import (
     euler_to_quat,
@@ -114,3 +114,26 @@ def test_as_quaternion_is_from_euler() -> None:
             got = as_quaternion(tuple(ypr), degrees=degrees).as_xyzw()
             want = Quaternion.from_euler("ZYX", ypr, degrees=degrees).as_xyzw()
             assert got.tolist() == want.tolist()
+
+
+def test_as_xyzw_is_as_quaternion_for_every_kind_of_input() -> None:
+    """The live set_target's path (plain tuples and lists skip numpy) gives as_quaternion's
+    numbers and raises its errors with the same messages."""
+    rng = np.random.default_rng(6)
+    for degrees, span in ((True, 180.0), (False, 6.0)):
+        for ypr in rng.uniform(-span, span, (N, 3)):
+            want = as_quaternion(ypr, degrees=degrees).as_xyzw().tolist()
+            plain = ypr.tolist()
+            for given in (plain, tuple(plain), tuple(ypr), ypr, [plain[0], 2, plain[2]]):
+                ref = as_quaternion(np.array(given), degrees=degrees).as_xyzw().tolist()
+                assert as_xyzw(given, degrees=degrees) == ref
+            assert as_xyzw(plain, degrees=degrees) == want
+    q = Quaternion.from_euler("ZYX", [10, 20, 30], degrees=True)
+    assert as_xyzw(q) == q.as_xyzw().tolist()
+    bad = [(math.nan, 0.0, 0.0), [0.0, math.inf, 0], (0, 120, 0), (1.0, 2.0), (True, 1.0, "a")]
+    for given in bad:
+        with pytest.raises(InputError) as fast:
+            as_xyzw(given, where="w")
+        with pytest.raises(InputError) as slow:
+            as_quaternion(np.array(given, dtype=object), where="w")
+        assert str(fast.value).split(", got")[0] == str(slow.value).split(", got")[0]
