@@ -332,6 +332,10 @@ class DynamixelBus:
         ServoStatusError
             A servo's status carries an error number.
         """
+        return np.array(self.read_position_list(), dtype=np.int64)
+
+    def read_position_list(self) -> list[int]:
+        """:meth:`read_positions` as a list of ints (the live loop's cycle: no array)."""
         streams = self._streams
         if streams is None:
             raise InputError("no servos are configured on this bus")
@@ -339,7 +343,7 @@ class DynamixelBus:
             if self._armed:
                 self._rearm_after_silence(self.link.require_port())
             values, _ = streams.positions.read("read Present Position", alert_ok=False)
-        return np.array(values, dtype=np.int64)
+        return list(values)
 
     def _rearm_after_silence(self, port: Any) -> None:
         """Inside :meth:`streaming`: after a silence longer than 3/4 of the watchdog period

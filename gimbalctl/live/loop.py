@@ -312,7 +312,7 @@ class LiveControl:
         ticks = [round(x) for x in exact]  # half to even, as numpy's rint in ServoMap.to_ticks
         self.bus.write_goals(ticks)  # raises LimitError outside a range (the motion stays in)
         sent = self.clock.now()
-        present = self.bus.read_positions().tolist()
+        present = self.bus.read_position_list()
         if self.clock.now() - sent > self._rearm_s:
             self._rearm(ticks)
         if self._cycles % self.status_every == 0:

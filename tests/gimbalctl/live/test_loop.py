@@ -411,7 +411,7 @@ def test_a_cycle_in_progress_does_not_report_an_arrival_for_a_newer_command(gimb
 def test_a_stall_between_write_and_read_that_trips_the_watchdog_is_recovered(gimbal, recorder):
     """A host descheduled for 150 ms right after a Sync Write (seen under load: the servos'
     Bus Watchdog tripped and they ignored every later goal) is re-armed and the move goes on."""
-    real_read = gimbal.bus.read_positions
+    real_read = gimbal.bus.read_position_list
     stalls = []
 
     def stalled_read():
@@ -423,7 +423,7 @@ def test_a_stall_between_write_and_read_that_trips_the_watchdog_is_recovered(gim
     with gimbal.live(thread=False) as live:
         live.set_target((50.0, 0.0, 0.0), degrees=True)
         live.step()
-        gimbal.bus.read_positions = stalled_read
+        gimbal.bus.read_position_list = stalled_read
         assert live.wait(5.0)
         assert live.watchdog_rearms == 1 and "watchdog" in recorder.kinds()
     assert held_ticks(gimbal) == expected_ticks([50, 0, 0])
