@@ -61,14 +61,14 @@ def _finite(values: list[float], where: str) -> None:
 
 def _three_floats(values: ArrayLike, where: str, what: str) -> list[float]:
     """:func:`_three` as a list of 3 floats; a tuple or list of 3 plain numbers skips numpy."""
-    if (
-        isinstance(values, tuple | list)
-        and len(values) == 3
-        and all(type(v) in _PLAIN for v in values)
-    ):
-        floats = [float(v) for v in values]
-        _finite(floats, where)
-        return floats
+    if isinstance(values, tuple | list) and len(values) == 3:
+        a, b, c = values
+        if type(a) in _PLAIN and type(b) in _PLAIN and type(c) in _PLAIN:
+            floats = [float(a), float(b), float(c)]
+            a, b, c = floats
+            if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+                raise InputError(f"{where}: numbers must be finite, got {floats!r}")
+            return floats
     floats = _three(values, where, what).tolist()
     return floats
 

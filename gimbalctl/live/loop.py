@@ -127,7 +127,8 @@ class LiveControl:
             self.lower,
             self.upper,
         )
-        self._lock = threading.Condition()
+        self._mutex = threading.RLock()  # taken directly where no wait/notify is needed
+        self._lock = threading.Condition(self._mutex)
         self._pending: tuple[str, Any, float] | None = None  # latest command: kind, value, t
         self.generation = 0
         """Counts the targets accepted by :meth:`set_target` / :meth:`set_joint_target`."""
@@ -298,7 +299,7 @@ class LiveControl:
 
     def _cycle(self) -> None:
         now = self.clock.now()
-        with self._lock:
+        with self._mutex:
             command, self._pending = self._pending, None
             seen = self._posted
         if command is not None:
@@ -308,8 +309,9 @@ class LiveControl:
             self.telemetry.event(now, "stop", "rate input stopped (dead-man): braking to rest")
         step = self._advance()
         goal = step.position
-        exact = [z + k * a for z, k, a in zip(self._zero, self._scale, goal, strict=True)]
-        ticks = [round(x) for x in exact]  # half to even, as numpy's rint in ServoMap.to_ticks
+        (z0, z1, z2), (k0, k1, k2), (g0, g1, g2) = self._zero, self._scale, goal  # 3 joints
+        e0, e1, e2 = z0 + k0 * g0, z1 + k1 * g1, z2 + k2 * g2  # the exact goals, ticks
+        ticks = [round(e0), round(e1), round(e2)]  # half to even, as numpy's rint in to_ticks
         self.bus.write_goals(ticks)  # raises LimitError outside a range (the motion stays in)
         sent = self.clock.now()
         present = self.bus.read_position_list()
@@ -324,8 +326,8 @@ class LiveControl:
                 now, np.array(goal), np.array(ticks), self.servo_map.to_rad(present), "live"
             )
             telemetry.cycle(sample)
-        tol = self._tolerance_ticks
-        settled = all(abs(p - x) <= t for p, x, t in zip(present, exact, tol, strict=True))
+        (p0, p1, p2), (t0, t1, t2) = present, self._tolerance_ticks
+        settled = abs(p0 - e0) <= t0 and abs(p1 - e1) <= t1 and abs(p2 - e2) <= t2
         rest = self._motion.at_rest
         moving = not (rest and settled)
         with self._lock:
@@ -440,7 +442,7 @@ class LiveControl:
     def _post(self, kind: str, value: Any) -> None:
         if self._closed:
             raise InputError("live control is closed")
-        with self._lock:
+        with self._mutex:
             if kind == "target":
                 self.generation += 1
                 value = (value, self.generation)
@@ -453,6 +455,9 @@ class LiveControl:
 
     def _in_range(self, joints: list[float], where: str) -> list[float]:
         """``joints`` (3 floats, rad) as a new list, or LimitError naming the joint outside."""
+        (a0, a1, a2), (l0, l1, l2), (u0, u1, u2) = joints, self.lower, self.upper
+        if l0 <= a0 <= u0 and l1 <= a1 <= u1 and l2 <= a2 <= u2:  # the usual case, unrolled
+            return [a0, a1, a2]
         for k, (a, low, up) in enumerate(zip(joints, self.lower, self.upper, strict=True)):
             if not low <= a <= up:
                 name = self.servo_map.names[k]

@@ -163,8 +163,14 @@ class JointMotion:
     @property
     def at_rest(self) -> bool:
         """Every joint's commanded velocity and acceleration are (numerically) zero."""
-        return all(abs(v) < REST_TOL for v in self.velocity) and all(
-            abs(a) < REST_TOL for a in self.acceleration
+        (v0, v1, v2), (a0, a1, a2) = self.velocity, self.acceleration
+        return (
+            abs(v0) < REST_TOL
+            and abs(v1) < REST_TOL
+            and abs(v2) < REST_TOL
+            and abs(a0) < REST_TOL
+            and abs(a1) < REST_TOL
+            and abs(a2) < REST_TOL
         )
 
     def _update(self) -> Result:
@@ -209,12 +215,13 @@ class JointMotion:
         # no joint can move further than its top speed times the duration: when that keeps
         # every joint inside, the exact extrema are not needed (the usual case when tracking)
         reach = traj.duration
-        if all(
-            low <= p - max(vmax, abs(v)) * reach and p + max(vmax, abs(v)) * reach <= up
-            for p, v, vmax, low, up in zip(
-                self.position, self.velocity, self.max_speeds, self.lower, self.upper, strict=True
-            )
+        for p, v, vmax, low, up in zip(
+            self.position, self.velocity, self.max_speeds, self.lower, self.upper, strict=True
         ):
+            far = max(vmax, abs(v)) * reach
+            if not (low <= p - far and p + far <= up):
+                break
+        else:
             return False
         lows, highs = extrema(traj)
         return any(

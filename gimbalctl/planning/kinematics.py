@@ -359,23 +359,24 @@ def ik_one(geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]) -
     ang = quat_to_euler_one(xyzw, geom.sequence, IK_LOCK_TOL)
     if ang is None:
         return _ik_as_is(geom, xyzw, prev)
-    lower, upper, weight = _one_constants(geom)
+    (l0, l1, l2), (u0, u1, u2), (w0, w1, w2) = _one_constants(geom)
+    p0, p1, p2 = prev
     a0, a1, a2 = ang
     other = (a0 + math.pi, -a1 if geom.proper else math.pi - a1, a2 + math.pi)
     best: list[float] | None = None
     cost = math.inf
-    for branch in (ang, other):
-        cand = [
-            _turn_one(v, p, lo, up) for v, p, lo, up in zip(branch, prev, lower, upper, strict=True)
-        ]
-        if None in cand:
+    for b0, b1, b2 in (ang, other):  # unrolled over the joints: this runs at every set_target
+        c0 = _turn_one(b0, p0, l0, u0)
+        c1 = _turn_one(b1, p1, l1, u1)
+        c2 = _turn_one(b2, p2, l2, u2)
+        if c0 is None or c1 is None or c2 is None:
             continue
-        c = 0.0
-        for v, p, wt in zip(cand, prev, weight, strict=True):
-            d = v - p  # type: ignore[operator]
-            c += d * d * wt
+        d0, d1, d2 = c0 - p0, c1 - p1, c2 - p2
+        c = 0.0 + d0 * d0 * w0
+        c += d1 * d1 * w1
+        c += d2 * d2 * w2
         if c < cost:
-            best, cost = cand, c  # type: ignore[assignment]
+            best, cost = [c0, c1, c2], c
     if best is None or not math.isfinite(cost):
         return _ik_as_is(geom, xyzw, prev)
     return best

@@ -250,8 +250,10 @@ def euler_to_quat_one(
     the array set-up. No validation."""
     order, plan = _one_plan(seq)
     scale = (np.pi / 720.0) if degrees else 0.25
-    # numpy's tan (as the array kernel: its SIMD loop may differ from libm's last bit)
-    half = np.tan(np.multiply(np.array(angles, dtype=np.float64), scale)).tolist()
+    # numpy's tan (as the array kernel: its SIMD loop may differ from libm's last bit) of the
+    # angles times scale (a float product is the same in Python as in np.multiply)
+    a0, a1, a2 = angles
+    half = np.tan((a0 * scale, a1 * scale, a2 * scale)).tolist()
     f = []
     for i in order:
         h = half[i]
@@ -453,8 +455,7 @@ def quat_to_euler_one(
     # numpy's arctan2 (as the array kernel: its SIMD loops may differ from libm's last bit),
     # element-wise, so the three angles in one call
     mid, first, third = np.arctan2(
-        np.array((math.sqrt(nm_sq), bc - ad, bc + ad)),
-        np.array((math.sqrt(np_sq), ac + bd, ac - bd)),
+        (math.sqrt(nm_sq), bc - ad, bc + ad), (math.sqrt(np_sq), ac + bd, ac - bd)
     ).tolist()
     mid *= 2.0
     if not proper:
