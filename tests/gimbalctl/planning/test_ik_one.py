@@ -132,8 +132,8 @@ def test_as_xyzw_is_as_quaternion_for_every_kind_of_input() -> None:
     assert as_xyzw(q) == q.as_xyzw().tolist()
     bad = [(math.nan, 0.0, 0.0), [0.0, math.inf, 0], (0, 120, 0), (1.0, 2.0), (True, 1.0, "a")]
     for given in bad:
-        with pytest.raises(InputError) as fast:
+        with pytest.raises(InputError, match=r"^w: ") as fast:
             as_xyzw(given, where="w")
-        with pytest.raises(InputError) as slow:
+        with pytest.raises(InputError, match=r"^w: ") as slow:
             as_quaternion(np.array(given, dtype=object), where="w")
         assert str(fast.value).split(", got")[0] == str(slow.value).split(", got")[0]
