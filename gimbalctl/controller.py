@@ -35,8 +35,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gimbalctl.clock import Clock
-from gimbalctl.dynamixel.bus import DynamixelBus
-from gimbalctl.errors import GimbalError, ServoAlarmError, ServoError
+from gimbalctl.dynamixel.bus import DynamixelBus, raise_for_alarms
+from gimbalctl.errors import GimbalError, ServoError
 from gimbalctl.planning.trajectory import Trajectory
 from gimbalctl.servo_map import ServoMap
 from gimbalctl.telemetry import CycleSample, Telemetry
@@ -251,13 +251,7 @@ class Controller:
         healths = self.bus.read_health()
         if self.telemetry.active:
             self.telemetry.health(self.clock.now(), healths)
-        for servo_id, health in healths.items():
-            if health.hardware_error:
-                raise ServoAlarmError(
-                    f"hardware error {', '.join(health.errors) or hex(health.hardware_error)} "
-                    f"(temperature {health.temperature_c:.0f} °C, {health.voltage_v:.1f} V)",
-                    servo_id=servo_id,
-                )
+        raise_for_alarms(healths)
 
     def _settle(self, goal: NDArray[np.int64], report: MoveReport) -> None:
         deadline = self.clock.now() + self.settle_timeout_s

@@ -57,7 +57,7 @@ from gimbalctl.dynamixel.connect import (
     find_servos,
     return_delay_option,
 )
-from gimbalctl.dynamixel.health import ServoHealth, read_health
+from gimbalctl.dynamixel.health import ServoHealth, raise_for_alarms, read_health
 from gimbalctl.dynamixel.link import BusStats, Link
 from gimbalctl.dynamixel.ports import open_port, set_latency_timer
 from gimbalctl.dynamixel.protocol import protocol_for
@@ -65,7 +65,15 @@ from gimbalctl.dynamixel.servos import ServoInfo, ServoSpec, as_spec, one_bus
 from gimbalctl.dynamixel.streams import Streams
 from gimbalctl.errors import BusError, GimbalError, InputError, LimitError
 
-__all__ = ["BusStats", "ConnectReport", "DynamixelBus", "ServoHealth", "ServoInfo", "ServoSpec"]
+__all__ = [
+    "BusStats",
+    "ConnectReport",
+    "DynamixelBus",
+    "ServoHealth",
+    "ServoInfo",
+    "ServoSpec",
+    "raise_for_alarms",
+]
 
 log = logging.getLogger(__name__)
 

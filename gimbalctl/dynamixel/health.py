@@ -1,14 +1,15 @@
 """Servo health: Hardware Error Status bits, temperature and input voltage of every servo.
 
-Owns :class:`ServoHealth` and :func:`read_health`. On Protocol 2.0 the bits come from Hardware
-Error Status (group reads drop the status error byte's detail, B6); on Protocol 1.0 from the
-alarm bits of each status packet's error byte. Hardware errors are reported, not raised.
-Imports the link, protocol, streams and models; must not import the bus or the connect steps.
+Owns :class:`ServoHealth`, :func:`read_health` and :func:`raise_for_alarms`. On Protocol 2.0
+the bits come from Hardware Error Status (group reads drop the status error byte's detail, B6);
+on Protocol 1.0 from the alarm bits of each status packet's error byte. Hardware errors are
+reported by the read; the control loops raise them with :func:`raise_for_alarms`. Imports the
+link, protocol, streams, models and errors; must not import the bus or the connect steps.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from gimbalctl.dynamixel.link import Link
@@ -16,8 +17,9 @@ from gimbalctl.dynamixel.models import ServoModel
 from gimbalctl.dynamixel.protocol import P1_ALARM_BITS
 from gimbalctl.dynamixel.servos import ServoSpec
 from gimbalctl.dynamixel.streams import Streams
+from gimbalctl.errors import ServoAlarmError
 
-__all__ = ["ServoHealth", "read_health"]
+__all__ = ["ServoHealth", "raise_for_alarms", "read_health"]
 
 
 @dataclass(frozen=True)
@@ -57,3 +59,15 @@ def read_health(
             spec.servo_id: ServoHealth.of(spec.servo_model, spec.servo_id, bits, temp, volt)
             for spec, bits, (volt, temp) in zip(servos, hardware_bits, env, strict=True)
         }
+
+
+def raise_for_alarms(healths: Mapping[int, ServoHealth]) -> None:
+    """Raise :class:`ServoAlarmError` for the first servo (by ``healths`` order) with a hardware
+    error, naming it, the errors, its temperature (°C) and input voltage (V)."""
+    for servo_id, h in healths.items():
+        if h.hardware_error:
+            raise ServoAlarmError(
+                f"hardware error {', '.join(h.errors) or hex(h.hardware_error)} "
+                f"(temperature {h.temperature_c:.0f} °C, {h.voltage_v:.1f} V)",
+                servo_id=servo_id,
+            )

@@ -42,8 +42,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from gimbalctl.clock import Clock
-from gimbalctl.dynamixel.bus import DynamixelBus, ServoHealth
-from gimbalctl.errors import InputError, LimitError, ServoAlarmError
+from gimbalctl.dynamixel.bus import DynamixelBus, ServoHealth, raise_for_alarms
+from gimbalctl.errors import InputError, LimitError
 from gimbalctl.live import inputs
 from gimbalctl.live.inputs import FRAMES, as_xyzw, joint_rates
 from gimbalctl.live.motion import JointMotion, MotionStep
@@ -407,13 +407,7 @@ class LiveControl:
         with self._lock:
             self._health = health
         self.telemetry.health(now, health)
-        for servo_id, h in health.items():
-            if h.hardware_error:
-                raise ServoAlarmError(
-                    f"hardware error {', '.join(h.errors) or hex(h.hardware_error)} "
-                    f"(temperature {h.temperature_c:.0f} °C, {h.voltage_v:.1f} V)",
-                    servo_id=servo_id,
-                )
+        raise_for_alarms(health)
 
     def _fail(self, exc: BaseException) -> None:
         """Stop every servo where it is, disarm the watchdog, keep ``exc`` for the caller."""
