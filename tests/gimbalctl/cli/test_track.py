@@ -17,8 +17,10 @@ import time
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+import gimbalctl
 import simulator
 from gimbalctl.cli import main
 from gimbalctl.cli.track import parse_line
@@ -224,3 +226,18 @@ def test_track_moves_the_remembered_gimbal_that_status_shows_and_switches_torque
     status = json.loads(capsys.readouterr().out)["status"]
     assert joints({"status": status}) == pytest.approx([25, -5, 0], abs=TICK)
     assert all(servo["torque"] for servo in status["servos"].values())
+
+
+def test_record_writes_the_live_session_the_servos_ran(monkeypatch, capsys, tmp_path):
+    path = tmp_path / "track.mcap"
+    lines = ['{"ypr_deg": [30, -10, 5]}', '{"ypr_deg": [-20, 10, 0]}']
+    code, doc, err = track(monkeypatch, capsys, lines, "--record", str(path))
+    assert code == 0, err
+    rec = gimbalctl.read_recording(path)
+    assert len(rec.t) > 10 and set(rec.source) == {"live"}
+    # the last cycle's present angles are where track says the gimbal holds
+    assert np.degrees(rec.present[-1]) == pytest.approx(joints(doc), abs=TICK)
+    assert np.degrees(rec.goal[-1]) == pytest.approx([-20, 10, 0], abs=TICK)
+    # goals in ticks by DESIGN's formula (XM430: 4096 per turn, zero 2048, direction +1)
+    np.testing.assert_array_equal(rec.goal_ticks, np.rint(2048 + rec.goal * 4096 / (2 * math.pi)))
+    assert "retarget" in [e["kind"] for e in rec.events]
