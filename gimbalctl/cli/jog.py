@@ -112,7 +112,7 @@ def cmd_jog(args: argparse.Namespace) -> int:
     out = sys.stdout
     from gimbalctl.cli.session import open_gimbal  # the API, only when it runs
 
-    with open_gimbal(args, torque_on=True) as gimbal:
+    with open_gimbal(args, torque_on=True, live=True) as gimbal:
         names = gimbal.servo_map.names
         top = math.degrees(float(max(gimbal.geometry.max_speeds)))
         speed = min(args.speed, top)

@@ -52,7 +52,7 @@ def cmd_mavlink(args: argparse.Namespace) -> int:
             flush=True,
         )
 
-    with open_gimbal(args, torque_on=True) as gimbal, recording(args, gimbal):
+    with open_gimbal(args, torque_on=True, live=True) as gimbal, recording(args, gimbal):
         device = gimbal.serve_mavlink(args.url, settings=settings, ready=ready)
     if device.fault is not None:
         print(f"mavlink: last fault: {device.fault}", file=sys.stderr)

@@ -31,10 +31,14 @@ def _remembers(args: argparse.Namespace, config: gimbalctl.GimbalConfig) -> bool
 
 @contextmanager
 def open_gimbal(
-    args: argparse.Namespace, *, connect: bool = True, torque_on: bool = False
+    args: argparse.Namespace, *, connect: bool = True, torque_on: bool = False, live: bool = False
 ) -> Iterator[Gimbal]:
     """The gimbal that ``--config``/``--port`` name (the built-in simulator by default),
     released afterwards.
+
+    ``live``: the command runs live control (track, jog, mavlink), which may be moving
+    whenever a Ctrl-C/SIGTERM comes; the interrupt then carries ``stopped_at`` (the status
+    after the brake, or None when the bus cannot say) for the dispatcher's message.
 
     The built-in simulator starts where the last command left its servos (positions and
     torque) and is saved again afterwards, also after a fault or Ctrl-C. Hardware and other
@@ -61,7 +65,15 @@ def open_gimbal(
             if state is not None and all(state.torque.values()):
                 gimbal.torque(True)  # as it was left
             note(args, f"connected in {time.perf_counter() - started:.3f} s", verbose=1)
-        yield gimbal
+        try:
+            yield gimbal
+        except KeyboardInterrupt as exc:  # live control has braked and held by now
+            if live and connect and not hasattr(exc, "stopped_at"):
+                try:
+                    exc.stopped_at = gimbal.status().as_dict()  # type: ignore[attr-defined]
+                except gimbalctl.GimbalError:
+                    exc.stopped_at = None  # type: ignore[attr-defined]
+            raise
     finally:
         try:
             if remember and connect:

@@ -118,7 +118,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     rejected: list[dict[str, Any]] = []
     from gimbalctl.cli.session import open_gimbal  # the API, only when it runs
 
-    with open_gimbal(args, torque_on=True) as gimbal:
+    with open_gimbal(args, torque_on=True, live=True) as gimbal:
         with recording(args, gimbal), gimbal.live() as live:
             print("track: following JSON lines from stdin", file=sys.stderr, flush=True)
             for number, line in enumerate(sys.stdin, 1):

@@ -184,11 +184,15 @@ def test_ctrl_c_and_sigterm_brake_release_the_port_and_exit_like_move(
         if run.poll() is None:
             run.kill()
             run.wait(5)
-    assert word in run.stderr.read().decode()
+    err = run.stderr.read().decode()
     wait_events(events, "stopped", 1, timeout=5.0)
     held = stock_read(device, PRESENT_POSITION)  # the port is free again
     assert 2048 < held[0] < ticks_of(160)  # braked on its way, not at the target
     assert not any(stock_read(device, MOVING))
+    # the message says where: the servo's own position (stock SDK), by DESIGN's formula
+    stopped = re.search(rf"{word}: the move was braked and stopped at yaw (-?[\d.]+)°", err)
+    assert stopped, err
+    assert float(stopped[1]) == pytest.approx((held[0] - 2048) * 360 / 4096, abs=TICK)
 
 
 @pytest.mark.e2e
@@ -241,3 +245,23 @@ def test_record_writes_the_live_session_the_servos_ran(monkeypatch, capsys, tmp_
     # goals in ticks by DESIGN's formula (XM430: 4096 per turn, zero 2048, direction +1)
     np.testing.assert_array_equal(rec.goal_ticks, np.rint(2048 + rec.goal * 4096 / (2 * math.pi)))
     assert "retarget" in [e["kind"] for e in rec.events]
+
+
+class InterruptAfter(io.StringIO):
+    """stdin whose lines run out in a Ctrl-C (KeyboardInterrupt) instead of an end of input."""
+
+    def __iter__(self):
+        while line := self.readline():
+            yield line
+        raise KeyboardInterrupt("Ctrl-C in track")
+
+
+def test_ctrl_c_in_track_says_where_the_gimbal_stopped(monkeypatch, capsys):
+    monkeypatch.setattr(sys, "stdin", InterruptAfter('{"ypr_deg": [40, 0, 0]}\n'))
+    code = main(["--json", "track"], clock=simulator.VirtualClock())
+    out, err = capsys.readouterr()
+    assert code == 130
+    doc = json.loads(out)
+    assert doc["interrupted"] is True and doc["kind"] == "KeyboardInterrupt"
+    yaw = doc["status"]["joints_deg"]["yaw"]
+    assert f"interrupted: the move was braked and stopped at yaw {yaw:.2f}°" in err
