@@ -404,3 +404,11 @@ def test_protocol1_sync_write_sizes_counts_and_values():
     ):
         write.build([70000, 1])
     assert P.SyncWrite1(25, 1, [3]).build([1])[7:9] == bytes((3, 1))
+
+
+def test_a_sync_write_to_many_servos_has_its_length_high_byte():
+    ids = list(range(60))  # LEN = INST + address 2 + size 2 + 60 * (ID + 4 bytes) + CRC 2 = 307
+    pkt = P.SyncWrite(116, 4, ids, signed=True).build([1] * 60)
+    assert (pkt[5], pkt[6]) == (307 & 0xFF, 307 >> 8) == (0x33, 1)
+    assert len(pkt) == 7 + 307
+    assert int.from_bytes(pkt[-2:], "little") == crc_bitwise(pkt[:-2])
