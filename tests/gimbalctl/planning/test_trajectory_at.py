@@ -1,4 +1,5 @@
-"""``Trajectory.at(t)``: the state between samples, against independent interpolation.
+"""``Trajectory.at(t)``: the state between samples, against independent interpolation; and
+what a Trajectory refuses to be built from (shapes named by field) and keeps read-only.
 
 Truth: ``numpy.interp`` per joint for the joints and velocities, SciPy's ``Slerp`` for the
 quaternion (sign-insensitive comparison), the samples themselves at their own times; the
@@ -96,3 +97,45 @@ def test_a_trajectory_that_ends_moving_gives_its_last_velocity_at_the_end_and_re
     np.testing.assert_array_equal(moving.at(0.03).velocity, np.zeros(3))
     two = Trajectory(geom, t[:2], quats[:2], joints[:2], vel[:2], np.zeros(2, dtype=int))
     assert two.at(0.005).joints[0] == pytest.approx(math.radians(0.1), abs=1e-15)
+
+
+def arrays(n=3):
+    """Consistent arrays of an n-sample trajectory at rest (t, quaternions, joints, velocities,
+    waypoint)."""
+    joints = np.zeros((n, 3))
+    return [
+        np.arange(n) / 100.0,
+        Rotation.from_euler("ZYX", joints).as_quat(),
+        joints,
+        np.zeros((n, 3)),
+        np.zeros(n, dtype=int),
+    ]
+
+
+@pytest.mark.parametrize(
+    ("k", "name", "bad", "want", "got"),
+    [
+        (0, "t", np.zeros((3, 1)), r"\(-1,\)", r"\(3, 1\)"),
+        (1, "quaternions", np.zeros((3, 3)), r"\(3, 4\)", r"\(3, 3\)"),
+        (2, "joints", np.zeros((2, 3)), r"\(3, 3\)", r"\(2, 3\)"),
+        (3, "velocities", np.zeros((3, 2)), r"\(3, 3\)", r"\(3, 2\)"),
+        (4, "waypoint", np.zeros(4, dtype=int), r"\(3,\)", r"\(4,\)"),
+    ],
+)
+def test_arrays_of_the_wrong_shape_are_refused_naming_the_field(geom, k, name, bad, want, got):
+    parts = arrays()
+    parts[k] = bad
+    with pytest.raises(InputError, match=rf"Trajectory\.{name}: expected shape {want}, got {got}"):
+        Trajectory(geom, *parts)
+
+
+def test_an_empty_trajectory_is_refused(geom):
+    with pytest.raises(InputError, match=r"Trajectory\.t: expected shape \(0,\), got \(0,\)"):
+        Trajectory(geom, *arrays(0))
+
+
+def test_a_trajectorys_arrays_are_read_only(geom):
+    traj = Trajectory(geom, *arrays())
+    for name in ("t", "quaternions", "joints", "velocities", "waypoint"):
+        with pytest.raises(ValueError, match=r"read-only"):
+            getattr(traj, name)[0] = 1
