@@ -98,3 +98,21 @@ def read_with_stock_sdk(device, address):
 def stock_read():
     """:func:`read_with_stock_sdk`: ``stock_read(device, address) -> [value of ID 1, 2, 3]``."""
     return read_with_stock_sdk
+
+
+def run_gimbalctl(config, device, *argv, timeout=60.0):
+    """``gimbalctl --config CONFIG --port DEVICE ARGV...`` in a separate process; the
+    CompletedProcess (text output), within ``timeout`` s."""
+    return subprocess.run(
+        [sys.executable, "-m", "gimbalctl", "--config", config, "--port", device, *argv],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@pytest.fixture
+def gimbalctl_at():
+    """:func:`run_gimbalctl`: ``gimbalctl_at(config, device, *argv, timeout=60.0)``."""
+    return run_gimbalctl

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 import sys
 import tomllib
 from pathlib import Path
@@ -102,23 +101,13 @@ def test_a_json_refusal_carries_the_details_the_message_gives_in_words(capsys, v
     assert details["orientation_xyzw"] == pytest.approx([0, math.sin(half), 0, math.cos(half)])
 
 
-def cli(config, device, *argv, timeout=60.0):
-    return subprocess.run(
-        [sys.executable, "-m", "gimbalctl", "--config", config, "--port", device, *argv],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-
-
 @pytest.mark.e2e
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux ptys")
-def test_yaw_minus_160_to_160_swings_through_zero_over_a_pty(pty_sim, host_config):
+def test_yaw_minus_160_to_160_swings_through_zero_over_a_pty(pty_sim, host_config, gimbalctl_at):
     host = host_config  # the SDK's default 16 ms latency budget on the host side (conftest)
-    first = cli(str(host), pty_sim, "move", "--ypr", "-160,0,0")
+    first = gimbalctl_at(str(host), pty_sim, "move", "--ypr", "-160,0,0")
     assert first.returncode == 0, first.stderr
-    swing = cli(str(host), pty_sim, "--json", "move", "--ypr", "160,0,0")
+    swing = gimbalctl_at(str(host), pty_sim, "--json", "move", "--ypr", "160,0,0")
     assert swing.returncode == 0, swing.stderr
     doc = json.loads(swing.stdout)
     assert doc["paths"] == ["long"]

@@ -27,22 +27,12 @@ pytestmark = [
 ]
 
 
-def cli(config, device, *argv, timeout=60.0):
-    return subprocess.run(
-        [sys.executable, "-m", "gimbalctl", "--config", config, "--port", device, *argv],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-
-
-def test_move_then_status_over_a_pty(pty_sim, host_config, stock_read):
-    moved = cli(host_config, pty_sim, "move", "--ypr", "30,20,10")
+def test_move_then_status_over_a_pty(pty_sim, host_config, stock_read, gimbalctl_at):
+    moved = gimbalctl_at(host_config, pty_sim, "move", "--ypr", "30,20,10")
     assert moved.returncode == 0, moved.stderr
     expected = [round(2048 + math.radians(a) * 4096 / (2 * math.pi)) for a in (30, 20, 10)]
     assert stock_read(pty_sim, PRESENT_POSITION) == expected
-    status = cli(host_config, pty_sim, "--json", "status")
+    status = gimbalctl_at(host_config, pty_sim, "--json", "status")
     assert status.returncode == 0, status.stderr
     joints = json.loads(status.stdout)["status"]["joints_deg"]
     assert joints == pytest.approx({"yaw": 30.0, "pitch": 20.0, "roll": 10.0}, abs=360 / 4096)
@@ -53,7 +43,7 @@ def test_move_then_status_over_a_pty(pty_sim, host_config, stock_read):
     [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")],
 )
 def test_a_signal_stops_the_servos_and_releases_the_port(
-    pty_sim, host_config, signum, code, word, first_line, stock_read
+    pty_sim, host_config, signum, code, word, first_line, stock_read, gimbalctl_at
 ):
     run = subprocess.Popen(
         [
@@ -86,14 +76,16 @@ def test_a_signal_stops_the_servos_and_releases_the_port(
     held = stock_read(pty_sim, PRESENT_POSITION)
     assert not any(stock_read(pty_sim, MOVING))
     assert stock_read(pty_sim, PRESENT_POSITION) == held
-    again = cli(host_config, pty_sim, "--json", "status", timeout=30.0)  # the port is free at once
+    again = gimbalctl_at(
+        host_config, pty_sim, "--json", "status", timeout=30.0
+    )  # the port is free at once
     assert again.returncode == 0, again.stderr
 
 
-def test_demo_with_a_port_tours_the_servos_there(pty_sim, host_config, stock_read):
-    moved = cli(host_config, pty_sim, "move", "--ypr", "30,20,10")
+def test_demo_with_a_port_tours_the_servos_there(pty_sim, host_config, stock_read, gimbalctl_at):
+    moved = gimbalctl_at(host_config, pty_sim, "move", "--ypr", "30,20,10")
     assert moved.returncode == 0, moved.stderr
-    demo = cli(host_config, pty_sim, "--json", "demo", timeout=120.0)
+    demo = gimbalctl_at(host_config, pty_sim, "--json", "demo", timeout=120.0)
     assert demo.returncode == 0, demo.stderr
     assert json.loads(demo.stdout)["command"] == "demo"
     assert stock_read(pty_sim, PRESENT_POSITION) == [2048, 2048, 2048]  # tour ends home
