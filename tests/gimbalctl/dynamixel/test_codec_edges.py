@@ -278,30 +278,35 @@ def test_a_continuous_joint_spans_the_extended_position_range():
     assert servo_map.to_ticks([math.radians(3 * 360.0), 0, 0])[0] == 2048 + 3 * 4096
 
 
+def assert_yaw_refused(match, **changes):
+    """ServoMap.from_joints of sim.toml's joints with the yaw joint's fields ``changes`` (built
+    in code, past the config's checks) raises LimitError matching ``match``, naming yaw."""
+    yaw = dataclasses.replace(sim_joints()[0], **changes)
+    with pytest.raises(LimitError, match=match) as info:
+        ServoMap.from_joints([yaw, *sim_joints()[1:]])
+    assert info.value.joint == "yaw"
+
+
 @pytest.mark.parametrize(
     ("zero_tick", "ticks"), [(3000, r"\[1066, 4934\]"), (1000, r"\[-934, 2934\]")]
 )
 def test_a_joint_built_past_its_servos_ticks_on_one_side_is_refused(zero_tick, ticks):
     # the config refuses this already; joints built in code meet the servo map's own check
-    yaw = dataclasses.replace(sim_joints()[0], zero_tick=zero_tick)
-    with pytest.raises(
-        LimitError,
-        match=rf"angle range \[-170\.0, 170\.0\] deg maps to ticks {ticks}, outside "
+    assert_yaw_refused(
+        rf"angle range \[-170\.0, 170\.0\] deg maps to ticks {ticks}, outside "
         rf"XM430-W350's \[0, 4095\] \(zero_tick {zero_tick}\)",
-    ) as info:
-        ServoMap.from_joints([yaw, *sim_joints()[1:]])
-    assert info.value.joint == "yaw"
+        zero_tick=zero_tick,
+    )
 
 
 def test_a_continuous_joint_on_a_servo_without_extended_position_is_refused():
-    yaw = dataclasses.replace(sim_joints()[0], model="AX-12A", zero_tick=512, continuous=True)
-    with pytest.raises(
-        LimitError,
-        match=r"continuous = true needs a servo with Extended Position Mode \(X series\); "
+    assert_yaw_refused(
+        r"continuous = true needs a servo with Extended Position Mode \(X series\); "
         r"AX-12A has none",
-    ) as info:
-        ServoMap.from_joints([yaw, *sim_joints()[1:]])
-    assert info.value.joint == "yaw"
+        model="AX-12A",
+        zero_tick=512,
+        continuous=True,
+    )
 
 
 # --- the write side's bounds (e-Manual: Protocol 2.0 IDs 0..252, 253 reserved, 254 broadcast;
