@@ -35,10 +35,9 @@ from gimbalctl.errors import (
 )
 
 if TYPE_CHECKING:
-    from gimbalctl.controller import MoveReport
+    from gimbalctl.control import LiveControl, LiveState, MoveHandle, MoveReport
     from gimbalctl.formats.config import GimbalConfig, load_config
     from gimbalctl.gimbal import Gimbal, GimbalStatus, find_config, open, packaged_configs
-    from gimbalctl.live import LiveControl, LiveState, MoveHandle
     from gimbalctl.planning.geometry import GimbalGeometry, Joint
     from gimbalctl.planning.kinematics import fk, ik
     from gimbalctl.planning.lookat import look_at
@@ -60,7 +59,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "GimbalConfig": "gimbalctl.formats.config",
     "load_config": "gimbalctl.formats.config",
-    "MoveReport": "gimbalctl.controller",
+    "MoveReport": "gimbalctl.control",
     "GimbalGeometry": "gimbalctl.planning.geometry",
     "Joint": "gimbalctl.planning.geometry",
     "Gimbal": "gimbalctl.gimbal",
@@ -68,9 +67,9 @@ _LAZY = {
     "open": "gimbalctl.gimbal",
     "find_config": "gimbalctl.gimbal",
     "packaged_configs": "gimbalctl.gimbal",
-    "LiveControl": "gimbalctl.live",
-    "LiveState": "gimbalctl.live",
-    "MoveHandle": "gimbalctl.live",
+    "LiveControl": "gimbalctl.control",
+    "LiveState": "gimbalctl.control",
+    "MoveHandle": "gimbalctl.control",
     "fk": "gimbalctl.planning.kinematics",
     "ik": "gimbalctl.planning.kinematics",
     "look_at": "gimbalctl.planning.lookat",

@@ -1,9 +1,12 @@
-"""From the box to a working gimbal: the ``doctor``, servo ``setup`` and ``calibrate`` steps of
-a configured gimbal, as a mixin of :class:`gimbalctl.gimbal.Gimbal` (they open its port
-themselves, so none runs while the gimbal is connected). The work is done in the dynamixel
-wing (:mod:`~gimbalctl.dynamixel.doctor`, :mod:`~gimbalctl.dynamixel.setup`,
-:mod:`~gimbalctl.dynamixel.calibration`); this module hands it the gimbal's port, servos and
-bus settings."""
+"""From the box to a working gimbal: the ``doctor``, servo ``setup`` and ``calibrate`` steps,
+as functions over a gimbal's :class:`~gimbalctl.settings.Settings` and its port. The work is
+done in the dynamixel wing (:mod:`~gimbalctl.dynamixel.doctor`,
+:mod:`~gimbalctl.dynamixel.setup`, :mod:`~gimbalctl.dynamixel.calibration`); each step opens
+the port itself, so none runs while the gimbal is connected (``Gimbal`` checks that).
+
+Owns :func:`doctor`, :func:`servo_setup` and :func:`calibrator`. Imports the settings, the
+clock and the dynamixel wing's bring-up modules.
+"""
 
 from __future__ import annotations
 
@@ -11,77 +14,57 @@ from pathlib import Path
 from typing import Any
 
 from gimbalctl.clock import Clock
-from gimbalctl.dynamixel.bus import DynamixelBus, ServoSpec
 from gimbalctl.dynamixel.calibration import Calibrator
-from gimbalctl.dynamixel.doctor import HostFacts, run_doctor
-from gimbalctl.dynamixel.setup import ServoSetup
-from gimbalctl.errors import InputError
-from gimbalctl.formats.config import GimbalConfig
+from gimbalctl.dynamixel.doctor import DoctorReport, HostFacts, run_doctor
+from gimbalctl.dynamixel.setup import PortSource, ServoSetup
+from gimbalctl.settings import Settings
 
-__all__ = ["BringUp"]
+__all__ = ["calibrator", "doctor", "servo_setup"]
 
 
-class BringUp:
-    """The bring-up steps; the :class:`~gimbalctl.gimbal.Gimbal` provides the attributes."""
+def doctor(
+    settings: Settings,
+    port: PortSource,
+    *,
+    sysfs: str | Path | None = None,
+    proc: str | Path | None = None,
+) -> DoctorReport:
+    """Check the host and the bus without writing anything (``port``: its name, or a callable
+    making a new port object). ``sysfs`` / ``proc``: where the OS facts are read (default
+    ``/sys``, ``/proc``)."""
+    bus = settings.bus
+    host = HostFacts(
+        sysfs=Path(sysfs) if sysfs is not None else Path("/sys"),
+        proc=Path(proc) if proc is not None else Path("/proc"),
+    )
+    return run_doctor(
+        port,
+        bus.port,
+        list(settings.servos),
+        baudrate=bus.baudrate,
+        protocol=bus.protocol,
+        latency_ms=bus.latency_ms,
+        return_delay_us=bus.return_delay_us,
+        rate_hz=settings.loop.rate_hz,
+        host=host,
+    )
 
-    config: GimbalConfig
-    simulator: Any
-    _bus: DynamixelBus | None
-    _clock: Clock | None
 
-    def _port(self) -> Any:
-        raise NotImplementedError  # provided by Gimbal
+def servo_setup(settings: Settings, port: PortSource) -> ServoSetup:
+    """Scans and ID / baud-rate assignment on ``port`` (servos connected one at a time; see
+    :class:`~gimbalctl.dynamixel.setup.ServoSetup`)."""
+    return ServoSetup(port, latency_ms=settings.bus.latency_ms)
 
-    def _servo_specs(self) -> list[ServoSpec]:
-        raise NotImplementedError  # provided by Gimbal
 
-    def doctor(self, *, sysfs: str | Path | None = None, proc: str | Path | None = None) -> Any:
-        """Check the host and the bus without writing anything -> a
-        :class:`~gimbalctl.dynamixel.doctor.DoctorReport` (``.ok``, ``.lines()``,
-        ``.as_dict()``). ``sysfs`` / ``proc``: where the OS facts are read (default ``/sys``,
-        ``/proc``). Not while connected (it opens the port itself)."""
-        if self._bus is not None:
-            raise InputError("doctor: close the gimbal first (doctor opens the port itself)")
-        bus_cfg, control = self.config.bus, self.config.control
-        host = HostFacts(
-            sysfs=Path(sysfs) if sysfs is not None else Path("/sys"),
-            proc=Path(proc) if proc is not None else Path("/proc"),
-        )
-        source: Any = self._port if self.simulator is not None else bus_cfg.port
-        return run_doctor(
-            source,
-            bus_cfg.port,
-            self._servo_specs(),
-            baudrate=bus_cfg.baudrate,
-            protocol=bus_cfg.protocol,
-            latency_ms=bus_cfg.latency_timer_ms,
-            return_delay_us=round(control.return_delay_s * 1e6),
-            rate_hz=control.rate_hz,
-            host=host,
-        )
-
-    def servo_setup(self) -> ServoSetup:
-        """Scans and ID / baud-rate assignment on this gimbal's port (servos connected one at
-        a time; see :class:`~gimbalctl.dynamixel.setup.ServoSetup`). Not while connected."""
-        if self._bus is not None:
-            raise InputError("setup: close the gimbal first (setup opens the port itself)")
-        source: Any = self._port if self.simulator is not None else self.config.bus.port
-        return ServoSetup(source, latency_ms=self.config.bus.latency_timer_ms)
-
-    def calibrator(self) -> Calibrator:
-        """Zero-tick and direction measurements on the configured servos, torque off (a
-        context manager; see :class:`~gimbalctl.dynamixel.calibration.Calibrator`)."""
-        if self._bus is not None:
-            raise InputError("calibrate: close the gimbal first (it opens the port itself)")
-        bus_cfg = self.config.bus
-        specs = [
-            ServoSpec(j.servo_id, j.model, multi_turn=j.continuous) for j in self.config.joints
-        ]
-        return Calibrator(
-            self._port(),
-            specs,
-            baudrate=bus_cfg.baudrate,
-            protocol=bus_cfg.protocol,
-            latency_ms=bus_cfg.latency_timer_ms,
-            clock=self._clock,
-        )
+def calibrator(settings: Settings, port: str | Any, clock: Clock | None) -> Calibrator:
+    """Zero-tick and direction measurements on the configured servos, torque off, on ``port``
+    (a name or a port object; see :class:`~gimbalctl.dynamixel.calibration.Calibrator`)."""
+    bus = settings.bus
+    return Calibrator(
+        port,
+        list(settings.unlimited_servos),
+        baudrate=bus.baudrate,
+        protocol=bus.protocol,
+        latency_ms=bus.latency_ms,
+        clock=clock,
+    )

@@ -15,8 +15,11 @@ pitch, roll in radians (intrinsic ZYX, whatever the gimbal's own axis chain is).
 used in-process; ``clock=`` injects a clock (the simulator's ``VirtualClock`` in tests: a
 10 s move then takes milliseconds and nothing sleeps).
 
-Owns the :class:`Gimbal` façade, which joins the wings: the config (formats), the planner
-(planning), the servo map and the controller, and the driver (dynamixel). It is the only code
+Owns the :class:`Gimbal` façade, which joins the wings: the settings built once from the
+config, the planner (planning), the control cycle (control) and the driver (dynamixel). Every
+move (planned or live) is played by the one :class:`~gimbalctl.control.ControlCycle` of the
+connected gimbal: in the caller's thread for a planned move outside live control, in the live
+thread otherwise (a planned move inside ``live()`` replaces the live target). It is the only code
 that builds the simulated port: for ``sim`` it makes the ``simulator.SimulatedBus`` and its
 ``simulator.InProcessPort`` and hands the port object to the driver, and it translates the
 simulator's config errors into :class:`~gimbalctl.errors.ConfigError` in one place
@@ -27,34 +30,40 @@ must not import the CLI.
 from __future__ import annotations
 
 import logging
-import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Literal, overload
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gimbalctl.bringup import BringUp
+from gimbalctl import bringup, services
 from gimbalctl.clock import Clock, MonotonicClock
-from gimbalctl.controller import Controller, MoveReport
-from gimbalctl.dynamixel.bus import ConnectReport, DynamixelBus, ServoHealth, ServoInfo, ServoSpec
+from gimbalctl.control import ControlCycle, LiveControl, MoveHandle, MoveReport
+from gimbalctl.control.inputs import as_quaternion
+from gimbalctl.control.state import GimbalStatus
+from gimbalctl.dynamixel.bus import ConnectReport, DynamixelBus, ServoInfo
+from gimbalctl.dynamixel.settings import make_bus
 from gimbalctl.errors import ConfigError, InputError
 from gimbalctl.formats.config import GimbalConfig, default_config_path, load_config
 from gimbalctl.formats.geometry import geometry_from_config
 from gimbalctl.formats.packaged import find_config, packaged_configs
-from gimbalctl.live import LiveControl, MoveHandle
-from gimbalctl.live.inputs import as_quaternion
 from gimbalctl.planning.kinematics import fk
-from gimbalctl.planning.lookat import look_at as _look_at
+from gimbalctl.planning.lookat import look_at as look_at_quaternion
 from gimbalctl.planning.planner import plan
 from gimbalctl.planning.trajectory import Trajectory
 from gimbalctl.planning.waypoint import Waypoint
 from gimbalctl.rotation.quaternion import Quaternion
-from gimbalctl.services import Services
-from gimbalctl.servo_map import ServoMap
+from gimbalctl.settings import Settings
 from gimbalctl.telemetry import Telemetry
+
+if TYPE_CHECKING:
+    from gimbalctl.dynamixel.calibration import Calibrator
+    from gimbalctl.dynamixel.doctor import DoctorReport
+    from gimbalctl.dynamixel.setup import ServoSetup
+    from gimbalctl.formats.mavlinkconfig import MavlinkConfig
+    from gimbalctl.recording import Recorder
 
 __all__ = [
     "Gimbal",
@@ -74,42 +83,6 @@ log = logging.getLogger(__name__)
 #: angles (rad, joint order); with ``step_ticks=True`` the third argument is the present
 #: positions in servo ticks instead.
 StepCallback = Callable[[int, float, NDArray[Any]], None]
-
-
-@dataclass(frozen=True)
-class GimbalStatus:
-    """A snapshot: ``joints`` (rad, joint order), ``quaternion`` (camera, xyzw), ``servos``
-    (servo ID -> :class:`~gimbalctl.dynamixel.bus.ServoHealth`), ``names`` (joint names),
-    ``torque`` (servo ID -> torque on)."""
-
-    names: tuple[str, ...]
-    joints: NDArray[np.float64]
-    quaternion: Quaternion
-    servos: dict[int, ServoHealth]
-    torque: dict[int, bool] = field(default_factory=dict)
-
-    @property
-    def joints_deg(self) -> dict[str, float]:
-        """Joint angles in degrees, by joint name."""
-        return {n: math.degrees(a) for n, a in zip(self.names, self.joints, strict=True)}
-
-    def as_dict(self) -> dict[str, Any]:
-        """A JSON-ready dict (degrees, quaternion as x, y, z, w, per-servo data)."""
-        return {
-            "joints_deg": self.joints_deg,
-            "quaternion_xyzw": [float(c) for c in self.quaternion.as_xyzw()],
-            "ypr_deg": [float(a) for a in self.quaternion.as_euler("ZYX", degrees=True)],
-            "servos": {
-                str(sid): {
-                    "temperature_c": h.temperature_c,
-                    "voltage_v": round(h.voltage_v, 2),
-                    "hardware_error": h.hardware_error,
-                    "errors": list(h.errors),
-                    "torque": self.torque.get(sid),
-                }
-                for sid, h in self.servos.items()
-            },
-        }
 
 
 def to_quaternion(
@@ -136,7 +109,7 @@ def simulated_bus(config: GimbalConfig, clock: Clock | None = None) -> Any:
         raise ConfigError(message, path=exc.path, key=exc.key) from None
 
 
-class Gimbal(BringUp, Services):
+class Gimbal:
     """A configured gimbal; use :func:`open` to make one.
 
     Parameters
@@ -157,17 +130,15 @@ class Gimbal(BringUp, Services):
     """
 
     def __init__(self, config: GimbalConfig, *, clock: Clock | None = None) -> None:
-        self.config = config
-        self.geometry = geometry_from_config(config)
-        self.servo_map = ServoMap.from_joints(config.joints)
+        self._take(config)
         self.connect_report: ConnectReport | None = None
         self.last_report: MoveReport | None = None
         self.telemetry = Telemetry()
         self._clock = clock
         self._bus: DynamixelBus | None = None
-        self._controller: Controller | None = None
+        self._cycle: ControlCycle | None = None
         self._live: LiveControl | None = None
-        self._live_implicit = False  # started by move_to(wait=False), ended by a planned move
+        self._live_implicit = False  # started by move_to(wait=False), not by live()
         self.simulator: Any = None
         """The in-process ``simulator.SimulatedBus`` when the port is ``sim`` (for faults and
         assertions in tests), else None."""
@@ -189,26 +160,17 @@ class Gimbal(BringUp, Services):
             bus.close()
             raise
         self._bus = bus
-        control = self.config.control
-        self._controller = Controller(
-            bus,
-            self.servo_map,
-            self.clock,
-            rate_hz=control.rate_hz,
-            status_rate_hz=control.status_rate_hz,
-            tolerance=control.position_tolerance,
-            settle_timeout_s=control.settle_timeout_s,
-            telemetry=self.telemetry,
+        self._cycle = ControlCycle(
+            bus, self.servo_map, self.geometry, self.clock, self.telemetry, self.settings.loop
         )
         return self.connect_report
 
-    def _servo_specs(self) -> list[ServoSpec]:
-        return [
-            ServoSpec(j.servo_id, j.model, int(lo), int(hi), multi_turn=j.continuous)
-            for j, lo, hi in zip(
-                self.config.joints, self.servo_map.tick_min, self.servo_map.tick_max, strict=True
-            )
-        ]
+    def _take(self, config: GimbalConfig) -> None:
+        self.config = config
+        self.settings = Settings.from_config(config)
+        """Bus, loop and servo settings, geometry and servo map, built once from ``config``."""
+        self.geometry = self.settings.geometry
+        self.servo_map = self.settings.servo_map
 
     def _port(self) -> Any:
         """The port name, or a new port object on the in-process simulator."""
@@ -219,18 +181,11 @@ class Gimbal(BringUp, Services):
         return self.config.bus.port
 
     def _make_bus(self) -> DynamixelBus:
-        bus_cfg, control = self.config.bus, self.config.control
-        return DynamixelBus(
-            self._port(),
-            self._servo_specs(),
-            baudrate=bus_cfg.baudrate,
-            protocol=bus_cfg.protocol,
-            latency_ms=bus_cfg.latency_timer_ms,
-            retries=bus_cfg.retries,
-            return_delay_us=round(control.return_delay_s * 1e6),
-            watchdog_ms=round(control.watchdog_s * 1000) if bus_cfg.protocol == 2.0 else 0,
-            clock=self._clock,
-        )
+        return make_bus(self._port(), self.settings.servos, self.settings.bus, self._clock)
+
+    def _port_source(self) -> Any:
+        """What a bring-up step opens: the port name, or (simulator) a maker of new ports."""
+        return self._port if self.simulator is not None else self.settings.bus.port
 
     def reload_config(self, config: str | Path | GimbalConfig | None = None) -> None:
         """Take a new config (default: re-read this one's file, e.g. after ``setup`` or
@@ -240,9 +195,7 @@ class Gimbal(BringUp, Services):
         if not isinstance(config, GimbalConfig):
             path = self.config.source if config is None else config
             config = load_config(path, port=self.config.bus.port)
-        self.config = config
-        self.geometry = geometry_from_config(config)
-        self.servo_map = ServoMap.from_joints(config.joints)
+        self._take(config)
 
     def close(self) -> None:
         """Release the port (the servos keep holding their last goal, torque on); a live loop
@@ -253,7 +206,7 @@ class Gimbal(BringUp, Services):
         finally:
             if self._bus is not None:
                 self._bus.close()
-            self._bus = self._controller = None
+            self._bus, self._cycle = None, None
 
     def __enter__(self) -> Gimbal:
         return self
@@ -276,17 +229,23 @@ class Gimbal(BringUp, Services):
         return self._bus
 
     @property
-    def controller(self) -> Controller:
-        """The controller of the connected gimbal."""
-        if self._controller is None:
+    def cycle(self) -> ControlCycle:
+        """The control cycle of the connected gimbal."""
+        if self._cycle is None:
             raise InputError("the gimbal is not connected (use gimbalctl.open(...))")
-        return self._controller
+        return self._cycle
 
     # -- reading -------------------------------------------------------------------------------
 
     def joints(self) -> NDArray[np.float64]:
-        """Present joint angles, rad, in joint order (one bus read)."""
-        return self.controller.present_joints()
+        """Present joint angles, rad, in joint order (one bus read; while live control runs,
+        the latest cycle's readback)."""
+        cycle = self.cycle
+        if cycle.running and cycle.snapshot is not None:
+            with cycle.condition:
+                present = cycle.snapshot[1]
+            return self.servo_map.to_rad(present)
+        return self.servo_map.to_rad(self.bus.read_positions())
 
     def status(self) -> GimbalStatus:
         """Joint angles, camera orientation and every servo's health."""
@@ -319,9 +278,12 @@ class Gimbal(BringUp, Services):
         smooth: bool = False,
         start: ArrayLike | None = None,
     ) -> Trajectory:
-        """Plan (dry run, no motion) from ``start`` (rad; default the present joints, or home
-        when not connected) through ``waypoints``. Raises PlanError/LimitError."""
-        if start is None:
+        """Plan (dry run, no motion) from ``start`` (rad; default the present joints, or the
+        commanded ones while live control runs, or home when not connected) through
+        ``waypoints``. Raises PlanError/LimitError."""
+        if start is None and self._cycle is not None and self._cycle.running:
+            start = list(self._cycle.motion.position)
+        elif start is None:
             start = self.joints() if self._bus is not None else self.home_joints
         return plan(
             self.geometry,
@@ -351,8 +313,11 @@ class Gimbal(BringUp, Services):
         A servo whose torque is off is switched on (holding where it is) before the first
         goal, and said so: a warning in the log, a ``torque`` telemetry event and the report's
         ``torque_switched_on`` (servo IDs).
+
+        While live control runs, the move replaces the live target (entered from the present
+        motion without a stop, see :mod:`gimbalctl.control.join`) and this call waits for it
+        on the live thread; a newer live command ends it (``report.replaced_by``).
         """
-        self._end_live("a planned move")
         callback = on_step
         if on_step is not None and not step_ticks:
             to_rad, user = self.servo_map.to_rad, on_step
@@ -360,17 +325,28 @@ class Gimbal(BringUp, Services):
             def callback(step: int, t: float, ticks: NDArray[Any]) -> None:
                 user(step, t, to_rad(ticks))
 
-        switched = self._torque_on_for_move(trajectory)
-        self.last_report = self.controller.run(trajectory, callback)
-        self.last_report.torque_switched_on = switched
-        return self.last_report
+        cycle = self.cycle
+        move = cycle.planned(trajectory, callback)  # LimitError here, before any byte
+        switched = self._torque_on_for_move()
+        move.report.torque_switched_on = switched
+        if self._live is not None and cycle.threaded:
+            cycle.post("planned", move)
+            self._live.cycle_until(lambda: move.done, None)
+            if move.error is not None:
+                raise move.error
+            report = move.report
+        else:
+            report = cycle.play(move)
+        self.last_report = report
+        return report
 
-    def _torque_on_for_move(self, trajectory: Trajectory) -> list[int]:
+    def _torque_on_for_move(self) -> list[int]:
         """Switch on the servos whose torque is off (after the move's ticks are validated)."""
+        if self._live is not None:
+            return []  # live control switched it on
         off = [sid for sid, on in self.bus.torque_enabled().items() if not on]
         if not off:
             return []
-        self.servo_map.to_ticks(trajectory.joints)  # LimitError here, before any byte goes out
         self.bus.torque(True, ids=off)
         text = f"torque was off on servo ID {', '.join(map(str, off))}; switched on for the move"
         log.warning(text)
@@ -420,7 +396,8 @@ class Gimbal(BringUp, Services):
         ``degrees``) in ``duration`` s (min-jerk), at most ``speed`` rad/s, or as fast as the
         limits allow (``on_step``: see :meth:`run`). ``wait=False`` starts a jerk-limited live
         move (a background loop, see :meth:`live`) and returns its
-        :class:`~gimbalctl.live.MoveHandle` at once."""
+        :class:`~gimbalctl.control.MoveHandle` at once. Inside :meth:`live` a planned move
+        replaces the live target."""
         target = to_quaternion(orientation, "move_to: orientation", degrees=degrees)
         if not wait:
             if duration is not None or speed is not None or on_step is not None:
@@ -435,47 +412,27 @@ class Gimbal(BringUp, Services):
         return self.follow([waypoint], on_step=on_step, step_ticks=step_ticks)
 
     def live(self, *, thread: bool = True) -> LiveControl:
-        """Start live control (see :mod:`gimbalctl.live.loop`): a loop that owns the bus until
-        its ``close()`` (or the end of its ``with`` block) and follows ``set_target`` /
-        ``set_rate`` from the present state. ``thread=False``: the caller runs the cycles with
-        ``step()``. Raises InputError if live control is already on."""
+        """Start live control (see :mod:`gimbalctl.control.live`): the control cycle runs
+        until its ``close()`` (or the end of its ``with`` block) and follows ``set_target`` /
+        ``set_rate`` from the present state; planned moves (:meth:`move_to`, :meth:`follow`,
+        :meth:`look_at`, :meth:`home`) work inside it too. ``thread=False``: the caller runs
+        the cycles with ``step()``. Raises InputError if live control is already on."""
         if self._live is not None:
             if not self._live_implicit:
                 raise InputError("live control is already on: use it, or close() it first")
-            self._end_live("live()")
-        control = self.config.control
-        self._live = LiveControl(
-            self.bus,
-            self.servo_map,
-            self.geometry,
-            self.clock,
-            self.telemetry,
-            rate_hz=control.rate_hz,
-            status_rate_hz=control.status_rate_hz,
-            tolerance=control.position_tolerance,
-            thread=thread,
-            on_close=self._forget_live,
-        )
+            self._live.close()  # the background loop of move_to(wait=False)
+        self._live = LiveControl(self.cycle, thread=thread, on_close=self._forget_live)
         self._live_implicit = False
         return self._live
 
     def _forget_live(self) -> None:
         self._live, self._live_implicit = None, False
 
-    def _end_live(self, what: str) -> None:
-        """Close the background loop of ``move_to(wait=False)``; refuse while the caller's own
-        live loop is on."""
-        if self._live is None:
-            return
-        if not self._live_implicit:
-            raise InputError(f"{what}: live control is on; close() it first")
-        self._live.close()
-
     def look_at(
         self, point: ArrayLike, *, duration: float | None = None, speed: float | None = None
     ) -> MoveReport:
         """Point the camera's x axis at ``point`` (m, base frame), horizon level."""
-        target = _look_at(np.asarray(point, dtype=float))
+        target = look_at_quaternion(point)
         return self.move_to(target, duration=duration, speed=speed)
 
     @property
@@ -517,7 +474,69 @@ class Gimbal(BringUp, Services):
             raise InputError("simulated_goals: the port is not the in-process simulator (sim)")
         return [(goal.servo_id, goal.position) for goal in self.simulator.recorder.goals]
 
-    # -- MAVLink -----------------------------------------------------------------------------
+    # -- bring-up and services (functions in bringup / services over the settings) ---------
+
+    def _closed_for(self, step: str) -> None:
+        if self._bus is not None:
+            raise InputError(f"{step}: close the gimbal first ({step} opens the port itself)")
+
+    def doctor(
+        self, *, sysfs: str | Path | None = None, proc: str | Path | None = None
+    ) -> DoctorReport:
+        """Check the host and the bus without writing anything -> a
+        :class:`~gimbalctl.dynamixel.doctor.DoctorReport` (``.ok``, ``.lines()``,
+        ``.as_dict()``). ``sysfs`` / ``proc``: where the OS facts are read (default ``/sys``,
+        ``/proc``). Not while connected (it opens the port itself)."""
+        self._closed_for("doctor")
+        return bringup.doctor(self.settings, self._port_source(), sysfs=sysfs, proc=proc)
+
+    def servo_setup(self) -> ServoSetup:
+        """Scans and ID / baud-rate assignment on this gimbal's port (servos connected one at
+        a time; see :class:`~gimbalctl.dynamixel.setup.ServoSetup`). Not while connected."""
+        self._closed_for("setup")
+        return bringup.servo_setup(self.settings, self._port_source())
+
+    def calibrator(self) -> Calibrator:
+        """Zero-tick and direction measurements on the configured servos, torque off (a
+        context manager; see :class:`~gimbalctl.dynamixel.calibration.Calibrator`)."""
+        self._closed_for("calibrate")
+        return bringup.calibrator(self.settings, self._port(), self._clock)
+
+    @contextmanager
+    def record(self, path: str | Path, *, live_view_port: int | None = None) -> Iterator[Recorder]:
+        """Record every cycle, health read and event of this gimbal's moves (planned and live)
+        into the MCAP file ``path`` while the block runs; opens in Foxglove as it is. Written
+        from a thread of its own (see :mod:`gimbalctl.recording`); raises InputError before
+        anything moves if the file cannot be created. ``live_view_port``: also serve it live
+        to Foxglove on 127.0.0.1 at that port (0: any free one)."""
+        with services.record(
+            self.settings, self.telemetry, path, live_view_port=live_view_port
+        ) as recorder:
+            yield recorder
+
+    def serve_mavlink(
+        self,
+        url: str | None = None,
+        *,
+        settings: MavlinkConfig | None = None,
+        ready: Callable[[Any], None] | None = None,
+        should_stop: Callable[[], bool] | None = None,
+    ) -> Any:
+        """Run as a MAVLink gimbal device (Gimbal Protocol v2, :mod:`gimbalctl.mavlink`) on
+        ``url`` (pymavlink connection string; default ``udpin:127.0.0.1:14560``) with live
+        control in a background thread, until ``should_stop()`` or Ctrl-C/SIGTERM; then brake,
+        hold and release the link. ``settings``: the config's ``[mavlink]`` section by
+        default; ``ready(device)`` is called once serving starts. Returns the device."""
+        return services.serve_mavlink(
+            self.settings,
+            url,
+            home=self.home_orientation,
+            clock=self.clock,
+            start_live=self.live,
+            mavlink=settings,
+            ready=ready,
+            should_stop=should_stop,
+        )
 
 
 def open(

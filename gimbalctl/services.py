@@ -1,8 +1,13 @@
-"""The services a :class:`gimbalctl.gimbal.Gimbal` runs besides moves, as a mixin: recording
-its telemetry to an MCAP file (:meth:`Services.record`, the work in
-:mod:`gimbalctl.recording`) and serving it as a MAVLink gimbal device on live control
-(:meth:`Services.serve_mavlink`, the work in :mod:`gimbalctl.mavlink`). Both wings are imported
-only when used (foxglove-sdk and pymavlink are not needed to move a gimbal)."""
+"""The services a gimbal runs besides moves, as functions over its settings: recording its
+telemetry to an MCAP file (:func:`record`, the work in :mod:`gimbalctl.recording`) and
+serving it as a MAVLink gimbal device on live control (:func:`serve_mavlink`, the work in
+:mod:`gimbalctl.mavlink`). Both wings are imported only when used (foxglove-sdk and pymavlink
+are not needed to move a gimbal).
+
+Owns :func:`record` and :func:`serve_mavlink`. Imports the settings, the clock, the error tree,
+the control wing's live control, rotations and telemetry; the recording and MAVLink wings
+lazily.
+"""
 
 from __future__ import annotations
 
@@ -12,93 +17,77 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from gimbalctl.clock import Clock
+from gimbalctl.control import LiveControl
 from gimbalctl.errors import GimbalError
-from gimbalctl.formats.config import GimbalConfig
-from gimbalctl.live import LiveControl
-from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.rotation.quaternion import Quaternion
+from gimbalctl.settings import Settings
 from gimbalctl.telemetry import Telemetry
 
 if TYPE_CHECKING:
     from gimbalctl.formats.mavlinkconfig import MavlinkConfig
     from gimbalctl.recording import Recorder
 
-__all__ = ["Services"]
+__all__ = ["record", "serve_mavlink"]
 
 
-class Services:
-    """Recording and the MAVLink device; the :class:`~gimbalctl.gimbal.Gimbal` provides the
-    attributes."""
+@contextmanager
+def record(
+    settings: Settings,
+    telemetry: Telemetry,
+    path: str | Path,
+    *,
+    live_view_port: int | None = None,
+) -> Iterator[Recorder]:
+    """Record every cycle, health read and event published on ``telemetry`` into the MCAP
+    file ``path`` while the block runs (see ``Gimbal.record``)."""
+    from gimbalctl.recording import GimbalInfo, Recorder  # foxglove-sdk only when recording
 
-    config: GimbalConfig
-    geometry: GimbalGeometry
-    telemetry: Telemetry
-
-    @property
-    def clock(self) -> Clock:
-        raise NotImplementedError  # provided by Gimbal
-
-    @property
-    def home_orientation(self) -> Quaternion:
-        raise NotImplementedError  # provided by Gimbal
-
-    def live(self, *, thread: bool = True) -> LiveControl:
-        raise NotImplementedError  # provided by Gimbal
-
-    @contextmanager
-    def record(self, path: str | Path, *, live_view_port: int | None = None) -> Iterator[Recorder]:
-        """Record every cycle, health read and event of this gimbal's moves (planned and live)
-        into the MCAP file ``path`` while the block runs; opens in Foxglove as it is. Written
-        from a thread of its own (see :mod:`gimbalctl.recording`); raises InputError before
-        anything moves if the file cannot be created. ``live_view_port``: also serve it live
-        to Foxglove on 127.0.0.1 at that port (0: any free one, see the recorder's
-        ``live_view_port``)."""
-        from gimbalctl.recording import GimbalInfo, Recorder  # foxglove-sdk only when recording
-
-        control = self.config.control
-        info = GimbalInfo(
-            self.geometry, self.config.servo_ids, control.rate_hz, str(self.config.source)
-        )
-        recorder = Recorder(path, info, live_view_port=live_view_port)
-        unsubscribe = self.telemetry.subscribe(recorder)
-        try:
-            yield recorder
-        except BaseException as exc:  # a fault or Ctrl-C in the block: it stays the error
-            unsubscribe()
-            try:
-                recorder.close()
-            except GimbalError as failed:
-                exc.add_note(str(failed))
-            raise
+    config = settings.config
+    info = GimbalInfo(
+        settings.geometry, config.servo_ids, settings.loop.rate_hz, str(config.source)
+    )
+    recorder = Recorder(path, info, live_view_port=live_view_port)
+    unsubscribe = telemetry.subscribe(recorder)
+    try:
+        yield recorder
+    except BaseException as exc:  # a fault or Ctrl-C in the block: it stays the error
         unsubscribe()
-        recorder.close()
+        try:
+            recorder.close()
+        except GimbalError as failed:
+            exc.add_note(str(failed))
+        raise
+    unsubscribe()
+    recorder.close()
 
-    def serve_mavlink(
-        self,
-        url: str | None = None,
-        *,
-        settings: MavlinkConfig | None = None,
-        ready: Callable[[Any], None] | None = None,
-        should_stop: Callable[[], bool] | None = None,
-    ) -> Any:
-        """Run as a MAVLink gimbal device (Gimbal Protocol v2, :mod:`gimbalctl.mavlink`) on
-        ``url`` (pymavlink connection string; default ``udpin:127.0.0.1:14560``) with live
-        control in a background thread, until ``should_stop()`` or Ctrl-C/SIGTERM; then brake,
-        hold and release the link. ``settings``: the config's ``[mavlink]`` section by
-        default; ``ready(device)`` is called once serving starts. Returns the device."""
-        from gimbalctl.formats.mavlinkconfig import mavlink_config
-        from gimbalctl.mavlink import DEFAULT_URL, run_device
 
-        models = "/".join(dict.fromkeys(j.model for j in self.config.joints))
-        return run_device(
-            url or DEFAULT_URL,
-            settings or mavlink_config(self.config),
-            geometry=self.geometry,
-            servo_ids=self.config.servo_ids,
-            home=self.home_orientation,
-            clock=self.clock,
-            start_live=self.live,
-            model=f"{models} gimbal",
-            ready=ready,
-            should_stop=should_stop or (lambda: False),
-        )
+def serve_mavlink(
+    settings: Settings,
+    url: str | None,
+    *,
+    home: Quaternion,
+    clock: Clock,
+    start_live: Callable[[], LiveControl],
+    mavlink: MavlinkConfig | None = None,
+    ready: Callable[[Any], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> Any:
+    """Serve the gimbal as a MAVLink gimbal device on ``url`` (see ``Gimbal.serve_mavlink``);
+    returns the device."""
+    from gimbalctl.formats.mavlinkconfig import mavlink_config
+    from gimbalctl.mavlink import DEFAULT_URL, run_device
+
+    config = settings.config
+    models = "/".join(dict.fromkeys(j.model for j in config.joints))
+    return run_device(
+        url or DEFAULT_URL,
+        mavlink or mavlink_config(config),
+        geometry=settings.geometry,
+        servo_ids=config.servo_ids,
+        home=home,
+        clock=clock,
+        start_live=start_live,
+        model=f"{models} gimbal",
+        ready=ready,
+        should_stop=should_stop or (lambda: False),
+    )

@@ -4,6 +4,9 @@
   ``TYPE_CHECKING`` count: a circle dodged by a late import is still a circle);
 - no private name (``_x``) imported from another module;
 - no source file over 600 lines, at most ten modules directly in ``gimbalctl/``;
+- one module paces the bus (``control/cycle.py``: the only caller of the driver's
+  ``write_goals`` and the only ``sleep`` of a control period); no mixin classes on ``Gimbal``;
+  front ends (the CLI, MAVLink) never import the driver;
 - the wings import one way (DESIGN.md, Layout): rotation maths knows nothing of planning, buses
   or files; planning nothing of buses; the driver nothing of quaternions or planning; nothing in
   ``gimbalctl/`` but ``gimbal.py`` and the CLI imports ``simulator`` (and those only its public
@@ -148,22 +151,22 @@ def _wing(module: str) -> str:
 # what each wing must not import (a prefix of a module name)
 FORBIDDEN = {
     "gimbalctl.rotation": ("gimbalctl.planning", "gimbalctl.dynamixel", "gimbalctl.formats",
-                           "gimbalctl.cli", "gimbalctl.controller", "gimbalctl.gimbal",
+                           "gimbalctl.cli", "gimbalctl.control", "gimbalctl.gimbal",
                            "gimbalctl.servo_map", "simulator"),
     "gimbalctl.planning": ("gimbalctl.dynamixel", "gimbalctl.formats", "gimbalctl.cli",
-                           "gimbalctl.controller", "gimbalctl.gimbal", "gimbalctl.servo_map",
+                           "gimbalctl.control", "gimbalctl.gimbal", "gimbalctl.servo_map",
                            "simulator"),
     "gimbalctl.dynamixel": ("gimbalctl.rotation", "gimbalctl.planning", "gimbalctl.formats",
-                            "gimbalctl.cli", "gimbalctl.controller", "gimbalctl.gimbal",
+                            "gimbalctl.cli", "gimbalctl.control", "gimbalctl.gimbal",
                             "gimbalctl.servo_map", "simulator"),
-    "gimbalctl.formats": ("gimbalctl.dynamixel.bus", "gimbalctl.cli", "gimbalctl.controller",
+    "gimbalctl.formats": ("gimbalctl.dynamixel.bus", "gimbalctl.cli", "gimbalctl.control",
                           "gimbalctl.gimbal", "simulator"),
-    "gimbalctl.mavlink": ("gimbalctl.dynamixel.bus", "gimbalctl.cli", "gimbalctl.controller",
+    "gimbalctl.mavlink": ("gimbalctl.dynamixel.bus", "gimbalctl.cli", "gimbalctl.control.cycle",
                           "gimbalctl.gimbal", "simulator"),
-    "gimbalctl.recording": ("gimbalctl.cli", "gimbalctl.controller", "gimbalctl.gimbal",
+    "gimbalctl.recording": ("gimbalctl.cli", "gimbalctl.control.cycle", "gimbalctl.gimbal",
                             "gimbalctl.dynamixel.bus", "gimbalctl.formats", "simulator"),
-    "gimbalctl.live": ("gimbalctl.cli", "gimbalctl.controller", "gimbalctl.gimbal",
-                       "gimbalctl.formats", "simulator"),
+    "gimbalctl.control": ("gimbalctl.cli", "gimbalctl.gimbal", "gimbalctl.formats",
+                          "gimbalctl.mavlink", "gimbalctl.recording", "simulator"),
     "simulator": ("gimbalctl",),
 }
 
@@ -195,4 +198,51 @@ def test_the_cli_uses_only_the_public_api():
                  if m.startswith("gimbalctl.cli") for t in targets
                  if t not in ("gimbalctl", "simulator")
                  and not any(t == a or t.startswith(a + ".") for a in allowed))
+    assert bad == []
+
+
+def _calls(path: Path, attribute: str) -> list[int]:
+    """Lines of ``path`` that call ``<something>.<attribute>(...)``."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    return [node.lineno for node in ast.walk(tree)
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+            and node.func.attr == attribute]
+
+
+def test_one_module_paces_the_bus():
+    """Only the control cycle writes goals (outside the driver itself, whose stop() holds the
+    servos): planned moves, live control and every bridge go through it."""
+    writers = sorted(name for name, path in MODULES.items()
+                     if name.startswith("gimbalctl") and _calls(path, "write_goals")
+                     and not name.startswith("gimbalctl.dynamixel"))
+    assert writers == ["gimbalctl.control.cycle"]
+    pacers = sorted(name for name, path in MODULES.items()
+                    if name.startswith("gimbalctl.control") and _calls(path, "sleep"))
+    assert pacers == ["gimbalctl.control.cycle"]
+
+
+def test_the_structure_finders_find_what_they_look_for(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text("bus.write_goals([1, 2, 3])\nclass G(A, B):\n    pass\n")
+    assert _calls(probe, "write_goals") == [1]
+    assert _bases(probe, "G") == ["A", "B"]
+
+
+def _bases(path: Path, cls: str) -> list[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    return [ast.unparse(b) for node in ast.walk(tree)
+            if isinstance(node, ast.ClassDef) and node.name == cls for b in node.bases]
+
+
+def test_gimbal_has_no_mixins():
+    """``Gimbal`` composes the cycle, the settings and the bring-up and service functions; it
+    inherits from nothing."""
+    assert _bases(ROOT / "gimbalctl" / "gimbal.py", "Gimbal") == []
+
+
+@pytest.mark.parametrize("front_end", ["gimbalctl.cli", "gimbalctl.mavlink"])
+def test_front_ends_never_import_the_driver(front_end):
+    bad = sorted(f"{m} -> {t}" for m, targets in _edges().items()
+                 if m == front_end or m.startswith(front_end + ".") for t in targets
+                 if t.startswith("gimbalctl.dynamixel"))
     assert bad == []

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike
 from pymavlink.dialects.v20 import common as mav
 
 from gimbalctl.clock import Clock
-from gimbalctl.dynamixel.health import ServoHealth
+from gimbalctl.control.state import ServoHealth
 from gimbalctl.errors import BusError, GimbalError, InputError, ServoError
 from gimbalctl.formats.mavlinkconfig import MavlinkConfig
 from gimbalctl.mavlink import messages

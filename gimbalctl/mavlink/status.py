@@ -18,7 +18,7 @@ from collections.abc import Iterable, Mapping, Sequence
 
 from pymavlink.dialects.v20 import common as mav
 
-from gimbalctl.dynamixel.health import ServoHealth
+from gimbalctl.control.state import ServoHealth
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.rotation.quaternion import Quaternion
 

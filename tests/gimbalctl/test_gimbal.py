@@ -123,7 +123,7 @@ def test_every_goal_on_the_bus_is_a_planned_sample():
         before = len(g.simulator.recorder.goals)
         target = gimbalctl.Quaternion.from_euler("ZYX", [50.0, -30.0, 20.0], degrees=True)
         traj = g.plan([target])
-        g.controller.run(traj)
+        g.run(traj)
         sent = list(g.simulator.recorder.goals)[before:]
         planned = design_ticks(g.config, traj.joints)
         by_servo = {i: [r.position for r in sent if r.servo_id == i] for i in (1, 2, 3)}

@@ -82,7 +82,7 @@ def test_a_servo_that_goes_silent_mid_move_stops_the_gimbal_and_is_named():
         with pytest.raises(
             gimbalctl.BusTimeoutError, match="servo ID 2: read Present Position"
         ) as info:
-            g.controller.run(traj, at_step(20, lambda: g.simulator.faults.silence(2)))
+            g.run(traj, on_step=at_step(20, lambda: g.simulator.faults.silence(2)), step_ticks=True)
         assert info.value.servo_id == 2
         assert any("at step" in note for note in info.value.__notes__)
         assert_held(g, ids=(1, 3))
@@ -93,7 +93,7 @@ def test_persistent_corruption_is_reported_after_bounded_retries():
         traj = g.plan([gimbalctl.Quaternion.from_euler("ZYX", TARGET)])
         corrupt = lambda: g.simulator.faults.corrupt_reply(rate=1.0)  # noqa: E731
         with pytest.raises(gimbalctl.CorruptReplyError, match="incorrect status packet"):
-            g.controller.run(traj, at_step(10, corrupt))
+            g.run(traj, on_step=at_step(10, corrupt), step_ticks=True)
         # bounded: the streaming read, then the stop's reads, each retried at most `retries`
         assert g.config.bus.retries <= g.bus.stats.retries <= 10 * (g.config.bus.retries + 1)
         g.simulator.faults.clear()
@@ -104,7 +104,8 @@ def test_overheating_alarm_mid_move_stops_and_names_the_servo():
     with open_sim() as g:
         traj = g.plan([gimbalctl.Quaternion.from_euler("ZYX", TARGET)])
         with pytest.raises(gimbalctl.ServoAlarmError, match=r"servo ID 1: .*overheating") as info:
-            g.controller.run(traj, at_step(15, lambda: g.simulator.faults.overheat(1)))
+            overheat = at_step(15, lambda: g.simulator.faults.overheat(1))
+            g.run(traj, on_step=overheat, step_ticks=True)
         assert info.value.servo_id == 1
         assert "overheat" in str(info.value).lower()
         assert_held(g)
@@ -116,7 +117,7 @@ def test_every_goal_sent_before_a_fault_was_a_planned_sample_or_a_hold():
         traj = g.plan([gimbalctl.Quaternion.from_euler("ZYX", TARGET)])
         planned = design_ticks(g.config, traj.joints)
         with pytest.raises(gimbalctl.GimbalError, match="servo ID 3: "):
-            g.controller.run(traj, at_step(30, lambda: g.simulator.faults.silence(3)))
+            g.run(traj, on_step=at_step(30, lambda: g.simulator.faults.silence(3)), step_ticks=True)
         held = {i: g.simulator.servo(i).present_position for i in IDS}
         for record in list(g.simulator.recorder.goals)[start:]:
             column = planned[:, IDS.index(record.servo_id)]
@@ -130,7 +131,7 @@ def test_a_stall_between_a_goal_write_and_its_read_does_not_leave_the_servos_tri
     with open_sim() as g:
         watchdog_s = g.config.control.watchdog_s
         bus, calls = g.bus, [0]
-        read = bus.read_positions
+        read = bus.read_position_list
 
         def stalled_read():
             calls[0] += 1
@@ -139,7 +140,7 @@ def test_a_stall_between_a_goal_write_and_its_read_does_not_leave_the_servos_tri
                 assert all(g.simulator.servo(i).watchdog_tripped for i in IDS)
             return read()
 
-        bus.read_positions = stalled_read
+        bus.read_position_list = stalled_read
         report = g.move_to(TARGET)
         assert calls[0] > 20 and report.bus["watchdog_rearms"] >= 1
         assert not any(g.simulator.servo(i).watchdog_tripped for i in IDS)

@@ -55,7 +55,7 @@ def interrupted_move(n):
 @pytest.fixture(scope="module")
 def port_calls_in_a_full_move():
     g, traj, port = interrupted_move(n=0)
-    g.controller.run(traj)
+    g.run(traj)
     assert port.calls > 200
     return port.calls
 
@@ -64,7 +64,7 @@ def port_calls_in_a_full_move():
 def test_ctrl_c_anywhere_in_a_move_stops_and_frees_the_port(fraction, port_calls_in_a_full_move):
     g, traj, port = interrupted_move(n=1 + int(fraction * port_calls_in_a_full_move))
     with pytest.raises(KeyboardInterrupt, match="interrupted by the test port"):
-        g.controller.run(traj)
+        g.run(traj)
     sim = g.simulator
     g.clock.sleep(1.0)  # the brake takes at most max speed / max accel = 0.25 s
     assert not any(sim.servo(i).moving for i in IDS)

@@ -182,7 +182,7 @@ def run_soak(cycles: int, seed: int = 1, record: Path | None = None) -> SoakResu
             continue
         planned = design_ticks(g.config, traj.joints)
         try:
-            g.controller.run(traj, on_step)
+            g.run(traj, on_step=on_step, step_ticks=True)
             result.moves_completed += 1
             audit.check(planned, {})
         except GimbalError as exc:

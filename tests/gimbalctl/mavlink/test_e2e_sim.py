@@ -20,9 +20,9 @@ from scipy.spatial.transform import Rotation
 
 import gimbalctl
 import simulator
+from gimbalctl.control import DEAD_MAN_S
 from gimbalctl.errors import GimbalError
 from gimbalctl.formats.mavlinkconfig import MavlinkConfig
-from gimbalctl.live.loop import DEAD_MAN_S
 from gimbalctl.mavlink import GimbalDevice, MavlinkLink
 
 SIM = Path(__file__).resolve().parents[3] / "config" / "sim.toml"

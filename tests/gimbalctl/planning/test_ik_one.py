@@ -13,7 +13,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from gimbalctl import GimbalGeometry, InputError, LimitError, Quaternion
-from gimbalctl.live.inputs import as_quaternion, as_xyzw
+from gimbalctl.control.inputs import as_quaternion, as_xyzw
 from gimbalctl.planning.kinematics import ik, ik_one
 from gimbalctl.rotation.euler import (
     euler_to_quat,

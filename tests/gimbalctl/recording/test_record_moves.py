@@ -140,10 +140,12 @@ def test_a_fault_mid_move_is_recorded_and_the_file_is_complete(sim, tmp_path, de
     assert rec.events[-1]["kind"] == "move_end" and rec.events[-1]["data"]["stopped"]
     levels = {m.message.split(":")[0]: m.level for _, m in decode(path, "/log")}
     assert levels["fault"] == 4 and levels["plan"] == 2  # foxglove.Log ERROR, INFO
-    assert len(rec.t) == sim.controller.last_report.steps == 16  # steps 0-15 streamed
+    assert len(rec.t) == sim.cycle.last_report.steps == 16  # steps 0-15 streamed
 
 
-def test_ctrl_c_braking_goals_are_recorded_as_cycles_without_a_read(sim, tmp_path):
+def test_ctrl_c_braking_goals_are_recorded_as_cycles_of_the_move(sim, tmp_path):
+    """Issue 20: the brake after a Ctrl-C runs through the one control cycle (before, a loop of
+    its own wrote goals without reading), so its cycles read the servos back too."""
     path = tmp_path / "stop.mcap"
     traj = sim.plan(quats(TARGETS[0]))
 
@@ -156,8 +158,9 @@ def test_ctrl_c_braking_goals_are_recorded_as_cycles_without_a_read(sim, tmp_pat
         sim.run(traj, on_step=on_step)
     rec = gimbalctl.read_recording(path)
     assert [e["kind"] for e in rec.events] == ["plan", "move_start", "stop", "move_end"]
-    braking = np.isnan(rec.present).all(axis=1)
-    assert braking[:41].sum() == 0 and braking[41:].all() and braking.sum() > 0
+    assert not np.isnan(rec.present).any() and len(rec.t) > 41
+    speed = np.abs(np.diff(rec.goal, axis=0)).max(axis=1)  # rad per cycle, fastest joint
+    assert speed[-1] < 1e-4 < speed[41] and np.all(np.diff(speed[41:]) <= 1e-12)  # to rest
     received = [r.position for r in list(sim.simulator.recorder.goals)[start:] if r.servo_id == 1]
     assert rec.goal_ticks[:, 0].tolist() == received[: len(rec.t)]
 

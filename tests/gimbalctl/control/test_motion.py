@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from ruckig import InputParameter, Result, Ruckig, Trajectory
 
+from gimbalctl.control.motion import JointMotion, extrema
 from gimbalctl.errors import PlanError
-from gimbalctl.live.motion import JointMotion, extrema
 
 SPEED, ACCEL, JERK = math.radians(180), math.radians(720), math.radians(7200)
 PERIOD = 0.01

@@ -1,12 +1,14 @@
 """Fixtures of the live-control tests: a gimbal on the in-process simulator's virtual clock
 and an observer that keeps what the loop publishes."""
 
+import tomllib
 from pathlib import Path
 
 import pytest
 
 import gimbalctl
 import simulator
+from gimbalctl.formats.config import parse_config
 
 SIM = Path(__file__).resolve().parents[3] / "config" / "sim.toml"
 
@@ -49,14 +51,32 @@ def recorder(gimbal):
     unsubscribe()
 
 
+def sim_config(**control):
+    """config/sim.toml with ``[control]`` keys replaced (e.g. ``max_camera_speed_deg_s=0``:
+    no camera speed cap, for tests of the online generator's own timing)."""
+    data = tomllib.loads(SIM.read_text(encoding="utf-8"))
+    data["control"].update(control)
+    return parse_config(data, source=str(SIM))
+
+
+@pytest.fixture
+def uncapped():
+    """A connected gimbal like ``gimbal`` without the camera speed cap."""
+    g = gimbalctl.open(sim_config(max_camera_speed_deg_s=0), clock=simulator.VirtualClock())
+    yield g
+    g.close()
+
+
 @pytest.fixture
 def open_sim():
-    """A factory: ``open_sim()`` -> (a connected gimbal on its own virtual clock, a subscribed
-    :class:`Recorder`); every gimbal it made is closed after the test."""
+    """A factory: ``open_sim(**control)`` -> (a connected gimbal on its own virtual clock, a
+    subscribed :class:`Recorder`), with ``[control]`` keys replaced as :func:`sim_config`;
+    every gimbal it made is closed after the test."""
     made = []
 
-    def factory():
-        g = gimbalctl.open(SIM, clock=simulator.VirtualClock())
+    def factory(**control):
+        config = sim_config(**control) if control else SIM
+        g = gimbalctl.open(config, clock=simulator.VirtualClock())
         rec = Recorder()
         g.telemetry.subscribe(rec)
         made.append(g)

@@ -130,7 +130,11 @@ def test_retargeting_at_random_instants_keeps_every_limit_and_never_stops(gimbal
         )
     ]
     assert max(ratios) <= 1.0 + 1e-9, ratios
-    assert ratios[0] > 0.9  # the motion really used the limits
+    # the motion really used the limits: a joint's speed limit, or the camera speed cap that
+    # the joints' speeds share (their sum bounds the camera's angular speed)
+    cap = gimbal.config.control.max_camera_speed
+    assert np.max(np.abs(v).sum(axis=1)) <= cap * (1 + 1e-9)
+    assert max(ratios[0], np.max(np.abs(v).sum(axis=1)) / cap) > 0.9
     # the simulator's ticks: the same limits up to the rounding of one tick per sample
     tick = 1 / TICKS_PER_RAD
     assert np.all(np.abs(np.diff(ticks, axis=0)) * tick / dt <= geometry.max_speeds + tick / dt)
@@ -147,7 +151,9 @@ def test_retargeting_at_random_instants_keeps_every_limit_and_never_stops(gimbal
                 assert np.linalg.norm(after) > 0.5 * np.linalg.norm(before) - 1e-9
 
 
-def test_rest_to_rest_duration_is_ruckigs_own(gimbal, recorder):
+def test_rest_to_rest_duration_is_ruckigs_own(open_sim):
+    """Without a camera speed cap (with one, the joints share it: see test_camera_cap)."""
+    gimbal, recorder = open_sim(max_camera_speed_deg_s=0)
     geometry = gimbal.geometry
     target = np.radians([80.0, -40.0, 30.0])
     with gimbal.live(thread=False) as live:
@@ -169,8 +175,10 @@ def test_rest_to_rest_duration_is_ruckigs_own(gimbal, recorder):
 
 def run_with_retarget(open_sim, retarget_at, cycles=80):
     """Cycles of a fresh gimbal moving to yaw 150°, retargeted to yaw -60° before cycle
-    ``retarget_at`` (None: never); its telemetry samples and the simulator's goal records."""
-    g, rec = open_sim()
+    ``retarget_at`` (None: never); its telemetry samples and the simulator's goal records.
+    Without the camera speed cap: under it, yaw levels off at the cap with the same jerk that
+    the retarget's brake starts with, so the first changed goal would come later."""
+    g, rec = open_sim(max_camera_speed_deg_s=0)
     called = None
     with g.live(thread=False) as live:
         live.set_target((150.0, 0.0, 0.0), degrees=True)
@@ -315,14 +323,19 @@ def test_threaded_loop_follows_and_closes_cleanly(gimbal):
         live.set_target((0.0, 0.0, 0.0))
 
 
-def test_only_one_live_loop_and_no_planned_move_while_it_is_on(gimbal):
+def test_only_one_live_loop_and_planned_moves_run_inside_it(gimbal):
+    """Issue 20: a planned move inside live() used to raise "close() it first"; now the one
+    control cycle plays it (here in the caller's thread: thread=False) and live goes on."""
     with gimbal.live(thread=False) as live:
         with pytest.raises(gimbalctl.InputError, match="already on"):
             gimbal.live()
-        with pytest.raises(gimbalctl.InputError, match="live control is on"):
-            gimbal.move_to((0.1, 0.0, 0.0))
-        live.step()
-    gimbal.move_to((0.1, 0.0, 0.0))  # after close the bus is the planner's again
+        report = gimbal.move_to((0.1, 0.0, 0.0))
+        assert not report.stopped
+        assert held_ticks(gimbal) == expected_ticks([math.degrees(0.1), 0, 0])
+        live.set_target((-10.0, 0.0, 0.0), degrees=True)
+        assert live.wait(3.0)
+        assert held_ticks(gimbal) == expected_ticks([-10, 0, 0])
+    gimbal.move_to((0.1, 0.0, 0.0))  # after close, outside live control as before
 
 
 def test_move_to_without_waiting_returns_a_handle_to_wait_on_or_cancel(gimbal):

@@ -20,13 +20,22 @@ distance (under its jerk and acceleration limits, from the state after this cycl
 reach its range's end, and that joint is reported as limited.
 
 Owns :class:`JointMotion`, :class:`MotionStep` and :func:`extrema`. Imports numpy, ruckig and
-the error tree only (no bus, no rotations); the loop (:mod:`.loop`) drives it.
+the error tree only (no bus, no rotations); the online sources (:mod:`.sources`) drive it.
+
+Camera speed: with a cap (``camera_cap``, rad/s) the joints' speed limits of each position
+cycle are shared out of the cap (:func:`speed_shares`): every joint keeps at least its present
+speed and the rest of the cap goes to the joints in proportion to the distance each still has
+to go, so the joint speeds never add up to more than the cap, and since the camera's angular
+velocity is the sum of the joints' unit axes times their speeds, |ω| ≤ Σ|q̇ᵢ| ≤ cap in every
+cycle, across retargets too. Velocity cycles (rates) change all joints' speeds in proportion
+(phase synchronisation), so a rate between two capped rates stays capped.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from ruckig import (
@@ -35,18 +44,33 @@ from ruckig import (
     OutputParameter,
     Result,
     Ruckig,
+    RuckigError,
     Synchronization,
     Trajectory,
 )
 
 from gimbalctl.errors import PlanError
 
-__all__ = ["JointMotion", "MotionStep", "extrema"]
+__all__ = ["Commanded", "JointMotion", "MotionStep", "extrema", "speed_shares"]
 
 REST_TOL = 1e-9
 """A joint is at rest when |velocity| (rad/s) and |acceleration| (rad/s²) are below this."""
 
 _DOFS = 3
+
+
+class Commanded(NamedTuple):
+    """The commanded state of the three joints: ``position`` (rad), ``velocity`` (rad/s),
+    ``acceleration`` (rad/s²), each a list of 3 floats."""
+
+    position: list[float]
+    velocity: list[float]
+    acceleration: list[float]
+
+    @property
+    def at_rest(self) -> bool:
+        """Velocity and acceleration are (numerically) zero."""
+        return not any(abs(x) > 1e-9 for x in (*self.velocity, *self.acceleration))
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,6 +89,39 @@ class MotionStep:
     finished: bool
     limited: tuple[bool, bool, bool] = (False, False, False)
     held_back: bool = False
+
+
+SHARE_FLOOR = 1e-6
+"""Smallest speed limit a joint is given out of the camera cap, as a fraction of the cap
+(Ruckig needs a positive limit); three floors are kept out of the shared rest of the cap."""
+
+
+def speed_shares(
+    cap: float,
+    max_speeds: list[float],
+    max_jerks: list[float],
+    velocity: list[float],
+    acceleration: list[float],
+    position: list[float],
+    target: list[float],
+) -> list[float]:
+    """Per-joint speed limits (rad/s) whose sum is at most ``cap`` (rad/s): each joint keeps
+    the speed it reaches anyway (its |``velocity``| carried on by its ``acceleration`` until
+    the jerk limit ``max_jerks`` has brought that to zero), the rest of the cap is shared in
+    proportion to |``target`` - ``position``| (rad), and no joint exceeds ``max_speeds``."""
+    floor = SHARE_FLOOR * cap
+    reserve = [
+        max(abs(v), abs(v + a * abs(a) / (2.0 * j)))
+        for v, a, j in zip(velocity, acceleration, max_jerks, strict=True)
+    ]
+    spare = max(0.0, cap - 3.0 * floor - sum(reserve))
+    need = [abs(t - p) for t, p in zip(target, position, strict=True)]
+    total = sum(need)
+    weights = [n / total for n in need] if total > 0.0 else [1.0 / 3.0] * 3
+    return [
+        min(vmax, max(floor, r + spare * w))
+        for vmax, r, w in zip(max_speeds, reserve, weights, strict=True)
+    ]
 
 
 def _segment_extrema(
@@ -118,6 +175,9 @@ class JointMotion:
         Per-joint limits, rad/s, rad/s², rad/s³.
     lower, upper : sequence of 3 floats
         The range each commanded position must stay in, rad (±inf for a continuous joint).
+    camera_cap : float or None
+        Cap on the sum of the joints' speeds in position cycles, rad/s (see the module
+        docstring), or None.
     """
 
     def __init__(
@@ -128,10 +188,13 @@ class JointMotion:
         max_jerks: list[float],
         lower: list[float],
         upper: list[float],
+        camera_cap: float | None = None,
     ) -> None:
         self.period = period
+        self.camera_cap = camera_cap
         self.lower, self.upper = list(lower), list(upper)
         self.max_speeds = list(max_speeds)
+        self.max_jerks = list(max_jerks)
         self._otg = Ruckig(_DOFS, period)
         self._offline = Ruckig(_DOFS)
         self._inp = self._input(max_speeds, max_accels, max_jerks)
@@ -160,6 +223,15 @@ class JointMotion:
         self.velocity = [0.0] * _DOFS
         self.acceleration = [0.0] * _DOFS
 
+    def set_state(
+        self, position: list[float], velocity: list[float], acceleration: list[float]
+    ) -> None:
+        """Continue from this commanded state (rad, rad/s, rad/s²), e.g. where a planned move
+        was when a target replaced it."""
+        self.position = [float(p) for p in position]
+        self.velocity = [float(v) for v in velocity]
+        self.acceleration = [float(a) for a in acceleration]
+
     @property
     def at_rest(self) -> bool:
         """Every joint's commanded velocity and acceleration are (numerically) zero."""
@@ -178,7 +250,23 @@ class JointMotion:
         inp.current_position = self.position
         inp.current_velocity = self.velocity
         inp.current_acceleration = self.acceleration
-        result = self._otg.update(inp, out)
+        try:
+            result = self._otg.update(inp, out)
+        except RuckigError:
+            result = Result.Error
+        if result not in (Result.Working, Result.Finished) and (
+            inp.synchronization != Synchronization.No
+        ):
+            # Ruckig's time synchronisation can fail numerically on some states (seen with
+            # the camera cap's per-cycle limits): each joint on its own, inside the same
+            # limits, instead; they then arrive at slightly different times
+            synchronization, inp.synchronization = inp.synchronization, Synchronization.No
+            try:
+                result = self._otg.update(inp, out)
+            except RuckigError:
+                result = Result.Error
+            finally:
+                inp.synchronization = synchronization
         if result not in (Result.Working, Result.Finished):
             raise PlanError(
                 f"online trajectory generation failed ({result.name}) from joints "
@@ -205,6 +293,16 @@ class JointMotion:
             inp.target_acceleration = [0.0] * _DOFS
             self._position_mode = True
         inp.target_position = target
+        if self.camera_cap is not None:
+            inp.max_velocity = speed_shares(
+                self.camera_cap,
+                self.max_speeds,
+                self.max_jerks,
+                self.velocity,
+                self.acceleration,
+                self.position,
+                target,
+            )
         result = self._update()
         out = self._out
         if out.new_calculation and self._leaves_range(out.trajectory):
@@ -242,7 +340,10 @@ class JointMotion:
         inp = self._inp
         self._position_mode = False
         inp.control_interface = ControlInterface.Velocity
-        inp.synchronization = Synchronization.No
+        # capped: the joints' rates change in proportion, so the camera's stays under the cap
+        inp.synchronization = (
+            Synchronization.No if self.camera_cap is None else Synchronization.Phase
+        )
         inp.target_acceleration = [0.0] * _DOFS
         limited = [False] * _DOFS
         while True:

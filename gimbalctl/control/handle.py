@@ -5,7 +5,7 @@ Owns :class:`MoveHandle`. Imports the live loop only.
 
 from __future__ import annotations
 
-from gimbalctl.live.loop import LiveControl
+from gimbalctl.control.live import LiveControl
 
 __all__ = ["MoveHandle"]
 

@@ -1,0 +1,118 @@
+"""Entering a planned move while the joints are moving: a jerk-limited join onto the plan.
+
+A planned trajectory starts at rest. When a planned move replaces a target or a rate
+mid-motion, stopping first would jolt the camera and waste time, so the move is entered
+through a join: a Ruckig trajectory from the commanded state (position, velocity,
+acceleration) to the state of one of the plan's samples (its position, velocity and
+acceleration), under every joint's speed, acceleration and jerk limit, whose duration is a
+whole number of control periods (Ruckig's discrete durations). The cycle plays the join's
+samples, then the plan from the sample after the one joined. Position, speed and acceleration
+are continuous at both ends.
+
+The sample joined is the one of the plan's first half whose velocity is nearest the present
+velocity (relative to the speed limits): a move in the direction the joints already turn is
+joined at speed; one that reverses them is joined near its start. A join that would leave a
+joint's range, or break the camera speed cap, is tried once more at the plan's first sample
+(a stop-and-go onto the plan); if that too fails, LimitError names the joint and nothing
+changes.
+
+Owns :func:`join_path`. Imports numpy, ruckig, the planning geometry and trajectory, the
+motion module's extrema and the error tree.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from ruckig import DurationDiscretization, InputParameter, Result, Ruckig, Synchronization
+from ruckig import Trajectory as RuckigTrajectory
+
+from gimbalctl.control.motion import Commanded, extrema
+from gimbalctl.errors import LimitError
+from gimbalctl.planning.geometry import GimbalGeometry
+from gimbalctl.planning.jacobian import axes
+from gimbalctl.planning.trajectory import Trajectory
+
+__all__ = ["join_path"]
+
+
+def _accelerations(traj: Trajectory, period: float) -> np.ndarray:
+    """Backward-difference accelerations of the plan's velocities, rad/s² (0 at sample 0)."""
+    acc = np.zeros_like(traj.velocities)
+    acc[1:] = np.diff(traj.velocities, axis=0) / period
+    return acc
+
+
+def _candidate(traj: Trajectory, velocity: list[float], limits: np.ndarray) -> int:
+    half = max(1, len(traj.t) // 2)
+    mismatch = np.max(np.abs(traj.velocities[:half] - np.asarray(velocity)) / limits, axis=1)
+    return int(np.argmin(mismatch))
+
+
+def join_path(
+    traj: Trajectory,
+    state: Commanded,
+    geometry: GimbalGeometry,
+    ranges: tuple[list[float], list[float]],
+    camera_cap: float | None,
+) -> tuple[list[Commanded], int]:
+    """The join from ``state`` onto ``traj``: (its samples, one per period, the last at the
+    plan's sample k; k). Raises LimitError when no join stays in the ranges and the cap."""
+    period = float(traj.t[1] - traj.t[0]) if len(traj.t) > 1 else 0.01
+    acc = _accelerations(traj, period)
+    speeds = geometry.max_speeds
+    first = _candidate(traj, state.velocity, speeds)
+    failure = ""
+    for k in dict.fromkeys((first, 0)):
+        rows, failure = _try(traj, acc, k, state, geometry, ranges, camera_cap, period)
+        if rows is not None:
+            return [Commanded(p, v, a) for p, v, a in rows], k
+    raise LimitError(f"cannot join the planned move from the present motion: {failure}")
+
+
+def _try(
+    traj: Trajectory,
+    acc: np.ndarray,
+    k: int,
+    state: Commanded,
+    geometry: GimbalGeometry,
+    ranges: tuple[list[float], list[float]],
+    cap: float | None,
+    period: float,
+) -> tuple[list[tuple[list[float], list[float], list[float]]] | None, str]:
+    inp = InputParameter(3)
+    inp.current_position = list(state.position)
+    inp.current_velocity = list(state.velocity)
+    inp.current_acceleration = list(state.acceleration)
+    inp.target_position = traj.joints[k].tolist()
+    inp.target_velocity = traj.velocities[k].tolist()
+    inp.target_acceleration = acc[k].tolist()
+    inp.max_velocity = geometry.max_speeds.tolist()
+    inp.max_acceleration = geometry.max_accels.tolist()
+    inp.max_jerk = geometry.jerk_limits.tolist()
+    inp.synchronization = Synchronization.Time
+    inp.duration_discretization = DurationDiscretization.Discrete
+    otg = Ruckig(3, period)
+    path = RuckigTrajectory(3)
+    result = otg.calculate(inp, path)
+    if result not in (Result.Working, Result.Finished):
+        return None, f"Ruckig found no join ({result.name})"
+    lows, highs = extrema(path)
+    for name, lo, hi, low, up in zip(geometry.names, lows, highs, *ranges, strict=True):
+        if lo < low - 1e-12 or hi > up + 1e-12:
+            return None, f"joint {name!r} would leave its range on the way"
+    n = max(1, round(path.duration / period))
+    rows = [path.at_time(i * period) for i in range(1, n + 1)]
+    rows[-1] = (inp.target_position, inp.target_velocity, inp.target_acceleration)
+    if cap is not None:
+        q = np.array([r[0] for r in rows])
+        v = np.array([r[1] for r in rows])
+        omega = np.einsum("nij,nj->ni", axes(geometry, q), v)
+        worst = float(np.max(np.linalg.norm(omega, axis=1)))
+        if worst > cap * (1 + 1e-6):
+            return None, (
+                f"the camera would turn at {math.degrees(worst):.1f} deg/s, above the cap of "
+                f"{math.degrees(cap):.1f} deg/s"
+            )
+    return [(list(p), list(v), list(a)) for p, v, a in rows], ""

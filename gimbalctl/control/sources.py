@@ -1,0 +1,369 @@
+"""Motion sources: what the control cycle plays, one period at a time, behind one protocol.
+
+- :class:`PlannedSource`: a planned :class:`~gimbalctl.planning.trajectory.Trajectory`,
+  sample by sample from ticks validated before the first byte, then its final pose held until
+  the servos are within the tolerance (or the settle timeout raises);
+- :class:`TargetSource`: an online target (Ruckig, latest wins), to joint angles at rest;
+- :class:`RateSource`: joint rates of a camera angular velocity, with a dead-man time after
+  which it brakes to rest;
+- :class:`HoldSource`: braking to rest and holding (``stop()``, the end of every other source).
+
+A switch starts the new source from the commanded state of the old one (position, velocity,
+acceleration: :class:`Commanded`), so nothing stops or jolts at a switch. The online sources
+share one :class:`~.motion.JointMotion` (its state *is* the commanded state); a planned move
+started while the joints move is entered through a jerk-limited join (:mod:`.join`).
+
+Owns :class:`Commanded`, :class:`MotionSource`, :class:`TickScale` and the four sources.
+Imports numpy, the planning geometry and trajectory, the error tree and the control wing's
+motion, join and rates modules; no bus, no clock, no threads.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gimbalctl.control.join import join_path
+from gimbalctl.control.motion import Commanded, JointMotion, MotionStep
+from gimbalctl.control.rates import joint_rates
+from gimbalctl.control.report import MoveReport
+from gimbalctl.errors import ServoError
+from gimbalctl.planning.geometry import GimbalGeometry
+from gimbalctl.planning.trajectory import Trajectory
+
+__all__ = [
+    "Commanded",
+    "HoldSource",
+    "MotionSource",
+    "PlannedSource",
+    "RateSource",
+    "TargetSource",
+    "TickScale",
+]
+
+#: Called after every streamed sample of a planned move with (sample index, its time s,
+#: present ticks as an int64 array).
+StepCallback = Callable[[int, float, NDArray[np.int64]], None]
+
+
+class TickScale:
+    """Joint angles (rad) -> goal ticks of the three servos, unrolled (DESIGN's formula:
+    tick = zero_tick + direction · angle · ticks/rad, rounded half to even)."""
+
+    def __init__(self, zero: list[float], scale: list[float]) -> None:
+        self.zero, self.scale = zero, scale  # ticks, ticks/rad (direction included)
+
+    def exact(self, q: list[float]) -> list[float]:
+        """The unrounded ticks of joint angles ``q`` (rad)."""
+        (z0, z1, z2), (k0, k1, k2), (g0, g1, g2) = self.zero, self.scale, q
+        return [z0 + k0 * g0, z1 + k1 * g1, z2 + k2 * g2]
+
+    def ticks(self, q: list[float]) -> list[int]:
+        """The goal ticks of joint angles ``q`` (rad)."""
+        e0, e1, e2 = self.exact(q)
+        return [round(e0), round(e1), round(e2)]
+
+
+class MotionSource(Protocol):
+    """What the cycle asks of a source each period.
+
+    ``mode`` names it (``planned``, ``target``, ``rate``, ``stopping``, ``idle``); ``goal`` is
+    the commanded joint angles (rad) of the last :meth:`advance`; ``finished`` says it reached
+    what it was asked (the cycle then holds); ``limited`` flags joints braked at a range end.
+    """
+
+    mode: str
+    goal: list[float]
+    finished: bool
+    limited: tuple[bool, bool, bool]
+    notice: tuple[str, str] | None  # an event (kind, text) to publish once, else None
+
+    @property
+    def prechecked(self) -> bool:
+        """The last sample was checked before the move began (a planned sample)."""
+
+    @property
+    def velocity(self) -> list[float]:
+        """The commanded joint velocities of the last sample, rad/s."""
+
+    def start(self, state: Commanded, now: float) -> None:
+        """Begin from the commanded ``state`` at time ``now`` (s)."""
+
+    def advance(self, now: float) -> list[int]:
+        """The goal ticks of this cycle (and :attr:`goal`, rad), at time ``now`` (s)."""
+
+    def observe(self, present: list[int], now: float) -> None:
+        """The present ticks read back this cycle (raises on a settle timeout)."""
+
+    def state(self) -> Commanded:
+        """The commanded state after the last :meth:`advance`."""
+
+
+class OnlineSource:
+    """Shared parts of the sources driven by the online generator."""
+
+    mode = "online"
+
+    def __init__(self, motion: JointMotion, scale: TickScale) -> None:
+        self.motion, self.scale = motion, scale
+        self.goal: list[float] = motion.position
+        self.finished = False
+        self.limited: tuple[bool, bool, bool] = (False, False, False)
+        self.last: MotionStep | None = None
+        self.notice: tuple[str, str] | None = None
+        """An event (kind, text) the last advance wants published, else None."""
+
+    def start(self, state: Commanded, now: float) -> None:
+        motion = self.motion
+        if state.position is not motion.position:  # from a planned move: continue its state
+            motion.set_state(state.position, state.velocity, state.acceleration)
+        self.goal = motion.position
+
+    prechecked = False
+
+    @property
+    def velocity(self) -> list[float]:
+        return self.motion.velocity
+
+    def _take(self, step: MotionStep) -> list[int]:
+        self.last, self.goal, self.limited = step, step.position, step.limited
+        return self.scale.ticks(step.position)
+
+    def observe(self, present: list[int], now: float) -> None:
+        return None
+
+    def state(self) -> Commanded:
+        m = self.motion
+        return Commanded(m.position, m.velocity, m.acceleration)
+
+
+class TargetSource(OnlineSource):
+    """Go to joint angles ``target`` (rad, at rest), time-optimal under every limit."""
+
+    mode = "target"
+
+    def __init__(
+        self, motion: JointMotion, scale: TickScale, target: list[float], generation: int
+    ) -> None:
+        super().__init__(motion, scale)
+        self.target, self.generation = target, generation
+
+    def advance(self, now: float) -> list[int]:
+        step = self.motion.to_position(self.target)
+        self.finished = step.finished and self.motion.at_rest
+        return self._take(step)
+
+
+class RateSource(OnlineSource):
+    """Turn the camera at ``omega`` (rad/s) about ``frame``'s axes until ``deadline`` (s, the
+    dead-man time), then brake to rest (:attr:`mode` becomes ``stopping``)."""
+
+    mode = "rate"
+
+    def __init__(
+        self,
+        motion: JointMotion,
+        scale: TickScale,
+        geometry: GimbalGeometry,
+        omega: NDArray[np.float64],
+        frame: str,
+        deadline: float,
+    ) -> None:
+        super().__init__(motion, scale)
+        self.geometry, self.omega, self.frame, self.deadline = geometry, omega, frame, deadline
+        self.expired = False
+
+    def advance(self, now: float) -> list[int]:
+        motion = self.motion
+        if not self.expired and now > self.deadline:
+            self.expired, self.mode = True, "stopping"
+            self.notice = ("stop", "rate input stopped (dead-man): braking to rest")
+        if self.expired:
+            step = motion.at_rate([0.0, 0.0, 0.0])
+            if motion.at_rest:
+                self.mode = "idle"
+            return self._take(step)
+        rates = joint_rates(self.geometry, np.array(motion.position), self.omega, self.frame)
+        return self._take(motion.at_rate(rates.tolist()))
+
+
+class HoldSource(OnlineSource):
+    """Brake to rest (jerk-limited) and hold there; ``idle`` once at rest."""
+
+    def __init__(self, motion: JointMotion, scale: TickScale) -> None:
+        super().__init__(motion, scale)
+        self.mode = "idle" if motion.at_rest else "stopping"
+
+    def start(self, state: Commanded, now: float) -> None:
+        super().start(state, now)
+        self.mode = "idle" if self.motion.at_rest else "stopping"
+
+    def advance(self, now: float) -> list[int]:
+        step = self.motion.at_rate([0.0, 0.0, 0.0])
+        if self.motion.at_rest:
+            self.mode = "idle"
+        return self._take(step)
+
+
+class PlannedSource:
+    """Play a planned trajectory sample by sample, then hold its final pose until every joint
+    is within ``tolerance_ticks`` (raises ServoError ``settle_timeout_s`` after the last
+    sample).
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The planned move (sampled at the cycle's period).
+    ticks : (N, 3) int64 array
+        Its goal ticks, validated against the servos' ranges before anything moved.
+    scale : TickScale
+        For the samples of a join (entering the move while the joints move).
+    geometry : GimbalGeometry
+        Limits and ranges of the join.
+    tolerance_ticks : list of 3 floats
+        Arrival tolerance per joint, ticks.
+    settle_timeout_s : float
+        Wait for the final pose after the last sample, s.
+    ranges : (lower, upper) lists of 3 floats
+        The joints' ranges a join must stay in, rad.
+    servo_ids : tuple of int
+        The servos of the joints, for the settle timeout's message.
+    camera_cap : float or None
+        Camera speed cap of a join, rad/s.
+    on_step : callable or None
+        Called after every streamed sample with (index, time s, present ticks array).
+    """
+
+    mode = "planned"
+
+    def __init__(
+        self,
+        traj: Trajectory,
+        ticks: NDArray[np.int64],
+        scale: TickScale,
+        geometry: GimbalGeometry,
+        *,
+        tolerance_ticks: list[float],
+        settle_timeout_s: float,
+        ranges: tuple[list[float], list[float]],
+        servo_ids: tuple[int, ...],
+        camera_cap: float | None = None,
+        on_step: StepCallback | None = None,
+    ) -> None:
+        self.traj, self.scale, self.geometry = traj, scale, geometry
+        self.goals: list[list[int]] = ticks.tolist()
+        self.joints: list[list[float]] = traj.joints.tolist()
+        self.velocities: list[list[float]] = traj.velocities.tolist()
+        self.times: list[float] = traj.t.tolist()
+        self.tolerance_ticks, self.settle_timeout_s = tolerance_ticks, settle_timeout_s
+        self.ranges, self.camera_cap, self.servo_ids = ranges, camera_cap, servo_ids
+        self.on_step = on_step
+        self.report = MoveReport(planned_duration_s=traj.duration)
+        self.goal: list[float] = self.joints[0]
+        self.finished = False
+        self.limited: tuple[bool, bool, bool] = (False, False, False)
+        self.index = -1  # the trajectory sample last played (-1: none yet)
+        self.join: list[Commanded] = []  # join samples still to play
+        self.join_state: Commanded | None = None  # the join sample last played
+        self.deadline = math.inf
+        self._lag = [0, 0, 0]
+        self._sent: list[int] = self.goals[0]  # the goal ticks written last cycle
+        self._previous: list[int] = self._sent  # ... and the cycle before
+        self.joining = False  # the last advance played a join sample
+        self.notice: tuple[str, str] | None = None
+
+    @property
+    def prechecked(self) -> bool:
+        return not self.joining
+
+    @property
+    def velocity(self) -> list[float]:
+        if self.joining and self.join_state is not None:
+            return self.join_state.velocity
+        if self.finished or self.deadline != math.inf:
+            return [0.0, 0.0, 0.0]
+        return self.velocities[self.step]
+
+    @property
+    def step(self) -> int:
+        """The trajectory sample the move is at (0 before the first)."""
+        return max(self.index, 0)
+
+    def start(self, state: Commanded, now: float) -> None:
+        if state.at_rest:
+            return
+        self.join, first = join_path(self.traj, state, self.geometry, self.ranges, self.camera_cap)
+        self.index = first  # the join ends at this sample; the next one is played after it
+
+    def advance(self, now: float) -> list[int]:
+        self.joining = bool(self.join)
+        if self.joining:
+            self.join_state = row = self.join.pop(0)
+            self.goal = row.position
+            goal = self.scale.ticks(row.position)
+        elif self.index + 1 < len(self.goals):
+            self.index += 1
+            goal, self.goal = self.goals[self.index], self.joints[self.index]
+        else:
+            goal = self.goals[-1]
+            self.goal = self.joints[-1]
+            if self.deadline == math.inf:
+                self.deadline = now + self.settle_timeout_s
+        self._previous, self._sent = self._sent, goal
+        return goal
+
+    def observe(self, present: list[int], now: float) -> None:
+        if self.joining:
+            return
+        index, settling = self.index, self.deadline != math.inf
+        if not settling:
+            self.report.steps = index + 1  # streamed and read back
+        if index > 0 and not settling:
+            lag = self._lag
+            for k, (p, g) in enumerate(zip(present, self._previous, strict=True)):
+                d = abs(p - g)
+                if d > lag[k]:
+                    lag[k] = d
+        if not settling and self.on_step is not None:
+            self.on_step(index, self.times[index], np.array(present, dtype=np.int64))
+        if index == len(self.goals) - 1:
+            self._settle(present, now)
+
+    def _settle(self, present: list[int], now: float) -> None:
+        final = self.goals[-1]
+        errors = [abs(p - g) for p, g in zip(present, final, strict=True)]
+        scale = self.scale.scale
+        self.report.final_error = [e / abs(k) for e, k in zip(errors, scale, strict=True)]
+        if all(e <= t for e, t in zip(errors, self.tolerance_ticks, strict=True)):
+            self.finished = True
+            return
+        if self.deadline != math.inf and now >= self.deadline:
+            worst = max(range(3), key=lambda k: errors[k] / self.tolerance_ticks[k])
+            raise ServoError(
+                f"joint {self.geometry.names[worst]!r} is "
+                f"{math.degrees(self.report.final_error[worst]):.2f} deg from its goal "
+                f"{self.settle_timeout_s:.1f} s after the move ended",
+                servo_id=self.servo_ids[worst],
+            )
+
+    @property
+    def max_tracking_error(self) -> float:
+        """Largest |present - previous goal| seen while streaming, rad."""
+        return max(lag / abs(k) for lag, k in zip(self._lag, self.scale.scale, strict=True))
+
+    def state(self) -> Commanded:
+        if self.joining and self.join_state is not None:
+            return self.join_state
+        k = self.step
+        if self.finished or self.deadline != math.inf:
+            return Commanded(list(self.joints[-1]), [0.0] * 3, [0.0] * 3)
+        v = self.velocities[k]
+        if k == 0:
+            return Commanded(list(self.joints[0]), list(v), [0.0] * 3)
+        period = self.times[k] - self.times[k - 1]
+        a = [(x - y) / period for x, y in zip(v, self.velocities[k - 1], strict=True)]
+        return Commanded(list(self.joints[k]), list(v), a)
