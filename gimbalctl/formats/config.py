@@ -8,10 +8,12 @@ Every error is a :class:`~gimbalctl.errors.ConfigError` naming the file, the key
 value; unknown keys are refused. See ``config/gimbal.toml`` for every key, documented.
 
 Owns the config's types (:class:`GimbalConfig` and its parts), their validation and the
-packaged default (:func:`default_config_path`). Imports the TOML reader, the error tree, the
-servo models (to check a joint's range against its servo's ticks) and the rotation's Euler
-sequences; must not import the driver's bus, planning, the controller, ``Gimbal``, the CLI or
-the simulator (the ``[simulator]`` section is the simulator's to validate).
+packaged default (:func:`default_config_path`). ``control.rate_hz`` is refused above the rate the
+bus can carry (:func:`gimbalctl.dynamixel.budget.max_rate_hz` of :func:`bus_timing`). Imports the
+TOML reader, the error tree, the servo models (to check a joint's range against its servo's
+ticks), the bus budget (pure arithmetic) and the rotation's Euler sequences; must not import
+the driver's bus, planning, the controller, ``Gimbal``, the CLI or the simulator (the
+``[simulator]`` section is the simulator's to validate).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gimbalctl.dynamixel import budget
 from gimbalctl.dynamixel.models import get_model
 from gimbalctl.errors import InputError
 from gimbalctl.formats.tomlreader import TableReader, read_toml
@@ -34,6 +37,7 @@ __all__ = [
     "ControlConfig",
     "GimbalConfig",
     "JointConfig",
+    "bus_timing",
     "load_config",
     "parse_config",
 ]
@@ -152,13 +156,15 @@ def parse_config(
     """Validate an already parsed configuration mapping (see :func:`load_config`)."""
     top = TableReader(data, source)
     bus = _read_bus(top.table("bus", required=True), port, os.environ if env is None else env)
-    control = _read_control(top.table("control"))
+    control_table = top.table("control")
+    control = _read_control(control_table)
     gimbal = top.table("gimbal")
     sequence = gimbal.string("sequence", "ZYX", choices=SEQUENCES)
     home = tuple(math.radians(a) for a in gimbal.numbers("home_ypr_deg", 3, [0.0, 0.0, 0.0]))
     gimbal.finish()
     joints = tuple(_read_joint(t) for t in top.tables("joint"))
     _check_joints(top, joints)
+    _check_rate(control_table, bus, control, joints)
     top.skip("simulator")  # the simulator's own section; `python -m simulator` validates it
     top.skip("mavlink")  # the MAVLink device's section; formats/mavlinkconfig.py validates it
     top.finish()
@@ -192,7 +198,7 @@ def _read_control(t: TableReader) -> ControlConfig:
         raise t.error("return_delay_us", f"{return_delay_us!r} is not a multiple of 2 µs")
     cap = t.number("max_camera_speed_deg_s", 0, low=0)
     control = ControlConfig(
-        rate_hz=t.number("rate_hz", 100, low=1, high=1000),
+        rate_hz=t.number("rate_hz", 100, low=1),  # and at most what the bus carries: _check_rate
         watchdog_s=watchdog_ms / 1000,
         return_delay_s=return_delay_us / 1e6,
         position_tolerance=_positive_radians(t, "position_tolerance_deg", 0.5),
@@ -202,6 +208,51 @@ def _read_control(t: TableReader) -> ControlConfig:
     )
     t.finish()
     return control
+
+
+def bus_timing(
+    bus: BusConfig, control: ControlConfig, joints: tuple[JointConfig, ...]
+) -> budget.BusTiming:
+    """The bus budget's parameters of a config (:mod:`gimbalctl.dynamixel.budget`).
+
+    Fast Sync Read is assumed when every joint's servo model has it on this protocol (the
+    driver decides at connect from the firmware: X430 v45+); the latency timer counts only on a
+    serial device other than a pty (:func:`~gimbalctl.dynamixel.budget.latency_for_port`).
+    """
+    fast = bus.protocol == 2.0 and all(
+        get_model(j.model).fast_sync_read_firmware is not None for j in joints
+    )
+    return budget.BusTiming(
+        baudrate=bus.baudrate,
+        servos=len(joints),
+        protocol=bus.protocol,
+        fast_sync_read=fast,
+        return_delay_s=control.return_delay_s,
+        latency_s=budget.latency_for_port(bus.port, bus.latency_timer_ms),
+    )
+
+
+def _check_rate(
+    t: TableReader, bus: BusConfig, control: ControlConfig, joints: tuple[JointConfig, ...]
+) -> None:
+    """Refuse a ``rate_hz`` above what the bus can carry (:func:`budget.max_rate_hz`)."""
+    timing = bus_timing(bus, control, joints)
+    best = budget.max_rate_hz(timing, control.status_rate_hz)
+    if control.rate_hz <= best:
+        return
+    assumed = ""
+    if timing.fast:
+        plain = budget.max_rate_hz(budget.with_read(timing, False), control.status_rate_hz)
+        assumed = (
+            "; Fast Sync Read is assumed (the servos' firmware decides at connect; with Sync "
+            f"Read the limit is {budget.floor_hz(plain):,} Hz)"
+        )
+    raise t.error(
+        "rate_hz",
+        f"{control.rate_hz:g} Hz is above the {budget.floor_hz(best):,} Hz this bus can carry "
+        f"({budget.describe(timing)}, health reads at {control.status_rate_hz:g} Hz){assumed}; "
+        "lower it, or raise [bus].baudrate, lower return_delay_us or the latency timer",
+    )
 
 
 def _read_joint(t: TableReader) -> JointConfig:

@@ -248,6 +248,7 @@ def test_setup_of_an_ax12a_on_protocol_1(capsys, tmp_path, monkeypatch):
         ('model = "XM430-W350"', 'model = "AX-12A"'),
         ("zero_tick = 2048", "zero_tick = 512"),
         ("watchdog_ms = 100", "watchdog_ms = 0"),
+        ("rate_hz = 100 ", "rate_hz = 50 "),  # 57,600 bps carries 80 Hz on this bus, not 100
     ):
         text = text.replace(old, new)
     for old in ("-170.0", "-100.0", "-150.0"):

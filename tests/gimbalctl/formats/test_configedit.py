@@ -17,14 +17,16 @@ GIMBAL = (ROOT / "config" / "gimbal.toml").read_text()
 
 
 def test_only_the_edited_values_change_and_comments_keep_their_column():
-    out = edited_text(GIMBAL, bus={"baudrate": 57600}, joints={"pitch": {"direction": -1}})
+    # 115,200 bps: shorter than the file's 1000000 and still carrying its 100 Hz (57,600 bps
+    # carries 61 Hz: control.rate_hz would be refused)
+    out = edited_text(GIMBAL, bus={"baudrate": 115200}, joints={"pitch": {"direction": -1}})
     changed = [(a, b) for a, b in zip(GIMBAL.splitlines(), out.splitlines(), strict=True) if a != b]
     old_bus, new_bus = changed[0]
-    assert new_bus.startswith("baudrate = 57600 ")
+    assert new_bus.startswith("baudrate = 115200 ")
     assert new_bus.index("#") == old_bus.index("#")  # the comment did not move
     assert changed[1:] == [("direction = 1", "direction = -1")]
     data = tomllib.loads(out)
-    assert data["bus"]["baudrate"] == 57600
+    assert data["bus"]["baudrate"] == 115200
     assert [j["direction"] for j in data["joint"]] == [1, -1, 1]
 
 
