@@ -1,8 +1,8 @@
 """The one-orientation float paths against the array kernels they stand in for: ik_one vs ik,
-quat_to_euler_one vs quat_to_euler, euler_to_quat_one vs euler_to_quat (and the live inputs'
-as_quaternion vs Quaternion.from_euler): the same numbers, bit for bit, on random orientations,
-near and at gimbal lock, in every sequence, with and without angle limits; the same LimitError
-where there is no solution."""
+quat_to_euler_one vs quat_to_euler, euler_to_quat_one vs euler_to_quat (the input boundary's
+as_quaternion vs Quaternion.from_euler is in tests/gimbalctl/rotation/test_inputs.py): the same
+numbers, bit for bit, on random orientations, near and at gimbal lock, in every sequence, with
+and without angle limits; the same LimitError where there is no solution."""
 
 from __future__ import annotations
 
@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gimbalctl import GimbalGeometry, InputError, LimitError, Quaternion
-from gimbalctl.live.inputs import as_quaternion, as_xyzw
+from gimbalctl import GimbalGeometry, LimitError, Quaternion
 from gimbalctl.planning.kinematics import ik, ik_one
 from gimbalctl.rotation.euler import (
     euler_to_quat,
@@ -105,35 +104,3 @@ def test_euler_to_quat_one_is_the_array_kernel(seq: str, degrees: bool) -> None:
     want = euler_to_quat(seq, ang, degrees=degrees).tolist()
     got = [list(euler_to_quat_one(seq, row, degrees)) for row in ang.tolist()]
     assert got == want
-
-
-def test_as_quaternion_is_from_euler() -> None:
-    rng = np.random.default_rng(5)
-    for degrees, span in ((True, 180.0), (False, 6.0)):
-        for ypr in rng.uniform(-span, span, (N, 3)):
-            got = as_quaternion(tuple(ypr), degrees=degrees).as_xyzw()
-            want = Quaternion.from_euler("ZYX", ypr, degrees=degrees).as_xyzw()
-            assert got.tolist() == want.tolist()
-
-
-def test_as_xyzw_is_as_quaternion_for_every_kind_of_input() -> None:
-    """The live set_target's path (plain tuples and lists skip numpy) gives as_quaternion's
-    numbers and raises its errors with the same messages."""
-    rng = np.random.default_rng(6)
-    for degrees, span in ((True, 180.0), (False, 6.0)):
-        for ypr in rng.uniform(-span, span, (N, 3)):
-            want = as_quaternion(ypr, degrees=degrees).as_xyzw().tolist()
-            plain = ypr.tolist()
-            for given in (plain, tuple(plain), tuple(ypr), ypr, [plain[0], 2, plain[2]]):
-                ref = as_quaternion(np.array(given), degrees=degrees).as_xyzw().tolist()
-                assert as_xyzw(given, degrees=degrees) == ref
-            assert as_xyzw(plain, degrees=degrees) == want
-    q = Quaternion.from_euler("ZYX", [10, 20, 30], degrees=True)
-    assert as_xyzw(q) == q.as_xyzw().tolist()
-    bad = [(math.nan, 0.0, 0.0), [0.0, math.inf, 0], (0, 120, 0), (1.0, 2.0), (True, 1.0, "a")]
-    for given in bad:
-        with pytest.raises(InputError, match=r"^w: ") as fast:
-            as_xyzw(given, where="w")
-        with pytest.raises(InputError, match=r"^w: ") as slow:
-            as_quaternion(np.array(given, dtype=object), where="w")
-        assert str(fast.value).split(", got")[0] == str(slow.value).split(", got")[0]
