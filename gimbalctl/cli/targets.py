@@ -16,24 +16,26 @@ import math
 
 from gimbalctl import Waypoint
 from gimbalctl.cli.parser import ORIENTATION_FLAGS, OrientationFlag
-from gimbalctl.errors import UsageError
+from gimbalctl.errors import InputError, UsageError
+from gimbalctl.formats.waypoints import numbers as checked_numbers
 from gimbalctl.formats.waypoints import orientation_from_spec
 
 __all__ = ["move_waypoint", "numbers", "orientation_flag"]
 
 
 def numbers(flag: str, text: str, count: int) -> list[float]:
-    """``count`` comma-separated finite numbers from the value ``text`` of ``flag``."""
+    """``count`` comma-separated finite numbers from the value ``text`` of ``flag``: the text
+    is split here, the count and finiteness are checked by the orientation input boundary
+    (:func:`gimbalctl.formats.waypoints.numbers`, as for the API and the files)."""
     parts = [p.strip() for p in text.split(",")]
     try:
         values = [float(p) for p in parts]
     except ValueError:
         raise UsageError(f"{flag} {text!r}: expected {count} comma-separated numbers") from None
-    if len(values) != count:
-        raise UsageError(f"{flag} {text!r}: expected {count} numbers, got {len(values)}")
-    if any(v != v or v in (float("inf"), float("-inf")) for v in values):
-        raise UsageError(f"{flag} {text!r}: numbers must be finite")
-    return values
+    try:
+        return checked_numbers(values, count, where=f"{flag} {text!r}")
+    except InputError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def orientation_flag(args: argparse.Namespace) -> tuple[OrientationFlag, list[float]]:

@@ -180,6 +180,17 @@ class TableReader:
             out.append(float(item))
         return tuple(out)
 
+    def array(self, name: str) -> list[int | float]:
+        """A required array of numbers (no booleans), as written: its length and finiteness are
+        checked by the caller (the orientation boundary, :mod:`gimbalctl.rotation.inputs`)."""
+        value = self._take(name, _REQUIRED)
+        if not isinstance(value, list | tuple):
+            raise self.error(name, f"expected an array of numbers, got {_describe(value)}")
+        for item in value:
+            if isinstance(item, bool) or not isinstance(item, int | float):
+                raise self.error(name, f"expected numbers, got {_describe(item)} in {value!r}")
+        return list(value)
+
     def table(self, name: str, *, required: bool = False) -> TableReader:
         """The sub-table ``name`` (an empty one when absent and not ``required``)."""
         value = self._take(name, _REQUIRED if required else {})

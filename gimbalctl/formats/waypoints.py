@@ -18,28 +18,45 @@ each with one orientation key and optionally ``hold_s`` (s), and ``duration_s`` 
 :class:`~gimbalctl.errors.NonUnitQuaternionWarning` (usually a typo or the wrong order), then
 are normalised. Every error names the file and key, e.g. ``tour.toml: waypoint[2].quat``.
 
+Every number of an orientation is checked by the input boundary,
+:mod:`gimbalctl.rotation.inputs` (count, finite, zero or non-unit quaternions, zero axes), the
+same functions and wording as the API's and the CLI's; this module adds only the TOML types
+and the keys. A ``look_at`` point is checked there and turned into an orientation by
+:func:`gimbalctl.planning.lookat.look_at`.
+
 Owns the orientation keys (:data:`ORIENTATION_KEYS`, :func:`orientation_from_spec`, also used
-by the CLI's flags) and waypoint files (:func:`load_waypoints`). Imports the TOML reader, the
-error tree, the rotation maths and planning's input types (``Waypoint``, look-at); must not
-import the driver, the controller, ``Gimbal``, the CLI or the simulator.
+by the CLI's flags) and waypoint files (:func:`load_waypoints`); re-exports the boundary's
+:func:`~gimbalctl.rotation.inputs.numbers` for the CLI (which imports only the public API and
+the formats). Imports the TOML reader, the error tree, the rotation maths and its input
+boundary, and planning's input types (``Waypoint``, look-at); must not import the driver, the
+controller, ``Gimbal``, the CLI or the simulator.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
+from typing import TypeVar
 
 from gimbalctl.errors import ConfigError, InputError
 from gimbalctl.formats.tomlreader import TableReader, read_toml
 from gimbalctl.planning.lookat import look_at
 from gimbalctl.planning.waypoint import Waypoint
+from gimbalctl.rotation import inputs
+from gimbalctl.rotation.inputs import numbers
 from gimbalctl.rotation.quaternion import Quaternion
 
-__all__ = ["ORIENTATION_KEYS", "WaypointFile", "load_waypoints", "orientation_from_spec"]
+__all__ = [
+    "ORIENTATION_KEYS",
+    "WaypointFile",
+    "load_waypoints",
+    "numbers",
+    "orientation_from_spec",
+]
+
+_T = TypeVar("_T")
 
 ORIENTATION_KEYS = ("ypr_deg", "quat", "quat_wxyz", "axis_angle", "look_at")
 
@@ -54,7 +71,8 @@ class WaypointFile:
 
 
 def orientation_from_spec(kind: str, values: Sequence[float], where: str = "") -> Quaternion:
-    """One orientation from a key of the table above and its numbers.
+    """One orientation from a key of the table above and its numbers, checked by the input
+    boundary (:mod:`gimbalctl.rotation.inputs`).
 
     Parameters
     ----------
@@ -66,21 +84,19 @@ def orientation_from_spec(kind: str, values: Sequence[float], where: str = "") -
     where : str
         Where the value came from, for messages (e.g. ``"--quat"``).
     """
-    v = [float(x) for x in values]
     if kind == "ypr_deg":
-        return Quaternion.from_euler("ZYX", v, degrees=True)
+        return inputs.ypr(values, degrees=True, where=where)
     if kind == "quat":
-        return Quaternion.from_user(v, order="xyzw", where=where)
+        return inputs.quaternion(values, order="xyzw", where=where)
     if kind == "quat_wxyz":
-        return Quaternion.from_user(v, order="wxyz", where=where)
+        return inputs.quaternion(values, order="wxyz", where=where)
     if kind == "axis_angle_deg":
-        axis = np.asarray(v[:3])
-        if not np.linalg.norm(axis) > 0:
-            raise InputError(f"{where}: the axis {v[:3]} has zero length")
-        return Quaternion.from_axis_angle(axis, math.radians(v[3]))
+        v = numbers(values, 4, where=where, what="4 numbers (ax, ay, az, degrees)")
+        return inputs.axis_angle(v[:3], v[3], degrees=True, where=where)
     if kind == "look_at":
+        target = inputs.point(values, where=where)
         try:
-            return look_at(np.asarray(v))
+            return look_at(target)
         except InputError as exc:
             raise InputError(f"{where}: {exc}" if where else str(exc)) from None
     raise InputError(f"{where}: unknown orientation kind {kind!r}")
@@ -95,21 +111,17 @@ def _waypoint(t: TableReader, index: int) -> Waypoint:
         )
     key = present[0]
     where = f"{t.path}: {t.key(key)}"
-    try:
-        if key == "axis_angle":
-            sub = t.table("axis_angle")
-            values = [*sub.numbers("axis", 3), sub.number("angle_deg")]
-            sub.finish()
-            orientation = orientation_from_spec("axis_angle_deg", values, where)
-            given = f"{{axis = {_listed(values[:3])}, angle_deg = {values[3]:g}}}"
-        else:
-            count = 4 if key.startswith("quat") else 3
-            values = list(t.numbers(key, count))
-            orientation = orientation_from_spec(key, values, where)
-            given = _listed(values)
-    except InputError as exc:
-        message = str(exc).removeprefix(f"{where}: ")
-        raise ConfigError(message, path=t.path, key=t.key(key)) from None
+    if key == "axis_angle":
+        sub = t.table("axis_angle")
+        axis = _checked(sub, "axis", lambda w: numbers(sub.array("axis"), 3, where=w))
+        values = [*axis, sub.number("angle_deg")]
+        sub.finish()
+        orientation = _checked(t, key, lambda w: orientation_from_spec("axis_angle_deg", values, w))
+        given = f"{{axis = {_listed(values[:3])}, angle_deg = {values[3]:g}}}"
+    else:
+        raw = t.array(key)
+        orientation = _checked(t, key, lambda w: orientation_from_spec(key, raw, w))
+        given = _listed([float(v) for v in raw])
     if t.has("duration_s") and t.has("speed_deg_s"):
         raise t.error("speed_deg_s", "give duration_s or speed_deg_s, not both")
     hold = t.number("hold_s", 0.0, low=0.0)
@@ -121,6 +133,17 @@ def _waypoint(t: TableReader, index: int) -> Waypoint:
     t.finish()
     label = f"{where} = {given}"  # the file, the index and the value as written, for refusals
     return Waypoint(orientation, hold=hold, duration=duration, speed=speed_rad, label=label)
+
+
+def _checked(t: TableReader, key: str, call: Callable[[str], _T]) -> _T:
+    """``call(where)`` for the key ``key`` of ``t``; the boundary's InputError becomes a
+    ConfigError naming the file and the key."""
+    where = f"{t.path}: {t.key(key)}"
+    try:
+        return call(where)
+    except InputError as exc:
+        message = str(exc).removeprefix(f"{where}: ")
+        raise ConfigError(message, path=t.path, key=t.key(key)) from None
 
 
 def _listed(values: Sequence[float]) -> str:
