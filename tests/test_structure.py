@@ -196,3 +196,50 @@ def test_the_cli_uses_only_the_public_api():
                  if t not in ("gimbalctl", "simulator")
                  and not any(t == a or t.startswith(a + ".") for a in allowed))
     assert bad == []
+
+
+def _euler_parsing_calls(tree: ast.AST) -> list[int]:
+    """Lines that turn user-given Euler angles into a quaternion: a call of the one-orientation
+    kernel ``euler_to_quat_one``, or a ``from_euler(...)`` given degrees (``degrees=`` not the
+    constant False, or a third positional argument). Degrees exist only at the edges, so a
+    degree conversion is user input; radians ``from_euler`` of config or protocol values that
+    are already checked (home pose, MAVLink, kinematics) is the rotation maths in use."""
+    lines = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        func = node.func
+        name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
+        if name == "euler_to_quat_one":
+            lines.append(node.lineno)
+        elif name == "from_euler":
+            degrees = [k.value for k in node.keywords if k.arg == "degrees"]
+            given = len(node.args) > 2 or any(
+                not (isinstance(v, ast.Constant) and v.value is False) for v in degrees
+            )
+            if given:
+                lines.append(node.lineno)
+    return lines
+
+
+def test_the_euler_check_finds_planted_calls():
+    planted = ast.parse(
+        "Quaternion.from_euler('ZYX', v, degrees=True)\n"
+        "from_euler('ZYX', v, True)\n"
+        "euler_to_quat_one('ZYX', v, False)\n"
+        "Quaternion.from_euler('ZYX', v)\n"
+        "Quaternion.from_euler('ZYX', v, degrees=False)\n"
+    )
+    assert _euler_parsing_calls(planted) == [1, 2, 3]
+
+
+def test_only_the_input_boundary_parses_user_euler_angles():
+    """Orientations given as angles are parsed in one module, :mod:`gimbalctl.rotation.inputs`
+    (the rotation maths itself, ``gimbalctl.rotation``, defines the kernels)."""
+    bad = sorted(
+        f"{path.relative_to(ROOT)}:{line}"
+        for name, path in MODULES.items()
+        if not name.startswith("gimbalctl.rotation")
+        for line in _euler_parsing_calls(ast.parse(path.read_text(encoding="utf-8")))
+    )
+    assert bad == []
