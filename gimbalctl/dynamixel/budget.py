@@ -63,12 +63,13 @@ BITS_PER_BYTE = 10
 
 HOST_S = 150e-6
 """Host time per bus transaction, s: the driver building or parsing the packet, the SDK's port
-calls, the system calls and the wake-up after ``select``. Measured by ``tests/bench/budget.py``
-(section "host time") on this project's 2-core AMD EPYC VM (CPython 3.11): a Sync Write plus a
-Fast Sync Read of 3 servos over the pty simulator with wire timing off takes 0.22-0.26 ms per
-cycle, that is 110-130 µs per transaction, simulator process included; 150 µs leaves room for
-the loop's own per-cycle work (pacing, the trajectory lookup, the tracking check) and for jitter.
-Without it the wire figure alone is not reachable: at 1 Mbps, 3 servos, RDT 0 the loop measured
+calls, the system calls and the wake-up after ``select``. Measured with ``tests/bench/budget.py``
+(section 2) on this project's 2-core AMD EPYC VM (CPython 3.11), idle: over the pty simulator
+with wire timing off a Sync Write takes 20-27 µs and a Fast Sync Read of 3 servos 98-118 µs
+(median); with wire timing on the read takes 530 µs, about 210 µs beyond its 320 µs of reply
+wire time (the simulator process's wake-up included), so about 245 µs per cycle of two
+transactions; 150 µs each covers that with room for the loop's own per-cycle work. Without
+it the wire figure is not reachable: at 1 Mbps, 3 servos, RDT 0 the loop on main measured
 2.7 % late cycles at 800 Hz and every cycle late at 950 Hz (issue 20)."""
 
 _P2_INSTRUCTION = 10  # header 4 + ID + LEN 2 + INST + CRC 2
