@@ -41,7 +41,6 @@ from numpy.typing import ArrayLike, NDArray
 from gimbalctl import bringup, services
 from gimbalctl.clock import Clock, MonotonicClock
 from gimbalctl.control import ControlCycle, LiveControl, MoveHandle, MoveReport
-from gimbalctl.control.inputs import as_quaternion
 from gimbalctl.control.state import GimbalStatus
 from gimbalctl.dynamixel.bus import ConnectReport, DynamixelBus, ServoInfo
 from gimbalctl.dynamixel.settings import make_bus
@@ -54,6 +53,7 @@ from gimbalctl.planning.lookat import look_at as look_at_quaternion
 from gimbalctl.planning.planner import plan
 from gimbalctl.planning.trajectory import Trajectory
 from gimbalctl.planning.waypoint import Waypoint
+from gimbalctl.rotation.inputs import as_quaternion
 from gimbalctl.rotation.quaternion import Quaternion
 from gimbalctl.settings import Settings
 from gimbalctl.telemetry import Telemetry
@@ -89,7 +89,7 @@ def to_quaternion(
     orientation: Quaternion | ArrayLike, where: str = "orientation", *, degrees: bool = False
 ) -> Quaternion:
     """A :class:`Quaternion`, or (yaw, pitch, roll) in rad (deg with ``degrees``; intrinsic
-    ZYX), as a Quaternion; radians beyond one turn are refused (:mod:`gimbalctl.live.inputs`)."""
+    ZYX), as a Quaternion; radians beyond one turn are refused (:mod:`gimbalctl.rotation.inputs`)."""
     return as_quaternion(orientation, degrees=degrees, where=where)
 
 

@@ -37,13 +37,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from gimbalctl.control.cycle import ControlCycle
-from gimbalctl.control.inputs import angular_velocity as rate_input
-from gimbalctl.control.inputs import as_xyzw
 from gimbalctl.control.rates import FRAMES
 from gimbalctl.control.state import LiveState
 from gimbalctl.errors import InputError, LimitError
 from gimbalctl.planning.kinematics import fk, ik_one
 from gimbalctl.planning.lookat import look_at as look_at_quaternion
+from gimbalctl.rotation.inputs import angular_velocity as rate_input
+from gimbalctl.rotation.inputs import as_xyzw
 from gimbalctl.rotation.quaternion import Quaternion
 
 __all__ = ["DEAD_MAN_S", "LiveControl"]
