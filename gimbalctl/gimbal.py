@@ -89,7 +89,8 @@ def to_quaternion(
     orientation: Quaternion | ArrayLike, where: str = "orientation", *, degrees: bool = False
 ) -> Quaternion:
     """A :class:`Quaternion`, or (yaw, pitch, roll) in rad (deg with ``degrees``; intrinsic
-    ZYX), as a Quaternion; radians beyond one turn are refused (:mod:`gimbalctl.rotation.inputs`)."""
+    ZYX), as a Quaternion; radians beyond one turn are refused
+    (:mod:`gimbalctl.rotation.inputs`)."""
     return as_quaternion(orientation, degrees=degrees, where=where)
 
 

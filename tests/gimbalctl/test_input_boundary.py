@@ -1,6 +1,6 @@
-"""One input boundary for orientations: the API (gimbalctl.rotation.inputs, re-exported by
-gimbalctl.rotation.inputs, as live control and Gimbal call it), a waypoint file key (gimbalctl.formats.waypoints) and a CLI
-flag value (gimbalctl.cli.targets) refuse the same bad inputs with the boundary's own wording
+"""One input boundary for orientations: the API (gimbalctl.rotation.inputs, as live control
+and Gimbal call it), a waypoint file key (gimbalctl.formats.waypoints) and a CLI flag value
+(gimbalctl.cli.targets) refuse the same bad inputs with the boundary's own wording
 (gimbalctl.rotation.inputs.numbers), each naming where: the argument, the file and key, the
 flag as typed. Radians are given only through the API (files and flags take degrees), so only
 the API refuses radians beyond one turn; the others are shown to accept the same numbers as
