@@ -249,14 +249,18 @@ class Gimbal:
         return self.servo_map.to_rad(self.bus.read_positions())
 
     def status(self) -> GimbalStatus:
-        """Joint angles, camera orientation and every servo's health."""
+        """Joint angles, camera orientation, every servo's health, and the control cycles run
+        since connect (and how many were late)."""
         joints = self.joints()
+        cycle = self.cycle
         return GimbalStatus(
             self.servo_map.names,
             joints,
             fk(self.geometry, joints),
             self.bus.read_health(),
             self.bus.torque_enabled(),
+            cycles=cycle.cycles,
+            late_cycles=cycle.late_cycles,
         )
 
     def scan(self) -> list[ServoInfo]:

@@ -78,6 +78,8 @@ def status_text(status: dict[str, Any]) -> str:
     joints = ", ".join(f"{n} {a:8.3f}°" for n, a in status["joints_deg"].items())
     q = ", ".join(f"{c:+.6f}" for c in status["quaternion_xyzw"])
     lines = [f"joints      {joints}", f"quaternion  (x, y, z, w) = ({q})"]
+    if status.get("cycles"):
+        lines.append(f"cycles      {status['cycles']} ({status.get('late_cycles', 0)} late)")
     for sid, s in status["servos"].items():
         errs = ", ".join(s["errors"]) or "ok"
         torque = {True: "torque on ", False: "torque OFF", None: "torque ?  "}[s["torque"]]

@@ -564,8 +564,9 @@ class ControlCycle:
             exc.add_note(f"during the move, at step {step} (t = {move.source.times[step]:.3f} s)")
         else:
             exc.add_note(f"in the control cycle, at t = {now:.3f} s")
-        if not isinstance(exc, KeyboardInterrupt):
-            log.error("control cycle stopped: %s", exc)
+        # raised to the caller, who reports it: logged below warning, so that a CLI without a
+        # logging set-up does not print it twice (Python's last-resort handler)
+        log.info("control cycle stopped: %s", exc)
         with contextlib.suppress(Exception):
             self.telemetry.event(
                 now,

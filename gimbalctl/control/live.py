@@ -208,6 +208,8 @@ class LiveControl:
             at_limit=limited,
             health=health,
             fault=None if fault is None else str(fault),
+            cycles=cycle.cycles,
+            late_cycles=cycle.late_cycles,
         )
 
     # -- the loop ------------------------------------------------------------------------------

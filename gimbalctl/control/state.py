@@ -37,7 +37,8 @@ class LiveState:
     are still outside the position tolerance of the goal); ``mode`` (one of :data:`MODES`);
     ``at_limit`` (per joint: braked or held at its range's end by rate mode); ``health``
     (servo ID -> the latest health read); ``fault`` (the text of the fault that stopped the
-    loop, else None).
+    loop, else None); ``cycles`` and ``late_cycles`` (control cycles run since connect, and
+    those that started more than one period late).
     """
 
     t: float
@@ -50,19 +51,24 @@ class LiveState:
     at_limit: tuple[bool, bool, bool]
     health: Mapping[int, ServoHealth]
     fault: str | None
+    cycles: int = 0
+    late_cycles: int = 0
 
 
 @dataclass(frozen=True)
 class GimbalStatus:
     """A snapshot: ``joints`` (rad, joint order), ``quaternion`` (camera, xyzw), ``servos``
     (servo ID -> :class:`~gimbalctl.dynamixel.bus.ServoHealth`), ``names`` (joint names),
-    ``torque`` (servo ID -> torque on)."""
+    ``torque`` (servo ID -> torque on), ``cycles`` and ``late_cycles`` (control cycles run
+    since connect, and those that started more than one period late)."""
 
     names: tuple[str, ...]
     joints: NDArray[np.float64]
     quaternion: Quaternion
     servos: dict[int, ServoHealth]
     torque: dict[int, bool] = field(default_factory=dict)
+    cycles: int = 0
+    late_cycles: int = 0
 
     @property
     def joints_deg(self) -> dict[str, float]:
@@ -75,6 +81,8 @@ class GimbalStatus:
             "joints_deg": self.joints_deg,
             "quaternion_xyzw": [float(c) for c in self.quaternion.as_xyzw()],
             "ypr_deg": [float(a) for a in self.quaternion.as_euler("ZYX", degrees=True)],
+            "cycles": self.cycles,
+            "late_cycles": self.late_cycles,
             "servos": {
                 str(sid): {
                     "temperature_c": h.temperature_c,
