@@ -137,7 +137,7 @@ def test_the_guard_checks_the_true_camera_speed_against_the_cap(gimbal):
     assert rates.sum() > cap > np.linalg.norm(omega)
     guard.check(state(joints, rates), "target")
     faster = rates * 1.02 * cap / np.linalg.norm(omega)
-    with pytest.raises(gimbalctl.LimitError, match="camera would turn at 122.4 deg/s"):
+    with pytest.raises(gimbalctl.LimitError, match=r"camera would turn at 122\.4 deg/s"):
         guard.check(state(joints, faster), "rate")
 
 
