@@ -287,7 +287,7 @@ class Gimbal:
         commanded ones while live control runs, or home when not connected) through
         ``waypoints``. Raises PlanError/LimitError."""
         if start is None and self._cycle is not None and self._cycle.running:
-            start = list(self._cycle.motion.position)
+            start = list(self._cycle.source.goal)  # the commanded joints of the last cycle
         elif start is None:
             start = self.joints() if self._bus is not None else self.home_joints
         return plan(
@@ -336,7 +336,11 @@ class Gimbal:
         move.report.torque_switched_on = switched
         if self._live is not None and cycle.threaded:
             cycle.post("planned", move)
-            self._live.cycle_until(lambda: move.done, None)
+            try:
+                self._live.cycle_until(lambda: move.done, None)
+            except KeyboardInterrupt:
+                cycle.post("stop", "Ctrl-C")  # the live thread brakes; close() holds
+                raise
             if move.error is not None:
                 raise move.error
             report = move.report

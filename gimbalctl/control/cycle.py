@@ -289,7 +289,8 @@ class ControlCycle:
         report = move.report
         stats_before = dict(vars(self.bus.stats))
         late_before = self.late_cycles
-        with self.session(from_present=False):
+        own = contextlib.nullcontext(self) if self.running else self.session(from_present=False)
+        with own:  # inside live control (thread=False) its session goes on
             self.post("planned", move)
             try:
                 while not move.done:

@@ -99,7 +99,7 @@ class LiveControl:
         joint solution in range) here, and the motion carries on to the last valid target."""
         self._check()
         xyzw = as_xyzw(orientation, degrees=degrees, where="set_target")
-        joints = ik_one(self.geometry, xyzw, self.cycle.motion.position)
+        joints = ik_one(self.geometry, xyzw, self.cycle.source.goal)  # nearest the commanded
         self._post("target", self._in_range(joints, "set_target"))
 
     def set_joint_target(self, joints_rad: ArrayLike) -> None:

@@ -332,6 +332,9 @@ def test_only_one_live_loop_and_planned_moves_run_inside_it(gimbal):
         report = gimbal.move_to((0.1, 0.0, 0.0))
         assert not report.stopped
         assert held_ticks(gimbal) == expected_ticks([math.degrees(0.1), 0, 0])
+        bus_watchdog = 98  # e-Manual: Bus Watchdog, RAM, 1 byte, unit 20 ms
+        watchdog = [gimbal.simulator.servo(i).read(bus_watchdog, 1) for i in (1, 2, 3)]
+        assert watchdog == [5, 5, 5]  # still armed (100 ms) for the rest of the live session
         live.set_target((-10.0, 0.0, 0.0), degrees=True)
         assert live.wait(3.0)
         assert held_ticks(gimbal) == expected_ticks([-10, 0, 0])
