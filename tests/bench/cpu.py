@@ -9,9 +9,13 @@ paced on the monotonic clock (sleeping between cycles), and reports process CPU 
   ``readPort`` for each reply).
 - ours: ``DynamixelBus`` write_goals + read_positions each cycle and read_health at 5 Hz; it waits
   for replies in ``select`` on the port's file descriptor.
-- controller: ``Controller.run`` of a planned move through ``gimbalctl.open`` on the same pty
-  (config/sim.toml with the port overridden and ``return_delay_us = 500``), paced on the
-  monotonic clock; CPU/wall over the run only (planning done before).
+- planned: the planned loop, ``ControlCycle.play`` of a planned move (what ``Gimbal.run``
+  runs after its Torque Enable read; ``Controller.run`` before issue 20's unified cycle)
+  through ``gimbalctl.open`` on the same pty (config/sim.toml with the port overridden and
+  ``return_delay_us = 500``), paced on the monotonic clock; CPU/wall over the run only
+  (planning done before). The planned cycle now also runs the limit guard only for online
+  samples (a planned move is checked whole before its first byte), and its settle phase Sync
+  Writes the held goal each cycle (before: reads only).
 
 Goal (issue 5): ours <= 0.05 CPU/wall (the bare loop measures ≈ 0.23 here).
 Run: ``python tests/bench/cpu.py [--seconds S]``.
@@ -121,7 +125,7 @@ def ours(path: str, seconds: float, goals: np.ndarray) -> tuple[float, int]:
             return paced(seconds, step)
 
 
-def controller(path: str, seconds: float, goals: np.ndarray) -> tuple[float, int]:
+def planned(path: str, seconds: float, goals: np.ndarray) -> tuple[float, int]:
     import tempfile
 
     import gimbalctl
@@ -138,7 +142,7 @@ def controller(path: str, seconds: float, goals: np.ndarray) -> tuple[float, int
             target = Quaternion.from_euler("ZYX", np.radians([40.0, -15.0, 10.0]))
             traj = g.plan([Waypoint(target, duration=seconds)])
             cpu0, wall0 = time.process_time(), time.monotonic()
-            report = g.controller.run(traj)
+            report = g.cycle.play(g.cycle.planned(traj))  # Gimbal.run minus the torque read
             ratio = (time.process_time() - cpu0) / (time.monotonic() - wall0)
             return ratio, report.late_steps
     finally:
@@ -152,7 +156,7 @@ def main() -> None:
     t = np.linspace(0, 2 * np.pi, 500)
     goals = np.rint(2048 + 200 * np.stack([np.sin(t), np.cos(t), np.sin(2 * t)], 1)).astype(int)
     results = {}
-    for name, loop in (("bare SDK", bare_sdk), ("ours", ours), ("controller", controller)):
+    for name, loop in (("bare SDK", bare_sdk), ("ours", ours), ("planned", planned)):
         proc, path = serve_pty()  # a fresh server: default Return Delay Time (500 µs)
         try:
             results[name] = loop(path, args.seconds, goals)
@@ -163,7 +167,7 @@ def main() -> None:
     for name, (ratio, late) in results.items():
         print(f"  {name:10s} CPU/wall {ratio:6.3f}   late cycles {late}")
     if "return_delay_us = 0 " not in (ROOT / "config" / "sim.toml").read_text():
-        print("  (controller: config/sim.toml changed; its Return Delay Time may not be 500 µs)")
+        print("  (planned: config/sim.toml changed; its Return Delay Time may not be 500 µs)")
     print(f"  ours / bare SDK: {results['ours'][0] / results['bare SDK'][0]:.2f}")
 
 

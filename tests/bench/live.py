@@ -14,8 +14,11 @@ number measured in the same run.
    the first changed goal tick starting from rest (jerk-limited: a slower start).
 4. cost: 100 Hz over the pty set-up of ``tests/bench/cpu.py`` (``python -m simulator --pty``,
    wire timing, Return Delay Time 500 µs): the bare SDK loop of cpu.py, then in interleaved
-   rounds on one server with one config (RDT 500 µs, 16 ms latency budget): a planned
-   ``Controller.run`` (the baseline) and the threaded live loop holding, or tracking a target
+   rounds on one server with one config (RDT 500 µs, 16 ms latency budget): a planned move's
+   ``ControlCycle.play`` (the baseline; ``Gimbal.run`` minus its Torque Enable read,
+   ``Controller.run`` before issue 20; the planned cycle now also runs the limit guard only for
+   online samples and its settle phase Sync Writes the held goal each cycle) and the threaded
+   live loop holding, or tracking a target
    that a producer thread changes every cycle (joint angles; yaw, pitch, roll with IK at each
    call). CPU/wall of the whole process, and host CPU per cycle.
 5. dead-man: rate input stops -> at rest, vs timeout + the jerk-limited braking time.
@@ -259,14 +262,14 @@ def cost(seconds: float, rounds: int = 3) -> None:
 
 
 def host_config(path: Path) -> None:
-    """config/sim.toml with Return Delay Time 500 µs (as cpu.py's controller) and a 34 ms reply
+    """config/sim.toml with Return Delay Time 500 µs (as cpu.py's planned loop) and a 34 ms reply
     budget instead of 1 ms (as the e2e tests: the machine is shared and loaded)."""
     text = SIM.read_text().replace("return_delay_us = 0 ", "return_delay_us = 500 ")
     path.write_text(text.replace("latency_timer_ms = 1 ", "latency_timer_ms = 16 "))
 
 
 def planned(path: str, seconds: float, _goals: object) -> tuple[float, int, str]:
-    """cpu.py's controller run (a planned move of ``seconds``) on the same config as the live
+    """cpu.py's planned loop (a planned move of ``seconds``) on the same config as the live
     runs below: the baseline of the same run."""
     with tempfile.TemporaryDirectory() as tmp:
         config = Path(tmp) / "host.toml"
@@ -275,7 +278,7 @@ def planned(path: str, seconds: float, _goals: object) -> tuple[float, int, str]
             target = gimbalctl.Quaternion.from_euler("ZYX", np.radians([40.0, -15.0, 10.0]))
             traj = g.plan([gimbalctl.Waypoint(target, duration=seconds)])
             cpu0, wall0 = time.process_time(), time.monotonic()
-            report = g.controller.run(traj)
+            report = g.cycle.play(g.cycle.planned(traj))  # Gimbal.run minus the torque read
             cpu1, wall1 = time.process_time(), time.monotonic()
     per = (cpu1 - cpu0) / report.steps * 1e6
     return (cpu1 - cpu0) / (wall1 - wall0), report.late_steps, f"{per:.0f}"

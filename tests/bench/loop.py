@@ -5,14 +5,19 @@ in-process port, whose virtual clock makes bus time free, so what is timed is ho
 
 - bare SDK: ``GroupSyncWrite.changeParam`` x3 + ``txPacket``, ``GroupSyncRead.txRxPacket`` +
   ``isAvailable``/``getData`` x3 (the idiom of the ROBOTIS examples; no sign conversion).
-- ours: one control step as the controller runs it: look up the step's goal ticks in the
+- ours: one control step as the control cycle runs it: look up the step's goal ticks in the
   precomputed trajectory array, ``DynamixelBus.write_goals`` (limit-checked Sync Write built by
   gimbalctl.dynamixel.packets), ``DynamixelBus.read_positions`` (Fast Sync Read, CRC, per-servo
   error byte and ID checks, sign conversion, int64 array), then the following-error check.
 - also: ours with plain Sync Read (``fast_sync_read=False``), to separate the two gains.
-- and the real thing: ``Controller.run`` of a planned move (``gimbalctl.open("config/sim.toml")``
-  on a virtual clock, ``Gimbal.plan`` done beforehand), per trajectory sample: pacing, Sync Write,
-  Fast Sync Read, tracking error, 5 Hz health reads, and the final settle reads.
+- and the real thing: the planned loop, ``ControlCycle.play`` of a planned move (what
+  ``Gimbal.run`` runs after its Torque Enable read; ``g.cycle.play(g.cycle.planned(traj))``,
+  ``gimbalctl.open("config/sim.toml")`` on a virtual clock, ``Gimbal.plan`` done beforehand;
+  before the unified cycle of issue 20 this was ``Controller.run``), per trajectory sample:
+  pacing, Sync Write, Fast Sync Read, tracking error, 5 Hz health reads, and the settle phase;
+  the planned cycle now also runs the limit guard only for online samples (a planned
+  move is checked whole before its first byte) and its settle phase Sync Writes the held
+  goal each cycle (before: reads only).
 
 Prints cycles/s per loop and the ratios, medians over interleaved rounds. Then the same bare
 SDK cycle and our write_goals + read_positions on a canned port (fixed replies, no simulator),
@@ -98,7 +103,7 @@ def our_loop(goals: np.ndarray, *, fast: bool) -> float:
         fast_sync_read=fast,
     )
     bus.connect()
-    tolerance = 200  # ticks of following error before the controller would stop
+    tolerance = 200  # ticks of following error before the control cycle would stop
     late = 0
     t0 = time.perf_counter()
     for k in range(len(goals)):
@@ -199,8 +204,8 @@ def canned_ours(goals: np.ndarray) -> float:
     return time.perf_counter() - t0
 
 
-def controller_loop(seconds_of_motion: float) -> tuple[float, int]:
-    """(seconds, samples) of one ``Controller.run`` of a planned move on the simulator."""
+def planned_loop(seconds_of_motion: float) -> tuple[float, int]:
+    """(seconds, samples) of one ``ControlCycle.play`` of a planned move on the simulator."""
     import gimbalctl
     from gimbalctl.planning.planner import Waypoint
     from gimbalctl.rotation.quaternion import Quaternion
@@ -210,8 +215,11 @@ def controller_loop(seconds_of_motion: float) -> tuple[float, int]:
         target = Quaternion.from_euler("ZYX", np.radians([30.0, -10.0, 5.0]))
         traj = g.plan([Waypoint(target, duration=seconds_of_motion)])
         t0 = time.perf_counter()
-        g.controller.run(traj)
+        g.cycle.play(g.cycle.planned(traj))  # Gimbal.run without its Torque Enable read
         return time.perf_counter() - t0, len(traj.t)
+
+
+PLANNED = "planned loop: ControlCycle.play of a move"
 
 
 def main() -> None:
@@ -221,21 +229,21 @@ def main() -> None:
     args = parser.parse_args()
     goals = trajectory(args.cycles)
 
-    def controller_scaled() -> float:
-        elapsed, samples = controller_loop(args.cycles / 100.0)
+    def planned_scaled() -> float:
+        elapsed, samples = planned_loop(args.cycles / 100.0)
         return elapsed * args.cycles / samples
 
     loops = {
         "bare SDK (GroupSyncWrite + GroupSyncRead)": lambda: bare_sdk_loop(goals),
         "ours, full step, Fast Sync Read": lambda: our_loop(goals, fast=True),
         "ours, full step, Sync Read": lambda: our_loop(goals, fast=False),
-        "controller: Controller.run of a planned move": controller_scaled,
+        PLANNED: planned_scaled,
     }
     try:
-        controller_scaled()  # also the warm-up of the controller's imports
-    except ImportError as exc:  # the controller is another module's; keep the driver numbers
-        print(f"(controller not measured: {exc})")
-        del loops["controller: Controller.run of a planned move"]
+        planned_scaled()  # also the warm-up of the control cycle's imports
+    except ImportError as exc:  # the cycle is another module's; keep the driver numbers
+        print(f"(planned loop not measured: {exc})")
+        del loops[PLANNED]
     times: dict[str, list[float]] = {name: [] for name in loops}
     for run in loops.values():  # warm-up
         run()

@@ -1,18 +1,20 @@
 """Benchmark: what recording costs the control loop, recording off vs on in the same run.
 
 1. In-process (``config/sim.toml`` on the simulator's virtual clock, so bus time is free and
-   what is timed is host CPU): ``Controller.run`` of the same planned moves, and as many live
+   what is timed is host CPU): ``Gimbal.run`` of the same planned moves, and as many live
    cycles (``Gimbal.live(thread=False)``), in rounds alternating nobody subscribed ("off"), a
    recorder subscribed whose writer sleeps until the end ("held": the loop's own cost of
    publishing) and ``Gimbal.record`` on ("on"). Per cycle: the loop thread's own CPU
    (``time.thread_time``: what the observer costs on the hot path), the process CPU (loop +
    writer thread) and wall time. Medians over the rounds, with min-max.
 2. Over a pty at 100 Hz on the wall clock (a ``python -m simulator --pty`` process, wire timing,
-   Return Delay Time 500 µs, as ``tests/bench/cpu.py``): ``Controller.run`` of a planned move
-   with recording off, held and on, alternating; CPU/wall of this process (writer thread
-   included) and of the loop thread alone, late cycles, and the file size per minute of
-   recording. A run that ends in a bus fault (a starved server on a loaded machine) is repeated
-   (up to 3 tries) and listed.
+   Return Delay Time 500 µs, as ``tests/bench/cpu.py``): ``ControlCycle.play`` of a planned
+   move (``Gimbal.run`` minus its Torque Enable read; ``Controller.run`` before issue 20's
+   unified cycle, which now also runs the limit guard only for online samples and Sync Writes
+   the held goal each settle cycle) with recording off, held and on, alternating; CPU/wall of
+   this process (writer thread included) and of the loop thread alone, late cycles, and the
+   file size per minute of recording. A run that ends in a bus fault (a starved server on a
+   loaded machine) is repeated (up to 3 tries) and listed.
 
 Run: ``python tests/bench/record.py [--rounds N] [--seconds S] [--pty-rounds N]
 [--pty-seconds S] [--only in-process|pty]``.
@@ -123,7 +125,7 @@ def pty_run(path: str, mode: str, out: Path, seconds: float) -> tuple[float, int
             cpu0, wall0 = time.process_time(), time.monotonic()
             with recording(g, out, mode):
                 loop0 = time.thread_time()
-                report = g.controller.run(traj)
+                report = g.cycle.play(g.cycle.planned(traj))
                 loop = time.thread_time() - loop0
             wall = time.monotonic() - wall0
             ratio = (time.process_time() - cpu0) / wall

@@ -5,9 +5,9 @@ Run from the repository root (about 15 s; do not run two benchmarks at once)::
     python tests/bench/simulator.py
     python tests/bench/simulator.py --rounds 40 --cycles 300
 
-Workload: the controller's cycle on three XM430-W350 — ``GroupSyncWrite.txPacket()`` of Goal
-Position (4 bytes × 3) then ``GroupSyncRead.txRxPacket()`` (or ``.fastSyncRead()``) of Present
-Position (4 bytes × 3), with the stock dynamixel-sdk. Goals change every cycle and never
+Workload: the control cycle's bus traffic on three XM430-W350 — ``GroupSyncWrite.txPacket()``
+of Goal Position (4 bytes × 3) then ``GroupSyncRead.txRxPacket()`` (or ``.fastSyncRead()``) of
+Present Position (4 bytes × 3), with the stock dynamixel-sdk. Goals change every cycle and never
 repeat (extended position mode, a ramp), so every packet and every position is new: the
 simulator's memo caches (repeated requests, a servo at rest) cannot help; this is its worst
 case, not its typical one.

@@ -10,7 +10,8 @@ printed. Run it before and after a change that must not change behaviour, and co
     python tests/bench/trace.py --out after.txt     # on the new tree
     cmp before.txt after.txt
 
-``--gimbal`` adds one session through the public gimbalctl API (planner, controller, driver).
+``--gimbal`` adds one session through the public gimbalctl API (planner, control cycle,
+driver).
 
 It uses only the simulator's public API and the SDK, so it survives moves inside either.
 """
