@@ -179,7 +179,7 @@ class Gimbal:
             import simulator
 
             return simulator.InProcessPort(self.simulator)  # the one simulated port
-        return self.config.bus.port
+        return self.settings.bus.port
 
     def _make_bus(self) -> DynamixelBus:
         return make_bus(self._port(), self.settings.servos, self.settings.bus, self._clock)
@@ -294,8 +294,8 @@ class Gimbal:
             self.geometry,
             np.asarray(start, dtype=float),
             list(waypoints),
-            rate_hz=self.config.control.rate_hz,
-            max_camera_speed=self.config.control.max_camera_speed,
+            rate_hz=self.settings.loop.rate_hz,
+            max_camera_speed=self.settings.loop.max_camera_speed,
             smooth=smooth,
         )
 
