@@ -214,11 +214,6 @@ class ControlCycle:
                 1.0 / self.period,
             )
 
-    @property
-    def session_counts(self) -> tuple[int, int]:
-        """(cycles, late cycles) of the present (or last) session."""
-        return self._session_cycles, self._session_late
-
     @contextlib.contextmanager
     def session(self, *, from_present: bool = True) -> Iterator[ControlCycle]:
         """:meth:`begin` for the block, :meth:`end` after it (also on an error)."""
@@ -240,8 +235,13 @@ class ControlCycle:
             if kind == "target":
                 self.generation += 1
                 value = (value, self.generation)
-            self._pending = (kind, value, self.clock.now())
+            replaced, self._pending = self._pending, (kind, value, self.clock.now())
             self.posted += 1
+            if replaced is not None and replaced[0] == "planned":  # never started
+                move: PlannedMove = replaced[1]
+                move.report.stopped, move.report.replaced_by = True, kind
+                move.done = True
+                self.condition.notify_all()
 
     @property
     def pending(self) -> bool:
@@ -251,7 +251,7 @@ class ControlCycle:
     def planned(self, traj: Trajectory, on_step: StepCallback | None = None) -> PlannedMove:
         """A :class:`PlannedMove` of ``traj`` (its ticks validated here: LimitError before
         anything is sent), not yet posted."""
-        if abs(traj.t[1] - traj.t[0] - self.period) > 1e-9 if len(traj.t) > 1 else False:
+        if len(traj.t) > 1 and abs(traj.t[1] - traj.t[0] - self.period) > 1e-9:
             raise InputError(
                 f"the trajectory is sampled at {1.0 / (traj.t[1] - traj.t[0]):g} Hz, the "
                 f"control cycle runs at {1.0 / self.period:g} Hz: plan it at the control rate"

@@ -184,3 +184,16 @@ def test_a_single_axis_target_gets_the_whole_cap():
     assert shares[0] == pytest.approx(cap, rel=1e-5) and max(shares[1:]) < 1e-5
     shares = speed_shares(cap, [1.5] * 3, [50.0] * 3, [0.0] * 3, [0.0] * 3, [0, 0, 0], [1, 0, 0])
     assert shares[0] == 1.5  # the joint's own limit is lower than the cap
+
+
+def test_a_planned_move_replaced_before_it_started_ends_at_once(gimbal):
+    """Latest wins in the command slot: a planned move that a newer command replaced before
+    any cycle took it ends (replaced), so a caller waiting for it never hangs."""
+    with gimbal.live(thread=False) as live:
+        cycle = gimbal.cycle
+        move = cycle.planned(gimbal.plan([gimbalctl.Quaternion.from_euler("ZYX", [0.4, 0, 0])]))
+        cycle.post("planned", move)
+        live.set_target((-10.0, 0.0, 0.0), degrees=True)
+        assert move.done and move.report.stopped and move.report.replaced_by == "target"
+        assert move.report.steps == 0
+        assert live.wait(3.0) and gimbal.joints()[0] == pytest.approx(math.radians(-10), abs=1e-3)
