@@ -8,7 +8,9 @@ plus injected delays. Nothing here sleeps; transports decide how to honour the t
 
 The bus's parts live beside it: :mod:`simulator.dispatch2` and :mod:`simulator.dispatch1`
 (instruction dispatch per protocol, picked once at construction) and :mod:`simulator.group`
-(Sync/Bulk/Fast transfers); :class:`SimulatedBus` joins them and holds all the state.
+(Sync/Bulk/Fast transfers); :class:`SimulatedBus` joins them and holds all the state (the
+types of what the parts share are declared once, for the type checker, in
+:class:`simulator.bus_state.BusState`).
 
 Owns: :class:`SimulatedBus` (construction from arguments, a mapping or TOML; the host API,
 with hot-plugging of servos; the receive loop that times each reply; the hearing table, the
@@ -127,15 +129,15 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
         self._handle = self._handle2 if self.protocol == 2.0 else self._handle1
         self._hearing_baud, self._hearing_version = -1.0, -1  # what _hearing was built for
         self._version = 0
-        self._hearing: dict[int, EmulatedServo] = {}
+        self._hearing = {}
         # IDs that more than one hearing servo has (factory-fresh servos all have ID 1): their
         # replies collide on the wire (see attach)
         self._twins: dict[int, list[EmulatedServo]] = {}
-        self._read_lists: dict[bytes, list[tuple[int, int, int]]] = {}  # Sync Read params
+        self._read_lists = {}  # Sync Read params -> their reads
         self._inst = 0  # instruction being executed (for the goal recorder)
-        self._fast_heads: dict[tuple[int, int], tuple[bytes, int]] = {}  # header, its CRC
+        self._fast_heads = {}  # header, its CRC
         # Fast Sync Read of Present Position: params length -> (header, CRC six bytes on)
-        self._position_heads: dict[int, tuple[bytes, int]] = {}
+        self._position_heads = {}
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -331,7 +333,7 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
         faults = self.faults
         return not (faults.active and faults.silent and faults.is_silent(servo.id))
 
-    def _status(self, servo: EmulatedServo, err: int, params: bytes = b"",
+    def _status(self, servo: EmulatedServo, err: int, params: bytes | bytearray = b"",
                 reply_id: int | None = None) -> bytes:
         """A status packet of ``servo``; ``reply_id``: the ID the instruction addressed (an ID
         write answers under the old ID, the one the host waits for)."""
@@ -360,7 +362,7 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
 
     def _unicast(self, servo: EmulatedServo, sid: int, inst: int, params: bytes, t: float,
                  handler: Callable[[EmulatedServo, int, bytes, float],
-                                   tuple[int | None, bytes]],
+                                   tuple[int | None, bytes | bytearray]],
                  ) -> tuple[int | None, list[tuple[EmulatedServo, bytes]]]:
         """One instruction addressed to ``servo`` (either protocol's ``handler``): its error
         number, and its status packet when the servo answers this instruction."""

@@ -89,10 +89,10 @@ def crc16(data: bytes | bytearray | memoryview, crc: int = 0) -> int:
         if n & 1:
             crc = ((crc << 8) & 0xFFFF) ^ CRC_TABLE[(crc >> 8) ^ data[-1]]
         return crc
-    words = _WORDS or _fill_words()
+    t16 = _WORDS or _fill_words()
     r = _swap(crc)
     for w in memoryview(data)[:n & ~1].cast("H"):
-        r = words[r ^ w]
+        r = t16[r ^ w]
     crc = _swap(r)
     if n & 1:
         crc = ((crc << 8) & 0xFFFF) ^ CRC_TABLE[(crc >> 8) ^ data[-1]]

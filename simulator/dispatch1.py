@@ -31,7 +31,13 @@ if TYPE_CHECKING:
 __all__ = ["Protocol1Dispatch"]
 
 
-class Protocol1Dispatch:
+if TYPE_CHECKING:
+    from simulator.bus_state import BusState
+else:
+    BusState = object  # typing only: the bus's shared state and the other parts' methods
+
+
+class Protocol1Dispatch(BusState):
     """Protocol 1.0 packets of :class:`simulator.bus.SimulatedBus`."""
 
     def _handle1(self, pkt: framing.Packet, t: float) -> list[tuple[EmulatedServo, bytes]]:

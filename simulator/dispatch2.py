@@ -47,7 +47,13 @@ _CLEAR_KEY = b"\x01\x44\x58\x4c\x22"
 _BACKUP_KEY = b"\x43\x54\x52\x4c"
 
 
-class Protocol2Dispatch:
+if TYPE_CHECKING:
+    from simulator.bus_state import BusState
+else:
+    BusState = object  # typing only: the bus's shared state and the other parts' methods
+
+
+class Protocol2Dispatch(BusState):
     """Protocol 2.0 packets of :class:`simulator.bus.SimulatedBus`."""
 
     def _handle2(self, pkt: framing.Packet, t: float) -> list[tuple[EmulatedServo, bytes]]:
@@ -91,7 +97,7 @@ class Protocol2Dispatch:
         return out
 
     def _unicast2(self, servo: EmulatedServo, inst: int, params: bytes,
-                  t: float) -> tuple[int | None, bytes]:
+                  t: float) -> tuple[int | None, bytes | bytearray]:
         """Execute a unicast instruction -> (error number or None for no reply, params)."""
         n = len(params)
         if inst == PING:

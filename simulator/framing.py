@@ -109,7 +109,7 @@ _STATUS_HEAD: dict[tuple[int, int], tuple[bytes, int]] = {}
 _STATUS_SEEN: dict[tuple[int, int, bytes], bytes] = {}  # a servo at rest repeats its replies
 
 
-def status2(servo_id: int, error: int, params: bytes = b"") -> bytes:
+def status2(servo_id: int, error: int, params: bytes | bytearray = b"") -> bytes:
     """A Protocol 2.0 status packet (INST 0x55, ERR, params; stuffed, with CRC)."""
     if type(params) is not bytes:
         params = bytes(params)
@@ -167,7 +167,7 @@ def instruction1(servo_id: int, instruction: int, params: bytes = b"") -> bytes:
     return b"\xff\xff" + body + bytes((checksum1(body),))
 
 
-def status1(servo_id: int, error: int, params: bytes = b"") -> bytes:
+def status1(servo_id: int, error: int, params: bytes | bytearray = b"") -> bytes:
     """A Protocol 1.0 status packet (ERR, params) with checksum."""
     body = bytes((servo_id, len(params) + 2, error)) + bytes(params)
     return b"\xff\xff" + body + bytes((checksum1(body),))

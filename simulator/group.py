@@ -40,7 +40,13 @@ _CRC_FEEDBACK = register_tables(lambda r: crc16(bytes((r & 0xFF, r >> 8)), r))
 _SEG4_NEXT = register_tables(lambda r: zero_run(crc16(bytes((r & 0xFF, r >> 8)), r), 6))
 
 
-class GroupTransfers:
+if TYPE_CHECKING:
+    from simulator.bus_state import BusState
+else:
+    BusState = object  # typing only: the bus's shared state and the other parts' methods
+
+
+class GroupTransfers(BusState):
     """Sync/Bulk instructions of :class:`simulator.bus.SimulatedBus`."""
 
     def _sync_write(self, params: bytes, t: float, two: bool) -> None:

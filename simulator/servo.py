@@ -13,8 +13,9 @@ for tests.
 The class is put together from three parts, each in its own module: :class:`ControlTable`
 (bus reads and writes, :mod:`simulator.servo_table`), :class:`ServoMotion` (profiles,
 :mod:`simulator.servo_motion`) and :class:`ServoAlarms` (environment, alarms, Bus Watchdog,
-:mod:`simulator.servo_alarms`). This class holds every slot; the parts hold none. Owns
-:class:`EmulatedServo`; must not import the bus, its dispatch, faults or config.
+:mod:`simulator.servo_alarms`). This class holds every slot; the parts hold none (the slots'
+types are declared once, for the type checker, in :class:`simulator.servo_state.ServoState`).
+Owns :class:`EmulatedServo`; must not import the bus, its dispatch, faults or config.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from collections.abc import Callable
 
 from simulator import profile as prof
 from simulator.errors import SimulatorConfigError
-from simulator.models import Item, ServoModel
+from simulator.models import ServoModel
 from simulator.registers import (
     INSTRUCTION,
     OK,
@@ -75,14 +76,14 @@ class EmulatedServo(ControlTable, ServoMotion, ServoAlarms):
         self.model = model
         self.is_x = model.protocol == 2.0
         self._on_id_change = on_id_change
-        self.on_goal: Callable[[EmulatedServo, int], None] | None = None  # accepted goals
+        self.on_goal = None  # called with each accepted goal
         self.goal_limit = goal_limit
         size = model.table_size
         self.mem = bytearray(size)
         valid = bytearray(size)
         starts = bytearray(size)
         ends = bytearray(size + 1)
-        self._item_at: list[Item | None] = [None] * size
+        self._item_at = [None] * size
         for it in model.items:
             for a in range(it.addr, it.addr + it.size):
                 valid[a] = 1
@@ -120,10 +121,10 @@ class EmulatedServo(ControlTable, ServoMotion, ServoAlarms):
         self.last_heard = 0.0  # bus time (s) of the last instruction heard (the watchdog's start)
         self.hw_error = 0
         self.watchdog_tripped = False
-        self.watchdog_trip_time: float | None = None  # bus time (s) of the last trip
-        self.registered: tuple[int, bytes] | None = None  # REG WRITE awaiting ACTION: addr, data
-        self._backup: bytes | None = None
-        self._step_goal: float | None = None  # trajectory register value during a step move
+        self.watchdog_trip_time = None  # bus time (s) of the last trip
+        self.registered = None  # REG WRITE awaiting ACTION: addr, data
+        self._backup = None
+        self._step_goal = None  # trajectory register value during a step move
         pos = (2048.0 if self.is_x else 512.0) if position is None else float(position)
         self._m = pos  # physical position, ticks (X: before Drive Mode and Homing Offset)
         self._profile = prof.still(0.0, pos)

@@ -8,6 +8,8 @@ above them: it imports only the shared numbers, errors and the profile maths.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from simulator import profile as prof
 from simulator.errors import SimulatorConfigError
 from simulator.registers import (
@@ -22,7 +24,13 @@ from simulator.registers import (
 __all__ = ["ServoAlarms"]
 
 
-class ServoAlarms:
+if TYPE_CHECKING:
+    from simulator.servo_state import ServoState
+else:
+    ServoState = object  # typing only: the servo's slots and the other parts' methods
+
+
+class ServoAlarms(ServoState):
     """Environment, alarms and Bus Watchdog of :class:`simulator.servo.EmulatedServo`."""
 
     __slots__ = ()

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import struct
+from typing import TYPE_CHECKING
 
 from simulator import profile as prof
 from simulator.registers import (
@@ -37,7 +38,13 @@ _GOAL_REGS = struct.Struct("<BB8xi20xI16xB43xII")
 _GOAL_WRITE_REGS = struct.Struct("<BB8xi20xIii8xB43xII")
 
 
-class ServoMotion:
+if TYPE_CHECKING:
+    from simulator.servo_state import ServoState
+else:
+    ServoState = object  # typing only: the servo's slots and the other parts' methods
+
+
+class ServoMotion(ServoState):
     """Motion of :class:`simulator.servo.EmulatedServo` (ticks, with times in ms inside)."""
 
     __slots__ = ()

@@ -10,6 +10,7 @@ or anything above them: it imports only the shared numbers and the models.
 from __future__ import annotations
 
 import struct
+from typing import TYPE_CHECKING, Self
 
 from simulator.models import Item
 from simulator.registers import (
@@ -35,7 +36,13 @@ _X_HEAD = struct.Struct("<HBB")  # Realtime Tick, Moving, Moving Status (120-123
 _X_TAIL = struct.Struct("<hiiiiHBB")  # Present Load/Current … Backup Ready (126-147)
 
 
-class ControlTable:
+if TYPE_CHECKING:
+    from simulator.servo_state import ServoState
+else:
+    ServoState = object  # typing only: the servo's slots and the other parts' methods
+
+
+class ControlTable(ServoState):
     """Bus access to the control table of :class:`simulator.servo.EmulatedServo`."""
 
     __slots__ = ()
@@ -151,8 +158,8 @@ class ControlTable:
             items = self._indirect_items(addr, data)
             if isinstance(items, int):
                 return items
-            for it, raw in items:
-                err = self._check_item(it, raw)
+            for item, raw in items:
+                err = self._check_item(item, raw)
                 if err:
                     return err
             return OK
@@ -238,7 +245,7 @@ class ControlTable:
             return OK
         return OK if -1048575 <= value <= 1048575 else RANGE
 
-    def bus_write(self, addr: int, data: bytes) -> int:
+    def bus_write(self: Self, addr: int, data: bytes) -> int:
         """Validate and apply a WRITE (all or nothing) -> error number."""
         if addr == 116 and len(data) == 4 and self.is_x:
             err = self.write_goal(_I32.unpack(data)[0])
@@ -257,8 +264,8 @@ class ControlTable:
         if self.is_x and ((addr < 252 and end > 224) or (addr < 662 and end > 634)):
             items = self._indirect_items(addr, data)
             assert not isinstance(items, int)
-            for it, raw in items:
-                self._apply_item(it, raw)
+            for item, raw in items:
+                self._apply_item(item, raw)
             return
         a = addr
         while a < end:
@@ -275,7 +282,7 @@ class ControlTable:
         else:
             self._apply_ax(addr, size, raw)
 
-    def _apply_x(self, addr: int, size: int, raw: int, it: Item) -> None:
+    def _apply_x(self: Self, addr: int, size: int, raw: int, it: Item) -> None:
         old = self._u(addr, size)
         if addr in (10, 20):
             # the present frame changes; the motor stays where it is (torque is off here)
@@ -327,7 +334,7 @@ class ControlTable:
             if addr in (31, 32, 34, 63):
                 self._check_alarms()
 
-    def _apply_ax(self, addr: int, size: int, raw: int) -> None:
+    def _apply_ax(self: Self, addr: int, size: int, raw: int) -> None:
         old = self._u(addr, size)
         if addr == 24:
             if raw and not old:
