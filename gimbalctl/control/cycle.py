@@ -501,9 +501,10 @@ class ControlCycle:
         move.done = True
         if self.move is move:
             self.move = None
-        if not stopped:  # at its goal: hold there
+        if not stopped:  # at its goal: hold there, from rest
             self.motion.reset(list(source.joints[-1]))
             self.source = HoldSource(self.motion, self.scale)
+            self.guard.reset([0.0, 0.0, 0.0])
         if self.telemetry.active:
             publish_end(self.telemetry, report, self.clock.now())
         with self._mutex:

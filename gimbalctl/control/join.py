@@ -3,10 +3,11 @@
 A planned trajectory starts at rest. When a planned move replaces a target or a rate
 mid-motion, stopping first would jolt the camera and waste time, so the move is entered
 through a join: a Ruckig trajectory from the commanded state (position, velocity,
-acceleration) to the state of one of the plan's samples (its position, velocity and
-acceleration), under every joint's speed, acceleration and jerk limit, whose duration is a
-whole number of control periods (Ruckig's discrete durations). The cycle plays the join's
-samples, then the plan from the sample after the one joined. Position, speed and acceleration
+acceleration) to the state of one of the plan's samples (its position and planned velocity,
+and the acceleration of the planned velocities around it), under every joint's speed,
+acceleration and jerk limit, whose duration is a whole number of control periods (Ruckig's
+discrete durations). The cycle plays the join's samples, then the plan from the sample after
+the one joined. Position, speed and acceleration
 are continuous at both ends.
 
 The sample joined is the one of the plan's first half whose velocity is nearest the present
@@ -37,11 +38,13 @@ from gimbalctl.planning.trajectory import Trajectory
 __all__ = ["join_path"]
 
 
-def _accelerations(traj: Trajectory, period: float) -> np.ndarray:
-    """Backward-difference accelerations of the plan's velocities, rad/s² (0 at sample 0)."""
-    acc = np.zeros_like(traj.velocities)
-    acc[1:] = np.diff(traj.velocities, axis=0) / period
-    return acc
+def _sample_states(traj: Trajectory, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """The plan's velocities (rad/s, as planned) and accelerations (rad/s², central
+    differences of those velocities, one-sided at the ends) at its samples: the state a join
+    must end in to run into the following samples without a jerk bump."""
+    v = traj.velocities
+    a = np.gradient(v, period, axis=0) if len(v) > 1 else np.zeros_like(v)
+    return v, a
 
 
 def _candidate(traj: Trajectory, velocity: list[float], limits: np.ndarray) -> int:
@@ -60,12 +63,12 @@ def join_path(
     """The join from ``state`` onto ``traj``: (its samples, one per period, the last at the
     plan's sample k; k). Raises LimitError when no join stays in the ranges and the cap."""
     period = float(traj.t[1] - traj.t[0]) if len(traj.t) > 1 else 0.01
-    acc = _accelerations(traj, period)
+    vel, acc = _sample_states(traj, period)
     speeds = geometry.max_speeds
     first = _candidate(traj, state.velocity, speeds)
     failure = ""
     for k in dict.fromkeys((first, 0)):
-        rows, failure = _try(traj, acc, k, state, geometry, ranges, camera_cap, period)
+        rows, failure = _try(traj, vel, acc, k, state, geometry, ranges, camera_cap, period)
         if rows is not None:
             return [Commanded(p, v, a) for p, v, a in rows], k
     raise LimitError(f"cannot join the planned move from the present motion: {failure}")
@@ -73,6 +76,7 @@ def join_path(
 
 def _try(
     traj: Trajectory,
+    vel: np.ndarray,
     acc: np.ndarray,
     k: int,
     state: Commanded,
@@ -86,7 +90,9 @@ def _try(
     inp.current_velocity = list(state.velocity)
     inp.current_acceleration = list(state.acceleration)
     inp.target_position = traj.joints[k].tolist()
-    inp.target_velocity = traj.velocities[k].tolist()
+    # a central difference of a speed-limited plan can exceed the limit by rounding only;
+    # Ruckig refuses a target velocity beyond max_velocity
+    inp.target_velocity = np.clip(vel[k], -geometry.max_speeds, geometry.max_speeds).tolist()
     inp.target_acceleration = acc[k].tolist()
     inp.max_velocity = geometry.max_speeds.tolist()
     inp.max_acceleration = geometry.max_accels.tolist()

@@ -93,7 +93,13 @@ class MotionStep:
 
 SHARE_FLOOR = 1e-6
 """Smallest speed limit a joint is given out of the camera cap, as a fraction of the cap
-(Ruckig needs a positive limit); three floors are kept out of the shared rest of the cap."""
+(Ruckig needs a positive limit); the floors are kept out of the shared rest of the cap."""
+
+SHARE_HORIZON_S = 600.0
+"""A joint with a distance d (rad) still to go gets at least d / this (rad/s) out of the cap,
+so that no trajectory is longer than Ruckig allows. When the other joints' present speeds
+already fill the cap, this floor is what the sum of the joints' speeds may exceed it by: at
+most 3π / 600 rad/s (0.9 °/s), under the limit guard's 1 % slack of a cap above 90 °/s."""
 
 
 def speed_shares(
@@ -109,18 +115,25 @@ def speed_shares(
     the speed it reaches anyway (its |``velocity``| carried on by its ``acceleration`` until
     the jerk limit ``max_jerks`` has brought that to zero), the rest of the cap is shared in
     proportion to |``target`` - ``position``| (rad), and no joint exceeds ``max_speeds``."""
-    floor = SHARE_FLOOR * cap
+    need = [abs(t - p) for t, p in zip(target, position, strict=True)]
+    # a joint with somewhere to go gets at least a speed that gets it there within
+    # SHARE_HORIZON_S (Ruckig refuses trajectories longer than about two hours)
+    floors = [max(SHARE_FLOOR * cap, n / SHARE_HORIZON_S) for n in need]
     reserve = [
         max(abs(v), abs(v + a * abs(a) / (2.0 * j)))
         for v, a, j in zip(velocity, acceleration, max_jerks, strict=True)
     ]
-    spare = max(0.0, cap - 3.0 * floor - sum(reserve))
-    need = [abs(t - p) for t, p in zip(target, position, strict=True)]
+    spare = max(0.0, cap - sum(floors) - sum(reserve))
     total = sum(need)
     weights = [n / total for n in need] if total > 0.0 else [1.0 / 3.0] * 3
+    if spare > 0.0:  # the shares add up to the cap: reserve + floor + a part of the rest
+        return [
+            min(vmax, r + floor + spare * w)
+            for vmax, floor, r, w in zip(max_speeds, floors, reserve, weights, strict=True)
+        ]
+    # the present speeds fill the cap: no joint may go faster than it does now
     return [
-        min(vmax, max(floor, r + spare * w))
-        for vmax, r, w in zip(max_speeds, reserve, weights, strict=True)
+        min(vmax, max(floor, r)) for vmax, floor, r in zip(max_speeds, floors, reserve, strict=True)
     ]
 
 
@@ -252,7 +265,7 @@ class JointMotion:
         inp.current_acceleration = self.acceleration
         try:
             result = self._otg.update(inp, out)
-        except RuckigError:
+        except (RuckigError, ValueError):  # ValueError: a code the binding has no name for
             result = Result.Error
         if result not in (Result.Working, Result.Finished) and (
             inp.synchronization != Synchronization.No
@@ -263,7 +276,7 @@ class JointMotion:
             synchronization, inp.synchronization = inp.synchronization, Synchronization.No
             try:
                 result = self._otg.update(inp, out)
-            except RuckigError:
+            except (RuckigError, ValueError):
                 result = Result.Error
             finally:
                 inp.synchronization = synchronization
@@ -340,10 +353,11 @@ class JointMotion:
         inp = self._inp
         self._position_mode = False
         inp.control_interface = ControlInterface.Velocity
-        # capped: the joints' rates change in proportion, so the camera's stays under the cap
-        inp.synchronization = (
-            Synchronization.No if self.camera_cap is None else Synchronization.Phase
-        )
+        # capped: the joints' rates change in proportion, so the camera's stays under the cap;
+        # a brake to rest is each joint's own time-optimal stop (never stretched by another
+        # joint, so that a stop planned to land on a range's end does)
+        phase = self.camera_cap is not None and not braking
+        inp.synchronization = Synchronization.Phase if phase else Synchronization.No
         inp.target_acceleration = [0.0] * _DOFS
         limited = [False] * _DOFS
         while True:
@@ -355,6 +369,9 @@ class JointMotion:
             for k in late:
                 wanted[k] = 0.0
                 limited[k] = True
+            # a joint braking for its range's end brakes on its own, as _overrun planned it
+            # (phase synchronisation would stretch its stop to the other joints' changes)
+            inp.synchronization = Synchronization.No
         finished = result == Result.Finished
         return self._commit(finished, limited=tuple(limited), held_back=held_back)
 

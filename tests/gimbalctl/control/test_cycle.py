@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 
 import gimbalctl
 from gimbalctl.control.guard import LimitGuard
-from gimbalctl.control.motion import Commanded, speed_shares
+from gimbalctl.control.motion import SHARE_FLOOR, SHARE_HORIZON_S, Commanded, speed_shares
 
 
 def stall_reads(gimbal, stalls):
@@ -171,9 +171,15 @@ def test_speed_shares_never_add_up_to_more_than_the_cap_the_joints_can_keep(
         max(abs(v), abs(v + a * abs(a) / (2 * j)))
         for v, a, j in zip(velocity, acceleration, jerks, strict=True)
     ]
+    floors = [
+        max(SHARE_FLOOR * cap, abs(t - p) / SHARE_HORIZON_S)
+        for t, p in zip(target, position, strict=True)
+    ]
     assert all(0 < s <= m for s, m in zip(shares, speeds, strict=True))
-    if sum(reached) <= cap * (1 - 1e-5):  # the joints can keep under the cap: they do
+    if sum(reached) + sum(floors) <= cap:  # the joints can keep under the cap: they do
         assert sum(shares) <= cap * (1 + 1e-12)
+    else:  # no joint goes faster than it does anyway, or than its floor
+        assert sum(shares) <= sum(max(f, r) for f, r in zip(floors, reached, strict=True)) + 1e-12
     # no joint is asked to go slower than the speed it reaches anyway (no brake, no jolt)
     assert all(s >= min(r, m) for s, r, m in zip(shares, reached, speeds, strict=True))
 

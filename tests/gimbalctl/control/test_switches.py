@@ -57,7 +57,8 @@ def run_switch(g, rec, first, second, n_before, n_after=150):
             live.step()
         switch = len(rec.cycles)
         move = begin(g, live, second)
-        for _ in range(n_after):
+        # a planned move runs to its end (its join, its samples and its settle), at most 10 s
+        for _ in range(n_after if move is None else 1000):
             live.step()
             if move is not None and move.done:
                 break
@@ -131,11 +132,6 @@ def test_a_switch_mid_motion_keeps_speed_and_the_jerk_limit(gimbal, recorder, ca
         assert np.array(gimbal.joints()) == pytest.approx(target, abs=math.radians(0.1))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cycle._end_move installs a HoldSource without guard.reset(): the jerk check "
-    "of the first hold cycle uses the join's last acceleration (LimitError, live dies)",
-)
 def test_the_hold_after_a_joined_planned_move_keeps_the_jerk_check_right(gimbal):
     """Entered mid-motion, this move's join ends at a plan sample with ~420 °/s² of pitch
     acceleration; the move then ends at its goal and the cycle holds. Catches a stale jerk
@@ -167,13 +163,6 @@ def test_a_planned_move_posted_mid_planned_move_is_joined_from_where_the_joints_
     assert_limits(gimbal.geometry, goals, dt)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="motion.to_position: a joint given the SHARE_FLOOR speed (1e-6 x cap) with a "
-    "degree to go makes Ruckig return -101 (ErrorTrajectoryDuration), which the binding's "
-    "Result enum lacks: ValueError escapes _update (not PlanError, no fallback) and the "
-    "live loop faults",
-)
 def test_a_small_retarget_while_one_joint_uses_the_whole_cap_goes_on(gimbal):
     """Found by the property below: roll turning at 86 °/s toward 41°, retargeted to pitch
     1°, roll 40°. Catches a retarget that faults the loop instead of turning toward it."""
@@ -182,18 +171,11 @@ def test_a_small_retarget_while_one_joint_uses_the_whole_cap_goes_on(gimbal):
         for _ in range(17):
             live.step()
         live.set_target((0.0, 1.0, 40.0), degrees=True)
-        assert live.wait(3.0)  # BUG: ValueError: -101 is not a valid Result.
+        assert live.wait(3.0)
     reached = Rotation.from_euler("ZYX", gimbal.joints())
     assert reached.as_euler("ZYX", degrees=True) == pytest.approx([0, 1, 40], abs=0.1)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="motion.at_rate: with the camera cap, rates are phase-synchronised, so a joint "
-    "braked for its range end (_overrun plans its stop unsynchronised) stops later than "
-    "planned and its goal leaves the range: LimitError 'goal tick 338 for servo ID 3 "
-    "outside [341, 3755]' faults the loop",
-)
 def test_a_capped_camera_rate_into_a_range_end_brakes_inside_the_range(gimbal, recorder):
     """Found by the property below (target, then a camera-frame rate that rolls toward
     -150°). Catches a rate that drives a joint past its range end instead of braking there
@@ -236,11 +218,6 @@ def switch(draw):
     return draw(source(first_kind)), draw(source(second_kind)), draw(st.integers(3, 60))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="hits the rate-into-a-range-end bug (test_a_capped_camera_rate_into_a_range_end_"
-    "brakes_inside_the_range) on its derandomized examples",
-)
 @settings(max_examples=15, deadline=None, derandomize=True, phases=[Phase.generate])
 @given(switch())
 def test_any_switch_keeps_every_limit_and_does_not_stop(spec):
