@@ -155,6 +155,8 @@ class ControlCycle:
         self.watchdog_rearms = 0
         """Re-arms of the Bus Watchdog after a stall inside a cycle."""
         self.health: dict[int, ServoHealth] = {}
+        self.waiters = 0
+        """Threads waiting on :attr:`condition` (the cycle only notifies when there are)."""
         self.fault: BaseException | None = None
         self.fault_delivered = False
         self.snapshot: tuple[float, list[int], list[float], list[float], bool] | None = None
@@ -373,11 +375,13 @@ class ControlCycle:
 
     def _cycle(self) -> None:
         now = self.clock.now()
-        with self._mutex:
-            command, self._pending = self._pending, None
-            seen = self.posted
-        if command is not None:
-            self._apply(command, now)
+        seen = self.posted
+        if self._pending is not None:  # read without the lock: taken under it
+            with self._mutex:
+                command, self._pending = self._pending, None
+                seen = self.posted
+            if command is not None:
+                self._apply(command, now)
         source = self.source
         ticks = source.advance(now)
         if not source.prechecked:
@@ -411,14 +415,18 @@ class ControlCycle:
                 self._end_move(self.move, stopped=False)
         else:
             rest = self.motion.at_rest
-        (p0, p1, p2), (t0, t1, t2) = present, self.tolerance_ticks
-        e0, e1, e2 = self.scale.exact(source.goal)
-        settled = abs(p0 - e0) <= t0 and abs(p1 - e1) <= t1 and abs(p2 - e2) <= t2
-        with self._mutex:
-            self.snapshot = (now, present, source.velocity, source.goal, not (rest and settled))
-            done = rest and (mode == "idle" or (mode == "target" and source.finished))
-            self.arrived_at = seen if done and settled else -1
-            self.condition.notify_all()
+        settled = False
+        if rest:  # (a planned move in progress is moving whatever the readback)
+            (p0, p1, p2), (t0, t1, t2) = present, self.tolerance_ticks
+            e0, e1, e2 = self.scale.exact(source.goal)
+            settled = abs(p0 - e0) <= t0 and abs(p1 - e1) <= t1 and abs(p2 - e2) <= t2
+        done = rest and settled and (mode == "idle" or (mode == "target" and source.finished))
+        # one assignment each (atomic for readers); waiters are woken under the lock
+        self.snapshot = (now, present, source.velocity, source.goal, not (rest and settled))
+        self.arrived_at = seen if done else -1
+        if self.waiters:
+            with self._mutex:
+                self.condition.notify_all()
 
     def _apply(self, command: tuple[str, Any, float], now: float) -> None:
         kind, value, t_call = command

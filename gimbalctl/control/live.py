@@ -178,12 +178,16 @@ class LiveControl:
                 self.step()
             return True
         with cycle.condition:
-            while not done():
-                self._check()
-                if self.clock.now() >= deadline or not cycle.alive:
+            cycle.waiters += 1
+            try:
+                while not done():
                     self._check()
-                    return done()
-                cycle.condition.wait(0.05)
+                    if self.clock.now() >= deadline or not cycle.alive:
+                        self._check()
+                        return done()
+                    cycle.condition.wait(0.05)
+            finally:
+                cycle.waiters -= 1
         self._check()
         return True
 

@@ -113,7 +113,6 @@ class OnlineSource:
         self.goal: list[float] = motion.position
         self.finished = False
         self.limited: tuple[bool, bool, bool] = (False, False, False)
-        self.last: MotionStep | None = None
         self.notice: tuple[str, str] | None = None
         """An event (kind, text) the last advance wants published, else None."""
 
@@ -130,7 +129,7 @@ class OnlineSource:
         return self.motion.velocity
 
     def _take(self, step: MotionStep) -> list[int]:
-        self.last, self.goal, self.limited = step, step.position, step.limited
+        self.goal, self.limited = step.position, step.limited
         return self.scale.ticks(step.position)
 
     def observe(self, present: list[int], now: float) -> None:
@@ -258,6 +257,7 @@ class PlannedSource:
         self.goals: list[list[int]] = ticks.tolist()
         self.joints: list[list[float]] = traj.joints.tolist()
         self.velocities: list[list[float]] = traj.velocities.tolist()
+        self.last = len(self.goals) - 1  # the index of the final sample
         self.times: list[float] = traj.t.tolist()
         self.tolerance_ticks, self.settle_timeout_s = tolerance_ticks, settle_timeout_s
         self.ranges, self.camera_cap, self.servo_ids = ranges, camera_cap, servo_ids
@@ -274,19 +274,9 @@ class PlannedSource:
         self._sent: list[int] = self.goals[0]  # the goal ticks written last cycle
         self._previous: list[int] = self._sent  # ... and the cycle before
         self.joining = False  # the last advance played a join sample
+        self.prechecked = True  # ... and it was checked before the move (not a join sample)
+        self.velocity: list[float] = [0.0, 0.0, 0.0]  # its commanded velocity, rad/s
         self.notice: tuple[str, str] | None = None
-
-    @property
-    def prechecked(self) -> bool:
-        return not self.joining
-
-    @property
-    def velocity(self) -> list[float]:
-        if self.joining and self.join_state is not None:
-            return self.join_state.velocity
-        if self.finished or self.deadline != math.inf:
-            return [0.0, 0.0, 0.0]
-        return self.velocities[self.step]
 
     @property
     def step(self) -> int:
@@ -300,17 +290,19 @@ class PlannedSource:
         self.index = first  # the join ends at this sample; the next one is played after it
 
     def advance(self, now: float) -> list[int]:
-        self.joining = bool(self.join)
-        if self.joining:
+        self.joining = joining = bool(self.join)
+        self.prechecked = not joining
+        if joining:
             self.join_state = row = self.join.pop(0)
-            self.goal = row.position
+            self.goal, self.velocity = row.position, row.velocity
             goal = self.scale.ticks(row.position)
-        elif self.index + 1 < len(self.goals):
-            self.index += 1
-            goal, self.goal = self.goals[self.index], self.joints[self.index]
+        elif self.index < self.last:
+            self.index = index = self.index + 1
+            goal, self.goal = self.goals[index], self.joints[index]
+            self.velocity = self.velocities[index]
         else:
             goal = self.goals[-1]
-            self.goal = self.joints[-1]
+            self.goal, self.velocity = self.joints[-1], [0.0, 0.0, 0.0]
             if self.deadline == math.inf:
                 self.deadline = now + self.settle_timeout_s
         self._previous, self._sent = self._sent, goal
@@ -319,18 +311,21 @@ class PlannedSource:
     def observe(self, present: list[int], now: float) -> None:
         if self.joining:
             return
-        index, settling = self.index, self.deadline != math.inf
-        if not settling:
+        index = self.index
+        if self.deadline == math.inf:  # streaming (not yet holding the final pose)
             self.report.steps = index + 1  # streamed and read back
-        if index > 0 and not settling:
-            lag = self._lag
-            for k, (p, g) in enumerate(zip(present, self._previous, strict=True)):
-                d = abs(p - g)
-                if d > lag[k]:
-                    lag[k] = d
-        if not settling and self.on_step is not None:
-            self.on_step(index, self.times[index], np.array(present, dtype=np.int64))
-        if index == len(self.goals) - 1:
+            if index > 0:  # |present - previous goal| per joint, unrolled for 3 joints
+                (p0, p1, p2), (g0, g1, g2), lag = present, self._previous, self._lag
+                d0, d1, d2 = abs(p0 - g0), abs(p1 - g1), abs(p2 - g2)
+                if d0 > lag[0]:
+                    lag[0] = d0
+                if d1 > lag[1]:
+                    lag[1] = d1
+                if d2 > lag[2]:
+                    lag[2] = d2
+            if self.on_step is not None:
+                self.on_step(index, self.times[index], np.array(present, dtype=np.int64))
+        if index == self.last:
             self._settle(present, now)
 
     def _settle(self, present: list[int], now: float) -> None:
