@@ -385,7 +385,7 @@ class ControlCycle:
         source = self.source
         ticks = source.advance(now)
         if not source.prechecked:
-            self.guard.check(source.state(), source.mode)
+            self.guard.check(*source.state(), source.mode)
         bus = self.bus
         bus.write_goals(ticks)  # raises LimitError outside a servo's range
         sent = self.clock.now()
@@ -433,8 +433,11 @@ class ControlCycle:
         motion, scale = self.motion, self.scale
         if kind == "target":
             target, generation = value
-            source: MotionSource = TargetSource(motion, scale, target, generation)
-            self._switch(source, now, "target")
+            current = self.source
+            if isinstance(current, TargetSource):  # a retarget: the same source, a new goal
+                current.retarget(target, generation)
+            else:
+                self._switch(TargetSource(motion, scale, target, generation), now, "target")
             if self.telemetry.active:  # a retarget may come every cycle: build it only then
                 self.telemetry.event(
                     now,

@@ -50,9 +50,17 @@ class LimitGuard:
         """Start a new source from ``acceleration`` (rad/s²; None: no jerk check next)."""
         self.previous = acceleration
 
-    def check(self, state: Commanded, mode: str) -> None:
-        """Raise LimitError naming the joint and limit when ``state`` breaks one."""
-        (v0, v1, v2), acc = state.velocity, state.acceleration
+    def check(
+        self,
+        position: list[float],
+        velocity: list[float],
+        acceleration: list[float],
+        mode: str,
+    ) -> None:
+        """Raise LimitError naming the joint and limit when the commanded ``position`` (rad),
+        ``velocity`` (rad/s) and ``acceleration`` (rad/s²) break one (``mode`` names the
+        source in the message)."""
+        (v0, v1, v2), acc = velocity, acceleration
         vmax, amax = self.vmax, self.amax
         if not (
             abs(v0) <= vmax[0]
@@ -62,7 +70,7 @@ class LimitGuard:
             and abs(acc[1]) <= amax[1]
             and abs(acc[2]) <= amax[2]
         ):
-            self._joint_breach(state, mode)
+            self._joint_breach(Commanded(position, velocity, acceleration), mode)
         previous, self.previous = self.previous, acc
         if previous is not None:
             d = self.dmax
@@ -80,7 +88,7 @@ class LimitGuard:
                 )
         cap = self.camera_cap
         if cap is not None and abs(v0) + abs(v1) + abs(v2) > cap:  # |ω| <= Σ|q̇| (unit axes)
-            omega = axes(self.geometry, np.array(state.position)) @ np.array(state.velocity)
+            omega = axes(self.geometry, np.array(position)) @ np.array(velocity)
             speed = float(np.linalg.norm(omega))
             if speed > cap * (1 + CAMERA_TOL):
                 raise LimitError(

@@ -115,26 +115,30 @@ def speed_shares(
     the speed it reaches anyway (its |``velocity``| carried on by its ``acceleration`` until
     the jerk limit ``max_jerks`` has brought that to zero), the rest of the cap is shared in
     proportion to |``target`` - ``position``| (rad), and no joint exceeds ``max_speeds``."""
-    need = [abs(t - p) for t, p in zip(target, position, strict=True)]
+    # unrolled for 3 joints: this runs every position cycle with a cap
+    (v0, v1, v2), (a0, a1, a2), (j0, j1, j2) = velocity, acceleration, max_jerks
+    (t0, t1, t2), (p0, p1, p2) = target, position
+    n0, n1, n2 = abs(t0 - p0), abs(t1 - p1), abs(t2 - p2)
     # a joint with somewhere to go gets at least a speed that gets it there within
     # SHARE_HORIZON_S (Ruckig refuses trajectories longer than about two hours)
-    floors = [max(SHARE_FLOOR * cap, n / SHARE_HORIZON_S) for n in need]
-    reserve = [
-        max(abs(v), abs(v + a * abs(a) / (2.0 * j)))
-        for v, a, j in zip(velocity, acceleration, max_jerks, strict=True)
-    ]
-    spare = max(0.0, cap - sum(floors) - sum(reserve))
-    total = sum(need)
-    weights = [n / total for n in need] if total > 0.0 else [1.0 / 3.0] * 3
+    least = SHARE_FLOOR * cap
+    f0 = max(least, n0 / SHARE_HORIZON_S)
+    f1 = max(least, n1 / SHARE_HORIZON_S)
+    f2 = max(least, n2 / SHARE_HORIZON_S)
+    r0 = max(abs(v0), abs(v0 + a0 * abs(a0) / (2.0 * j0)))
+    r1 = max(abs(v1), abs(v1 + a1 * abs(a1) / (2.0 * j1)))
+    r2 = max(abs(v2), abs(v2 + a2 * abs(a2) / (2.0 * j2)))
+    s0, s1, s2 = max_speeds
+    spare = cap - f0 - f1 - f2 - r0 - r1 - r2
     if spare > 0.0:  # the shares add up to the cap: reserve + floor + a part of the rest
-        return [
-            min(vmax, r + floor + spare * w)
-            for vmax, floor, r, w in zip(max_speeds, floors, reserve, weights, strict=True)
-        ]
+        total = n0 + n1 + n2
+        if total > 0.0:
+            k = spare / total
+            return [min(s0, r0 + f0 + k * n0), min(s1, r1 + f1 + k * n1), min(s2, r2 + f2 + k * n2)]
+        third = spare / 3.0
+        return [min(s0, r0 + f0 + third), min(s1, r1 + f1 + third), min(s2, r2 + f2 + third)]
     # the present speeds fill the cap: no joint may go faster than it does now
-    return [
-        min(vmax, max(floor, r)) for vmax, floor, r in zip(max_speeds, floors, reserve, strict=True)
-    ]
+    return [min(s0, max(f0, r0)), min(s1, max(f1, r1)), min(s2, max(f2, r2))]
 
 
 def _segment_extrema(

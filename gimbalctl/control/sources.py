@@ -151,6 +151,10 @@ class TargetSource(OnlineSource):
         super().__init__(motion, scale)
         self.target, self.generation = target, generation
 
+    def retarget(self, target: list[float], generation: int) -> None:
+        """Go to ``target`` (joint angles, rad) instead, from where the motion is."""
+        self.target, self.generation, self.finished = target, generation, False
+
     def advance(self, now: float) -> list[int]:
         step = self.motion.to_position(self.target)
         self.finished = step.finished and self.motion.at_rest

@@ -103,12 +103,12 @@ def test_the_guard_names_the_joint_and_limit_of_a_breach(gimbal):
     geometry = gimbal.geometry
     guard = LimitGuard(geometry, 0.01, None)
     vmax, amax = geometry.max_speeds, geometry.max_accels
-    guard.check(state([0, 0, 0], vmax * [1, 1, 1]), "target")  # at the limits: fine
+    guard.check(*state([0, 0, 0], vmax * [1, 1, 1]), "target")  # at the limits: fine
     with pytest.raises(gimbalctl.LimitError, match=r"rate: commanded speed 181\.0 deg/s") as info:
-        guard.check(state([0, 0, 0], [0, vmax[1] * 181 / 180, 0]), "rate")
+        guard.check(*state([0, 0, 0], [0, vmax[1] * 181 / 180, 0]), "rate")
     assert info.value.joint == "pitch"
     with pytest.raises(gimbalctl.LimitError, match="acceleration") as info:
-        guard.check(state([0, 0, 0], [0, 0, 0], [0, 0, -amax[2] * 1.01]), "target")
+        guard.check(*state([0, 0, 0], [0, 0, 0], [0, 0, -amax[2] * 1.01]), "target")
     assert info.value.joint == "roll"
 
 
@@ -118,12 +118,12 @@ def test_the_guard_checks_the_change_of_acceleration_per_period(gimbal):
     guard = LimitGuard(geometry, period, None)
     step = geometry.jerk_limits[0] * period  # the most acceleration may change in a period
     guard.reset([0.0, 0.0, 0.0])
-    guard.check(state([0, 0, 0], [0, 0, 0], [step, 0, 0]), "target")
+    guard.check(*state([0, 0, 0], [0, 0, 0], [step, 0, 0]), "target")
     with pytest.raises(gimbalctl.LimitError, match="jerk") as info:
-        guard.check(state([0, 0, 0], [0, 0, 0], [step + 1.01 * step, 0, 0]), "target")
+        guard.check(*state([0, 0, 0], [0, 0, 0], [step + 1.01 * step, 0, 0]), "target")
     assert info.value.joint == "yaw"
     guard.reset(None)  # a new source without a known acceleration: no jerk check next
-    guard.check(state([0, 0, 0], [0, 0, 0], [5 * step, 0, 0]), "target")
+    guard.check(*state([0, 0, 0], [0, 0, 0], [5 * step, 0, 0]), "target")
 
 
 def test_the_guard_checks_the_true_camera_speed_against_the_cap(gimbal):
@@ -135,10 +135,10 @@ def test_the_guard_checks_the_true_camera_speed_against_the_cap(gimbal):
     rates = np.array([0.6, 0.6, 0.0]) * cap
     omega = camera_rate(joints, rates)
     assert rates.sum() > cap > np.linalg.norm(omega)
-    guard.check(state(joints, rates), "target")
+    guard.check(*state(joints, rates), "target")
     faster = rates * 1.02 * cap / np.linalg.norm(omega)
     with pytest.raises(gimbalctl.LimitError, match=r"camera would turn at 122\.4 deg/s"):
-        guard.check(state(joints, faster), "rate")
+        guard.check(*state(joints, faster), "rate")
 
 
 def camera_rate(joints, rates, dt=1e-6):
