@@ -90,9 +90,11 @@ def _try(
     inp.current_velocity = list(state.velocity)
     inp.current_acceleration = list(state.acceleration)
     inp.target_position = traj.joints[k].tolist()
-    # a central difference of a speed-limited plan can exceed the limit by rounding only;
-    # Ruckig refuses a target velocity beyond max_velocity
-    inp.target_velocity = np.clip(vel[k], -geometry.max_speeds, geometry.max_speeds).tolist()
+    speeds = geometry.max_speeds
+    if np.any(np.abs(vel[k]) > speeds * (1 + 1e-9)):
+        return None, f"sample {k} of the plan is faster than a joint's speed limit"
+    # within rounding of the limit (Ruckig refuses a target velocity beyond max_velocity)
+    inp.target_velocity = (np.minimum(np.abs(vel[k]), speeds) * np.sign(vel[k])).tolist()
     inp.target_acceleration = acc[k].tolist()
     inp.max_velocity = geometry.max_speeds.tolist()
     inp.max_acceleration = geometry.max_accels.tolist()

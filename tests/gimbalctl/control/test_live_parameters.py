@@ -2,7 +2,7 @@
 control cycle: one test each, which fails if the loop ignored it.
 
 Truth: the simulator's own servos and records (Present Position, the Bus Watchdog item of
-the control table, the goals it accepted), DESIGN.md's tick formula and the virtual clock.
+the control table, the goals it accepted), docs/conventions.md's tick formula and the virtual clock.
 ``control.max_camera_speed_deg_s`` is covered by test_drifts.py (drift c).
 """
 
@@ -251,9 +251,3 @@ def test_watchdog_ms_is_the_bus_watchdog_armed_during_live(open_sim):
             assert armed() == [watchdog_ms // 20] * 3
             live.step()
         assert armed() == [0, 0, 0]
-
-
-def test_max_camera_speed_deg_s_is_covered_in_test_drifts():
-    """``control.max_camera_speed_deg_s``: see test_drifts.py, drift c (a 50 Hz track sweep
-    and a rate above the cap, camera speed from SciPy)."""
-    from tests.gimbalctl.control import test_drifts  # noqa: F401  (fails if it is gone)
