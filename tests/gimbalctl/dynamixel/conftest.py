@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from dynamixel_sdk import PortHandler
 
 import simulator
 from gimbalctl.dynamixel.bus import DynamixelBus
@@ -36,3 +37,30 @@ def make_bus(sim):
     yield make
     for dxl in made:
         dxl.close()
+
+
+class CapturePort(PortHandler):
+    """Records what the stock SDK writes; never opens a device."""
+
+    def __init__(self):
+        super().__init__("capture")
+        self.written = bytearray()
+        self.is_open = True
+        self.tx_time_per_byte = 0.01
+
+    def writePort(self, packet):
+        self.written += bytes(packet)
+        return len(packet)
+
+    def clearPort(self):
+        pass
+
+    def readPort(self, length):
+        return b""
+
+
+@pytest.fixture(scope="session")
+def capture_port():
+    """The class of a port that records what the stock SDK writes (session-scoped, so that
+    hypothesis tests may take it): ``port = capture_port()``."""
+    return CapturePort

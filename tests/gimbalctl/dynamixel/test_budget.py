@@ -10,7 +10,6 @@ from dynamixel_sdk import (
     COMM_SUCCESS,
     GroupSyncRead,
     GroupSyncWrite,
-    PortHandler,
     Protocol1PacketHandler,
     Protocol2PacketHandler,
 )
@@ -22,24 +21,6 @@ from gimbalctl.dynamixel.bus import DynamixelBus
 XM = "XM430-W350"
 
 
-class CapturePort(PortHandler):
-    """Records what the SDK writes; never opens a device (as in test_packets)."""
-
-    def __init__(self):
-        super().__init__("capture")
-        self.written = bytearray()
-        self.is_open = True
-        self.tx_time_per_byte = 0.01
-
-    def writePort(self, packet):
-        self.written += bytes(packet)
-        return len(packet)
-
-    def clearPort(self):
-        pass
-
-    def readPort(self, length):
-        return b""
 
 
 class TapPort(simulator.InProcessPort):
@@ -64,10 +45,10 @@ class TapPort(simulator.InProcessPort):
 
 
 @pytest.mark.parametrize("n", [1, 3, 7])
-def test_sync_write_bytes_are_what_the_sdk_writes(n):
+def test_sync_write_bytes_are_what_the_sdk_writes(capture_port, n):
     for protocol, handler, address, size in ((2.0, Protocol2PacketHandler, 116, 4),
                                              (1.0, Protocol1PacketHandler, 30, 2)):
-        port = CapturePort()
+        port = capture_port()
         group = GroupSyncWrite(port, handler(), address, size)
         for sid in range(1, n + 1):
             group.addParam(sid, [0x10] * size)
@@ -77,8 +58,8 @@ def test_sync_write_bytes_are_what_the_sdk_writes(n):
 
 @pytest.mark.parametrize("n", [1, 3, 7])
 @pytest.mark.parametrize("fast", [False, True])
-def test_sync_read_request_bytes_are_what_the_sdk_writes(n, fast):
-    port = CapturePort()
+def test_sync_read_request_bytes_are_what_the_sdk_writes(capture_port, n, fast):
+    port = capture_port()
     group = GroupSyncRead(port, Protocol2PacketHandler(), 132, 4)
     for sid in range(1, n + 1):
         group.addParam(sid)
@@ -87,8 +68,8 @@ def test_sync_read_request_bytes_are_what_the_sdk_writes(n, fast):
     assert B.read_bytes(2.0, n, 4, fast=fast)[0] == len(port.written)
 
 
-def test_protocol1_read_request_bytes_are_what_the_sdk_writes():
-    port = CapturePort()
+def test_protocol1_read_request_bytes_are_what_the_sdk_writes(capture_port):
+    port = capture_port()
     Protocol1PacketHandler().readTx(port, 3, 36, 2)
     assert B.read_bytes(1.0, 1, 2, fast=False)[0] == len(port.written)
     assert B.read_bytes(1.0, 3, 2, fast=False)[0] == 3 * len(port.written)
@@ -168,7 +149,7 @@ def change(**kw) -> B.BusTiming:
 
 
 def test_reference_figures_without_host_allowance():
-    """reference/dynamixel.md §6: 78 bytes (Fast) and 91 (Sync) per cycle for 3 servos."""
+    """docs/dynamixel.md §4.1: 78 bytes (Fast) and 91 (Sync) per cycle for 3 servos."""
     wire = change(host_s=0.0)
     assert B.cycle_bytes(wire) == 29 + 17 + 32
     assert B.cycle_bytes(change(fast_sync_read=False)) == 29 + 17 + 45

@@ -4,7 +4,7 @@ import random
 import struct
 
 import pytest
-from dynamixel_sdk import GroupSyncRead, GroupSyncWrite, PortHandler, Protocol2PacketHandler
+from dynamixel_sdk import GroupSyncRead, GroupSyncWrite, Protocol2PacketHandler
 from dynamixel_sdk.robotis_def import COMM_RX_CORRUPT, COMM_RX_WAITING, COMM_SUCCESS
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -74,7 +74,7 @@ def test_sync_write_matches_emanual_and_sdk_capture():
         "FF FF FD 00 FE 11 00 83 74 00 04 00 01 96 00 00 00 02 AA 00 00 00 82 87"
     )
     three = P.SyncWrite(116, 4, [1, 2, 3], signed=True)
-    # Captured from dynamixel-sdk 4.1.0 (reference/dynamixel.md §6.1).
+    # Captured from dynamixel-sdk 4.1.0 (docs/dynamixel.md §4.1).
     assert three.build([1001, 1002, 1003]) == hx(
         "ff ff fd 00 fe 16 00 83 74 00 04 00 01 e9 03 00 00 02 ea 03 00 00 03 eb 03 00 00 5f 29"
     )
@@ -242,30 +242,12 @@ def test_sync_write_that_needs_stuffing_is_stuffed():
 # --- against the SDK's own group classes -----------------------------------------------------
 
 
-class CapturePort(PortHandler):
-    """Records what the SDK writes; never opens a device."""
-
-    def __init__(self):
-        super().__init__("capture")
-        self.written = bytearray()
-        self.is_open = True
-        self.tx_time_per_byte = 0.01
-
-    def writePort(self, packet):
-        self.written += bytes(packet)
-        return len(packet)
-
-    def clearPort(self):
-        pass
-
-    def readPort(self, length):
-        return b""
 
 
 @settings(max_examples=50)
 @given(st.lists(st.integers(0, 4095), min_size=3, max_size=3))
-def test_sync_write_equals_group_sync_write_bytes(goals):
-    port, ph = CapturePort(), Protocol2PacketHandler()
+def test_sync_write_equals_group_sync_write_bytes(capture_port, goals):
+    port, ph = capture_port(), Protocol2PacketHandler()
     group = GroupSyncWrite(port, ph, 116, 4)
     for sid, goal in zip((1, 2, 3), goals, strict=True):
         group.addParam(sid, list(struct.pack("<I", goal)))
@@ -274,8 +256,8 @@ def test_sync_write_equals_group_sync_write_bytes(goals):
 
 
 @pytest.mark.parametrize("fast", [False, True])
-def test_sync_read_request_equals_group_sync_read_bytes(fast):
-    port, ph = CapturePort(), Protocol2PacketHandler()
+def test_sync_read_request_equals_group_sync_read_bytes(capture_port, fast):
+    port, ph = capture_port(), Protocol2PacketHandler()
     group = GroupSyncRead(port, ph, 132, 4)
     for sid in (1, 2, 3):
         group.addParam(sid)
@@ -312,18 +294,18 @@ def test_protocol1_write_packet_matches_emanual():
     assert pkt == hx("FF FF 01 05 03 0C 64 AA DC")
 
 
-def test_protocol1_read_request_equals_the_sdk_bytes():
+def test_protocol1_read_request_equals_the_sdk_bytes(capture_port):
     from dynamixel_sdk import Protocol1PacketHandler
 
-    port, ph = CapturePort(), Protocol1PacketHandler()
+    port, ph = capture_port(), Protocol1PacketHandler()
     ph.readTx(port, 3, 36, 2)
     assert P.read_request1(3, 36, 2) == bytes(port.written)
 
 
-def test_protocol1_sync_write_equals_group_sync_write_bytes():
+def test_protocol1_sync_write_equals_group_sync_write_bytes(capture_port):
     from dynamixel_sdk import Protocol1PacketHandler
 
-    port, ph = CapturePort(), Protocol1PacketHandler()
+    port, ph = capture_port(), Protocol1PacketHandler()
     group = GroupSyncWrite(port, ph, 30, 2)
     for sid, goal in ((1, 512), (2, 1023)):
         group.addParam(sid, list(struct.pack("<H", goal)))
@@ -373,9 +355,9 @@ def test_a_stale_packet_before_the_reply_is_skipped():
     st.lists(st.integers(0, 252), min_size=1, max_size=6, unique=True),
     st.data(),
 )
-def test_sync_write_of_any_size_and_ids_equals_the_sdk_bytes(size, ids, data):
+def test_sync_write_of_any_size_and_ids_equals_the_sdk_bytes(capture_port, size, ids, data):
     values = [data.draw(st.integers(0, 2 ** (8 * size) - 1)) for _ in ids]
-    port, ph = CapturePort(), Protocol2PacketHandler()
+    port, ph = capture_port(), Protocol2PacketHandler()
     group = GroupSyncWrite(port, ph, 100, size)
     for sid, v in zip(ids, values, strict=True):
         group.addParam(sid, list(v.to_bytes(size, "little")))
