@@ -1,6 +1,6 @@
 """Servo models as data: control tables written from the ROBOTIS e-Manual.
 
-Sources (see ../shared/reference/dynamixel.md §3): e-Manual pages ``docs/en/dxl/x/xm430-w350.md``
+Sources (see docs/dynamixel.md §3): e-Manual pages ``docs/en/dxl/x/xm430-w350.md``
 (XM430-W210 shares its table; the e-Manual's packet examples use it),
 ``docs/kr/dxl/x/xl430-w250.md`` and ``docs/en/dxl/ax/ax-12a.md``. Every item has its address, size
 (bytes), access (``"R"`` or ``"RW"``), default, and the range a write must respect. A range of

@@ -7,10 +7,11 @@
 - one module paces the bus (``control/cycle.py``: the only caller of the driver's
   ``write_goals`` and the only ``sleep`` of a control period); no mixin classes on ``Gimbal``;
   front ends (the CLI, MAVLink) never import the driver;
-- the wings import one way (DESIGN.md, Layout): rotation maths knows nothing of planning, buses
-  or files; planning nothing of buses; the driver nothing of quaternions or planning; nothing in
-  ``gimbalctl/`` but ``gimbal.py`` and the CLI imports ``simulator`` (and those only its public
-  names); ``simulator/`` imports nothing of gimbalctl; the CLI only the public API.
+- the wings import one way (docs/conventions.md, Layout): rotation maths knows nothing of
+  planning, buses or files; planning nothing of buses; the driver nothing of quaternions or
+  planning; nothing in ``gimbalctl/`` but ``gimbal.py`` and the CLI imports ``simulator``
+  (and those only its public names); ``simulator/`` imports nothing of gimbalctl; the CLI only
+  the public API.
 """
 
 from __future__ import annotations

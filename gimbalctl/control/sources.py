@@ -51,7 +51,7 @@ StepCallback = Callable[[int, float, NDArray[np.int64]], None]
 
 
 class TickScale:
-    """Joint angles (rad) -> goal ticks of the three servos, unrolled (DESIGN's formula:
+    """Joint angles (rad) -> goal ticks of the three servos, unrolled (the tick formula,
     tick = zero_tick + direction · angle · ticks/rad, rounded half to even)."""
 
     def __init__(self, zero: list[float], scale: list[float]) -> None:

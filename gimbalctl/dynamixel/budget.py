@@ -11,7 +11,7 @@ Every ``status_rate_hz`` the loop also reads health (:mod:`.health`): on 2.0 two
 the same kind, Hardware Error Status (1 byte) and Present Input Voltage + Present Temperature
 (3 bytes); on 1.0 one Read of voltage + temperature (2 bytes) per servo.
 
-Packet sizes follow the e-Manual's packet layouts (reference/dynamixel.md §2, §4):
+Packet sizes follow the e-Manual's packet layouts (docs/dynamixel.md §2, §4):
 
 - 2.0 instruction ``FF FF FD 00 | ID | LEN(2) | INST | PARAM | CRC(2)``: 10 + params bytes;
   status ``FF FF FD 00 | ID | LEN(2) | 55 | ERR | DATA | CRC(2)``: 11 + data bytes;

@@ -11,7 +11,7 @@
                 ticks = bus.read_positions()   # one (Fast) Sync Read, ticks (int64 array)
         bus.read_health()              # Hardware Error Status, temperature, voltage per servo
 
-It composes the driver's rooms (reference/dynamixel.md §1.6 lists the SDK's traps they guard):
+It composes the driver's rooms (docs/dynamixel.md §1.6 lists the SDK's traps they guard):
 
 - :mod:`.protocol`: Protocol 1.0 or 2.0, chosen once here; nothing below tests the version;
 - :mod:`.link`: one transaction at a time under one lock, the one retry helper, and the one

@@ -2,9 +2,9 @@
 
 One :class:`ServoModel` per supported model, looked up by name (:func:`get_model`) or by the
 model number a servo answers to a ping (:func:`model_by_number`). Addresses and sizes come from
-the ROBOTIS e-Manual (reference/dynamixel.md §3.1 for the X series, §3.3 for the AX-12A).
+the ROBOTIS e-Manual (docs/dynamixel.md §3.1 for the X series, §3.3 for the AX-12A).
 
-Ticks (DESIGN.md "servo ticks")::
+Ticks (docs/conventions.md, "servo ticks")::
 
     tick = zero_tick + direction * angle * ticks_per_rad          (angle in rad, tick rounded)
 

@@ -1,7 +1,7 @@
 """Dynamixel Protocol 2.0 / 1.0 packets for the driver's hot path, built and parsed here.
 
 The SDK's own packet code is slow (its CRC rebuilds a 256-entry table on every call) and wrong
-in places (reference/dynamixel.md §1.6: B1 it never byte-stuffs what it sends, B2 its de-stuffing
+in places (docs/dynamixel.md §1.6: B1 it never byte-stuffs what it sends, B2 its de-stuffing
 drops bytes, B3/B6 group reads drop the per-servo error byte). The driver keeps the SDK's port
 and does the streaming packets itself with the classes below:
 

@@ -10,7 +10,7 @@ name                           port
 =============================  ===============================================================
 
 Both handler classes are the SDK's ``PortHandler`` with three changes: the packet timer runs on
-``time.monotonic`` instead of the wall clock (reference/dynamixel.md §1.6 B9), the device is
+``time.monotonic`` instead of the wall clock (docs/dynamixel.md §1.6 B9), the device is
 locked so a second process gets :class:`~gimbalctl.errors.PortInUseError`, and
 :meth:`SerialPortHandler.wait_readable` lets the driver sleep in ``select`` instead of spinning
 while it waits for a reply. A simulated port is not opened by name here: it is built by

@@ -5,7 +5,7 @@ As the SDK has ``Protocol1PacketHandler`` and ``Protocol2PacketHandler``, the dr
 number. Each carries the SDK packet handler of its version, the ID range, what the servos of
 that protocol offer (Sync Read and Fast Sync Read, broadcast Ping, Reboot, Bus Watchdog,
 Hardware Error Status), how a goal Sync Write is built, when a write needs byte stuffing, and
-how the status packet's error byte is read (reference/dynamixel.md §2.3 and §4):
+how the status packet's error byte is read (docs/dynamixel.md §2.3 and §2.6):
 
 - 2.0: bit 7 is the hardware alert (details in Hardware Error Status), bits 0-6 an error number.
 - 1.0: seven flag bits; input voltage, overheating and overload are alarms, the rest are

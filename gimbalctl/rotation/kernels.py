@@ -6,7 +6,7 @@ unit quaternions, finite, right shapes (validation happens once, in the ``Quater
 the public :mod:`.slerp` functions). Every function accepts any leading shape ``...``
 and broadcasts like numpy.
 
-Conventions (DESIGN.md)
+Conventions (docs/conventions.md)
 -----------------------
 ====================  =============================================================================
 array order           ``(x, y, z, w)``, scalar last, as in the lecture, SciPy and ROS

@@ -1,6 +1,6 @@
 """The :class:`Quaternion` type: one rotation or a stack of N, stored (x, y, z, w).
 
-Conventions (DESIGN.md, stated once here)
+Conventions (docs/conventions.md, stated once here)
 -----------------------------------------
 ====================  =============================================================================
 array order           ``(x, y, z, w)``, scalar last (lecture, SciPy, ROS). Other orders only by

@@ -5,7 +5,7 @@ Run from the repository root (takes about a minute; do not run two benchmarks at
     python tests/bench/rotation.py            # N = 1,000,000 samples
     python tests/bench/rotation.py --n 100000 --rounds 5
 
-Method (as in reference/perf-anchors.md): every candidate is called in batches of at least
+Method: every candidate is called in batches of at least
 ``--min-batch`` seconds, with GC off; candidates run round-robin inside one process for
 ``--rounds`` rounds with the order rotated each round. A ratio is the median of the per-round
 ratios (baseline time / gimbalctl time), so both sides saw the same machine state. Set-up

@@ -1,6 +1,6 @@
 """Reversed joints (``direction = -1``) away from their zero: ticks out, angles back, next move.
 
-Truth is DESIGN.md's formula, written here independently of ``servo_map`` and ``models``:
+Truth is docs/conventions.md's formula, written here independently of ``servo_map`` and ``models``:
 tick = zero_tick + direction · angle · 4096 / 2π (XM430: 4096 ticks per turn, e-Manual), and
 its inverse angle = direction · (tick − zero_tick) · 2π / 4096. What the servos hold and every
 goal they were sent come from the simulator (its control table and recorder), not our driver.
@@ -35,7 +35,7 @@ def config_with(directions, zeros=(2048, 2048, 2048), limit_deg=(90.0, 90.0, 90.
 
 
 def true_ticks(angles, zeros, directions):
-    """The e-Manual/DESIGN formula, rounded to the nearest tick."""
+    """The tick formula (docs/conventions.md), rounded to the nearest tick."""
     return [
         int(np.rint(z + d * a / TICK_RAD))
         for a, z, d in zip(angles, zeros, directions, strict=True)
@@ -106,7 +106,7 @@ def test_two_moves_with_reversed_joints_report_the_right_sign_and_do_not_jump(di
 
 @pytest.mark.parametrize("pitch_deg", [100.0, -100.0])
 def test_a_move_to_a_joint_limit_itself_is_not_refused(pitch_deg):
-    # sim.toml: pitch ±100°, i.e. 2048 ± 1137.8 ticks; the goal is the nearest tick (DESIGN)
+    # sim.toml: pitch ±100°, i.e. 2048 ± 1137.8 ticks; the goal is the nearest tick
     with gimbalctl.open(SIM, clock=simulator.VirtualClock()) as g:
         g.move_to(np.radians([0.0, pitch_deg, 0.0]))
         held = g.simulator.servo(2).read(PRESENT_POSITION, 4, signed=True)

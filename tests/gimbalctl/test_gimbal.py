@@ -1,6 +1,6 @@
 """The Gimbal API end to end on the in-process simulator, on its virtual clock.
 
-Truth is independent of gimbalctl's code: expected ticks come from DESIGN.md's formula
+Truth is independent of gimbalctl's code: expected ticks come from docs/conventions.md's formula
 tick = zero_tick + direction · angle · 4096 / 2π, orientations from SciPy, and what the servos
 hold is read from the simulator's control table (written from the e-Manual, not our driver).
 """
@@ -42,8 +42,9 @@ def expected_ticks(angles_deg, zero=(2048, 2048, 2048), direction=(1, 1, 1)):
 
 
 def design_ticks(config, joints):
-    """DESIGN.md's tick = zero_tick + direction · angle · 4096 / 2π (XM430-W350), rounded to the
-    nearest tick, for joints (N, 3) rad: the truth for the goals, not ``servo_map.to_ticks``."""
+    """The tick formula (docs/conventions.md): zero_tick + direction · angle · 4096 / 2π
+    (XM430-W350), rounded to the nearest tick, for joints (N, 3) rad: the truth for the
+    goals, not ``servo_map.to_ticks``."""
     zero = np.array([j.zero_tick for j in config.joints])
     sign = np.array([j.direction for j in config.joints])
     return np.rint(zero + sign * np.asarray(joints) * 4096 / (2 * np.pi)).astype(np.int64)

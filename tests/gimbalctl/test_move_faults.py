@@ -22,8 +22,9 @@ def open_sim(connect=True):
 
 
 def design_ticks(config, joints):
-    """DESIGN.md's tick = zero_tick + direction · angle · 4096 / 2π (XM430-W350), rounded to the
-    nearest tick, for joints (N, 3) rad: the truth for the goals, not ``servo_map.to_ticks``."""
+    """The tick formula (docs/conventions.md): zero_tick + direction · angle · 4096 / 2π
+    (XM430-W350), rounded to the nearest tick, for joints (N, 3) rad: the truth for the
+    goals, not ``servo_map.to_ticks``."""
     zero = np.array([j.zero_tick for j in config.joints])
     sign = np.array([j.direction for j in config.joints])
     return np.rint(zero + sign * np.asarray(joints) * 4096 / (2 * np.pi)).astype(np.int64)

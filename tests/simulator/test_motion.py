@@ -1,4 +1,4 @@
-"""Motion against the e-Manual's profile formulas (reference/dynamixel.md §3.2), on the virtual
+"""Motion against the e-Manual's profile formulas (docs/dynamixel.md §3.2), on the virtual
 clock, through the stock SDK where the issue's example asks for it."""
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """The stock dynamixel-sdk as the client of the in-process port: it must not tell the simulator
-from three servos on a U2D2 (reference/dynamixel.md §1)."""
+from three servos on a U2D2 (docs/dynamixel.md §1)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Limits as invariants, checked on what the simulated servos received, not on the plan.
 
 Over randomised waypoint tours (hypothesis), every goal written to the bus is inside the
-joint's limits (recomputed here from the config with DESIGN's tick formula) and inside the
+joint's limits (recomputed here from the config with the tick formula) and inside the
 position limits the servo itself holds (read from its control table), and no step between
 consecutive goals is faster than the joint's speed limit allows, nor its change of step
 faster than the acceleration limit allows (one tick of rounding each).

@@ -64,7 +64,7 @@ class _GoalAudit:
             g.geometry.max_speeds / g.config.control.rate_hz * 4096 / (2 * np.pi) + 1.0
         )
         self.last: dict[int, int] = {}
-        joints = g.config.joints  # the tick range: the joint range through DESIGN.md's formula
+        joints = g.config.joints  # the joint range through the tick formula
         ends = [[j.zero_tick + j.direction * a * 4096 / (2 * np.pi) for a in (j.min_angle,
                  j.max_angle)] for j in joints]
         self.lo = np.ceil(np.min(ends, axis=1) - 1e-9).astype(np.int64)
@@ -88,8 +88,9 @@ class _GoalAudit:
 
 
 def design_ticks(config: gimbalctl.GimbalConfig, joints: np.ndarray) -> np.ndarray:
-    """DESIGN.md's tick = zero_tick + direction · angle · 4096 / 2π (XM430-W350), rounded to the
-    nearest tick, for joints (N, 3) rad: the truth for the goals, not ``servo_map.to_ticks``."""
+    """The tick formula (docs/conventions.md): zero_tick + direction · angle · 4096 / 2π
+    (XM430-W350), rounded to the nearest tick, for joints (N, 3) rad: the truth for the
+    goals, not ``servo_map.to_ticks``."""
     zero = np.array([j.zero_tick for j in config.joints])
     sign = np.array([j.direction for j in config.joints])
     return np.rint(zero + sign * np.asarray(joints) * 4096 / (2 * np.pi)).astype(np.int64)

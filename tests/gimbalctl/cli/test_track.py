@@ -189,7 +189,7 @@ def test_ctrl_c_and_sigterm_brake_release_the_port_and_exit_like_move(
     held = stock_read(device, PRESENT_POSITION)  # the port is free again
     assert 2048 < held[0] < ticks_of(160)  # braked on its way, not at the target
     assert not any(stock_read(device, MOVING))
-    # the message says where: the servo's own position (stock SDK), by DESIGN's formula
+    # the message says where: the servo's own position (stock SDK), by the tick formula
     stopped = re.search(rf"{word}: the move was braked and stopped at yaw (-?[\d.]+)°", err)
     assert stopped, err
     assert float(stopped[1]) == pytest.approx((held[0] - 2048) * 360 / 4096, abs=TICK)
@@ -242,7 +242,7 @@ def test_record_writes_the_live_session_the_servos_ran(monkeypatch, capsys, tmp_
     # the last cycle's present angles are where track says the gimbal holds
     assert np.degrees(rec.present[-1]) == pytest.approx(joints(doc), abs=TICK)
     assert np.degrees(rec.goal[-1]) == pytest.approx([-20, 10, 0], abs=TICK)
-    # goals in ticks by DESIGN's formula (XM430: 4096 per turn, zero 2048, direction +1)
+    # goals in ticks by the tick formula (XM430: 4096 per turn, zero 2048, direction +1)
     np.testing.assert_array_equal(rec.goal_ticks, np.rint(2048 + rec.goal * 4096 / (2 * math.pi)))
     assert "retarget" in [e["kind"] for e in rec.events]
 

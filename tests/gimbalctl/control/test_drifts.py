@@ -2,7 +2,7 @@
 pinned by a test on the virtual clock that the one control cycle must pass.
 
 Truth is never the code under test: the simulator's own control table and goal records
-(written from the e-Manual), DESIGN.md's tick formula (tick = 2048 + angle · 4096 / 2π for
+(written from the e-Manual), docs/conventions.md's tick formula (tick = 2048 + angle · 4096 / 2π for
 config/sim.toml) and SciPy's rotations.
 """
 
@@ -21,7 +21,7 @@ TARGET_DEG = (60.0, -30.0, 20.0)
 
 
 def formula_ticks(angles_rad):
-    """DESIGN.md's tick formula for config/sim.toml (zero 2048, direction +1)."""
+    """docs/conventions.md's tick formula for config/sim.toml (zero 2048, direction +1)."""
     return [round(2048 + a * TICKS_PER_RAD) for a in angles_rad]
 
 

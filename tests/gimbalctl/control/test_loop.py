@@ -1,7 +1,7 @@
 """LiveControl on the in-process simulator, stepped on its virtual clock (thread=False).
 
 Truth: the goal ticks the simulator recorded (its own recorder, written from the e-Manual),
-DESIGN.md's tick formula, the configured limits, and Ruckig's own trajectories.
+docs/conventions.md's tick formula, the configured limits, and Ruckig's own trajectories.
 """
 
 import math

@@ -2,7 +2,7 @@
 
 Truth is the e-Manual's framing written out by hand (as in test_receive_side: header, LEN
 after stuffing, CRC-16/UMTS bitwise; Protocol 1.0 ``FF FF ID LEN ERR PARAM CHKSUM``) and the
-joint ranges of config/sim.toml through DESIGN.md's tick formula.
+joint ranges of config/sim.toml through docs/conventions.md's tick formula.
 """
 
 import dataclasses

@@ -286,7 +286,7 @@ def test_gimbal_doctor_checks_the_configured_gimbal_and_a_connect_fixes_the_eepr
 
 @pytest.mark.parametrize(("delay_register", "rate_hz"), [(250, 415), (0, 1099)])
 def test_the_highest_rate_is_the_bus_physics_of_reference_6_3(delay_register, rate_hz):
-    """reference/dynamixel.md §6.3 (wire time + Return Delay Time, 3 servos at 1 Mbps, 91 bytes
+    """docs/dynamixel.md §4.3 (wire time + Return Delay Time, 3 servos at 1 Mbps, 91 bytes
     a cycle): 415 Hz with the factory 500 µs, 1099 Hz with 0; the simulator's wire timing
     measured by doctor must give the same."""
     sim = simulator.SimulatedBus({1: XM, 2: XM, 3: XM}, baudrate=1_000_000)

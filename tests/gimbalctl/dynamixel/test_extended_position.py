@@ -2,7 +2,7 @@
 against the e-Manual's rules through the real dynamixel-sdk, the byte stuffing of positions
 beyond one turn on the wire, the driver's configuration, and a 3-turn yaw tour.
 
-e-Manual facts used (reference/dynamixel.md §3.1): in mode 4 Goal Position spans ±1,048,575
+e-Manual facts used (docs/dynamixel.md §3.1): in mode 4 Goal Position spans ±1,048,575
 ticks and the Min/Max Position Limits are unused; Homing Offset (±1,044,479) counts in full
 (in mode 3 only -1024..1024); Present Position is a signed 32-bit multi-turn count, reset into
 one turn by a change to mode 3 and at reboot; stuffing adds FD after every FF FF FD.

@@ -1,4 +1,5 @@
-"""Servo models: ticks <-> radians per DESIGN.md, control-table facts from the e-Manual."""
+"""Servo models: ticks <-> radians per docs/conventions.md, control-table facts from the
+e-Manual."""
 
 import math
 

@@ -3,7 +3,7 @@ on the real live control (``Gimbal.live(thread=False)``) of the in-process simul
 virtual clock.
 
 Truth is independent of gimbalctl: the servos' positions are read from the simulator's control
-table and turned into angles by DESIGN.md's formula (tick = 2048 + angle·4096/2π for
+table and turned into angles by docs/conventions.md's formula (tick = 2048 + angle·4096/2π for
 config/sim.toml), the camera's attitude from them by SciPy (intrinsic ZYX in REP 103, then
 conjugated by the 180° turn about x into FRD), the vehicle's by SciPy from the numbers sent.
 The figures (errors, rates, latency) are printed; ``pytest -s`` shows them.
@@ -84,7 +84,7 @@ class Harness:
                 self.clock.sleep(0.01)
 
     def present_joints(self):
-        """Joint angles (rad) of the simulator's Present Positions, by DESIGN.md's formula."""
+        """Joint angles (rad) of the simulator's Present Positions (docs/conventions.md)."""
         ticks = [self.gimbal.simulator.servo(i).present_position for i in (1, 2, 3)]
         return (np.array(ticks, dtype=float) - 2048) * 2 * math.pi / 4096
 
