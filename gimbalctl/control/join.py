@@ -13,9 +13,11 @@ are continuous at both ends.
 The sample joined is the one of the plan's first half whose velocity is nearest the present
 velocity (relative to the speed limits): a move in the direction the joints already turn is
 joined at speed; one that reverses them is joined near its start. A join that would leave a
-joint's range, or break the camera speed cap, is tried once more at the plan's first sample
-(a stop-and-go onto the plan); if that too fails, LimitError names the joint and nothing
-changes.
+joint's range, or break the camera speed cap, is tried again with the cap shared out as
+per-joint speed limits that add up to it (as a target move shares it), then the same two ways
+at the plan's first sample (a stop-and-go onto the plan); if all fail, LimitError names the
+joint and nothing changes. A plan made from a commanded pose the joints have since left (the
+cycle ran on while it was planned) is joined from where they are, at rest or not.
 
 Owns :func:`join_path`. Imports numpy, ruckig, the planning geometry and trajectory, the
 motion module's extrema and the error tree.
@@ -26,10 +28,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from ruckig import DurationDiscretization, InputParameter, Result, Ruckig, Synchronization
+from ruckig import (
+    DurationDiscretization,
+    InputParameter,
+    Result,
+    Ruckig,
+    RuckigError,
+    Synchronization,
+)
 from ruckig import Trajectory as RuckigTrajectory
 
-from gimbalctl.control.motion import Commanded, extrema
+from gimbalctl.control.motion import Commanded, extrema, speed_shares
 from gimbalctl.errors import LimitError
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import axes
@@ -68,10 +77,43 @@ def join_path(
     first = _candidate(traj, state.velocity, speeds)
     failure = ""
     for k in dict.fromkeys((first, 0)):
-        rows, failure = _try(traj, vel, acc, k, state, geometry, ranges, camera_cap, period)
-        if rows is not None:
-            return [Commanded(p, v, a) for p, v, a in rows], k
+        for max_velocity in _speed_limits(traj, vel, acc, k, state, geometry, camera_cap):
+            rows, failure = _try(
+                traj, vel, acc, k, state, geometry, ranges, camera_cap, period, max_velocity
+            )
+            if rows is not None:
+                return [Commanded(p, v, a) for p, v, a in rows], k
     raise LimitError(f"cannot join the planned move from the present motion: {failure}")
+
+
+def _speed_limits(
+    traj: Trajectory,
+    vel: np.ndarray,
+    acc: np.ndarray,
+    k: int,
+    state: Commanded,
+    geometry: GimbalGeometry,
+    cap: float | None,
+) -> list[list[float]]:
+    """The joint speed limits (rad/s) a join onto sample ``k`` is tried with: the joints' own,
+    then (with a camera speed ``cap``) the cap shared out as a target move shares it, each
+    joint at least as fast as the sample's velocity carried on by its acceleration needs."""
+    limits = [geometry.max_speeds.tolist()]
+    if cap is not None:
+        jerks = geometry.jerk_limits
+        shares = speed_shares(
+            cap,
+            geometry.max_speeds.tolist(),
+            jerks.tolist(),
+            list(state.velocity),
+            list(state.acceleration),
+            list(state.position),
+            traj.joints[k].tolist(),
+        )
+        need = np.abs(vel[k]) + acc[k] ** 2 / (2.0 * jerks)
+        shared = np.minimum(np.maximum(shares, need * (1 + 1e-6)), geometry.max_speeds)
+        limits.append(shared.tolist())
+    return limits
 
 
 def _try(
@@ -84,6 +126,7 @@ def _try(
     ranges: tuple[list[float], list[float]],
     cap: float | None,
     period: float,
+    max_velocity: list[float],
 ) -> tuple[list[tuple[list[float], list[float], list[float]]] | None, str]:
     inp = InputParameter(3)
     inp.current_position = list(state.position)
@@ -96,14 +139,17 @@ def _try(
     # within rounding of the limit (Ruckig refuses a target velocity beyond max_velocity)
     inp.target_velocity = (np.minimum(np.abs(vel[k]), speeds) * np.sign(vel[k])).tolist()
     inp.target_acceleration = acc[k].tolist()
-    inp.max_velocity = geometry.max_speeds.tolist()
+    inp.max_velocity = max_velocity
     inp.max_acceleration = geometry.max_accels.tolist()
     inp.max_jerk = geometry.jerk_limits.tolist()
     inp.synchronization = Synchronization.Time
     inp.duration_discretization = DurationDiscretization.Discrete
     otg = Ruckig(3, period)
     path = RuckigTrajectory(3)
-    result = otg.calculate(inp, path)
+    try:
+        result = otg.calculate(inp, path)
+    except (RuckigError, ValueError) as exc:  # an input Ruckig cannot reach under these limits
+        return None, f"Ruckig found no join ({exc or type(exc).__name__})"
     if result not in (Result.Working, Result.Finished):
         return None, f"Ruckig found no join ({result.name})"
     lows, highs = extrema(path)

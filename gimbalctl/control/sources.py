@@ -288,8 +288,11 @@ class PlannedSource:
         return max(self.index, 0)
 
     def start(self, state: Commanded, now: float) -> None:
-        if state.at_rest:
-            return
+        here = zip(state.position, self.joints[0], strict=True)
+        if state.at_rest and all(abs(p - q) <= 1e-9 for p, q in here):
+            return  # at rest where the plan starts: played as it is
+        # moving, or at rest elsewhere (the plan was made from a commanded pose the cycle has
+        # since left): joined from where the joints are, never a jump
         self.join, first = join_path(self.traj, state, self.geometry, self.ranges, self.camera_cap)
         self.index = first  # the join ends at this sample; the next one is played after it
 
