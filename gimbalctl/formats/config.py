@@ -167,6 +167,7 @@ def parse_config(
     _check_rate(control_table, bus, control, joints)
     top.skip("simulator")  # the simulator's own section; `python -m simulator` validates it
     top.skip("mavlink")  # the MAVLink device's section; formats/mavlinkconfig.py validates it
+    top.skip("ros2")  # the ROS 2 node's section; formats/ros2config.py validates it
     top.finish()
     return GimbalConfig(source, bus, control, sequence, home, joints, data)  # type: ignore[arg-type]
 
