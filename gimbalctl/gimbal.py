@@ -63,6 +63,7 @@ if TYPE_CHECKING:
     from gimbalctl.dynamixel.doctor import DoctorReport
     from gimbalctl.dynamixel.setup import ServoSetup
     from gimbalctl.formats.mavlinkconfig import MavlinkConfig
+    from gimbalctl.formats.ros2config import Ros2Config
     from gimbalctl.recording import Recorder
 
 __all__ = [
@@ -547,6 +548,17 @@ class Gimbal:
             should_stop=should_stop,
         )
 
+    def serve_ros2(self, settings: Ros2Config | None = None, **options: Any) -> Any:
+        """Run as ROS 2 node ``/gimbal`` on live control until ``should_stop()`` or
+        Ctrl-C/SIGTERM, then brake, hold and leave the graph (:mod:`gimbalctl.ros2`; options
+        ``backend``, ``ready``, ``should_stop``: :func:`~gimbalctl.ros2.serve.serve_gimbal`).
+        ``settings``: the config's ``[ros2]`` section by default. Returns the node logic."""
+        from gimbalctl.formats.ros2config import ros2_config
+        from gimbalctl.ros2.serve import serve_gimbal
+
+        counters = lambda: dict(vars(self.bus.stats))  # noqa: E731
+        return serve_gimbal(self, settings or ros2_config(self.config), counters=counters,
+                            **options)
 
 def open(
     config: str | Path | GimbalConfig | None = None,

@@ -37,6 +37,7 @@ from gimbalctl.cli.parser import build_parser
 from gimbalctl.cli.plotting import check_output, plot_trajectory, write_csv
 from gimbalctl.cli.record import recording
 from gimbalctl.cli.report import cmd_report
+from gimbalctl.cli.ros2 import cmd_ros2
 from gimbalctl.cli.session import open_gimbal
 from gimbalctl.cli.setup import cmd_setup
 from gimbalctl.cli.targets import move_waypoint
@@ -358,5 +359,6 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "track": cmd_track,
     "jog": cmd_jog,
     "mavlink": cmd_mavlink,
+    "ros2": cmd_ros2,
     "report": cmd_report,
 }

@@ -28,6 +28,7 @@ from typing import Any, NoReturn
 from gimbalctl import __version__
 from gimbalctl.cli import calibrate, completion, doctor, jog, record, report, setup, track, watch
 from gimbalctl.cli import mavlink as mavlink_cli
+from gimbalctl.cli import ros2 as ros2_cli
 from gimbalctl.errors import UsageError
 
 __all__ = [
@@ -204,6 +205,7 @@ def build_parser() -> Parser:
     track.add_parser(sub)
     jog.add_parser(sub)
     mavlink_cli.add_parser(sub)
+    ros2_cli.add_parser(sub)
     for command in (doctor, setup, calibrate):  # first time with real servos (README)
         command.add_parser(sub)
     completion.add_parser(sub)

@@ -33,6 +33,7 @@ the config type and the error tree; must not import the ROS 2 wing (it imports t
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -96,9 +97,22 @@ class Ros2Config:
         return replace(self, **{k: v for k, v in values.items() if v is not None})
 
 
-def ros2_config(config: GimbalConfig) -> Ros2Config:
-    """Validate the ``[ros2]`` section of ``config`` (defaults when the section is absent)."""
-    t = TableReader(config.raw.get("ros2", {}), config.source, "ros2")
+def ros2_config(
+    config: GimbalConfig, overrides: Mapping[str, Any] | None = None
+) -> Ros2Config:
+    """Validate the ``[ros2]`` section of ``config`` (defaults when the section is absent);
+    ``overrides`` (key -> value, None: not given; e.g. from command-line flags) are checked
+    as the keys are and replace them (an error names them as ``the command line: key``)."""
+    settings = _parse(config.raw.get("ros2", {}), config.source, "ros2")
+    given = {k: v for k, v in (overrides or {}).items() if v is not None}
+    if not given:
+        return settings
+    flags = _parse(given, "the command line", "")
+    return replace(settings, **{k: getattr(flags, k) for k in given})
+
+
+def _parse(raw: Any, source: str, prefix: str) -> Ros2Config:
+    t = TableReader(raw, source, prefix)
     d = Ros2Config()
     node_name = _matching(t, "node_name", d.node_name, _NAME, "a ROS name (letters, digits, _)")
     namespace = t.string("namespace", d.namespace)
@@ -106,7 +120,7 @@ def ros2_config(config: GimbalConfig) -> Ros2Config:
         raise t.error("namespace", f"expected an absolute ROS namespace like /robot, got "
                       f"{namespace!r}")
     domain = t.integer("domain_id", -1, low=-1, high=232)
-    if config.raw.get("ros2", {}).get("joint_prefix") == "":
+    if isinstance(raw, Mapping) and raw.get("joint_prefix") == "":
         t.skip("joint_prefix")
         prefix = ""  # the joints' own names
     else:
@@ -134,7 +148,7 @@ def ros2_config(config: GimbalConfig) -> Ros2Config:
             "diagnostics_rate_hz", d.diagnostics_rate_hz, low=0.01, high=50
         ),
         rate_timeout_s=t.number("rate_timeout_s", d.rate_timeout_s, positive=True, high=10),
-        source=config.source,
+        source=source,
         **frames,
         **topics,
     )

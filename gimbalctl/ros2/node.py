@@ -229,6 +229,11 @@ class GimbalNode:
             return False, str(exc)
         return True, done
 
+    def refuse_async(self, key: str, why: str) -> None:
+        """A refusal found after the handler returned (a planned move that could not start):
+        logged and shown like the others."""
+        self._refuse(self.settings.topic(key), why)
+
     def _refuse(self, topic: str, why: str) -> None:
         self.counters["refused"] += 1
         self.last_refusal = f"{topic}: {why}"
@@ -242,6 +247,10 @@ class GimbalNode:
         return fault
 
     # -- publishing ----------------------------------------------------------------------------
+
+    def next_due(self) -> float:
+        """Clock time (s) of the next publication :meth:`tick` will make."""
+        return min(self._next_state, self._next_diag)
 
     def tick(self) -> None:
         """Publish what is due now: /joint_states and /tf at ``state_rate_hz``, /diagnostics at

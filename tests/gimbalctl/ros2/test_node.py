@@ -309,7 +309,7 @@ def test_services_home_and_torque(h):
 def test_a_fault_of_the_loop_is_shown_not_raised(h):
     h.node.on_target(target(Rotation.from_euler("ZYX", [0.5, 0, 0]).as_quat()))
     h.gimbal.simulator.detach(h.gimbal.simulator.servo(2))
-    with pytest.raises(GimbalError):
+    with pytest.raises(GimbalError, match="servo ID 2"):
         for _ in range(200):
             h.live.step()
     assert h.node.on_target(target([0, 0, 0, 1])) is False
@@ -318,3 +318,5 @@ def test_a_fault_of_the_loop_is_shown_not_raised(h):
     h.node.tick()
     control = h.last("diagnostics_topic").status[-1]
     assert control.level == msgs.DiagnosticStatus.ERROR
+    assert "servo ID 2" in control.message
+    assert h.node.counters["refused"] == 0  # a fault is not the message's fault
