@@ -18,13 +18,12 @@ from collections.abc import Callable
 from typing import Any
 
 from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
-from cyclonedds.domain import Domain
 from cyclonedds.util import duration
 
 from gimbalctl.formats.ros2config import Ros2Config
 from gimbalctl.ros2.ddsnode import DdsNode
 from gimbalctl.ros2.ddstypes import to_dds
-from gimbalctl.ros2.discovery import cyclone_config, domain_id
+from gimbalctl.ros2.discovery import domain_id
 from gimbalctl.ros2.node import GimbalNode
 
 __all__ = ["DdsBackend"]
@@ -50,8 +49,6 @@ class DdsBackend:
     def __init__(self, settings: Ros2Config) -> None:
         self.settings = settings
         self.domain_id = domain_id(settings.domain_id)
-        config = cyclone_config()
-        self._domain = Domain(self.domain_id, config) if config is not None else None
         self.dds = DdsNode(settings.node_name, settings.namespace, self.domain_id)
         self._writers: dict[str, Any] = {}
         self._readers: list[tuple[Any, Callable[[Any], bool]]] = []
@@ -93,7 +90,8 @@ class DdsBackend:
 
     def close(self) -> None:
         """Leave the graph."""
-        self._waitset = None
+        waitset, self._waitset = self._waitset, None
         self._readers, self._writers = [], {}
+        if waitset is not None:
+            waitset.__del__()
         self.dds.close()
-        self._domain = None

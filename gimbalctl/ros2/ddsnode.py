@@ -20,19 +20,23 @@ hashes) and discovery settings.
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
-from cyclonedds.core import Policy, Qos
-from cyclonedds.domain import DomainParticipant
+from cyclonedds.core import DDSException, Policy, Qos
+from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
 from gimbalctl.ros2 import ddstypes
+from gimbalctl.ros2.discovery import cyclone_config
 from gimbalctl.ros2.msgs import TYPE_HASHES
 
 __all__ = ["QOS", "DdsNode"]
+
+log = logging.getLogger(__name__)
 
 QOS = {
     "reliable": (Policy.Reliability.Reliable(duration(milliseconds=100)),
@@ -45,6 +49,24 @@ QOS = {
 local)."""
 
 
+_DOMAINS: dict[int, Any] = {}  # domain id -> the Domain made with our configuration
+
+
+def _configure(domain_id: int) -> None:
+    """Make the process's Cyclone domain ``domain_id`` with the discovery settings of ROS 2's
+    environment (once; a domain the process already has keeps its own settings)."""
+    if domain_id in _DOMAINS:
+        return
+    config = cyclone_config()
+    if config is None:  # CYCLONEDDS_URI: Cyclone reads it itself
+        return
+    try:
+        _DOMAINS[domain_id] = Domain(domain_id, config)
+    except DDSException:  # another participant of this process made it first
+        log.info("ros2: Cyclone domain %d already exists in this process: its settings apply",
+                 domain_id)
+
+
 def _gid(guid: Any) -> Any:
     return ddstypes.Gid(data=list(guid.bytes))
 
@@ -54,6 +76,7 @@ class DdsNode:
 
     def __init__(self, name: str, namespace: str, domain_id: int) -> None:
         self.name, self.namespace = name, namespace
+        _configure(domain_id)
         self.participant = DomainParticipant(domain_id, qos=Qos(Policy.Userdata(b"enclave=/;")))
         self._topics: dict[str, Any] = {}
         self.writers: dict[str, Any] = {}
@@ -113,12 +136,15 @@ class DdsNode:
         )
 
     def close(self) -> None:
-        """Leave the graph: the participant and all its endpoints are deleted."""
-        participant, self.participant = self.participant, None
+        """Leave the graph: every endpoint, then the participant, deleted now (not when the
+        garbage collector gets to them: a late delete would leave the node listed)."""
+        entities = [*self.readers.values(), *self.writers.values(), self._info,
+                    *self._topics.values(), self.participant]
         self.writers, self.readers, self._topics = {}, {}, {}
-        if participant is not None:
-            del participant
-
+        for entity in entities:
+            if entity is not None:
+                entity.__del__()  # cyclonedds: dds_delete, once (it forgets the handle)
+        self.participant = None
 
 def _typehash(ros_type: str) -> bytes:
     return f"typehash={TYPE_HASHES[ros_type]};".encode()

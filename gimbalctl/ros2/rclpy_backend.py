@@ -248,6 +248,7 @@ class RclpyBackend:
     def close(self) -> None:
         """Leave the graph and shut the context down."""
         try:
+            self._tf_writers = {}
             if self._tf is not None:
                 self._tf.close()
             self.executor.shutdown(timeout_sec=1.0)
