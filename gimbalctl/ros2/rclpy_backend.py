@@ -71,10 +71,14 @@ def ros_class(ros_type: str) -> Any:
 
 def to_ros(message: Any) -> Any:
     """The rclpy message of a :mod:`.msgs` dataclass (recursively, by field name)."""
-    out = ros_class(message.ROS_TYPE)()
+    cls = ros_class(message.ROS_TYPE)
+    out = cls()
+    kinds = cls.get_fields_and_field_types()
     for f in fields(message):
         value = getattr(message, f.name)
-        if is_dataclass(value):
+        if kinds.get(f.name) == "octet" and isinstance(value, int):
+            value = bytes([value])  # ROS ``byte``: rclpy holds it as one byte of bytes
+        elif is_dataclass(value):
             value = to_ros(value)
         elif isinstance(value, list) and value and is_dataclass(value[0]):
             value = [to_ros(v) for v in value]

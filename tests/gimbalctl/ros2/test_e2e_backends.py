@@ -309,6 +309,7 @@ def test_rates_stop_after_the_dead_man_time_plus_braking(served, peer):
 def test_a_bad_target_moves_nothing_and_diagnostics_show_it(served, peer):
     settle(served, peer)
     before = served.ticks()
+    peer.diagnostics.clear()
     peer.send_target([0.5, 0.0, 0.0], frame="map")
     assert peer.until(
         lambda: any(
@@ -321,6 +322,11 @@ def test_a_bad_target_moves_nothing_and_diagnostics_show_it(served, peer):
     )
     assert served.ticks() == before
     assert served.logic.counters["refused"] >= 1
+    assert peer.until(lambda: len(peer.diagnostics) >= 2)  # one more after the refusal
+    control = [st for st in peer.diagnostics[-1].status if st.name == "gimbal: control"]
+    assert control and control[0].level == b"\x01"  # WARN, as rclpy decodes a ROS byte
+    servos = [st for st in peer.diagnostics[-1].status if st.name.startswith("gimbal: servo")]
+    assert len(servos) == 3 and all(st.level == b"\x00" for st in servos)
 
 
 def test_a_joint_trajectory_is_followed_to_its_last_point(served, peer):
