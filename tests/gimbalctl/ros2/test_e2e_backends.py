@@ -140,13 +140,48 @@ class Peer:
 
 
 @pytest.fixture(scope="module", params=["rclpy", "dds"])
-def served(request, isolated):
+def served(request, isolated, peer):
     if not INSIDE:
         yield None
         return
     s = Served(request.param)
+    warm_up(s, peer)
     yield s
     s.close()
+
+
+def warm_up(served, peer):
+    """Send each command topic's first message until the node has taken one: a best-effort
+    sample sent while the gimbal's reader is still matching the peer's writer is lost (the
+    first one, now and then, on a loaded host), as it would be for any ROS node."""
+    counters = served.logic.counters
+    hold = TwistStamped()
+    hold.header.frame_id = "gimbal_base"
+    for publisher, message, key in [
+        (peer.rate, hold, "rate"),
+    ]:
+        assert peer.matched(publisher)
+        deadline = time.monotonic() + WAIT_S
+        while counters[key] == 0 and time.monotonic() < deadline:
+            publisher.publish(message)
+            peer.until(lambda k=key: counters[k] > 0, 0.2)
+        assert counters[key] > 0, f"the node never took a {key} message"
+    deadline = time.monotonic() + WAIT_S
+    while counters["target"] == 0 and time.monotonic() < deadline:
+        peer.send_target(list(served.present()))
+        peer.until(lambda: counters["target"] > 0, 0.2)
+    assert counters["target"] > 0, "the node never took a target"
+    names, here = ["gimbal_yaw"], [float(served.present()[0])]
+    deadline = time.monotonic() + WAIT_S
+    while counters["trajectory"] == 0 and time.monotonic() < deadline:
+        msg = JointTrajectory(joint_names=names)
+        point = JointTrajectoryPoint(positions=here)
+        point.time_from_start.nanosec = 300_000_000
+        msg.points.append(point)
+        peer.trajectory.publish(msg)
+        peer.until(lambda: counters["trajectory"] > 0, 0.2)
+    assert counters["trajectory"] > 0, "the node never took a trajectory"
+    settle(served, peer)
 
 
 @pytest.fixture(scope="module")
