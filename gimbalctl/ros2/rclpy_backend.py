@@ -86,6 +86,16 @@ def to_ros(message: Any) -> Any:
     return out
 
 
+def _executor(context: Context) -> Any:
+    """rclpy's events executor (C++: a fraction of the single-threaded one's cost per
+    callback) where this rclpy has it (Jazzy and later), else the single-threaded one."""
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        return SingleThreadedExecutor(context=context)
+    return EventsExecutor(context=context)
+
+
 def _qos(kind: str, depth: int) -> QoSProfile:
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
@@ -116,7 +126,7 @@ class RclpyBackend:
             self.ros = rclpy.create_node(
                 settings.node_name, namespace=settings.namespace, context=self.context
             )
-            self.executor = SingleThreadedExecutor(context=self.context)
+            self.executor = _executor(self.context)
             self.executor.add_node(self.ros)
         except BaseException:
             self.context.try_shutdown()
