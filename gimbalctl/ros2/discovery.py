@@ -7,6 +7,7 @@
   ``LOCALHOST`` (the loopback interface only, no multicast, peers on 127.0.0.1), ``OFF`` (the
   loopback interface, no multicast and no peers: no other process finds the node),
   ``SYSTEM_DEFAULT`` (Cyclone's defaults);
+- ``ROS_LOCALHOST_ONLY=1`` (ROS 2 Humble's form): ``LOCALHOST`` when the range is not set;
 - ``ROS_STATIC_PEERS``: ``;``-separated addresses added as unicast peers;
 - ``ROS_DOMAIN_ID``: the domain, unless the config's ``domain_id`` says one (0..232).
 
@@ -49,7 +50,9 @@ def cyclone_config(env: Mapping[str, str] | None = None) -> str | None:
     env = os.environ if env is None else env
     if env.get("CYCLONEDDS_URI"):
         return None
-    scope = env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").strip().upper() or "SUBNET"
+    scope = env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").strip().upper()
+    if not scope:  # Humble's older form
+        scope = "LOCALHOST" if env.get("ROS_LOCALHOST_ONLY", "").strip() == "1" else "SUBNET"
     if scope not in RANGES:
         raise InputError(
             f"ROS_AUTOMATIC_DISCOVERY_RANGE: {scope!r} is not one of {', '.join(RANGES)}"

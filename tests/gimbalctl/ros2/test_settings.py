@@ -100,6 +100,13 @@ def test_localhost_range_is_loopback_unicast_only():
     assert [e.get("Address") for e in xml.iter("Peer")] == ["127.0.0.1"]
 
 
+def test_humbles_localhost_only_is_localhost_unless_the_range_says_otherwise():
+    assert cyclone_config({"ROS_LOCALHOST_ONLY": "1"}) == cyclone_config(
+        {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+    assert cyclone_config({"ROS_LOCALHOST_ONLY": "1", "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+                          ) == cyclone_config({})
+
+
 def test_off_range_has_no_peers_and_no_multicast():
     xml = parse({"ROS_AUTOMATIC_DISCOVERY_RANGE": "OFF"})
     assert xml.find(".//AllowMulticast").text == "false"
