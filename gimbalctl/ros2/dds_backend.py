@@ -18,6 +18,7 @@ from collections.abc import Callable
 from typing import Any
 
 from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+from cyclonedds.sub import InvalidSample
 from cyclonedds.util import duration
 
 from gimbalctl.formats.ros2config import Ros2Config
@@ -86,7 +87,8 @@ class DdsBackend:
         self._waitset.wait(duration(seconds=max(0.0, timeout_s)))
         for reader, handle in self._readers:
             for sample in reader.take(N=64):
-                handle(sample)
+                if not isinstance(sample, InvalidSample):  # a writer left: no data
+                    handle(sample)
 
     def close(self) -> None:
         """Leave the graph."""

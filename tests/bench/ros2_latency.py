@@ -113,7 +113,11 @@ def sync_write_after(sim, t0: float, timeout: float = 1.0) -> float:
     """The simulator's receive time of the first Sync Write at or after ``t0``."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        records = [r.t for r in sim.recorder.instructions_with(SYNC_WRITE)[-8:] if r.t >= t0]
+        try:  # the recorder's deque grows in the control thread meanwhile
+            recent = list(sim.recorder.instructions)[-24:]
+        except RuntimeError:
+            continue
+        records = [r.t for r in recent if r.instruction == SYNC_WRITE and r.t >= t0]
         if records:
             return min(records)
         time.sleep(0.001)

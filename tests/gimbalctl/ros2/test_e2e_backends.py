@@ -431,3 +431,4 @@ def test_parameters(served, peer):
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in peer.joint_states]
     assert np.median(np.diff(stamps)) == pytest.approx(0.1, rel=0.2)
     assert set_rate(50.0).successful
+
