@@ -167,7 +167,10 @@ FORBIDDEN = {
     "gimbalctl.recording": ("gimbalctl.cli", "gimbalctl.control.cycle", "gimbalctl.gimbal",
                             "gimbalctl.dynamixel.bus", "gimbalctl.formats", "simulator"),
     "gimbalctl.control": ("gimbalctl.cli", "gimbalctl.gimbal", "gimbalctl.formats",
-                          "gimbalctl.mavlink", "gimbalctl.recording", "simulator"),
+                          "gimbalctl.mavlink", "gimbalctl.recording", "gimbalctl.ros2",
+                          "simulator"),
+    "gimbalctl.ros2": ("gimbalctl.dynamixel", "gimbalctl.cli", "gimbalctl.control.cycle",
+                       "gimbalctl.gimbal", "gimbalctl.mavlink", "simulator"),
     "simulator": ("gimbalctl",),
 }
 
@@ -241,7 +244,7 @@ def test_gimbal_has_no_mixins():
     assert _bases(ROOT / "gimbalctl" / "gimbal.py", "Gimbal") == []
 
 
-@pytest.mark.parametrize("front_end", ["gimbalctl.cli", "gimbalctl.mavlink"])
+@pytest.mark.parametrize("front_end", ["gimbalctl.cli", "gimbalctl.mavlink", "gimbalctl.ros2"])
 def test_front_ends_never_import_the_driver(front_end):
     bad = sorted(f"{m} -> {t}" for m, targets in _edges().items()
                  if m == front_end or m.startswith(front_end + ".") for t in targets
