@@ -27,6 +27,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any
 
+from gimbalctl.cli.logs import cli_logging
 from gimbalctl.errors import (
     ConfigError,
     GimbalError,
@@ -85,6 +86,10 @@ def _warnings_to(log: list[str]) -> Iterator[None]:
 
     with warnings.catch_warnings():
         warnings.simplefilter("default")
+        # for developers, not users: a socket the interpreter closes after a fault, numpy's
+        # floating-point notes (every number is range-checked before it reaches numpy)
+        warnings.simplefilter("ignore", ResourceWarning)
+        warnings.filterwarnings("ignore", category=RuntimeWarning, module="numpy")
         warnings.showwarning = show
         yield
 
@@ -113,17 +118,48 @@ def _failure(command: str | None, error: str, kind: str, log: list[str], **extra
 
 
 def _interrupted(exc: KeyboardInterrupt, moving: bool) -> tuple[str, dict[str, Any]]:
-    """The message of an interrupt, and the JSON fields that say where the gimbal stopped."""
+    """The message of an interrupt, and the JSON fields that say where the gimbal stopped.
+
+    ``moving``: a command had the servos (``stopped_at`` set); a live command also says
+    (``was_moving``) whether they were moving or holding still when the interrupt came."""
     word = "terminated" if isinstance(exc, Terminated) else "interrupted"
     if not moving:
         return f"{word} before any move started; nothing moved", {"status": None}
     status = getattr(exc, "stopped_at", None)
+    still = getattr(exc, "was_moving", True) is False
+    what = "the gimbal was holding still and holds" if still else "the move was braked and stopped"
     if status is None:
-        return f"{word}: the move was braked and stopped (its pose could not be read)", {
-            "status": None
-        }
+        return f"{word}: {what} (its pose could not be read)", {"status": None}
     where = ", ".join(f"{n} {a:.2f}°" for n, a in status["joints_deg"].items())
-    return f"{word}: the move was braked and stopped at {where}", {"status": status}
+    return f"{word}: {what} at {where}", {"status": status}
+
+
+def _command_of(words: Sequence[str]) -> str | None:
+    """The subcommand among ``words`` (for a usage error's JSON), or None."""
+    import argparse
+
+    from gimbalctl.cli.parser import build_parser
+
+    names: set[str] = set()
+    for action in build_parser()._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            names.update(action.choices)
+    return next((w for w in words if w in names), None)
+
+
+def _version(log: list[str]) -> str:
+    from gimbalctl import __version__
+
+    doc = {"ok": True, "schema_version": SCHEMA_VERSION, "command": None, "warnings": log}
+    return json.dumps({**doc, "version": __version__}, indent=2)
+
+
+def _details(args: Any, exc: BaseException) -> None:
+    """With ``-v``: the notes the library added to ``exc`` (where a fault happened, the
+    servos it could not hold), one line each on stderr."""
+    if getattr(args, "verbose", None):
+        for line in getattr(exc, "__notes__", ()):
+            print(f"  {line}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None, *, clock: Clock | None = None) -> int:
@@ -143,11 +179,14 @@ def main(argv: Sequence[str] | None = None, *, clock: Clock | None = None) -> in
     try:
         from gimbalctl.cli.parser import build_parser, normalise_argv
 
+        if wants_json and "--version" in words:
+            print(_version(log))
+            return EXIT_OK
         try:
             args = build_parser().parse_args(normalise_argv(words))
         except UsageError as exc:
             if wants_json:
-                print(_failure(None, str(exc), type(exc).__name__, log))
+                print(_failure(_command_of(words), str(exc), type(exc).__name__, log))
             print(f"error: {exc}", file=sys.stderr)
             return EXIT_USAGE
         except SystemExit as exc:  # --help, --version
@@ -155,7 +194,7 @@ def main(argv: Sequence[str] | None = None, *, clock: Clock | None = None) -> in
         command = args.command
         args.clock, args.warning_log = clock, log
         args.json = bool(getattr(args, "json", False))
-        with _warnings_to(log):
+        with _warnings_to(log), cli_logging(getattr(args, "verbose", None) or 0):
             from gimbalctl.cli.commands import COMMANDS  # numpy and the rest from here on
 
             try:
@@ -167,6 +206,7 @@ def main(argv: Sequence[str] | None = None, *, clock: Clock | None = None) -> in
                     extra = {"details": details} if details else {}
                     print(_failure(command, str(exc), type(exc).__name__, log, **extra))
                 print(f"error: {exc}", file=sys.stderr)
+                _details(args, exc)
                 return exit_code(exc)
         return int(result or 0)
     except KeyboardInterrupt as exc:

@@ -114,6 +114,14 @@ class Parser(argparse.ArgumentParser):
                 message += f"; did you mean '{near[0]}'?"
         raise UsageError(f"{self.prog}: {message}")
 
+    def parse_args(self, args: Any = None, namespace: Any = None) -> Any:
+        """As argparse's, but an unknown flag gets the nearest one of its subcommand
+        (``move --sped 10``: "did you mean '--speed'?")."""
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            self.error(_unrecognized(self, parsed, extras))
+        return parsed
+
 
 class CommandParser(Parser):
     """A subcommand's parser: it takes the global options too (``gimbalctl status --json``).
@@ -129,6 +137,22 @@ class CommandParser(Parser):
         group = self.add_argument_group("global options (also before the subcommand)")
         for flags, options in GLOBAL_OPTIONS:
             group.add_argument(*flags, **options, default=argparse.SUPPRESS)
+
+
+def _unrecognized(parser: argparse.ArgumentParser, parsed: Any, extras: list[str]) -> str:
+    """argparse's "unrecognized arguments" message, with the nearest flag of the subcommand
+    (or of the top level) for the first unknown one."""
+    message = f"unrecognized arguments: {' '.join(extras)}"
+    flags = [s for a in parser._actions for s in a.option_strings]
+    command = getattr(parsed, "command", None)
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:
+            message = f"{command}: {message}"
+            flags += [s for a in action.choices[command]._actions for s in a.option_strings]
+    unknown = next((e.split("=", 1)[0] for e in extras if e.startswith("-")), None)
+    names = {flag.lstrip("-"): flag for flag in flags}
+    near = difflib.get_close_matches(unknown.lstrip("-"), names, n=1, cutoff=0.6) if unknown else []
+    return message + (f"; did you mean '{names[near[0]]}'?" if near else "")
 
 
 def build_parser() -> Parser:

@@ -10,8 +10,9 @@ as that typo, not only as missing.
 
 Only data is read: TOML cannot execute code, and no getter opens another file.
 
-Owns :func:`read_toml` and :class:`TableReader`; imports only the standard library and the
-error tree (every other format builds on it, so it must not import them).
+Owns :func:`read_toml` and :class:`TableReader`; imports only the standard library, the
+error tree and :mod:`gimbalctl.formats.files` (every other format builds on it, so it must not
+import them).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from gimbalctl.errors import ConfigError
+from gimbalctl.formats.files import read_regular
 
 __all__ = ["MAX_FILE_BYTES", "TableReader", "read_toml"]
 
@@ -31,7 +33,8 @@ MAX_FILE_BYTES = 16 << 20  # a config or waypoint file larger than this is refus
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Parse a TOML file; any failure becomes a :class:`ConfigError` naming the file.
+    """Parse a TOML file; any failure becomes a :class:`ConfigError` naming the file (a FIFO,
+    a device or a directory is refused before a byte is read: :mod:`gimbalctl.formats.files`).
 
     Parameters
     ----------
@@ -39,18 +42,7 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         The file to read.
     """
     name = str(path)
-    try:
-        with Path(path).open("rb") as fh:
-            raw = fh.read(MAX_FILE_BYTES + 1)  # bounded: the path may name /dev/zero
-    except OSError as exc:
-        raise ConfigError(f"cannot read the file: {exc.strerror or exc}", path=name) from None
-    except ValueError:  # "embedded null byte": no file can have this name
-        raise ConfigError("cannot read the file: its name contains a NUL byte", path=name) from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ConfigError(
-            f"larger than {MAX_FILE_BYTES >> 20} MiB, too large for a config or waypoint file",
-            path=name,
-        )
+    raw = read_regular(path, MAX_FILE_BYTES, what="a config or waypoint file")
     try:
         return tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError as exc:

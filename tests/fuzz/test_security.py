@@ -258,12 +258,28 @@ def test_waypoint_strings_that_look_like_paths_or_code_are_never_used(scratch, a
 @pytest.mark.skipif(not Path("/dev/zero").exists(), reason="needs /dev/zero")
 @pytest.mark.parametrize("command", [["status"], ["plan", "/dev/zero"]])
 def test_an_endless_file_is_refused_not_read_into_memory(command):
-    """``--config /dev/zero`` or ``plan /dev/zero``: exit 2, too large (was MemoryError)."""
+    """``--config /dev/zero`` or ``plan /dev/zero``: exit 2, not a regular file (was
+    MemoryError, then "too large" after reading 16 MiB of it)."""
     argv = ["--config", "/dev/zero", *command] if command == ["status"] else [
         "--config", str(SIM), *command]
     code, _, err = _run_cli(argv)
-    assert code == 2 and err == "error: /dev/zero: larger than 16 MiB, too large for a config " \
-        "or waypoint file\n"
+    assert code == 2 and err == "error: /dev/zero: cannot read the file: it is a character " \
+        "device, not a regular file\n"
+
+
+@pytest.mark.parametrize("where", ["config", "waypoints"])
+def test_a_fifo_is_refused_at_once_not_waited_on(scratch, where):
+    """A FIFO as ``--config`` or as a waypoint file: exit 2 naming it, without waiting for a
+    writer (it used to block in open() forever). The subprocess has a deadline."""
+    fifo = scratch / "pipe.toml"
+    os.mkfifo(fifo)
+    argv = ["--config", str(fifo), "status"] if where == "config" else [
+        "--config", str(SIM), "plan", str(fifo)]
+    run = subprocess.run([sys.executable, "-m", "gimbalctl", *argv], capture_output=True,
+                         text=True, timeout=60)
+    assert run.returncode == 2
+    assert run.stderr == f"error: {fifo}: cannot read the file: it is a FIFO (named pipe), " \
+        "not a regular file\n"
 
 
 def test_the_size_limit_is_exact(scratch, monkeypatch):

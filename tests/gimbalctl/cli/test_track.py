@@ -250,9 +250,9 @@ def test_record_writes_the_live_session_the_servos_ran(monkeypatch, capsys, tmp_
 class InterruptAfter(io.StringIO):
     """stdin whose lines run out in a Ctrl-C (KeyboardInterrupt) instead of an end of input."""
 
-    def __iter__(self):
-        while line := self.readline():
-            yield line
+    def readline(self, size=-1):
+        if line := super().readline(size):
+            return line
         raise KeyboardInterrupt("Ctrl-C in track")
 
 
