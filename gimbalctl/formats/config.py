@@ -27,11 +27,12 @@ from typing import Any
 
 from gimbalctl.dynamixel import budget
 from gimbalctl.dynamixel.models import get_model
-from gimbalctl.errors import InputError
+from gimbalctl.errors import ConfigError, InputError
 from gimbalctl.formats.tomlreader import TableReader, read_toml
 from gimbalctl.rotation.euler import SEQUENCES
 
 __all__ = [
+    "LIMIT_RANGES",
     "PORT_ENV",
     "BusConfig",
     "ControlConfig",
@@ -43,6 +44,15 @@ __all__ = [
 ]
 
 PORT_ENV = "GIMBALCTL_PORT"
+MAX_SPEED_DEG_S = 10_000.0  # a joint or camera speed above this is no servo's, deg/s
+MAX_TURN_DEG = 36_000.0  # a joint range end beyond 100 turns is no gimbal's, deg
+#: key -> (lowest, highest, unit) of a joint's motion limits: below the lowest a move of a
+#: few degrees takes hours (and timing loses its precision), above the highest no servo goes
+LIMIT_RANGES: dict[str, tuple[float, float, str]] = {
+    "max_speed_deg_s": (0.01, MAX_SPEED_DEG_S, "deg/s"),
+    "max_accel_deg_s2": (0.01, 1e6, "deg/s²"),
+    "max_jerk_deg_s3": (0.1, 1e8, "deg/s³"),
+}
 _BAUDRATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
 
 
@@ -160,7 +170,10 @@ def parse_config(
     control = _read_control(control_table)
     gimbal = top.table("gimbal")
     sequence = gimbal.string("sequence", "ZYX", choices=SEQUENCES)
-    home = tuple(math.radians(a) for a in gimbal.numbers("home_ypr_deg", 3, [0.0, 0.0, 0.0]))
+    home_deg = gimbal.numbers("home_ypr_deg", 3, [0.0, 0.0, 0.0])
+    if any(abs(a) > 360.0 for a in home_deg):
+        raise gimbal.error("home_ypr_deg", f"{list(home_deg)} deg: each angle is within ±360 deg")
+    home = tuple(math.radians(a) for a in home_deg)
     gimbal.finish()
     joints = tuple(_read_joint(t) for t in top.tables("joint"))
     _check_joints(top, joints)
@@ -174,11 +187,17 @@ def parse_config(
 def _read_bus(t: TableReader, port: str | None, env: Mapping[str, str]) -> BusConfig:
     file_port = t.string("port")
     chosen = port or env.get(PORT_ENV) or file_port
+    if any(ord(c) < 32 for c in chosen):  # a NUL (or a control character) names no device
+        given = "--port" if port else PORT_ENV if env.get(PORT_ENV) else None
+        text = f"{chosen!r} contains a NUL byte or a control character; no device has that name"
+        if given is None:
+            raise t.error("port", text)
+        raise ConfigError(f"{given}: {text}")
     bus = BusConfig(
         port=chosen,
         baudrate=int(t.integer("baudrate", 1_000_000)),
         protocol=t.number("protocol", 2.0),
-        latency_timer_ms=t.number("latency_timer_ms", 1, low=0, high=16),
+        latency_timer_ms=t.number("latency_timer_ms", 1, low=0, high=16, unit="ms"),
         retries=t.integer("retries", 2, low=0, high=10),
     )
     if bus.baudrate not in _BAUDRATES:
@@ -190,21 +209,23 @@ def _read_bus(t: TableReader, port: str | None, env: Mapping[str, str]) -> BusCo
 
 
 def _read_control(t: TableReader) -> ControlConfig:
-    watchdog_ms = t.number("watchdog_ms", 100, low=0, high=2540)
+    watchdog_ms = t.number("watchdog_ms", 100, low=0, high=2540, unit="ms")
     if watchdog_ms % 20:
         raise t.error("watchdog_ms", f"{watchdog_ms!r} is not a multiple of 20 ms (its unit)")
-    return_delay_us = t.number("return_delay_us", 0, low=0, high=508)
+    return_delay_us = t.number("return_delay_us", 0, low=0, high=508, unit="µs")
     if return_delay_us % 2:
         raise t.error("return_delay_us", f"{return_delay_us!r} is not a multiple of 2 µs")
-    cap = t.number("max_camera_speed_deg_s", 0, low=0)
+    cap = t.number("max_camera_speed_deg_s", 0, low=0, high=MAX_SPEED_DEG_S, unit="deg/s")
     control = ControlConfig(
-        rate_hz=t.number("rate_hz", 100, low=1),  # and at most what the bus carries: _check_rate
+        rate_hz=t.number("rate_hz", 100, low=1, high=10_000, unit="Hz"),  # and: _check_rate
         watchdog_s=watchdog_ms / 1000,
         return_delay_s=return_delay_us / 1e6,
-        position_tolerance=_positive_radians(t, "position_tolerance_deg", 0.5),
-        settle_timeout_s=t.number("settle_timeout_s", 2.0, positive=True),
-        max_camera_speed=_positive_radians(t, "max_camera_speed_deg_s") if cap > 0 else None,
-        status_rate_hz=t.number("status_rate_hz", 5, positive=True),
+        position_tolerance=math.radians(
+            t.number("position_tolerance_deg", 0.5, low=0.001, high=10.0, unit="deg")
+        ),
+        settle_timeout_s=t.number("settle_timeout_s", 2.0, positive=True, high=60.0, unit="s"),
+        max_camera_speed=math.radians(cap) if cap > 0 else None,
+        status_rate_hz=t.number("status_rate_hz", 5, low=0.01, high=100.0, unit="Hz"),
     )
     t.finish()
     return control
@@ -263,14 +284,14 @@ def _read_joint(t: TableReader) -> JointConfig:
         name=t.string("name"),
         servo_id=t.integer("id", low=0, high=252),
         model=t.string("model"),
-        zero_tick=t.integer("zero_tick", 2048, low=0),
+        zero_tick=t.integer("zero_tick", 2048, low=0, high=1 << 20),  # and: the model's ticks
         direction=direction,
-        min_angle=math.radians(t.number("min_deg", -180.0)),
-        max_angle=math.radians(t.number("max_deg", 180.0)),
+        min_angle=_angle(t, "min_deg", -180.0),
+        max_angle=_angle(t, "max_deg", 180.0),
         continuous=t.boolean("continuous", False),
-        max_speed=_positive_radians(t, "max_speed_deg_s"),
-        max_accel=_positive_radians(t, "max_accel_deg_s2"),
-        max_jerk=_positive_radians(t, "max_jerk_deg_s3") if t.has("max_jerk_deg_s3") else None,
+        max_speed=_limit(t, "max_speed_deg_s"),
+        max_accel=_limit(t, "max_accel_deg_s2"),
+        max_jerk=_limit(t, "max_jerk_deg_s3") if t.has("max_jerk_deg_s3") else None,
     )
     if not joint.min_angle < joint.max_angle:
         raise t.error(
@@ -306,13 +327,15 @@ def _check_servo_range(t: TableReader, joint: JointConfig) -> None:
             )
 
 
-def _positive_radians(t: TableReader, key: str, default: float | None = None) -> float:
-    """A positive number of degrees (per s or s²) as radians; one that underflows is refused."""
-    degrees = t.number(key, default, positive=True)
-    radians = math.radians(degrees)
-    if radians == 0.0:
-        raise t.error(key, f"{degrees!r} is too small (it is 0 in radians)")
-    return radians
+def _angle(t: TableReader, key: str, default: float) -> float:
+    """A joint range's end, deg, within ±:data:`MAX_TURN_DEG`, as radians."""
+    return math.radians(t.number(key, default, low=-MAX_TURN_DEG, high=MAX_TURN_DEG, unit="deg"))
+
+
+def _limit(t: TableReader, key: str) -> float:
+    """A joint's speed, acceleration or jerk limit (:data:`LIMIT_RANGES`) as radians."""
+    low, high, unit = LIMIT_RANGES[key]
+    return math.radians(t.number(key, low=low, high=high, unit=unit))
 
 
 def _check_joints(top: TableReader, joints: tuple[JointConfig, ...]) -> None:

@@ -27,7 +27,7 @@ from typing import Any
 from gimbalctl.errors import ConfigError
 from gimbalctl.formats.files import read_regular
 
-__all__ = ["MAX_FILE_BYTES", "TableReader", "read_toml"]
+__all__ = ["MAX_FILE_BYTES", "TableReader", "nearest", "read_toml"]
 
 MAX_FILE_BYTES = 16 << 20  # a config or waypoint file larger than this is refused, bytes
 
@@ -49,12 +49,53 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"not UTF-8 text (byte {exc.start})", path=name) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"not valid TOML: {exc}", path=name) from None
+    except ValueError as exc:  # tomllib's int() of more than sys.get_int_max_str_digits()
+        raise ConfigError(f"not valid TOML: {str(exc).split(':')[0]}", path=name) from None
     except RecursionError:  # tomllib recurses once per level of nested arrays/inline tables
         raise ConfigError("not valid TOML: arrays or tables nested too deeply", path=name) from None
 
 
+def nearest(name: object, candidates: Sequence[str], cutoff: float = 0.7) -> str | None:
+    """The candidate ``name`` is most likely a typo of: a close spelling (difflib), two
+    letters swapped (``prot`` -> ``port``), or the key without its unit (``ypr`` ->
+    ``ypr_deg``); None when nothing is near."""
+    text = str(name)
+    near = difflib.get_close_matches(text, candidates, n=1, cutoff=cutoff)
+    if near:
+        return near[0]
+    for candidate in candidates:
+        differ = [i for i, (a, b) in enumerate(zip(text, candidate, strict=False)) if a != b]
+        swapped = len(differ) == 2 and differ[1] == differ[0] + 1
+        if len(text) == len(candidate) and swapped and sorted(text) == sorted(candidate):
+            return candidate
+    return next((c for c in candidates if text and c.startswith(f"{text}_")), None)
+
+
 def _describe(value: object) -> str:
-    return f"{value!r} ({type(value).__name__})"
+    return f"{_short(value)} ({type(value).__name__})"
+
+
+def _short(value: object) -> str:
+    """``repr(value)``, an integer of more than 20 digits as its digit count."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**20:
+        return f"an integer of about {int(abs(value).bit_length() * 0.30103) + 1} digits"
+    return repr(value)
+
+
+def _bound(value: float | None) -> str:
+    return str(value) if isinstance(value, int) else f"{value:g}"
+
+
+def _range(low: float | None, high: float | None, positive: bool, unit: str) -> str:
+    """The allowed range in words: ``[0, 16] ms``, ``(0, 60] s``, ``at least 1 Hz``."""
+    tail = f" {unit}" if unit else ""
+    if low is None and positive:
+        span = f"(0, {_bound(high)}]" if high is not None else "> 0"
+    elif low is not None and high is not None:
+        span = f"[{_bound(low)}, {_bound(high)}]"
+    else:
+        span = f">= {_bound(low)}" if low is not None else f"<= {_bound(high)}"
+    return f"the allowed range {span}{tail}"
 
 
 class TableReader:
@@ -87,6 +128,10 @@ class TableReader:
         """A :class:`ConfigError` for key ``name`` of this table."""
         return ConfigError(message, path=self.path, key=self.key(name))
 
+    def given(self) -> list[str]:
+        """The keys the table sets (as written; non-string keys of an API mapping as str)."""
+        return [str(k) for k in self._table]
+
     def has(self, name: str) -> bool:
         """Whether the table sets ``name`` (which makes ``name`` a known key of the table)."""
         self._known.add(name)
@@ -98,10 +143,12 @@ class TableReader:
             return self._table[name]
         if default is _REQUIRED:
             strangers = [k for k in self._table if isinstance(k, str) and k not in self._names()]
-            typo = difflib.get_close_matches(name, strangers, n=1, cutoff=0.8)
-            if typo:
+            close = difflib.get_close_matches(name, strangers, n=1, cutoff=0.8)
+            swapped = [k for k in strangers if nearest(k, [name], cutoff=1.0) == name]
+            if close or swapped:
+                typo = (close or swapped)[0]
                 raise self.error(
-                    typo[0], f"unknown key: did you mean {name!r}? ({name!r} is required)"
+                    typo, f"unknown key: did you mean {name!r}? ({name!r} is required)"
                 )
             raise self.error(name, "missing (required)")
         return default
@@ -117,29 +164,41 @@ class TableReader:
         low: float | None = None,
         high: float | None = None,
         positive: bool = False,
+        unit: str = "",
     ) -> float:
-        """A finite number; ``positive`` requires > 0; ``low``/``high`` are inclusive bounds."""
+        """A finite number; ``positive`` requires > 0; ``low``/``high`` are inclusive bounds;
+        ``unit`` (e.g. ``"deg/s"``) is named in a refusal, with the range."""
         value = self._take(name, _REQUIRED if default is None else default)
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.error(name, f"expected a number, got {_describe(value)}")
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond any float
+            number = math.inf
         if not math.isfinite(number):
-            raise self.error(name, f"expected a finite number, got {value!r}")
-        if positive and number <= 0:
-            raise self.error(name, f"expected a number > 0, got {value!r}")
-        if (low is not None and number < low) or (high is not None and number > high):
-            raise self.error(name, f"{value!r} is outside the allowed range [{low}, {high}]")
+            raise self.error(name, f"expected a finite number, got {_short(value)}")
+        below = (positive and number <= 0) or (low is not None and number < low)
+        if below or (high is not None and number > high):
+            got = f"{_short(value)} {unit}".rstrip()
+            raise self.error(name, f"{got} is outside {_range(low, high, positive, unit)}")
         return number
 
     def integer(
-        self, name: str, default: object = None, *, low: int | None = None, high: int | None = None
+        self,
+        name: str,
+        default: object = None,
+        *,
+        low: int | None = None,
+        high: int | None = None,
+        unit: str = "",
     ) -> int:
         """An integer within the inclusive bounds ``low``..``high``."""
         value = self._take(name, _REQUIRED if default is None else default)
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(name, f"expected an integer, got {_describe(value)}")
         if (low is not None and value < low) or (high is not None and value > high):
-            raise self.error(name, f"{value!r} is outside the allowed range [{low}, {high}]")
+            got = f"{_short(value)} {unit}".rstrip()
+            raise self.error(name, f"{got} is outside {_range(low, high, False, unit)}")
         return value
 
     def string(self, name: str, default: object = None, *, choices: Sequence[str] = ()) -> str:
@@ -206,8 +265,8 @@ class TableReader:
         unknown = [name for name in self._table if name not in names]
         if unknown:
             known = ", ".join(sorted(names)) or "none"
-            near = difflib.get_close_matches(str(unknown[0]), sorted(names), n=1, cutoff=0.7)
-            hint = f"did you mean {near[0]!r}? " if near else ""
+            near = nearest(unknown[0], sorted(names))
+            hint = f"did you mean {near!r}? " if near else ""
             raise self.error(unknown[0], f"unknown key; {hint}(known keys here: {known})")
 
 

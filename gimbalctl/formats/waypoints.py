@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import TypeVar
 
 from gimbalctl.errors import ConfigError, InputError
-from gimbalctl.formats.tomlreader import TableReader, read_toml
+from gimbalctl.formats.tomlreader import TableReader, nearest, read_toml
 from gimbalctl.planning.lookat import look_at
 from gimbalctl.planning.waypoint import Waypoint
 from gimbalctl.rotation import inputs
@@ -104,6 +104,16 @@ def orientation_from_spec(kind: str, values: Sequence[float], where: str = "") -
 
 def _waypoint(t: TableReader, index: int) -> Waypoint:
     present = [k for k in ORIENTATION_KEYS if t.has(k)]
+    if not present:  # a misspelt orientation key is the likely reason: name it
+        others = ("hold_s", "duration_s", "speed_deg_s")
+        for key in t.given():
+            near = nearest(key, ORIENTATION_KEYS) if key not in others else None
+            if near is not None:
+                raise t.error(
+                    key,
+                    f"unknown key; did you mean {near!r}? (a waypoint takes exactly one of "
+                    f"{', '.join(ORIENTATION_KEYS)})",
+                )
     if len(present) != 1:
         raise t.error(
             present[1] if len(present) > 1 else "ypr_deg",

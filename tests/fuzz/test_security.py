@@ -162,11 +162,12 @@ def test_the_tcp_server_process_listens_on_loopback_only(first_line):
 
 # ------------------------------------------------------------------------------ files: data only
 def test_config_modules_read_files_only_through_read_toml():
-    """config, tomlreader and waypoints have no eval/exec/import tricks and one file read."""
+    """config, tomlreader, waypoints and files have no eval/exec/import tricks and one file
+    read (files.py's open_regular, which read_toml calls)."""
     banned_calls = {"eval", "exec", "compile", "__import__", "import_module", "read_text",
                     "read_bytes", "load", "system", "popen", "expanduser", "expandvars"}
     reads = []
-    for name in ("config.py", "tomlreader.py", "waypoints.py"):
+    for name in ("config.py", "tomlreader.py", "waypoints.py", "files.py"):
         tree = ast.parse((ROOT / "gimbalctl" / "formats" / name).read_text(encoding="utf-8"))
         for node in ast.walk(tree):
             if isinstance(node, ast.Import | ast.ImportFrom):
@@ -179,7 +180,7 @@ def test_config_modules_read_files_only_through_read_toml():
                 assert called not in banned_calls, f"{name}:{node.lineno}: {ast.unparse(node)}"
                 if called == "open":
                     reads.append(name)
-    assert reads == ["tomlreader.py"]  # read_toml's one bounded read
+    assert reads == ["files.py"]  # open_regular's one os.open (read_regular bounds the read)
 
 
 PATH_VALUES = ["../../etc/passwd", "/etc/passwd", "~/.ssh/id_rsa", "file:///etc/passwd",
@@ -271,7 +272,7 @@ def test_an_endless_file_is_refused_not_read_into_memory(command):
 def test_a_fifo_is_refused_at_once_not_waited_on(scratch, where):
     """A FIFO as ``--config`` or as a waypoint file: exit 2 naming it, without waiting for a
     writer (it used to block in open() forever). The subprocess has a deadline."""
-    fifo = scratch / "pipe.toml"
+    fifo = scratch / f"pipe-{where}.toml"
     os.mkfifo(fifo)
     argv = ["--config", str(fifo), "status"] if where == "config" else [
         "--config", str(SIM), "plan", str(fifo)]
@@ -469,4 +470,5 @@ def test_a_port_name_with_a_nul_byte():
         code, _, err = _run_cli(["--config", str(SIM), "--port", "/dev/tty\x00S0", "status"])
     except Exception as exc:
         pytest.fail(f"{type(exc).__name__}: {exc}")
-    assert code == 2 and err.startswith("error: port name") and err.count("error: ") == 1
+    assert code == 2 and err.count("error: ") == 1 and err.count("\n") == 1
+    assert err.startswith("error: --port: '/dev/tty\\x00S0' contains a NUL byte")

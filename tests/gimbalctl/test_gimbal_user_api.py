@@ -40,8 +40,13 @@ def test_a_path_that_exists_wins_over_the_packaged_name(tmp_path, monkeypatch):
 
 
 def test_an_unknown_name_reports_the_missing_file():
-    with pytest.raises(ConfigError, match="no-such-gimbal: cannot read the file"):
-        gimbalctl.open("no-such-gimbal", connect=False)
+    with pytest.raises(ConfigError, match=r"^nothing-like-it: no such file, nor a packaged name "
+                       r"\(gimbal, sim, tour, zenith\)$"):
+        gimbalctl.open("nothing-like-it", connect=False)
+    with pytest.raises(ConfigError, match=r"^simm: .*; did you mean 'sim'\?$"):
+        gimbalctl.open("simm", connect=False)
+    with pytest.raises(ConfigError, match="no/such.toml: cannot read the file"):
+        gimbalctl.open("no/such.toml", connect=False)
 
 
 @pytest.mark.parametrize("bad", ["30,20,10", b"30,20,10", {"yaw": 1}, [1, "a", 2]])
