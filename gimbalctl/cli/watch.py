@@ -3,7 +3,10 @@
 Joints (deg), camera quaternion and yaw/pitch/roll, and per servo temperature, voltage,
 Hardware Error Status (and torque, where the status reports it), redrawn in place with
 ``rich`` at ``--rate`` Hz (default 4). Ctrl-C ends the view (exit 0: ending it is the normal way
-out; nothing moves). With ``--json``, one JSON document per refresh, one per line.
+out; nothing moves). With ``--json``, one JSON document per refresh, one per line; when stdout
+is not a terminal (``> file``, ``| head -3``), one plain line per refresh (:func:`watch_line`).
+Every line is flushed as it is written, and a reader that leaves (``head``) ends the command
+(the dispatcher's broken-pipe exit).
 
 Owns :func:`add_watch_options`, :func:`cmd_watch` and :func:`status_table`. Imports only the
 standard library at the top (the parser imports this module); the public API and ``rich`` when
@@ -15,9 +18,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from typing import Any
 
-__all__ = ["add_watch_options", "cmd_watch", "status_table"]
+__all__ = ["add_watch_options", "cmd_watch", "status_table", "watch_line"]
 
 
 def add_watch_options(status: argparse.ArgumentParser) -> None:
@@ -54,22 +58,33 @@ def status_table(status: dict[str, Any], t: float) -> Any:
     return table
 
 
+def watch_line(status: dict[str, Any], t: float) -> str:
+    """One plain line of a status snapshot at ``t`` s (``--watch`` into a file or a pipe)."""
+    joints = "  ".join(f"{n} {a:8.3f}°" for n, a in status["joints_deg"].items())
+    faults = [
+        f"{sid}: {', '.join(s['errors'])}" for sid, s in status["servos"].items() if s["errors"]
+    ]
+    return f"t {t:7.2f} s  {joints}  servos {'; '.join(faults) or 'ok'}"
+
+
 def cmd_watch(args: argparse.Namespace) -> int:
     """Refresh the status view at ``args.rate`` Hz until Ctrl-C (then exit 0)."""
-    import gimbalctl
+    from gimbalctl.cli.session import open_gimbal
     from gimbalctl.errors import UsageError
 
     if not (math.isfinite(args.rate) and 0.1 <= args.rate <= 50.0):
         raise UsageError(f"status --rate {args.rate:g}: expected 0.1 to 50 Hz")
     period = 1.0 / args.rate
-    with gimbalctl.open(args.config, port=args.port, clock=args.clock) as gimbal:
+    with open_gimbal(args) as gimbal:
         clock = gimbal.clock
         start = clock.now()
         try:
-            if args.json:
+            if args.json or not sys.stdout.isatty():
                 while True:
-                    doc = {"t": round(clock.now() - start, 3), **gimbal.status().as_dict()}
-                    print(json.dumps(doc), flush=True)
+                    status = gimbal.status().as_dict()
+                    t = clock.now() - start
+                    line = json.dumps({"t": round(t, 3), **status}) if args.json else None
+                    print(line or watch_line(status, t), flush=True)
                     clock.sleep(period)
             from rich.live import Live
 

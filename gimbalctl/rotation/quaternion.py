@@ -412,6 +412,12 @@ class Quaternion:
             )
         return qk.rotate(q, arr)
 
+    def apply(self, vectors: ArrayLike, inverse: bool = False) -> FloatArray:
+        """Rotate ``vectors`` as SciPy's ``Rotation.apply``: (3,) or (M, 3) by one rotation,
+        by N rotations pairwise or one vector by each; ``inverse`` applies the inverse
+        rotation(s). Shapes as SciPy returns them: (3,) only for one vector by one rotation."""
+        return (self.conjugate() if inverse else self).rotate(vectors)
+
     def angle_to(self, other: Quaternion) -> float | FloatArray:
         """Rotation angle (rad, [0, π]) between the two orientations, the same for ±q."""
         self._pair(other, "angle_to")
