@@ -302,6 +302,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
         text = f"forgot the simulator state ({path})" if existed else f"no state to forget ({path})"
         emit(args, text, state_file=str(path), removed=existed)
         return 0
+    if args.tcp is not None and not 0 <= args.tcp <= 65535:
+        shown = args.tcp if abs(args.tcp) < 10**9 else "(a number that long)"
+        raise UsageError(f"--tcp {shown}: expected a TCP port number, 0 to 65535")
     import simulator  # only this command serves the simulator in a process of its own
 
     config = default_config_path() if args.config is None else gimbalctl.find_config(args.config)

@@ -49,13 +49,23 @@ def orientation_flag(args: argparse.Namespace) -> tuple[OrientationFlag, list[fl
     return option, numbers(option.flag, text, option.count)
 
 
+MAX_DURATION_S = 10_000.0  # a move longer than this cannot be held as one plan, s
+
+
 def move_waypoint(args: argparse.Namespace) -> Waypoint:
     """The waypoint of ``move``: its orientation flag, ``--duration`` (s) or ``--speed``
     (deg/s, held as rad/s). Bad input raises UsageError or InputError naming the flag."""
     option, values = orientation_flag(args)
-    for flag, value in (("--duration", args.duration), ("--speed", args.speed)):
-        if value is not None and not (value > 0 and math.isfinite(value)):
-            raise UsageError(f"{flag} {value!r}: expected a positive number")
+    ranges = (
+        ("--duration", args.duration, 0.0, MAX_DURATION_S, "s"),
+        ("--speed", args.speed, 0.01, 10_000.0, "deg/s"),
+    )
+    for flag, value, low, high, unit in ranges:
+        if value is not None and not (low < value <= high or (low and value == low)):
+            raise UsageError(
+                f"{flag} {value:g}: expected {'more than 0' if not low else f'at least {low:g}'} "
+                f"and at most {high:g} {unit}"
+            )
     target = orientation_from_spec(option.kind, values, where=option.flag)
     speed = None if args.speed is None else math.radians(args.speed)
     label = f"{option.flag} {getattr(args, option.dest)}"  # as typed, for refusals

@@ -57,6 +57,7 @@ _COUNTS = {"ypr_deg": 3, "quat": 4, "look_at": 3, "rate_deg_s": 3}
 _ARRIVE_S = 10.0  # how long the end of input waits for the last target, s
 MAX_LINE = 4096  # bytes of one input line; a longer one is refused (and not kept in memory)
 MAX_DEPTH = 8  # arrays and objects nested in one line (a target line needs 2)
+MAX_RATE_DEG_S = 10_000.0  # a rate line's largest component, deg/s (the joints' limits apply too)
 MAX_DIGITS = 30  # digits of one integer in a line (a float has no such limit: 1e400 is inf)
 
 LINE_FORMAT = """\
@@ -132,6 +133,8 @@ def parse_line(text: str, number: int) -> TrackCommand:
         or not all(math.isfinite(float(v)) for v in values)  # ints: at most MAX_DIGITS
     ):
         raise InputError(f"{where}: {key} must be {count} finite numbers, got {values!r}")
+    if key == "rate_deg_s" and any(abs(v) > MAX_RATE_DEG_S for v in values):
+        raise InputError(f"{where}: rate_deg_s beyond ±{MAX_RATE_DEG_S:g} deg/s, no gimbal's")
     frame = doc.get("frame", "camera")
     if "frame" in doc and key != "rate_deg_s":
         raise InputError(f"{where}: 'frame' goes with rate_deg_s only")

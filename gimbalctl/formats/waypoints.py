@@ -102,6 +102,10 @@ def orientation_from_spec(kind: str, values: Sequence[float], where: str = "") -
     raise InputError(f"{where}: unknown orientation kind {kind!r}")
 
 
+MAX_HOLD_S = 3600.0  # a waypoint's hold, s
+MAX_DURATION_S = 10_000.0  # a segment's duration, s (a plan holds at most 1,000,000 samples)
+
+
 def _waypoint(t: TableReader, index: int) -> Waypoint:
     present = [k for k in ORIENTATION_KEYS if t.has(k)]
     if not present:  # a misspelt orientation key is the likely reason: name it
@@ -134,9 +138,17 @@ def _waypoint(t: TableReader, index: int) -> Waypoint:
         given = _listed([float(v) for v in raw])
     if t.has("duration_s") and t.has("speed_deg_s"):
         raise t.error("speed_deg_s", "give duration_s or speed_deg_s, not both")
-    hold = t.number("hold_s", 0.0, low=0.0)
-    duration = t.number("duration_s", positive=True) if t.has("duration_s") else None
-    speed = t.number("speed_deg_s", positive=True) if t.has("speed_deg_s") else None
+    hold = t.number("hold_s", 0.0, low=0.0, high=MAX_HOLD_S, unit="s")
+    duration = (
+        t.number("duration_s", positive=True, high=MAX_DURATION_S, unit="s")
+        if t.has("duration_s")
+        else None
+    )
+    speed = (
+        t.number("speed_deg_s", low=0.01, high=10_000.0, unit="deg/s")
+        if t.has("speed_deg_s")
+        else None
+    )
     speed_rad = None if speed is None else math.radians(speed)
     if speed_rad == 0.0:  # a subnormal speed in deg/s underflows to 0 rad/s
         raise t.error("speed_deg_s", f"{speed!r} is too small to be a speed")

@@ -413,6 +413,11 @@ def _stop_pieces(
     return pieces, kinds
 
 
+def _count(samples: float) -> str:
+    """A sample count for a message: ``3.6e+06``, or ``too many`` when it is not finite."""
+    return f"{samples:.3g}" if math.isfinite(samples) else "too many"
+
+
 def _sample(
     geom: GimbalGeometry,
     pieces: list[Piece],
@@ -424,7 +429,7 @@ def _sample(
     if not total * rate < MAX_SAMPLES:  # also catches inf and NaN
         longest = max(pieces, key=lambda p: p.duration)
         raise PlanError(
-            f"waypoint {longest.waypoint}: the plan lasts {total:.6g} s, {total * rate:.3g} "
+            f"waypoint {longest.waypoint}: the plan lasts {total:.6g} s, {_count(total * rate)} "
             f"samples at {rate:g} Hz, more than the {MAX_SAMPLES:,} one plan may hold (its "
             f"longest piece, {longest.duration:.6g} s, goes to waypoint {longest.waypoint}); "
             "split it into shorter moves or check the limits"
