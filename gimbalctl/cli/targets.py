@@ -63,7 +63,7 @@ def move_waypoint(args: argparse.Namespace) -> Waypoint:
     for flag, value, low, high, unit in ranges:
         if value is not None and not (low < value <= high or (low and value == low)):
             raise UsageError(
-                f"{flag} {value:g}: expected {'more than 0' if not low else f'at least {low:g}'} "
+                f"{flag} {value!r}: expected {'more than 0' if not low else f'at least {low:g}'} "
                 f"and at most {high:g} {unit}"
             )
     target = orientation_from_spec(option.kind, values, where=option.flag)

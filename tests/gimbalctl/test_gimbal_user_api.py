@@ -45,7 +45,7 @@ def test_an_unknown_name_reports_the_missing_file():
         gimbalctl.open("nothing-like-it", connect=False)
     with pytest.raises(ConfigError, match=r"^simm: .*; did you mean 'sim'\?$"):
         gimbalctl.open("simm", connect=False)
-    with pytest.raises(ConfigError, match="no/such.toml: cannot read the file"):
+    with pytest.raises(ConfigError, match=r"no/such\.toml: cannot read the file"):
         gimbalctl.open("no/such.toml", connect=False)
 
 

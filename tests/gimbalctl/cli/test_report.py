@@ -7,6 +7,7 @@ counts per channel equal the cycles run, the commanded angles equal the plan's s
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -161,7 +162,7 @@ class StopAfter(simulator.VirtualClock):
         super().sleep(seconds)
 
 
-def test_status_watch_refreshes_until_ctrl_c_then_exits_0(capsys):
+def test_status_watch_refreshes_until_ctrl_c_then_exits_0(capsys, monkeypatch):
     clock = StopAfter(0.5, 3)
     code, out, _ = run(
         capsys, "--config", SIM, "--json", "status", "--watch", "--rate", "2", clock=clock
@@ -170,6 +171,16 @@ def test_status_watch_refreshes_until_ctrl_c_then_exits_0(capsys):
     docs = [json.loads(line) for line in out.splitlines()]
     assert [d["t"] for d in docs] == pytest.approx([0.0, 0.5, 1.0, 1.5], abs=0.01)
     assert all(set(d["servos"]) == {"1", "2", "3"} for d in docs)
+    # not a terminal (a file, a pipe): one plain line per refresh, each flushed
+    code, out, _ = run(
+        capsys, "--config", SIM, "status", "--watch", "--rate", "2", clock=StopAfter(0.5, 2)
+    )
+    assert code == 0
+    lines = out.splitlines()
+    assert [float(line.split()[1]) for line in lines] == pytest.approx([0.0, 0.5, 1.0], abs=0.02)
+    assert all("yaw" in line and line.endswith("servos ok") for line in lines)
+    # a terminal: the rich view, redrawn in place
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True)
     code, out, _ = run(
         capsys, "--config", SIM, "status", "--watch", "--rate", "2", clock=StopAfter(0.5, 2)
     )

@@ -33,7 +33,7 @@ def test_apply_matches_scipy(quats, vectors, inverse):
 
 
 def test_apply_refuses_mismatched_counts_like_scipy():
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="vectors"):
         Rotation.from_quat(QUATS).apply(VECTORS[:3])
     with pytest.raises(InputError, match="5 quaternions but 3 vectors"):
         Quaternion.from_xyzw(QUATS).apply(VECTORS[:3])
