@@ -282,10 +282,12 @@ class Gimbal:
         *,
         smooth: bool = False,
         start: ArrayLike | None = None,
+        progress: Callable[[int, int], None] | None = None,
     ) -> Trajectory:
         """Plan (dry run, no motion) from ``start`` (rad; default the present joints, or the
         commanded ones while live control runs, or home when not connected) through
-        ``waypoints``. Raises PlanError/LimitError."""
+        ``waypoints``; ``progress(done, total)`` after each waypoint. Raises
+        PlanError/LimitError."""
         if start is None and self._cycle is not None and self._cycle.running:
             start = list(self._cycle.source.goal)  # the commanded joints of the last cycle
         elif start is None:
@@ -297,6 +299,7 @@ class Gimbal:
             rate_hz=self.settings.loop.rate_hz,
             max_camera_speed=self.settings.loop.max_camera_speed,
             smooth=smooth,
+            progress=progress,
         )
 
     def run(

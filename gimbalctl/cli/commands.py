@@ -35,6 +35,7 @@ from gimbalctl.cli.mavlink import cmd_mavlink
 from gimbalctl.cli.output import emit, note, plan_dict, report_dict, status_text
 from gimbalctl.cli.parser import build_parser
 from gimbalctl.cli.plotting import check_output, plot_trajectory, write_csv
+from gimbalctl.cli.progress import PlanProgress
 from gimbalctl.cli.record import recording
 from gimbalctl.cli.report import cmd_report
 from gimbalctl.cli.session import open_gimbal
@@ -149,7 +150,8 @@ def _plan(
     start: np.ndarray | None = None,
 ) -> Trajectory:
     started = time.perf_counter()
-    traj = gimbal.plan(waypoints, smooth=smooth, start=start)  # validated whole, nothing moves
+    with PlanProgress() as progress:  # shown only when planning takes more than a second
+        traj = gimbal.plan(waypoints, smooth=smooth, start=start, progress=progress)
     note(args, f"planned {len(traj.t)} samples in {time.perf_counter() - started:.3f} s", verbose=1)
     return traj
 

@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import partial
 from typing import Any
 
@@ -276,6 +276,7 @@ def plan(
     rate_hz: float = 100.0,
     max_camera_speed: float | None = None,
     smooth: bool = False,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Trajectory:
     """Plan a timed move from the present joints through the waypoints.
 
@@ -287,6 +288,8 @@ def plan(
     rate_hz : control rate, Hz (> 0): the trajectory's sample rate.
     max_camera_speed : cap on the camera's angular speed, rad/s, or None.
     smooth : one C2 path through the waypoints without stopping (see :mod:`.smooth`).
+    progress : called as ``progress(done, total)`` after each waypoint's segment is planned
+        (a progress display; smooth mode calls it once, at the end).
 
     Returns
     -------
@@ -311,8 +314,10 @@ def plan(
         if smooth:
             pieces = smooth_pieces(geom, start, wps, cap, scale)
             kinds = ["spline"] * len(wps)
-        else:
-            pieces, kinds = _stop_pieces(geom, start, wps, cap, scale)
+            if progress is not None:
+                progress(len(wps), len(wps))
+        else:  # (a re-plan with scaled limits below reports its waypoints again)
+            pieces, kinds = _stop_pieces(geom, start, wps, cap, scale, progress)
         traj = _sample(geom, pieces, rate, cap, tuple(kinds))
         try:
             traj.check()
@@ -381,7 +386,12 @@ def _time_legs(
 
 
 def _stop_pieces(
-    geom: GimbalGeometry, start: FloatArray, wps: list[Waypoint], cap: float | None, scale: float
+    geom: GimbalGeometry,
+    start: FloatArray,
+    wps: list[Waypoint],
+    cap: float | None,
+    scale: float,
+    progress: Callable[[int, int], None] | None = None,
 ) -> tuple[list[Piece], list[str]]:
     pieces: list[Piece] = []
     kinds: list[str] = []
@@ -408,6 +418,8 @@ def _stop_pieces(
         if wp.hold > 0:
             pieces.append(Piece(i, wp.hold, hold_joints=j_prev))
         q_prev = q_next
+        if progress is not None:
+            progress(i + 1, len(wps))
     if not pieces:  # every waypoint is the present orientation: a one-sample trajectory
         pieces.append(Piece(len(wps) - 1, 0.0, hold_joints=j_prev))
     return pieces, kinds
