@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from gimbalctl.cli.jog import KEYS, split_keys
+from gimbalctl.cli.jog import FINE_KEYS, HELP, KEYS, split_keys
 
 ROOT = Path(__file__).resolve().parents[3]
 SIM = ROOT / "config" / "sim.toml"
@@ -182,6 +182,32 @@ def test_speed_keys_space_and_home(terminal):
     assert term.until_rest() == pytest.approx([0.0, 0.0, 0.0], abs=0.1)
     term.type(b"q")
     assert term.proc.wait(20) == 0, term.stderr()
+
+
+@pytest.mark.e2e
+def test_shift_arrows_turn_one_degree_and_stop(terminal):
+    """One Shift+← is a fine step: yaw +1° (not the 15° a tap of ← turns), then rest; two
+    Shift+↓ tilt 2° down; the other joints stay."""
+    term = terminal()
+    start, _ = term.next_angles()
+    term.type(b"\x1b[1;2D")
+    rest = term.until_rest()
+    assert rest[0] - start[0] == pytest.approx(1.0, abs=0.1), (start, rest)
+    term.type(b"\x1b[1;2B")
+    term.type(b"\x1b[1;2B")
+    rest2 = term.until_rest()
+    assert rest2[1] - rest[1] == pytest.approx(2.0, abs=0.1), (rest, rest2)
+    assert rest2[0] == pytest.approx(rest[0], abs=0.1)
+    assert rest2[2] == pytest.approx(start[2], abs=0.1)
+    term.type(b"q")
+    assert term.proc.wait(20) == 0, term.stderr()
+
+
+def test_fine_keys_split_whole_and_the_header_fits_80_columns():
+    keys, rest = split_keys(b"\x1b[1;2Da\x1b[C{\x1b[1;")
+    assert keys == [b"\x1b[1;2D", b"a", b"\x1b[C", b"{"] and rest == b"\x1b[1;"
+    assert set(FINE_KEYS) >= {b"\x1b[1;2D", b"\x1b[1;2C", b"\x1b[1;2A", b"\x1b[1;2B", b"{", b"}"}
+    assert all(len(line) <= 80 for line in HELP.split("\r\n"))
 
 
 def test_jog_refuses_a_stdin_that_is_not_a_terminal():
