@@ -91,6 +91,9 @@ def test_as_euler_agrees_with_scipy_away_from_lock(q: np.ndarray, seq: str) -> N
 @fast
 @given(unit_quat, unit_quat, st.lists(st.floats(0.0, 1.0), min_size=1, max_size=20))
 def test_slerp_matches_scipy(q0: np.ndarray, q1: np.ndarray, ts: list[float]) -> None:
+    # q0 · q1 = 0: the rotations are 180° apart and both ways round are shortest arcs (SciPy
+    # and we may take either; hypothesis found (0, 0, 1, 0) -> (0, 0, 0, 1))
+    assume(abs(float(np.dot(q0, q1))) > 1e-9)
     t = np.array(ts)
     ref = Slerp([0.0, 1.0], Rotation.from_quat([q0, q1]))(t).as_quat()
     ours = slerp(q0, q1, t).as_xyzw()
