@@ -73,3 +73,19 @@ def test_example_runs_outside_the_clone(where, language, code, monkeypatch, tmp_
     )
     assert run.returncode == 0, f"{where}: exit {run.returncode}\n{run.stdout}\n{run.stderr}"
     assert "Traceback" not in run.stderr, run.stderr
+
+
+#: Documents other wings write in this round (issues 21-24, 26): a link to one is checked once
+#: the file exists.
+COMING = {"ros2.md", "simulator.md", "bringup.md", "mavlink.md", "recording.md", "testing.md"}
+LINK = re.compile(r"\]\(([^)#:]+\.md)(#[^)]*)?\)")
+
+
+def test_every_link_between_the_documents_resolves():
+    broken = []
+    for doc in DOCUMENTS:
+        for target, _anchor in LINK.findall(doc.read_text(encoding="utf-8")):
+            path = (doc.parent / target).resolve()
+            if not path.exists() and path.name not in COMING:
+                broken.append(f"{doc.relative_to(ROOT)} -> {target}")
+    assert not broken, broken
