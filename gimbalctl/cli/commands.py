@@ -35,6 +35,7 @@ from gimbalctl.cli.mavlink import cmd_mavlink
 from gimbalctl.cli.output import emit, note, plan_dict, report_dict, status_text
 from gimbalctl.cli.parser import build_parser
 from gimbalctl.cli.plotting import check_output, plot_trajectory, write_csv
+from gimbalctl.cli.progress import PlanProgress
 from gimbalctl.cli.record import recording
 from gimbalctl.cli.report import cmd_report
 from gimbalctl.cli.ros2 import cmd_ros2
@@ -150,7 +151,8 @@ def _plan(
     start: np.ndarray | None = None,
 ) -> Trajectory:
     started = time.perf_counter()
-    traj = gimbal.plan(waypoints, smooth=smooth, start=start)  # validated whole, nothing moves
+    with PlanProgress() as progress:  # shown only when planning takes more than a second
+        traj = gimbal.plan(waypoints, smooth=smooth, start=start, progress=progress)
     note(args, f"planned {len(traj.t)} samples in {time.perf_counter() - started:.3f} s", verbose=1)
     return traj
 
@@ -303,6 +305,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
         text = f"forgot the simulator state ({path})" if existed else f"no state to forget ({path})"
         emit(args, text, state_file=str(path), removed=existed)
         return 0
+    if args.tcp is not None and not 0 <= args.tcp <= 65535:
+        shown = args.tcp if abs(args.tcp) < 10**9 else "(a number that long)"
+        raise UsageError(f"--tcp {shown}: expected a TCP port number, 0 to 65535")
     import simulator  # only this command serves the simulator in a process of its own
 
     config = default_config_path() if args.config is None else gimbalctl.find_config(args.config)

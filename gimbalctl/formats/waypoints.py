@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import TypeVar
 
 from gimbalctl.errors import ConfigError, InputError
-from gimbalctl.formats.tomlreader import TableReader, read_toml
+from gimbalctl.formats.tomlreader import TableReader, nearest, read_toml
 from gimbalctl.planning.lookat import look_at
 from gimbalctl.planning.waypoint import Waypoint
 from gimbalctl.rotation import inputs
@@ -102,8 +102,22 @@ def orientation_from_spec(kind: str, values: Sequence[float], where: str = "") -
     raise InputError(f"{where}: unknown orientation kind {kind!r}")
 
 
+MAX_HOLD_S = 3600.0  # a waypoint's hold, s
+MAX_DURATION_S = 10_000.0  # a segment's duration, s (a plan holds at most 1,000,000 samples)
+
+
 def _waypoint(t: TableReader, index: int) -> Waypoint:
     present = [k for k in ORIENTATION_KEYS if t.has(k)]
+    if not present:  # a misspelt orientation key is the likely reason: name it
+        others = ("hold_s", "duration_s", "speed_deg_s")
+        for key in t.given():
+            near = nearest(key, ORIENTATION_KEYS) if key not in others else None
+            if near is not None:
+                raise t.error(
+                    key,
+                    f"unknown key; did you mean {near!r}? (a waypoint takes exactly one of "
+                    f"{', '.join(ORIENTATION_KEYS)})",
+                )
     if len(present) != 1:
         raise t.error(
             present[1] if len(present) > 1 else "ypr_deg",
@@ -124,9 +138,17 @@ def _waypoint(t: TableReader, index: int) -> Waypoint:
         given = _listed([float(v) for v in raw])
     if t.has("duration_s") and t.has("speed_deg_s"):
         raise t.error("speed_deg_s", "give duration_s or speed_deg_s, not both")
-    hold = t.number("hold_s", 0.0, low=0.0)
-    duration = t.number("duration_s", positive=True) if t.has("duration_s") else None
-    speed = t.number("speed_deg_s", positive=True) if t.has("speed_deg_s") else None
+    hold = t.number("hold_s", 0.0, low=0.0, high=MAX_HOLD_S, unit="s")
+    duration = (
+        t.number("duration_s", positive=True, high=MAX_DURATION_S, unit="s")
+        if t.has("duration_s")
+        else None
+    )
+    speed = (
+        t.number("speed_deg_s", low=0.01, high=10_000.0, unit="deg/s")
+        if t.has("speed_deg_s")
+        else None
+    )
     speed_rad = None if speed is None else math.radians(speed)
     if speed_rad == 0.0:  # a subnormal speed in deg/s underflows to 0 rad/s
         raise t.error("speed_deg_s", f"{speed!r} is too small to be a speed")
