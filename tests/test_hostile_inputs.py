@@ -127,6 +127,7 @@ def _cases(f: dict[str, str]) -> list[tuple[list[str], int]]:
             ["doctor"],
             ["calibrate", "--yes"],
             ["setup", "--scan"],
+            ["ros2"],
         ):
             out.append((["--config", config, *command], code))
     out += [
@@ -217,6 +218,14 @@ def _cases(f: dict[str, str]) -> list[tuple[list[str], int]]:
         ([*cfg, "setup", "--assign", "nosuchjoint"], 2),
         ([*cfg, "setup", "--baud", HUGE], 2),
         ([*cfg, "mavlink", "--url", "\0"], 2),
+        # refused before any DDS participant exists (nothing may reach the network here)
+        ([*cfg, "ros2", "--domain", "233"], 2),
+        ([*cfg, "ros2", "--domain", HUGE], 2),
+        ([*cfg, "ros2", "--state-rate", "nan"], 2),
+        ([*cfg, "ros2", "--state-rate", "1e308"], 2),
+        ([*cfg, "ros2", "--node-name", "9 bad/name"], 2),
+        ([*cfg, "ros2", "--namespace", "no-leading-slash!"], 2),
+        ([*cfg, "ros2", "--backend", "zenoh"], 2),
         (["nosuchcommand"], 2),
         ([], 2),
         (["--config"], 2),
@@ -333,8 +342,7 @@ def test_report_refuses_a_fifo(files):
 
 
 def test_the_corpus_covers_every_subcommand(files):
-    """A subcommand added to the parser without a hostile case here fails this test (``ros2``
-    is covered once its module registers itself)."""
+    """A subcommand added to the parser without a hostile case here fails this test."""
     import argparse
 
     from gimbalctl.cli.parser import build_parser
@@ -347,4 +355,4 @@ def test_the_corpus_covers_every_subcommand(files):
     }
     covered = {w for argv, _ in _cases(files) for w in argv if w in COMMANDS}
     assert registered <= COMMANDS, registered - COMMANDS
-    assert registered - {"ros2"} <= covered, registered - covered
+    assert registered <= covered, registered - covered
