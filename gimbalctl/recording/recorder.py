@@ -8,6 +8,11 @@ orientations of each batch of :data:`BATCH` cycles at once and writes the messag
 the queue is full (the writer cannot keep up) new samples are dropped and counted, never
 waited for: the loop's timing wins over the recording.
 
+Crash safety: after each wake the writer closes the open MCAP chunk and fsyncs the file
+(:meth:`~.writer.McapSink.flush`), and a fault or watchdog event wakes it at once; so a
+kill -9 or a power loss loses at most the last ``flush_s`` (default :data:`FLUSH_S`) plus
+one wake's writing, under a second (``docs/recording.md`` has the cost).
+
 Owns :class:`Recorder`. Imports :mod:`.writer` and the telemetry types; must not import the
 controller, ``Gimbal``, the CLI or the simulator.
 """
@@ -34,6 +39,12 @@ log = logging.getLogger(__name__)
 #: Cycles written between two yields of the GIL (about 1 ms of the writer's work), with one
 #: forward-kinematics call for all of them (its fixed cost is ~50 µs).
 BATCH = 50
+#: Default writer wake (and chunk flush) period, s: what a crash loses at most, plus one wake's
+#: work (a few ms at 100 Hz).
+FLUSH_S = 0.5
+#: Event kinds that wake the writer at once and are flushed to the disk with what precedes
+#: them (the cycles that explain a crash).
+URGENT = frozenset({"fault", "watchdog"})
 
 
 class Recorder:
@@ -48,13 +59,17 @@ class Recorder:
     max_queued : int
         Samples, health reads and events held for the writer at most; more are dropped.
     flush_s : float or None
-        How often the writer thread wakes to write what is queued, s (default 1 s, 0.1 s with a
-        live view).
+        How often the writer thread wakes to write what is queued, close the open chunk and
+        fsync the file, s (default :data:`FLUSH_S`, 0.1 s with a live view).
     live_view_port : int or None
         Also serve the channels live to Foxglove on 127.0.0.1 at this port (0: any free one).
+    sync : bool
+        Close the chunk and fsync at every wake and after a fault (default); False leaves
+        chunks open until they hold 1 MB, as before crash safety (for benchmarks).
 
     Attributes: ``cycles``, ``healths``, ``events`` (written so far), ``dropped`` (samples the
-    full queue refused), ``path``. Raises InputError naming the file if it cannot be created.
+    full queue refused), ``flushes`` (chunks closed and fsynced), ``path``. Raises InputError
+    naming the file if it cannot be created.
     """
 
     def __init__(
@@ -65,11 +80,13 @@ class Recorder:
         max_queued: int = 100_000,
         flush_s: float | None = None,
         live_view_port: int | None = None,
+        sync: bool = True,
     ) -> None:
         self.path = Path(path)
+        self.sync = sync
         self.max_queued = max_queued
-        self.flush_s = flush_s or (1.0 if live_view_port is None else 0.1)
-        self.cycles = self.healths = self.events = self.dropped = 0
+        self.flush_s = flush_s or (FLUSH_S if live_view_port is None else 0.1)
+        self.cycles = self.healths = self.events = self.dropped = self.flushes = 0
         self._sink: McapSink | None = McapSink(self.path, info, live_view_port=live_view_port)
         self.live_view_port = self._sink.live_view_port
         """The live view's TCP port on 127.0.0.1, or None."""
@@ -99,28 +116,39 @@ class Recorder:
             self.dropped += 1
 
     def on_event(self, event: Event) -> None:
-        """Queue one event (kept even when the queue is full: events are rare and matter)."""
+        """Queue one event (kept even when the queue is full: events are rare and matter); a
+        fault or watchdog event wakes the writer, which flushes it to the disk."""
         self._queue.append(("e", event, None))
+        if event.kind in URGENT:
+            self._wake.set()
 
     # -- the writer thread -------------------------------------------------------------------
 
     def _write_loop(self) -> None:
         while True:
-            closing = self._closing
+            closing = self._closing  # (set before the wake: read first, drained after)
             try:
-                self._drain()
+                if self._drain() and not closing:
+                    self._flush()
             except BaseException as exc:  # keep the loop running; the caller learns at close()
                 self._failure = exc
                 self._queue.clear()
                 return
             if closing:
                 return
-            self._wake.wait(self.flush_s)
+            if self._wake.wait(self.flush_s):
+                self._wake.clear()
 
-    def _drain(self) -> None:
+    def _flush(self) -> None:
+        if self.sync and self._sink is not None:
+            self._sink.flush()
+            self.flushes += 1
+
+    def _drain(self) -> bool:
+        """Write everything queued; True if anything was."""
         queue, sink = self._queue, self._sink
-        if sink is None:
-            return
+        if sink is None or not queue:
+            return False
         cycles: list[CycleSample] = []
         while queue:
             kind, a, b = queue.popleft()
@@ -141,8 +169,11 @@ class Recorder:
             else:
                 sink.write_event(a)
                 self.events += 1
+                if a.kind in URGENT:  # on the disk now, with the cycles before it
+                    self._flush()
         sink.write_cycles(cycles)
         self.cycles += len(cycles)
+        return True
 
     # -- lifecycle ---------------------------------------------------------------------------
 

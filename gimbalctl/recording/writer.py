@@ -16,6 +16,7 @@ kinematics and geometry, the health type and the errors; must not import the con
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -112,6 +113,7 @@ class McapSink:
             )
         except Exception as exc:  # foxglove raises its own error types for I/O failures
             raise InputError(f"--record {self.path}: cannot create the file: {exc}") from None
+        self._fd = os.open(self.path, os.O_RDONLY)  # for fsync: the writer's own is not exposed
         self.tf = FrameTransformChannel(topics.TF_TOPIC, context=self.context)
         self.log = LogChannel(topics.LOG_TOPIC, context=self.context)
         self.cycle = self._json(topics.CYCLE_TOPIC, topics.CYCLE_SCHEMA)
@@ -126,6 +128,7 @@ class McapSink:
                 )
             except Exception as exc:
                 self.writer.close()
+                os.close(self._fd)
                 raise InputError(
                     f"--live-view {live_view_port}: cannot listen on 127.0.0.1: {exc}"
                 ) from None
@@ -251,9 +254,21 @@ class McapSink:
             log_time=ns,
         )
 
+    def flush(self) -> None:
+        """Close the open chunk, hand it to the OS and ask the OS to put it on the disk
+        (``fsync``): what was written so far survives a kill -9 or a power loss."""
+        self.writer.flush()
+        os.fsync(self._fd)
+
     def close(self, counts: Mapping[str, int]) -> None:
         """Write the ``recording`` metadata (``counts``) and finish the file (summary, index)."""
-        if self.server is not None:
-            self.server.stop()
-        self.writer.write_metadata(topics.META_RECORDING, {k: str(v) for k, v in counts.items()})
-        self.writer.close()
+        try:
+            if self.server is not None:
+                self.server.stop()
+            self.writer.write_metadata(
+                topics.META_RECORDING, {k: str(v) for k, v in counts.items()}
+            )
+            self.writer.close()
+            os.fsync(self._fd)
+        finally:
+            os.close(self._fd)

@@ -11,10 +11,11 @@
    Return Delay Time 500 µs, as ``tests/bench/cpu.py``): ``ControlCycle.play`` of a planned
    move (``Gimbal.run`` minus its Torque Enable read; ``Controller.run`` before issue 20's
    unified cycle, which now also runs the limit guard only for online samples and Sync Writes
-   the held goal each settle cycle) with recording off, held and on, alternating; CPU/wall of
-   this process (writer thread included) and of the loop thread alone, late cycles, and the
-   file size per minute of recording. A run that ends in a bus fault (a starved server on a
-   loaded machine) is repeated (up to 3 tries) and listed.
+   the held goal each settle cycle) with recording off, held, nosync (chunks left open to
+   1 MB, no fsync: before issue 24) and on (chunks closed and fsynced every 0.5 s),
+   alternating; CPU/wall of this process (writer thread included) and of the loop thread
+   alone, late cycles, and the file size per minute of recording. A run that ends in a bus
+   fault (a starved server on a loaded machine) is repeated (up to 3 tries) and listed.
 
 Run: ``python tests/bench/record.py [--rounds N] [--seconds S] [--pty-rounds N]
 [--pty-seconds S] [--only in-process|pty]``.
@@ -60,8 +61,10 @@ def plan_moves(g: gimbalctl.Gimbal, seconds: float) -> list[gimbalctl.Trajectory
 
 @contextlib.contextmanager
 def recording(g: gimbalctl.Gimbal, path: Path, mode: str) -> Iterator[None]:
-    """``mode`` "off": nobody subscribed; "on": ``Gimbal.record(path)``; "held": a Recorder
-    subscribed whose writer sleeps until the end (the loop's own publishing cost alone)."""
+    """``mode`` "off": nobody subscribed; "on": ``Gimbal.record(path)`` (chunks closed and
+    fsynced every 0.5 s); "nosync": a Recorder that writes every 0.5 s but leaves chunks open
+    to 1 MB and never fsyncs (before crash safety); "held": a Recorder subscribed whose writer
+    sleeps until the end (the loop's own publishing cost alone)."""
     if mode == "off":
         yield
     elif mode == "on":
@@ -69,7 +72,11 @@ def recording(g: gimbalctl.Gimbal, path: Path, mode: str) -> Iterator[None]:
             yield
     else:
         info = GimbalInfo(g.geometry, g.config.servo_ids, g.config.control.rate_hz)
-        recorder = Recorder(path, info, flush_s=3600.0, max_queued=10**7)
+        recorder = (
+            Recorder(path, info, flush_s=3600.0, max_queued=10**7)
+            if mode == "held"
+            else Recorder(path, info, sync=False)
+        )
         unsubscribe = g.telemetry.subscribe(recorder)
         try:
             yield
@@ -167,7 +174,7 @@ def run_in_process(args: argparse.Namespace, out: Path) -> None:
 
 
 def in_process_report(label: str, one, rounds: int, cycles: int, out: Path) -> None:
-    results: dict[str, list[dict[str, float]]] = {"off": [], "held": [], "on": []}
+    results: dict[str, list[dict[str, float]]] = {"off": [], "held": [], "nosync": [], "on": []}
     for mode in results:  # warm-up (imports, caches)
         one(mode)
     for _ in range(rounds):
@@ -177,10 +184,10 @@ def in_process_report(label: str, one, rounds: int, cycles: int, out: Path) -> N
     print("  us per cycle, median (min-max)     loop thread CPU      process CPU          wall")
     for name, rows in results.items():
         print(
-            f"  recording {name:4s}                  "
+            f"  recording {name:6s}                "
             + "   ".join(spread([r[k] for r in rows]) for k in ("loop", "process", "wall"))
         )
-    for mode in ("held", "on"):
+    for mode in ("held", "nosync", "on"):
         for k in ("loop", "process", "wall"):
             pairs = zip(results[mode], results["off"], strict=True)
             ratios = [a[k] / b[k] for a, b in pairs]
@@ -198,8 +205,13 @@ def run_pty(args: argparse.Namespace, out: Path) -> None:
         f"\npty at 100 Hz, wire timing, RDT 500 µs: {args.pty_seconds:g} s move, "
         f"{args.pty_rounds} runs per setting, alternating"
     )
-    rows: dict[str, list[tuple[float, int, int, float]]] = {"off": [], "held": [], "on": []}
-    sizes: list[int] = []
+    rows: dict[str, list[tuple[float, int, int, float]]] = {
+        "off": [],
+        "held": [],
+        "nosync": [],
+        "on": [],
+    }
+    sizes: dict[str, list[int]] = {"nosync": [], "on": []}
     failures: list[str] = []
     for _ in range(args.pty_rounds):
         for name in rows:
@@ -207,8 +219,8 @@ def run_pty(args: argparse.Namespace, out: Path) -> None:
                 proc, path = cpu_bench.serve_pty()
                 try:
                     rows[name].append(pty_run(path, name, out, args.pty_seconds))
-                    if name == "on":
-                        sizes.append(out.stat().st_size)
+                    if name in sizes:
+                        sizes[name].append(out.stat().st_size)
                     break
                 except gimbalctl.GimbalError as exc:
                     failures.append(f"{name}: {exc}")
@@ -221,20 +233,21 @@ def run_pty(args: argparse.Namespace, out: Path) -> None:
             print(f"  recording {name:4s}: no run finished (the machine is too loaded?)")
             continue
         print(
-            f"  recording {name:4s}: CPU/wall {statistics.median(ratios):.4f} "
+            f"  recording {name:6s}: CPU/wall {statistics.median(ratios):.4f} "
             f"({min(ratios):.4f}-{max(ratios):.4f}), loop thread alone "
             f"{statistics.median([r[3] for r in rows[name]]):.4f}, late cycles "
             f"{[r[1] for r in rows[name]]} of {rows[name][0][2]}"
         )
     for failure in failures:
         print(f"  (run repeated after a bus fault: {failure})")
-    if not sizes:
-        return
-    per_minute = statistics.median(sizes) / (args.pty_seconds / 60.0)
-    print(
-        f"  file: {statistics.median(sizes) / 1e3:.1f} kB for {args.pty_seconds:g} s "
-        f"= {per_minute / 1e6:.2f} MB per minute of recording at 100 Hz"
-    )
+    for name, got in sizes.items():
+        if not got:
+            continue
+        per_minute = statistics.median(got) / (args.pty_seconds / 60.0)
+        print(
+            f"  file ({name}): {statistics.median(got) / 1e3:.1f} kB for {args.pty_seconds:g} s "
+            f"= {per_minute / 1e6:.2f} MB per minute of recording at 100 Hz"
+        )
     rec = gimbalctl.read_recording(out)
     print(f"  last file: {len(rec.t)} cycles, counts {rec.counts}")
 
