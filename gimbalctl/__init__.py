@@ -45,10 +45,13 @@ if TYPE_CHECKING:
     from gimbalctl.planning.trajectory import Trajectory
     from gimbalctl.planning.waypoint import Waypoint
     from gimbalctl.recording import (
+        ReadInfo,
         Recorder,
         Recording,
+        Summariser,
         camera_speed,
         read_recording,
+        scan_recording,
         summarise_recording,
     )
     from gimbalctl.rotation.quaternion import Quaternion
@@ -84,6 +87,9 @@ _LAZY = {
     "read_recording": "gimbalctl.recording",
     "camera_speed": "gimbalctl.recording",
     "summarise_recording": "gimbalctl.recording",
+    "scan_recording": "gimbalctl.recording",
+    "Summariser": "gimbalctl.recording",
+    "ReadInfo": "gimbalctl.recording",
 }
 
 
@@ -124,11 +130,13 @@ __all__ = [
     "PlanError",
     "PortInUseError",
     "Quaternion",
+    "ReadInfo",
     "Recorder",
     "Recording",
     "ServoAlarmError",
     "ServoError",
     "ServoStatusError",
+    "Summariser",
     "Trajectory",
     "Waypoint",
     "__version__",
@@ -142,6 +150,7 @@ __all__ = [
     "packaged_configs",
     "plan",
     "read_recording",
+    "scan_recording",
     "slerp",
     "slerp_chain",
     "summarise_recording",

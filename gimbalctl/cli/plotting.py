@@ -3,7 +3,8 @@
 The plot shows the joint angles with their limits and the waypoint times, the joint speeds
 against their limits, and the camera path (the direction of the camera's x axis as azimuth and
 elevation). Degrees in both outputs. The style helpers (:func:`pyplot`, :func:`mark_limits`,
-:func:`mark_waypoints`, :func:`save_figure`) are shared with ``gimbalctl report --plot``.
+:func:`mark_waypoints`, :func:`save_figure`) are shared with ``gimbalctl report --plot``, which
+also thins its waypoint and retarget marks into bands (:class:`Marks`, :func:`mark_bands`).
 :func:`check_output` validates a ``--csv``/``--plot`` argument before anything is planned (a
 directory, a missing parent directory or an unknown image format is a usage error); ``-``
 means stdout. The writers return the name they wrote, for the ``wrote FILE`` line.
@@ -31,10 +32,13 @@ from gimbalctl.errors import InputError, UsageError
 
 __all__ = [
     "STDOUT",
+    "Marks",
     "camera_direction",
     "check_output",
+    "mark_bands",
     "mark_limits",
     "mark_waypoints",
+    "merge_bands",
     "plot_formats",
     "plot_trajectory",
     "pyplot",
@@ -190,3 +194,55 @@ def plot_trajectory(traj: Trajectory, path: str | Path) -> str:
         ax.grid(True, alpha=0.3)
     ax_c.grid(True, alpha=0.3)
     return save_figure(plt, fig, path)
+
+
+#: Marks closer than this fraction of the time axis merge into one band.
+MARK_MERGE = 1.0 / 300.0
+#: Bands kept while reading, at most (closer ones merge as more come).
+MAX_BANDS = 4096
+
+
+class Marks:
+    """Times to mark on a plot (waypoints, retargets), kept as at most :data:`MAX_BANDS`
+    bands ``[start, end]`` (s): a time close to the last band extends it, so a retarget every
+    cycle for an hour costs a few kB, not a list of every time."""
+
+    def __init__(self) -> None:
+        self.bands: list[list[float]] = []
+        self.gap = 0.0
+
+    def add(self, t: float) -> None:
+        """One more time, s (in any order: a time before the last band is merged in order)."""
+        bands = self.bands
+        if bands and bands[-1][0] - self.gap <= t <= bands[-1][1] + self.gap:
+            bands[-1][0], bands[-1][1] = min(bands[-1][0], t), max(bands[-1][1], t)
+        else:
+            bands.append([t, t])
+            if len(bands) > MAX_BANDS:
+                self.gap = max(2.0 * self.gap, 1e-3)
+                self.bands = merge_bands(bands, self.gap)
+
+    def merged(self, span: float) -> list[list[float]]:
+        """The bands merged to what a reader can tell apart on an axis ``span`` s wide."""
+        return merge_bands(self.bands, max(self.gap, span * MARK_MERGE))
+
+
+def merge_bands(bands: Sequence[Sequence[float]], gap: float) -> list[list[float]]:
+    """``bands`` (``[start, end]``, s) sorted, with those less than ``gap`` s apart merged."""
+    out: list[list[float]] = []
+    for a, b in sorted((float(a), float(b)) for a, b in bands):
+        if out and a - out[-1][1] <= gap:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([a, b])
+    return out
+
+
+def mark_bands(ax: Any, bands: Sequence[Sequence[float]], label: str = "waypoint / target") -> None:
+    """A thin dashed grey line per lone mark, a light grey band per run of close marks (s)."""
+    for i, (a, b) in enumerate(bands):
+        name = label if i == 0 else None
+        if b > a:
+            ax.axvspan(a, b, color="0.6", alpha=0.15, linewidth=0, label=name)
+        else:
+            ax.axvline(a, color="0.6", linestyle="--", linewidth=0.8, label=name)

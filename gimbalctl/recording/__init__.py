@@ -5,23 +5,28 @@ it as it is), read back and summarised.
   thread and writes them from its own thread; ``Gimbal.record(path)`` subscribes one.
 - :mod:`.writer`: the MCAP file and its channels, through ``foxglove-sdk``.
 - :mod:`.topics`: the topics, Foxglove schema names and gimbalctl's JSON schemas.
-- :func:`read_recording` (:mod:`.reader`): the file back as arrays, checked (damage raises
-  InputError naming the file and what could be read); :func:`summarise_recording` (:mod:`.summary`).
+- :func:`scan_recording` (:mod:`.reader`): one streaming pass in bounded memory, every field
+  checked (:mod:`.fields`), a cut or damaged file read up to the damage (:mod:`.mcapstream`);
+  :func:`read_recording`: that pass into arrays; :class:`Summariser` and
+  :func:`summarise_recording` (:mod:`.summary`).
 
 Imports the telemetry types, the planning wing's forward kinematics and geometry, the health
 type and the errors; must not import the controller, ``Gimbal``, the CLI or the simulator.
 """
 
-from gimbalctl.recording.reader import Recording, read_recording
+from gimbalctl.recording.reader import ReadInfo, Recording, read_recording, scan_recording
 from gimbalctl.recording.recorder import Recorder
-from gimbalctl.recording.summary import camera_speed, summarise_recording
+from gimbalctl.recording.summary import Summariser, camera_speed, summarise_recording
 from gimbalctl.recording.writer import GimbalInfo
 
 __all__ = [
     "GimbalInfo",
+    "ReadInfo",
     "Recorder",
     "Recording",
+    "Summariser",
     "camera_speed",
     "read_recording",
+    "scan_recording",
     "summarise_recording",
 ]

@@ -1,36 +1,125 @@
-"""Read a gimbalctl MCAP recording back into arrays, checking it on the way.
+"""Read a gimbalctl MCAP recording back, in one streaming pass and bounded memory.
 
-The file is read record by record with the ``mcap`` library's stream reader, CRCs checked, and
-the per-channel message counts compared with the file's own statistics; every message of
-gimbalctl's JSON topics is decoded (the Foxglove protobuf topics are counted, not decoded: the
-cycle topic carries the same orientations). A file that is not MCAP, is cut short or is
-corrupt raises :class:`~gimbalctl.errors.InputError` naming the file, what is wrong, where (the
-byte offset), and what part before it could be read.
+:func:`scan_recording` walks the file once (:class:`~.mcapstream.Scan`: the ``mcap``
+library's stream reader, CRCs checked, chunks inflated to at most
+:data:`~.mcapstream.MAX_CHUNK_BYTES`), checks every field it uses (:mod:`.fields`) and hands
+the cycles to a sink in batches of arrays of :data:`BATCH` cycles, the events and health reads
+one by one; memory stays bounded by a batch and a chunk, whatever the file's size.
+:func:`read_recording` is that pass into one :class:`Recording` of arrays (its memory grows
+with the file: about 200 bytes per cycle).
 
-Owns :class:`Recording` and :func:`read_recording`. Imports :mod:`.topics` and the errors;
-must not import the writer side (``foxglove``), the controller, ``Gimbal`` or the CLI.
+A file that is cut short (its writer was killed: no summary, an unfinished chunk) or damaged
+(a CRC mismatch, a broken record) is read up to the damage; :attr:`ReadInfo.stop` says where
+and why, and :meth:`ReadInfo.stop_text` says it in one line. What cannot be read as a
+gimbalctl recording (not MCAP, a field of the wrong type or range, a chunk larger than the
+limit, counts that disagree with the file's statistics) raises
+:class:`~gimbalctl.errors.InputError` naming the file, the topic, the message and the field.
+
+Owns :class:`Recording`, :class:`Cycles`, :class:`ReadInfo`, :func:`scan_recording` and
+:func:`read_recording`. Imports :mod:`.mcapstream`, :mod:`.fields`, :mod:`.topics`, the
+rotation maths and the errors; must not import the writer side (``foxglove``), the controller,
+``Gimbal`` or the CLI.
 """
 
 from __future__ import annotations
 
-import json
+import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
-from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
-from mcap.records import Channel, Footer, Message, Metadata, Schema, Statistics
-from mcap.stream_reader import StreamReader
 
 from gimbalctl.errors import InputError
-from gimbalctl.recording import topics
+from gimbalctl.recording import fields, topics
+from gimbalctl.recording.mcapstream import MAX_CHUNK_BYTES, ChunkTooLargeError, Scan, Stop
 from gimbalctl.rotation.arrays import FloatArray, IntArray
 from gimbalctl.rotation.euler import euler_to_quat
 
-__all__ = ["Recording", "read_recording"]
+__all__ = ["BATCH", "Cycles", "ReadInfo", "Recording", "read_recording", "scan_recording"]
 
 MAGIC = b"\x89MCAP0\r\n"
+#: Cycles handed to a sink at once.
+BATCH = 8192
+#: Most different ``source`` labels a recording may have (gimbalctl writes two).
+MAX_SOURCES = 16
+_JSON_TOPICS = {topics.CYCLE_TOPIC, topics.EVENTS_TOPIC, topics.HEALTH_TOPIC}
+_NAN3 = [float("nan")] * 3
+
+
+@dataclass(frozen=True, eq=False)
+class Cycles:
+    """A batch of consecutive cycles (radians, seconds; quaternions x, y, z, w): ``first``
+    (index of the first in the file), ``t``, ``source``, ``goal``, ``goal_ticks``,
+    ``present`` and ``error`` (NaN where not read), ``goal_quat``, ``quat`` (commanded and
+    measured camera orientation; of ``goal`` where not read), ``starts`` (indexes in the
+    batch of the first cycle after each ``move_start`` event)."""
+
+    first: int
+    t: FloatArray
+    source: tuple[str, ...]
+    goal: FloatArray
+    goal_ticks: IntArray
+    present: FloatArray
+    error: FloatArray
+    goal_quat: FloatArray
+    quat: FloatArray
+    starts: IntArray
+
+
+class Sink(Protocol):
+    """Receives a recording as :func:`scan_recording` reads it."""
+
+    def begin(self, meta: fields.GimbalMeta) -> None: ...
+
+    def cycles(self, batch: Cycles) -> None: ...
+
+    def event(self, event: dict[str, Any]) -> None: ...
+
+    def health(self, read: dict[str, Any]) -> None: ...
+
+
+@dataclass(frozen=True)
+class ReadInfo:
+    """What one pass found besides the messages: ``path``, ``meta`` (checked ``gimbal``
+    metadata), ``counts`` (topic -> messages), ``schemas`` (topic -> schema name),
+    ``message_encodings``, ``metadata`` (record name -> dict), ``size`` (bytes), ``stop``
+    (:class:`~.mcapstream.Stop`, None when read to the footer), ``cycles`` (read)."""
+
+    path: Path
+    meta: fields.GimbalMeta
+    counts: dict[str, int]
+    schemas: dict[str, str]
+    message_encodings: dict[str, str]
+    metadata: dict[str, dict[str, str]]
+    size: int
+    stop: Stop | None
+    cycles: int
+
+    @property
+    def complete(self) -> bool:
+        """Read to its footer."""
+        return self.stop is None
+
+    def stop_text(self) -> str | None:
+        """One line on where reading stopped early (None when it did not)."""
+        stop = self.stop
+        if stop is None:
+            return None
+        rest = stop.size - stop.offset
+        head = f"{self.path}: read {self.cycles} cycles up to byte {stop.offset} of {stop.size}"
+        if stop.cut:
+            return (
+                f"{head}; the rest ({rest} bytes) is cut: {stop.why} "
+                "(was the recording cut short?)"
+            )
+        return f"{head}; damaged there ({stop.why}): the rest ({rest} bytes) is not read"
+
+    @property
+    def dropped(self) -> int:
+        """Samples the recorder dropped (its ``recording`` metadata; 0 when absent)."""
+        return int(self.metadata.get(topics.META_RECORDING, {}).get("dropped", "0"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,13 +128,14 @@ class Recording:
 
     Attributes: ``path``; ``names``, ``servo_ids`` (joint order); ``lower``, ``upper`` (3,)
     joint limits, rad; ``max_speeds`` (3,) rad/s; ``rate_hz`` (Hz); per cycle (N rows): ``t``
-    (s), ``source`` ("move"/"live"), ``goal`` (N, 3) rad, ``goal_ticks`` (N, 3), ``present``
-    and ``error`` (N, 3) rad (NaN where not read), ``goal_quat`` and ``quat`` (N, 4: the
-    commanded and measured camera orientation, forward kinematics of ``goal`` and ``present``,
-    of ``goal`` where not read, as on ``/tf``);
-    ``health`` (``{"t", "servos"}`` dicts), ``events`` (``{"t", "kind", "text", "data"}``
-    dicts); ``counts`` (topic -> messages), ``schemas`` (topic -> schema name),
-    ``message_encodings`` (topic -> encoding), ``metadata`` (record name -> dict).
+    (s, the loop clock), ``source`` ("move"/"live"), ``goal`` (N, 3) rad, ``goal_ticks``
+    (N, 3), ``present`` and ``error`` (N, 3) rad (NaN where not read), ``goal_quat`` and
+    ``quat`` (N, 4: the commanded and measured camera orientation, forward kinematics of
+    ``goal`` and ``present``, of ``goal`` where not read, as on ``/tf``); ``move_starts``
+    (indexes of the first cycle after each ``move_start``); ``health`` (``{"t", "servos"}``
+    dicts), ``events`` (``{"t", "kind", "text", "data"}`` dicts); ``counts`` (topic ->
+    messages), ``schemas`` (topic -> schema name), ``message_encodings`` (topic -> encoding),
+    ``metadata`` (record name -> dict); ``info`` (:class:`ReadInfo`: where reading stopped).
     """
 
     path: Path
@@ -63,12 +153,19 @@ class Recording:
     error: FloatArray
     goal_quat: FloatArray
     quat: FloatArray
+    move_starts: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
     health: list[dict[str, Any]] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=dict)
     schemas: dict[str, str] = field(default_factory=dict)
     message_encodings: dict[str, str] = field(default_factory=dict)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    info: ReadInfo | None = None
+
+    @property
+    def complete(self) -> bool:
+        """Read to its footer (False: cut short or damaged; ``info.stop_text()`` says where)."""
+        return self.info is None or self.info.complete
 
     @property
     def waypoint_times(self) -> list[float]:
@@ -82,144 +179,257 @@ class Recording:
                 out.append(event["t"])
         return sorted(out)
 
-
-class _Collected:
-    """What the stream gave before it ended (or broke)."""
-
-    def __init__(self) -> None:
-        self.channels: dict[int, Channel] = {}
-        self.schemas: dict[int, Schema] = {}
-        self.counts: dict[int, int] = {}
-        self.decoded: dict[str, list[dict[str, Any]]] = {}
-        self.metadata: dict[str, dict[str, str]] = {}
-        self.statistics: Statistics | None = None
-        self.footer = False
-
-    def add(self, record: object) -> None:
-        if isinstance(record, Schema):
-            self.schemas[record.id] = record
-        elif isinstance(record, Channel):
-            self.channels[record.id] = record
-        elif isinstance(record, Message):
-            channel = self.channels.get(record.channel_id)
-            if channel is None:
-                raise ValueError(f"a message on channel {record.channel_id}, never declared")
-            self.counts[record.channel_id] = self.counts.get(record.channel_id, 0) + 1
-            if channel.message_encoding == "json":
-                self.decoded.setdefault(channel.topic, []).append(json.loads(record.data))
-        elif isinstance(record, Metadata):
-            self.metadata[record.name] = dict(record.metadata)
-        elif isinstance(record, Statistics):
-            self.statistics = record
-        elif isinstance(record, Footer):
-            self.footer = True
-
-    def readable(self) -> str:
-        cycles = self.decoded.get(topics.CYCLE_TOPIC, [])
-        span = f", t = {cycles[0]['t']:.3f} to {cycles[-1]['t']:.3f} s" if cycles else ""
-        return (
-            f"{sum(self.counts.values())} messages could be read before it "
-            f"({len(cycles)} cycles{span}, "
-            f"{len(self.decoded.get(topics.EVENTS_TOPIC, []))} events)"
+    def batch(self) -> Cycles:
+        """All cycles as one :class:`Cycles` batch."""
+        return Cycles(
+            0,
+            self.t,
+            self.source,
+            self.goal,
+            self.goal_ticks,
+            self.present,
+            self.error,
+            self.goal_quat,
+            self.quat,
+            self.move_starts,
         )
 
 
-def _stream(path: Path, data: Any, size: int) -> _Collected:
-    got = _Collected()
-    reader = StreamReader(data, validate_crcs=True, record_size_limit=max(size, 1))
-    try:
-        for record in reader.records:
-            got.add(record)
-    except (EndOfFile, RecordLengthLimitExceeded):  # a record runs past the end of the file
-        raise InputError(
-            f"{path}: truncated MCAP file (a record at byte {data.tell()} runs past the end "
-            f"at {size} bytes; was the recording cut short?); " + got.readable()
-        ) from None
-    except Exception as exc:  # the mcap library's, zstd's, json's: all mean a damaged file
-        what = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-        raise InputError(
-            f"{path}: damaged MCAP file near byte {data.tell()} of {size} ({what}); "
-            + got.readable()
-        ) from None
-    if not got.footer:
-        raise InputError(f"{path}: truncated MCAP file (no footer); " + got.readable())
-    return got
+class _Pass:
+    """The state of one pass: rows waiting for a batch, message numbers, the metadata."""
+
+    def __init__(self, path: Path, sink: Sink, scan: Scan, batch: int) -> None:
+        self.path, self.sink, self.scan, self.size = path, sink, scan, batch
+        self.meta: fields.GimbalMeta | None = None
+        self.rows: list[tuple[Any, ...]] = []
+        self.starts: list[int] = []
+        self.cycles = 0
+        self.numbers = dict.fromkeys(_JSON_TOPICS, 0)
+        self.sources: set[str] = set()
+        self.start_pending = False
+
+    def _where(self, topic: str) -> str:
+        return (
+            f"{self.path}: {topic} message {self.numbers[topic]} "
+            f"(in the record after byte {self.scan.read_to})"
+        )
+
+    def gimbal(self) -> fields.GimbalMeta:
+        if self.meta is None:
+            raw = self.scan.metadata.get(topics.META_GIMBAL)
+            if raw is None:
+                raise InputError(
+                    f"{self.path}: not a gimbalctl recording (no '{topics.META_GIMBAL}' "
+                    "metadata before its first message)"
+                )
+            try:
+                self.meta = fields.gimbal_meta(raw)
+            except fields.FieldError as exc:
+                raise InputError(
+                    f"{self.path}: metadata '{topics.META_GIMBAL}' field {exc}"
+                ) from None
+            self.sink.begin(self.meta)
+        return self.meta
+
+    def message(self, topic: str, data: bytes) -> None:
+        self.gimbal()
+        self.numbers[topic] += 1
+        try:
+            value = fields.decode_json(data)
+            if topic == topics.CYCLE_TOPIC:
+                row = fields.cycle_row(value)
+                if row[1] not in self.sources:
+                    if len(self.sources) >= MAX_SOURCES:
+                        raise fields.FieldError(f"source: more than {MAX_SOURCES} different values")
+                    self.sources.add(row[1])
+                if self.start_pending:
+                    self.starts.append(len(self.rows))
+                    self.start_pending = False
+                self.rows.append(row)
+                if len(self.rows) >= self.size:
+                    self.flush()
+            elif topic == topics.EVENTS_TOPIC:
+                event = fields.event_dict(value)
+                if event["kind"] == "move_start":
+                    self.start_pending = True
+                self.sink.event(event)
+            else:
+                self.sink.health(fields.health_dict(value))
+        except fields.FieldError as exc:
+            raise InputError(f"{self._where(topic)}: field {exc}") from None
+
+    def flush(self) -> None:
+        rows, meta = self.rows, self.meta
+        if not rows or meta is None:
+            return
+        t, source, goal, ticks, present, error = zip(*rows, strict=True)
+        goal_a = np.array(goal, float)
+        present_a = np.array([_NAN3 if p is None else p for p in present], float)
+        batch = Cycles(
+            self.cycles,
+            np.array(t, float),
+            source,
+            goal_a,
+            np.array(ticks, np.int64),
+            present_a,
+            np.array([_NAN3 if e is None else e for e in error], float),
+            euler_to_quat(meta.sequence, goal_a),
+            euler_to_quat(meta.sequence, np.where(np.isnan(present_a), goal_a, present_a)),
+            np.array(self.starts, np.int64),
+        )
+        self.cycles += len(rows)
+        self.rows, self.starts = [], []
+        self.sink.cycles(batch)
 
 
-def read_recording(path: str | Path) -> Recording:
-    """Read and check a recording written by :class:`~gimbalctl.recording.Recorder`.
+def _recording_counts(path: Path, metadata: Mapping[str, Mapping[str, str]]) -> None:
+    for key, value in metadata.get(topics.META_RECORDING, {}).items():
+        if not value.isdigit() or len(value) > 18:
+            raise InputError(
+                f"{path}: metadata '{topics.META_RECORDING}' field {key}: expected a count, "
+                f"got {value[:40]!r}"
+            )
 
-    Raises InputError naming the file: it cannot be opened, is not MCAP, is truncated or
-    corrupt (with the part before the damage that could be read), its counts disagree with its
-    statistics, or it is not a gimbalctl recording.
-    """
+
+def scan_recording(
+    path: str | Path,
+    sink: Sink,
+    *,
+    max_chunk_bytes: int = MAX_CHUNK_BYTES,
+    batch: int = BATCH,
+) -> ReadInfo:
+    """Read ``path`` once into ``sink`` (see the module docstring); returns what was found.
+    Raises InputError naming the file (and the topic, message and field) when it is not a
+    gimbalctl recording or a field is wrong; a cut or damaged file is read up to the damage
+    (``ReadInfo.stop``)."""
     path = Path(path)
     try:
-        with path.open("rb") as f:
-            size = path.stat().st_size
+        f = path.open("rb")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    with f:
+        try:
+            size = os.fstat(f.fileno()).st_size
             if f.read(len(MAGIC)) != MAGIC:
                 raise InputError(f"{path}: not an MCAP file (it does not start with MCAP magic)")
             f.seek(0)
-            got = _stream(path, f, size)
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    by_topic = {c.topic: c for c in got.channels.values()}
-    counts = {c.topic: got.counts.get(c.id, 0) for c in got.channels.values()}
-    if got.statistics is not None:
+            scan = Scan(f, size, lambda c: c.topic in _JSON_TOPICS, max_chunk_bytes)
+            state = _Pass(path, sink, scan, batch)
+            for channel, data, _ in scan.messages():
+                if channel.message_encoding != "json":
+                    raise InputError(
+                        f"{path}: channel {channel.topic}: expected JSON messages, got "
+                        f"{channel.message_encoding[:40]!r}"
+                    )
+                state.message(channel.topic, data)
+            state.flush()
+        except ChunkTooLargeError as exc:
+            raise InputError(
+                f"{path}: refused after byte {scan.read_to}: {exc} (gimbalctl writes chunks of "
+                "about 1 MB at most; the limit keeps memory bounded)"
+            ) from None
+        except OSError as exc:
+            raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    counts = {c.topic: scan.counts.get(c.id, 0) for c in scan.channels.values()}
+    if scan.statistics is not None and scan.stop is None:
         stated = {
-            got.channels[cid].topic: n
-            for cid, n in got.statistics.channel_message_counts.items()
-            if cid in got.channels
+            scan.channels[cid].topic: n
+            for cid, n in scan.statistics.channel_message_counts.items()
+            if cid in scan.channels
         }
         wrong = {t: (n, counts.get(t, 0)) for t, n in stated.items() if counts.get(t, 0) != n}
         if wrong:
             raise InputError(f"{path}: message counts disagree with the file's statistics: {wrong}")
-    if topics.META_GIMBAL not in got.metadata:  # (a recording of no cycle has no channels)
+    if topics.META_GIMBAL not in scan.metadata:  # (a recording of no cycle has no channels)
+        if scan.stop is not None:
+            raise InputError(f"{path}: nothing to read: {_stop_line(path, scan.stop)}")
         raise InputError(
             f"{path}: not a gimbalctl recording (no '{topics.META_GIMBAL}' metadata; "
-            f"channels: {', '.join(sorted(by_topic)) or 'none'})"
+            f"channels: {', '.join(sorted(counts)) or 'none'})"
         )
-    try:
-        return _build(path, got, counts)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise InputError(f"{path}: malformed gimbalctl recording ({exc!r})") from None
-
-
-def _rows(cycles: list[dict[str, Any]], key: str, width: int) -> FloatArray:
-    nan = [float("nan")] * width
-    return np.array([c[key] if c[key] is not None else nan for c in cycles], float).reshape(
-        -1, width
+    meta = state.gimbal()
+    _recording_counts(path, scan.metadata)
+    return ReadInfo(
+        path=path,
+        meta=meta,
+        counts=counts,
+        schemas={
+            c.topic: scan.schemas[c.schema_id].name if c.schema_id in scan.schemas else ""
+            for c in scan.channels.values()
+        },
+        message_encodings={c.topic: c.message_encoding for c in scan.channels.values()},
+        metadata=scan.metadata,
+        size=size,
+        stop=scan.stop,
+        cycles=state.cycles,
     )
 
 
-def _build(path: Path, got: _Collected, counts: dict[str, int]) -> Recording:
-    meta = got.metadata[topics.META_GIMBAL]
-    cycles = got.decoded.get(topics.CYCLE_TOPIC, [])
-    goal, present = _rows(cycles, "goal", 3), _rows(cycles, "present", 3)
-    schemas = {
-        c.topic: got.schemas[c.schema_id].name if c.schema_id in got.schemas else ""
-        for c in got.channels.values()
-    }
+def _stop_line(path: Path, stop: Stop) -> str:
+    kind = "cut" if stop.cut else "damaged"
+    return f"the file is {kind} at byte {stop.offset} of {stop.size} ({stop.why})"
+
+
+class _Collect:
+    """A sink keeping everything, for :func:`read_recording`."""
+
+    def __init__(self) -> None:
+        self.batches: list[Cycles] = []
+        self.events: list[dict[str, Any]] = []
+        self.healths: list[dict[str, Any]] = []
+
+    def begin(self, meta: fields.GimbalMeta) -> None:
+        pass
+
+    def cycles(self, batch: Cycles) -> None:
+        self.batches.append(batch)
+
+    def event(self, event: dict[str, Any]) -> None:
+        self.events.append(event)
+
+    def health(self, read: dict[str, Any]) -> None:
+        self.healths.append(read)
+
+    def column(self, name: str, width: int, dtype: Any = float) -> np.ndarray:
+        if not self.batches:
+            return np.zeros((0, width) if width else 0, dtype)
+        return np.concatenate([getattr(b, name) for b in self.batches])
+
+
+def read_recording(path: str | Path, *, max_chunk_bytes: int = MAX_CHUNK_BYTES) -> Recording:
+    """Read and check a recording written by :class:`~gimbalctl.recording.Recorder`, whole.
+
+    A cut or damaged file gives what could be read before the damage (``complete`` False,
+    ``info.stop_text()`` says where). Raises InputError naming the file when it cannot be
+    opened, is not MCAP or not a gimbalctl recording, a field is wrong (named), a chunk is
+    larger than ``max_chunk_bytes``, or its counts disagree with its statistics.
+    """
+    got = _Collect()
+    info = scan_recording(path, got, max_chunk_bytes=max_chunk_bytes)
+    meta = info.meta
+    starts = [b.first + b.starts for b in got.batches]
     return Recording(
-        path=path,
-        names=tuple(json.loads(meta["names"])),
-        servo_ids=tuple(json.loads(meta["servo_ids"])),
-        lower=np.radians(json.loads(meta["min_deg"])),
-        upper=np.radians(json.loads(meta["max_deg"])),
-        max_speeds=np.radians(json.loads(meta["max_speed_deg_s"])),
-        rate_hz=float(meta["rate_hz"]),
-        t=np.array([c["t"] for c in cycles], float),
-        source=tuple(c["source"] for c in cycles),
-        goal=goal,
-        goal_ticks=np.array([c["goal_ticks"] for c in cycles], np.int64).reshape(-1, 3),
-        present=present,
-        error=_rows(cycles, "error", 3),
-        goal_quat=euler_to_quat(meta["sequence"], goal),
-        quat=euler_to_quat(meta["sequence"], np.where(np.isnan(present), goal, present)),
-        health=got.decoded.get(topics.HEALTH_TOPIC, []),
-        events=got.decoded.get(topics.EVENTS_TOPIC, []),
-        counts=counts,
-        schemas=schemas,
-        message_encodings={c.topic: c.message_encoding for c in got.channels.values()},
-        metadata=got.metadata,
+        path=info.path,
+        names=meta.names,
+        servo_ids=meta.servo_ids,
+        lower=meta.lower,
+        upper=meta.upper,
+        max_speeds=meta.max_speeds,
+        rate_hz=meta.rate_hz,
+        t=got.column("t", 0),
+        source=tuple(s for b in got.batches for s in b.source),
+        goal=got.column("goal", 3),
+        goal_ticks=got.column("goal_ticks", 3, np.int64),
+        present=got.column("present", 3),
+        error=got.column("error", 3),
+        goal_quat=got.column("goal_quat", 4),
+        quat=got.column("quat", 4),
+        move_starts=np.concatenate(starts) if starts else np.zeros(0, np.int64),
+        health=got.healths,
+        events=got.events,
+        counts=info.counts,
+        schemas=info.schemas,
+        message_encodings=info.message_encodings,
+        metadata=info.metadata,
+        info=info,
     )

@@ -82,7 +82,8 @@ def test_report_json_numbers_match_the_plan_and_the_simulators_recorder(capsys, 
     doc = json.loads(out)["report"]
     n = len(traj.t)
     assert doc["cycles"] == n and doc["cycles_by_source"] == {"move": n}
-    assert doc["late_cycles"] == 0 and doc["faults"] == [] and doc["dropped"] == 0
+    assert doc["late_cycles"] == 0 and doc["faults"] == {"count": 0, "listed": []}
+    assert doc["dropped"] == 0 and doc["complete"] is True
     assert doc["channels"]["/tf"] == {"messages": n, "schema": "foxglove.FrameTransform"}
     # goals on the wire: the recorded ticks in the simulator's recorder, in order
     goal_ticks = np.rint(traj.joints * ticks_per_rad) + 2048  # sim.toml: zero 2048, direction +1
@@ -119,13 +120,15 @@ def test_report_plot_writes_a_png(capsys, demo_recording, tmp_path):
     assert image.std() > 0.05  # not a blank page
 
 
-def test_a_truncated_recording_is_one_error_line_naming_the_file(capsys, demo_recording, tmp_path):
+def test_a_truncated_recording_is_reported_up_to_the_cut_with_one_warning_line(
+    capsys, demo_recording, tmp_path
+):
     cut = tmp_path / "cut.mcap"
     data = demo_recording.read_bytes()
     cut.write_bytes(data[: len(data) * 2 // 3])
     code, out, err = run(capsys, "report", str(cut))
-    assert code == 2 and out == ""
-    assert err.startswith(f"error: {cut}: truncated MCAP file") and "could be read" in err
+    assert code == 0 and out.startswith(f"{cut}: ")
+    assert err.startswith(f"warning: {cut}: read ") and "the rest (" in err and "is cut" in err
     assert "Traceback" not in err and err.count("\n") == 1
 
 

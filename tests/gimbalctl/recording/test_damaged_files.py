@@ -22,23 +22,103 @@ def test_the_good_file_reads(recording):
     assert len(gimbalctl.read_recording(recording).t) > 100
 
 
-@pytest.mark.parametrize("keep", [0.2, 0.5, 0.9, 0.99])
-def test_a_truncated_file_names_itself_and_what_could_be_read(recording, tmp_path, keep):
-    data = recording.read_bytes()
+def chunked(sink_path, info, groups=12, per=100):
+    """A recording written by the writer itself, its chunk closed after every ``per`` cycles
+    (as the recorder's flush does every 0.5 s): (path, the samples written)."""
+    from gimbalctl.recording.writer import McapSink
+
+    sink = McapSink(sink_path, info)
+    samples = []
+    for g in range(groups):
+        batch = [
+            CycleSample(
+                (g * per + i) * 0.01,
+                np.radians([0.1 * (g * per + i), -0.05 * i, 0.0]),
+                np.array([2048 + g * per + i, 2048 - i, 2048]),
+                np.radians([0.1 * (g * per + i) - 0.05, -0.05 * i, 0.0]),
+                "move",
+            )
+            for i in range(per)
+        ]
+        sink.write_cycles(batch)
+        sink.flush()
+        samples += batch
+    sink.close({"cycles": len(samples), "healths": 0, "events": 0, "dropped": 0})
+    return sink_path, samples
+
+
+@pytest.fixture
+def chunked_file(sim, tmp_path):
+    return chunked(tmp_path / "chunked.mcap", GimbalInfo(sim.geometry, sim.config.servo_ids, 100.0))
+
+
+@pytest.mark.parametrize("keep", [0.0, 0.2, 0.5, 0.77, 0.9, 0.99, 0.9999])
+def test_a_cut_file_gives_every_chunk_before_the_cut_and_says_where(chunked_file, tmp_path, keep):
+    from mcap.reader import make_reader
+
+    path, samples = chunked_file
+    data = path.read_bytes()
+    with open(path, "rb") as f:  # the library's own index of the whole file: the truth
+        summary = make_reader(f).get_summary()
+    cut_at = max(int(len(data) * keep), 330)  # (the header and the metadata end at 326)
     cut = tmp_path / "cut.mcap"
-    cut.write_bytes(data[: int(len(data) * keep)])
-    with pytest.raises(gimbalctl.InputError, match=r"cut\.mcap: (truncated|damaged)") as info:
-        gimbalctl.read_recording(cut)
-    assert "could be read" in str(info.value)
+    cut.write_bytes(data[:cut_at])
+    whole = [c for c in summary.chunk_indexes if c.chunk_start_offset + c.chunk_length <= cut_at]
+    ends = max((c.message_end_time for c in whole), default=-1)
+    start_ns = min(c.message_start_time for c in summary.chunk_indexes)
+    expected = sum(1 for s in samples if start_ns + round(s.t * 1e9) <= ends)
+    rec = gimbalctl.read_recording(cut)
+    assert not rec.complete and len(rec.t) == expected
+    np.testing.assert_array_equal(rec.t, [s.t for s in samples[:expected]])
+    ticks = np.array([s.goal_ticks for s in samples[:expected]]).reshape(-1, 3)
+    np.testing.assert_array_equal(rec.goal_ticks, ticks)
+    line = rec.info.stop_text()
+    offset = rec.info.stop.offset
+    assert line.startswith(f"{cut}: read {expected} cycles up to byte {offset} of {cut_at}; ")
+    assert f"the rest ({cut_at - offset} bytes) is cut" in line
+    assert offset <= cut_at and (not whole or offset >= max(
+        c.chunk_start_offset + c.chunk_length for c in whole))
 
 
-def test_a_flipped_byte_is_found_by_the_crc(recording, tmp_path):
-    data = bytearray(recording.read_bytes())
-    data[len(data) // 3] ^= 0xFF  # inside the compressed chunk of messages
+def test_the_cli_reports_a_cut_file_with_one_warning_and_exit_0(chunked_file, tmp_path, capsys):
+    from gimbalctl.cli import main
+
+    path, samples = chunked_file
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    assert main(["report", str(cut)]) == 0
+    out, err = capsys.readouterr()
+    n = gimbalctl.read_recording(cut).t.size
+    assert 0 < n < len(samples) and f"{n} cycles" in out
+    assert err.startswith(f"warning: {cut}: read {n} cycles up to byte ") and err.count("\n") == 1
+    assert main(["--json", "report", str(cut)]) == 0
+    out, _ = capsys.readouterr()
+    import json
+
+    doc = json.loads(out)
+    assert doc["ok"] and doc["command"] == "report" and doc["schema_version"] == 1
+    assert doc["warnings"] == [err.removeprefix("warning: ").strip()]
+    assert doc["report"]["complete"] is False and doc["report"]["cycles"] == n
+
+
+def test_a_flipped_byte_is_found_by_the_crc_and_what_precedes_it_is_read(chunked_file, tmp_path):
+    from mcap.reader import make_reader
+
+    path, _ = chunked_file
+    with open(path, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    data = bytearray(path.read_bytes())
+    victim = chunks[5]  # inside the sixth chunk's compressed records
+    data[victim.chunk_start_offset + victim.chunk_length - 20] ^= 0xFF
     bad = tmp_path / "flipped.mcap"
     bad.write_bytes(bytes(data))
-    with pytest.raises(gimbalctl.InputError, match=r"flipped\.mcap: damaged MCAP file near byte"):
-        gimbalctl.read_recording(bad)
+    rec = gimbalctl.read_recording(bad)
+    assert len(rec.t) == 500 and not rec.complete  # the five chunks before it
+    before = chunks[4].chunk_start_offset + chunks[4].chunk_length
+    assert before <= rec.info.stop.offset <= victim.chunk_start_offset
+    line = rec.info.stop_text()
+    assert f"{bad}: read 500 cycles up to byte {rec.info.stop.offset} of {len(data)}" in line
+    assert "damaged there" in line and ("CRC" in line or "corrupt" in line)
 
 
 @pytest.mark.parametrize(
@@ -46,7 +126,7 @@ def test_a_flipped_byte_is_found_by_the_crc(recording, tmp_path):
     [
         (b"", "not an MCAP file"),
         (b"hello, this is text\n" * 10, "not an MCAP file"),
-        (b"\x89MCAP0\r\n", "truncated|damaged"),
+        (b"\x89MCAP0\r\n", "nothing to read: the file is cut at byte 8 of 8"),
     ],
 )
 def test_not_mcap_or_empty(tmp_path, content, message):
