@@ -109,6 +109,11 @@ class ReadInfo:
             return None
         rest = stop.size - stop.offset
         head = f"{self.path}: read {self.cycles} cycles up to byte {stop.offset} of {stop.size}"
+        if stop.cut and rest == 0:
+            return (
+                f"{head}; the file ends there, without its summary and footer (its writer did "
+                "not finish it: killed, or the power lost?)"
+            )
         if stop.cut:
             return (
                 f"{head}; the rest ({rest} bytes) is cut: {stop.why} "
