@@ -365,7 +365,8 @@ class ControlCycle:
         due, now = self._next_t, self.clock.now()
         if due > now:
             self.clock.sleep(due - now)
-        elif now - due > self.period:
+            now = self.clock.now()  # a sleep that overshoots by a period makes a late cycle too
+        if now - due > self.period:
             self.late_cycles += 1
             self._session_late += 1
             due = now
