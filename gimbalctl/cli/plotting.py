@@ -196,8 +196,9 @@ def plot_trajectory(traj: Trajectory, path: str | Path) -> str:
     return save_figure(plt, fig, path)
 
 
-#: Marks closer than this fraction of the time axis merge into one band.
-MARK_MERGE = 1.0 / 300.0
+#: Marks closer than this fraction of the time axis merge into one band (about 1 mm of a
+#: 10-inch axis: closer lines are a grey curtain, not marks).
+MARK_MERGE = 1.0 / 100.0
 #: Bands kept while reading, at most (closer ones merge as more come).
 MAX_BANDS = 4096
 

@@ -7,6 +7,7 @@ reader adds the file, topic, message number and byte offset. Unknown extra keys 
 (newer writers may add some).
 
 Owns :class:`FieldError`, :class:`GimbalMeta`, :func:`gimbal_meta`, :func:`cycle_row`,
+:func:`cycle_columns` (the same checks over many cycles at once: the fast path),
 :func:`event_dict`, :func:`health_dict`, :func:`decode_json` and the bounds. Imports numpy only.
 """
 
@@ -22,6 +23,7 @@ import numpy as np
 __all__ = [
     "FieldError",
     "GimbalMeta",
+    "cycle_columns",
     "cycle_row",
     "decode_json",
     "event_dict",
@@ -283,3 +285,46 @@ def gimbal_meta(meta: dict[str, str]) -> GimbalMeta:
             f"sequence: expected an Euler axis sequence such as 'ZYX', got {_show(sequence)}"
         )
     return GimbalMeta(tuple(names), tuple(ids), lower, upper, speeds, rate, sequence)
+
+
+_NUMBER_TYPES = {int, float}
+
+
+def _numbers(flat: list[Any], ints: bool = False) -> bool:
+    kinds = set(map(type, flat))
+    if ints:
+        return kinds <= {int} and (not flat or max(map(abs, flat)) < TICK_LIMIT)
+    return kinds <= _NUMBER_TYPES and (not flat or math.isfinite(math.fsum(map(abs, flat))))
+
+
+def cycle_columns(values: list[Any]) -> tuple[list[Any], ...] | None:
+    """Many ``/gimbal/cycle`` messages checked at once, as columns (t, source, goal,
+    goal_ticks, present, error); None if any is wrong (then :func:`cycle_row` of each names
+    the first wrong field). The same checks as :func:`cycle_row`, a few times faster."""
+    try:
+        if {type(v) for v in values} != {dict}:
+            return None
+        t = [v["t"] for v in values]
+        source = [v["source"] for v in values]
+        goal = [v["goal"] for v in values]
+        ticks = [v["goal_ticks"] for v in values]
+        present = [v["present"] for v in values]
+        error = [v["error"] for v in values]
+    except KeyError:
+        return None
+    if not _numbers(t) or {type(s) for s in source} != {str}:
+        return None
+    if max(map(len, source)) > MAX_NAME:
+        return None
+    for column, nullable, ints in (
+        (goal, False, False),
+        (ticks, False, True),
+        (present, True, False),
+        (error, True, False),
+    ):
+        rows = [r for r in column if r is not None] if nullable else column
+        if {type(r) for r in rows} - {list} or {len(r) for r in rows} - {3}:
+            return None
+        if not _numbers([x for r in rows for x in r], ints):
+            return None
+    return t, source, goal, ticks, present, error

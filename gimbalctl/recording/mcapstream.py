@@ -27,7 +27,7 @@ import struct
 import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import IO
+from typing import IO, Any
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
@@ -42,8 +42,8 @@ __all__ = ["MAX_CHUNK_BYTES", "ChunkTooLargeError", "Scan", "Stop"]
 MAX_CHUNK_BYTES = 16 * 2**20
 
 _HEAD = struct.Struct("<BQ")  # opcode, record length
-_MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
-_MESSAGE_MIN = _MESSAGE.size
+_CHANNEL_ID = struct.Struct("<H")  # a message's first field (then sequence, log, publish time)
+_MESSAGE_MIN = 2 + 4 + 8 + 8
 
 
 class ChunkTooLargeError(Exception):
@@ -60,6 +60,29 @@ class Stop:
     size: int
     cut: bool
     why: str
+
+
+_SKIPPED = frozenset(
+    {
+        Opcode.MESSAGE_INDEX,
+        Opcode.CHUNK_INDEX,
+        Opcode.ATTACHMENT,
+        Opcode.ATTACHMENT_INDEX,
+        Opcode.METADATA_INDEX,
+        Opcode.SUMMARY_OFFSET,
+    }
+)
+
+
+class _Reader(StreamReader):
+    """The library's stream reader, skipping the records a single pass does not use (indexes,
+    attachments) instead of parsing them (message indexes list every message again)."""
+
+    def _read_record(self, opcode: int, length: int) -> Any:
+        if opcode in _SKIPPED:
+            self._stream.read(length)
+            return None
+        return super()._read_record(opcode, length)
 
 
 class _Exact:
@@ -160,11 +183,12 @@ class Scan:
         self.channels.setdefault(channel.id, channel)
         self._keep[channel.id] = bool(self.wanted(self.channels[channel.id]))
 
-    def messages(self) -> Iterator[tuple[Channel, bytes, int]]:
-        """(channel, message bytes, log time ns) of every message on a wanted channel, in file
-        order; the others only counted. Ends at the footer, or early (see :attr:`stop`);
-        raises :class:`ChunkTooLargeError` for an oversized chunk or record."""
-        reader = StreamReader(
+    def messages(self) -> Iterator[list[tuple[Channel, bytes]]]:
+        """Lists of (channel, message bytes) of the messages on wanted channels, in file order,
+        one list per chunk (or top-level message); the others only counted. Ends at the
+        footer, or early (see :attr:`stop`); raises :class:`ChunkTooLargeError` for an
+        oversized chunk or record."""
+        reader = _Reader(
             self._file,  # type: ignore[arg-type]  # any object with read() does
             emit_chunks=True,
             validate_crcs=True,
@@ -196,17 +220,22 @@ class Scan:
                 return
             if isinstance(record, Chunk):
                 try:
-                    data = _inflate(record, self.limit)
-                    yield from self._chunk(data)
+                    got = self._chunk(_inflate(record, self.limit))
                 except ChunkTooLargeError:
                     raise
                 except Exception as exc:  # zstd/lz4 errors, CRC, a malformed inner record
                     self._stopped(False, _what(exc))
                     return
+                if got:
+                    yield got
             elif isinstance(record, Message):
-                channel = self._counted(record.channel_id)
+                try:
+                    channel = self._counted(record.channel_id)
+                except ValueError as exc:
+                    self._stopped(False, _what(exc))
+                    return
                 if self._keep[record.channel_id]:
-                    yield channel, record.data, record.log_time
+                    yield [(channel, record.data)]
             else:
                 self._other(record)
             self.read_to = self._file.pos
@@ -233,9 +262,11 @@ class Scan:
         elif isinstance(record, Footer):
             self.footer = True
 
-    def _chunk(self, data: bytes) -> Iterator[tuple[Channel, bytes, int]]:
+    def _chunk(self, data: bytes) -> list[tuple[Channel, bytes]]:
         view, end, at = memoryview(data), len(data), 0
-        head, message = _HEAD.unpack_from, _MESSAGE.unpack_from
+        head, message = _HEAD.unpack_from, _CHANNEL_ID.unpack_from
+        counts, keep, channels = self.counts, self._keep, self.channels
+        out: list[tuple[Channel, bytes]] = []
         while at < end:
             if at + 9 > end:
                 raise ValueError("a record header runs past the end of its chunk")
@@ -246,16 +277,19 @@ class Scan:
             if opcode == Opcode.MESSAGE:
                 if length < _MESSAGE_MIN:
                     raise ValueError("a message record shorter than its header")
-                channel_id, _, log_time, _ = message(view, body)
-                channel = self._counted(channel_id)
-                if self._keep[channel_id]:
-                    yield channel, bytes(view[body + _MESSAGE_MIN : at]), log_time
+                (channel_id,) = message(view, body)
+                if channel_id not in channels:
+                    raise ValueError(f"a message on channel {channel_id}, never declared")
+                counts[channel_id] = counts.get(channel_id, 0) + 1
+                if keep[channel_id]:
+                    out.append((channels[channel_id], data[body + _MESSAGE_MIN : at]))
             elif opcode in (Opcode.CHANNEL, Opcode.SCHEMA):
                 stream = ReadDataStream(io.BytesIO(view[body:at]))
                 if opcode == Opcode.CHANNEL:
                     self._channel(Channel.read(stream))
                 else:
                     self._other(Schema.read(stream))
+        return out
 
 
 def _what(exc: Exception) -> str:

@@ -23,6 +23,7 @@ rotation maths and the errors; must not import the writer side (``foxglove``), t
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -201,12 +202,13 @@ class Recording:
 
 
 class _Pass:
-    """The state of one pass: rows waiting for a batch, message numbers, the metadata."""
+    """The state of one pass: cycles waiting for a batch (as columns), message numbers, the
+    metadata."""
 
     def __init__(self, path: Path, sink: Sink, scan: Scan, batch: int) -> None:
         self.path, self.sink, self.scan, self.size = path, sink, scan, batch
         self.meta: fields.GimbalMeta | None = None
-        self.rows: list[tuple[Any, ...]] = []
+        self.columns: tuple[list[Any], ...] = ([], [], [], [], [], [])
         self.starts: list[int] = []
         self.cycles = 0
         self.numbers = dict.fromkeys(_JSON_TOPICS, 0)
@@ -236,24 +238,32 @@ class _Pass:
             self.sink.begin(self.meta)
         return self.meta
 
-    def message(self, topic: str, data: bytes) -> None:
+    def messages(self, items: list[tuple[Any, bytes]]) -> None:
+        """One chunk's messages on the JSON topics, in order."""
         self.gimbal()
+        run: list[bytes] = []
+        for channel, data in items:
+            topic = channel.topic
+            if channel.message_encoding != "json":
+                raise InputError(
+                    f"{self.path}: channel {topic}: expected JSON messages, got "
+                    f"{channel.message_encoding[:40]!r}"
+                )
+            if topic == topics.CYCLE_TOPIC:
+                run.append(data)
+                continue
+            if run:
+                self._cycles(run)
+                run = []
+            self._other(topic, data)
+        if run:
+            self._cycles(run)
+
+    def _other(self, topic: str, data: bytes) -> None:
         self.numbers[topic] += 1
         try:
             value = fields.decode_json(data)
-            if topic == topics.CYCLE_TOPIC:
-                row = fields.cycle_row(value)
-                if row[1] not in self.sources:
-                    if len(self.sources) >= MAX_SOURCES:
-                        raise fields.FieldError(f"source: more than {MAX_SOURCES} different values")
-                    self.sources.add(row[1])
-                if self.start_pending:
-                    self.starts.append(len(self.rows))
-                    self.start_pending = False
-                self.rows.append(row)
-                if len(self.rows) >= self.size:
-                    self.flush()
-            elif topic == topics.EVENTS_TOPIC:
+            if topic == topics.EVENTS_TOPIC:
                 event = fields.event_dict(value)
                 if event["kind"] == "move_start":
                     self.start_pending = True
@@ -263,17 +273,54 @@ class _Pass:
         except fields.FieldError as exc:
             raise InputError(f"{self._where(topic)}: field {exc}") from None
 
+    def _cycles(self, run: list[bytes]) -> None:
+        """Consecutive cycle messages: checked all at once, or one by one to name the first
+        wrong field."""
+        got = None
+        if sum(map(len, run)) < 64 * len(run) * 8:  # (no cycle message is that long)
+            try:
+                values = json.loads(b"[" + b",".join(run) + b"]")
+            except (ValueError, RecursionError):
+                values = None
+            if type(values) is list and len(values) == len(run):
+                got = fields.cycle_columns(values)
+        if got is None:
+            rows = []
+            for data in run:
+                self.numbers[topics.CYCLE_TOPIC] += 1
+                try:
+                    rows.append(fields.cycle_row(fields.decode_json(data)))
+                except fields.FieldError as exc:
+                    raise InputError(f"{self._where(topics.CYCLE_TOPIC)}: field {exc}") from None
+            got = tuple(list(c) for c in zip(*rows, strict=True))
+        else:
+            self.numbers[topics.CYCLE_TOPIC] += len(run)
+        for s in set(got[1]) - self.sources:
+            if len(self.sources) >= MAX_SOURCES:
+                raise InputError(
+                    f"{self._where(topics.CYCLE_TOPIC)}: field source: more than "
+                    f"{MAX_SOURCES} different values"
+                )
+            self.sources.add(s)
+        if self.start_pending:
+            self.starts.append(len(self.columns[0]))
+            self.start_pending = False
+        for column, values in zip(self.columns, got, strict=True):
+            column.extend(values)
+        if len(self.columns[0]) >= self.size:
+            self.flush()
+
     def flush(self) -> None:
-        rows, meta = self.rows, self.meta
-        if not rows or meta is None:
+        t, source, goal, ticks, present, error = self.columns
+        meta = self.meta
+        if not t or meta is None:
             return
-        t, source, goal, ticks, present, error = zip(*rows, strict=True)
         goal_a = np.array(goal, float)
         present_a = np.array([_NAN3 if p is None else p for p in present], float)
         batch = Cycles(
             self.cycles,
             np.array(t, float),
-            source,
+            tuple(source),
             goal_a,
             np.array(ticks, np.int64),
             present_a,
@@ -282,8 +329,8 @@ class _Pass:
             euler_to_quat(meta.sequence, np.where(np.isnan(present_a), goal_a, present_a)),
             np.array(self.starts, np.int64),
         )
-        self.cycles += len(rows)
-        self.rows, self.starts = [], []
+        self.cycles += len(t)
+        self.columns, self.starts = ([], [], [], [], [], []), []
         self.sink.cycles(batch)
 
 
@@ -320,13 +367,8 @@ def scan_recording(
             f.seek(0)
             scan = Scan(f, size, lambda c: c.topic in _JSON_TOPICS, max_chunk_bytes)
             state = _Pass(path, sink, scan, batch)
-            for channel, data, _ in scan.messages():
-                if channel.message_encoding != "json":
-                    raise InputError(
-                        f"{path}: channel {channel.topic}: expected JSON messages, got "
-                        f"{channel.message_encoding[:40]!r}"
-                    )
-                state.message(channel.topic, data)
+            for items in scan.messages():
+                state.messages(items)
             state.flush()
         except ChunkTooLargeError as exc:
             raise InputError(
