@@ -44,6 +44,7 @@ MAX_CHUNK_BYTES = 16 * 2**20
 _HEAD = struct.Struct("<BQ")  # opcode, record length
 _CHANNEL_ID = struct.Struct("<H")  # a message's first field (then sequence, log, publish time)
 _MESSAGE_MIN = 2 + 4 + 8 + 8
+_MESSAGE_OP, _CHANNEL_OP, _SCHEMA_OP = int(Opcode.MESSAGE), int(Opcode.CHANNEL), int(Opcode.SCHEMA)
 
 
 class ChunkTooLargeError(Exception):
@@ -181,6 +182,7 @@ class Scan:
 
     def _channel(self, channel: Channel) -> None:
         self.channels.setdefault(channel.id, channel)
+        self.counts.setdefault(channel.id, 0)
         self._keep[channel.id] = bool(self.wanted(self.channels[channel.id]))
 
     def messages(self) -> Iterator[list[tuple[Channel, bytes]]]:
@@ -271,21 +273,22 @@ class Scan:
             if at + 9 > end:
                 raise ValueError("a record header runs past the end of its chunk")
             opcode, length = head(view, at)
-            body, at = at + 9, at + 9 + length
+            body = at + 9
+            at = body + length
             if at > end:
                 raise ValueError("a record runs past the end of its chunk")
-            if opcode == Opcode.MESSAGE:
+            if opcode == _MESSAGE_OP:
                 if length < _MESSAGE_MIN:
                     raise ValueError("a message record shorter than its header")
                 (channel_id,) = message(view, body)
                 if channel_id not in channels:
                     raise ValueError(f"a message on channel {channel_id}, never declared")
-                counts[channel_id] = counts.get(channel_id, 0) + 1
+                counts[channel_id] += 1
                 if keep[channel_id]:
                     out.append((channels[channel_id], data[body + _MESSAGE_MIN : at]))
-            elif opcode in (Opcode.CHANNEL, Opcode.SCHEMA):
+            elif opcode in (_CHANNEL_OP, _SCHEMA_OP):
                 stream = ReadDataStream(io.BytesIO(view[body:at]))
-                if opcode == Opcode.CHANNEL:
+                if opcode == _CHANNEL_OP:
                     self._channel(Channel.read(stream))
                 else:
                     self._other(Schema.read(stream))

@@ -23,6 +23,7 @@ rotation maths and the errors; must not import the writer side (``foxglove``), t
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 from collections.abc import Mapping
@@ -279,8 +280,8 @@ class _Pass:
         got = None
         if sum(map(len, run)) < 64 * len(run) * 8:  # (no cycle message is that long)
             try:
-                values = json.loads(b"[" + b",".join(run) + b"]")
-            except (ValueError, RecursionError):
+                values = json.loads((b"[" + b",".join(run) + b"]").decode())
+            except (ValueError, RecursionError):  # (UnicodeDecodeError is a ValueError)
                 values = None
             if type(values) is list and len(values) == len(run):
                 got = fields.cycle_columns(values)
@@ -315,16 +316,16 @@ class _Pass:
         meta = self.meta
         if not t or meta is None:
             return
-        goal_a = np.array(goal, float)
-        present_a = np.array([_NAN3 if p is None else p for p in present], float)
+        goal_a = _rows(goal, float)
+        present_a = _rows([_NAN3 if p is None else p for p in present], float)
         batch = Cycles(
             self.cycles,
             np.array(t, float),
             tuple(source),
             goal_a,
-            np.array(ticks, np.int64),
+            _rows(ticks, np.int64),
             present_a,
-            np.array([_NAN3 if e is None else e for e in error], float),
+            _rows([_NAN3 if e is None else e for e in error], float),
             euler_to_quat(meta.sequence, goal_a),
             euler_to_quat(meta.sequence, np.where(np.isnan(present_a), goal_a, present_a)),
             np.array(self.starts, np.int64),
@@ -332,6 +333,12 @@ class _Pass:
         self.cycles += len(t)
         self.columns, self.starts = ([], [], [], [], [], []), []
         self.sink.cycles(batch)
+
+
+def _rows(rows: list[list[Any]], dtype: Any) -> np.ndarray:
+    """(n, 3) array of n checked rows of 3 (``np.fromiter``: faster than ``np.array``)."""
+    flat = itertools.chain.from_iterable(rows)
+    return np.fromiter(flat, dtype, count=3 * len(rows)).reshape(-1, 3)
 
 
 def _recording_counts(path: Path, metadata: Mapping[str, Mapping[str, str]]) -> None:

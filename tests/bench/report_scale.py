@@ -6,8 +6,11 @@ the recorder does every 0.5 s at 100 Hz): 1,000, 100,000 and 1,000,000 cycles (w
 read every 20 cycles and a retarget event every 100, as ``track`` writes), and two bombs: one
 zstd chunk of 1.2 GB of zeros that states its size, and one that states 1,000 bytes. Then runs
 ``python -m gimbalctl report FILE`` (and ``--plot``) as a child process and reads its peak RSS
-(``os.wait4``'s ``ru_maxrss``) and wall time. The 1,000-cycle report is the same-run baseline
-(interpreter, numpy and the imports); the ratios are against it.
+(``os.wait4``'s ``ru_maxrss``), CPU time (user + system) and wall time (on a loaded machine
+the wall time is the CPU time stretched by the share of a core the child got). The 1,000-cycle
+report is the same-run baseline (interpreter, numpy and the imports); the ratios are against
+it. ``--reuse`` keeps files
+already written in ``--keep DIR`` (the 1,000,000-cycle one takes minutes to write).
 
 Run: ``python tests/bench/report_scale.py [--cycles N ...] [--no-plot] [--keep DIR]``.
 """
@@ -95,8 +98,8 @@ def write_bomb(path: Path, inflated: int, stated: int) -> None:
     path.write_bytes(b"\x89MCAP0\r\n" + b.end() + b"\x89MCAP0\r\n")
 
 
-def measure(*argv: str) -> tuple[float, float, int, str]:
-    """(wall s, peak RSS MB, exit status, last line of stderr) of ``gimbalctl argv``."""
+def measure(*argv: str) -> tuple[float, float, float, int, str]:
+    """(wall s, CPU s, peak RSS MB, exit status, last line of stderr) of ``gimbalctl argv``."""
     started = time.perf_counter()
     proc = subprocess.Popen(
         [sys.executable, "-m", "gimbalctl", *argv],
@@ -110,7 +113,8 @@ def measure(*argv: str) -> tuple[float, float, int, str]:
     wall = time.perf_counter() - started
     proc.returncode = os.waitstatus_to_exitcode(status)
     line = err.strip().splitlines()[-1] if err.strip() else ""
-    return wall, usage.ru_maxrss / 1024.0, proc.returncode, line
+    cpu = usage.ru_utime + usage.ru_stime
+    return wall, cpu, usage.ru_maxrss / 1024.0, proc.returncode, line
 
 
 def main() -> None:
@@ -118,6 +122,7 @@ def main() -> None:
     parser.add_argument("--cycles", type=int, nargs="+", default=[1_000, 100_000, 1_000_000])
     parser.add_argument("--no-plot", action="store_true", help="skip the --plot runs")
     parser.add_argument("--keep", type=Path, help="write the files here (default: a temp dir)")
+    parser.add_argument("--reuse", action="store_true", help="reuse files in --keep DIR")
     args = parser.parse_args()
     where = args.keep or Path(tempfile.mkdtemp())
     where.mkdir(parents=True, exist_ok=True)
@@ -125,28 +130,34 @@ def main() -> None:
     rows = []
     for n in args.cycles:
         path = where / f"cycles-{n}.mcap"
-        took = write_recording(path, n)
+        took = 0.0 if args.reuse and path.exists() else write_recording(path, n)
         size = path.stat().st_size
-        wall, rss, code, _ = measure("report", str(path))
-        rows.append((n, size, took, wall, rss, code, "report"))
+        wall, cpu, rss, code, _ = measure("report", str(path))
+        rows.append((n, size, took, wall, cpu, rss, code, "report"))
         if not args.no_plot:
-            wall, rss, code, _ = measure("report", str(path), "--plot", str(where / f"{n}.png"))
-            rows.append((n, size, took, wall, rss, code, "report --plot"))
-    base_wall, base_rss = rows[0][3], rows[0][4]
+            png = str(where / f"{n}.png")
+            wall, cpu, rss, code, _ = measure("report", str(path), "--plot", png)
+            rows.append((n, size, took, wall, cpu, rss, code, "report --plot"))
+    base_cpu, base_rss = rows[0][4], rows[0][5]
     print(f"\nreport of recordings (files written in {where})")
-    print("      cycles   file MB  written s   command           wall s  x base   peak MB  x base")
-    for n, size, took, wall, rss, code, what in rows:
+    print(
+        "      cycles   file MB  written s   command           wall s   CPU s  x base"
+        "   peak MB  x base"
+    )
+    for n, size, took, wall, cpu, rss, code, what in rows:
         print(
-            f"  {n:10,d}  {size / 1e6:8.1f}  {took:9.1f}   {what:16s} {wall:7.2f}  "
-            f"{wall / base_wall:6.2f}  {rss:8.1f}  {rss / base_rss:6.2f}  exit {code}"
+            f"  {n:10,d}  {size / 1e6:8.1f}  {took:9.1f}   {what:16s} {wall:7.2f} {cpu:7.2f}  "
+            f"{cpu / base_cpu:6.2f}  {rss:8.1f}  {rss / base_rss:6.2f}  exit {code}"
         )
+    print("  (x base: against the 1,000-cycle report of this run; CPU s = user + system)")
     print("\ndecompression bombs (one zstd chunk of 1.2 GB of zeros)")
     for label, stated in (("states 1.2 GB", 1200 << 20), ("states 1,000 B", 1000)):
         path = where / f"bomb-{stated}.mcap"
         write_bomb(path, 1200 << 20, stated)
-        wall, rss, code, line = measure("report", str(path))
+        wall, cpu, rss, code, line = measure("report", str(path))
         print(
-            f"  {label:15s} {path.stat().st_size / 1e3:6.1f} kB: wall {wall:5.2f} s, peak "
+            f"  {label:15s} {path.stat().st_size / 1e3:6.1f} kB: wall {wall:5.2f} s, CPU "
+            f"{cpu:5.2f} s, peak "
             f"{rss:6.1f} MB, exit {code}\n    {line}"
         )
     print(f"\nload average {os.getloadavg()[0]:.2f} at the end (2 cores, shared)")
