@@ -6,7 +6,7 @@ library's stream reader, CRCs checked, chunks inflated to at most
 the cycles to a sink in batches of arrays of :data:`BATCH` cycles, the events and health reads
 one by one; memory stays bounded by a batch and a chunk, whatever the file's size.
 :func:`read_recording` is that pass into one :class:`Recording` of arrays (its memory grows
-with the file: about 200 bytes per cycle).
+with the file: about 180 bytes per cycle).
 
 A file that is cut short (its writer was killed: no summary, an unfinished chunk) or damaged
 (a CRC mismatch, a broken record) is read up to the damage; :attr:`ReadInfo.stop` says where
