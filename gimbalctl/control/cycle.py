@@ -363,10 +363,9 @@ class ControlCycle:
 
     def _pace(self) -> None:
         due, now = self._next_t, self.clock.now()
-        if due > now:
+        if due > now:  # (then the clock again: a sleep overshooting a period is late too)
             self.clock.sleep(due - now)
-            now = self.clock.now()  # a sleep that overshoots by a period makes a late cycle too
-        if now - due > self.period:
+        if (now := self.clock.now()) - due > self.period:
             self.late_cycles += 1
             self._session_late += 1
             due = now
