@@ -43,6 +43,8 @@ MAX_SERVOS = 253
 MAX_LIST = 10_000
 #: Highest control rate a recording may state, Hz.
 MAX_RATE_HZ = 10_000.0
+#: Longest JSON message read, bytes (a plan event of 10,000 waypoints is about 1 MB).
+MAX_MESSAGE_BYTES = 4 * 2**20
 #: Deepest JSON nesting accepted (gimbalctl writes at most 4 levels).
 MAX_DEPTH = 32
 

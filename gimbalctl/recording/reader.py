@@ -44,6 +44,8 @@ __all__ = ["BATCH", "Cycles", "ReadInfo", "Recording", "read_recording", "scan_r
 MAGIC = b"\x89MCAP0\r\n"
 #: Cycles handed to a sink at once.
 BATCH = 8192
+#: Cycle messages decoded at once (one ``json.loads`` of them joined), at most.
+RUN = 2048
 #: Most different ``source`` labels a recording may have (gimbalctl writes two).
 MAX_SOURCES = 16
 _JSON_TOPICS = {topics.CYCLE_TOPIC, topics.EVENTS_TOPIC, topics.HEALTH_TOPIC}
@@ -250,8 +252,19 @@ class _Pass:
                     f"{self.path}: channel {topic}: expected JSON messages, got "
                     f"{channel.message_encoding[:40]!r}"
                 )
+            if len(data) > fields.MAX_MESSAGE_BYTES:
+                if run:  # (the cycles before it first: the message number counts them)
+                    self._cycles(run)
+                self.numbers[topic] += 1
+                raise InputError(
+                    f"{self._where(topic)}: {len(data)} bytes, more than the "
+                    f"{fields.MAX_MESSAGE_BYTES} a gimbalctl message may have"
+                )
             if topic == topics.CYCLE_TOPIC:
                 run.append(data)
+                if len(run) >= RUN:
+                    self._cycles(run)
+                    run = []
                 continue
             if run:
                 self._cycles(run)
@@ -278,7 +291,7 @@ class _Pass:
         """Consecutive cycle messages: checked all at once, or one by one to name the first
         wrong field."""
         got = None
-        if sum(map(len, run)) < 64 * len(run) * 8:  # (no cycle message is that long)
+        if sum(map(len, run)) < 512 * len(run):  # (gimbalctl's are about 250 bytes each)
             try:
                 values = json.loads((b"[" + b",".join(run) + b"]").decode())
             except (ValueError, RecursionError):  # (UnicodeDecodeError is a ValueError)

@@ -96,6 +96,16 @@ def test_health_with_a_string_for_servos(tmp_path, capsys):
     assert_one_error_line(capsys, path, "/gimbal/health message 1", "field servos: expected a list")
 
 
+def test_a_message_longer_than_the_limit_is_refused_before_it_is_decoded(tmp_path, capsys):
+    from gimbalctl.recording.fields import MAX_MESSAGE_BYTES
+
+    text = b'"' + b"x" * MAX_MESSAGE_BYTES + b'"'
+    body = b'{"t": 1.0, "kind": "note", "text": "", "data": {"x": ' + text + b"}}"
+    path = crafted.write(tmp_path / "long.mcap", [*crafted.base_messages(), (topics.EVENTS_TOPIC,
+                                                                           body)])
+    assert_one_error_line(capsys, path, "/gimbal/events message 4", f"{len(body)} bytes")
+
+
 def test_the_json_report_of_a_bad_file_is_the_common_failure_document(tmp_path, capsys):
     path = crafted.write(tmp_path / "rate0.mcap", crafted.base_messages(),
                          dict(crafted.GOOD_META, rate_hz="0"))
