@@ -35,11 +35,14 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader
 
-__all__ = ["MAX_CHUNK_BYTES", "ChunkTooLargeError", "Scan", "Stop"]
+__all__ = ["MAX_CHUNK_BYTES", "PART", "ChunkTooLargeError", "Scan", "Stop"]
 
 #: The largest chunk (decompressed) or record read, bytes. gimbalctl's writer closes a chunk
 #: at 1 MB (foxglove-sdk's default ``chunk_size``) or every flush, whichever comes first.
 MAX_CHUNK_BYTES = 16 * 2**20
+
+#: Messages handed over at once, at most.
+PART = 4096
 
 _HEAD = struct.Struct("<BQ")  # opcode, record length
 _CHANNEL_ID = struct.Struct("<H")  # a message's first field (then sequence, log, publish time)
@@ -222,14 +225,12 @@ class Scan:
                 return
             if isinstance(record, Chunk):
                 try:
-                    got = self._chunk(_inflate(record, self.limit))
+                    yield from self._chunk(_inflate(record, self.limit))
                 except ChunkTooLargeError:
                     raise
                 except Exception as exc:  # zstd/lz4 errors, CRC, a malformed inner record
                     self._stopped(False, _what(exc))
                     return
-                if got:
-                    yield got
             elif isinstance(record, Message):
                 try:
                     channel = self._counted(record.channel_id)
@@ -264,7 +265,9 @@ class Scan:
         elif isinstance(record, Footer):
             self.footer = True
 
-    def _chunk(self, data: bytes) -> list[tuple[Channel, bytes]]:
+    def _chunk(self, data: bytes) -> Iterator[list[tuple[Channel, bytes]]]:
+        """The chunk's wanted messages, in lists of at most :data:`PART` (bounded memory even
+        for a chunk of many tiny messages)."""
         view, end, at = memoryview(data), len(data), 0
         head, message = _HEAD.unpack_from, _CHANNEL_ID.unpack_from
         counts, keep, channels = self.counts, self._keep, self.channels
@@ -286,13 +289,17 @@ class Scan:
                 counts[channel_id] += 1
                 if keep[channel_id]:
                     out.append((channels[channel_id], data[body + _MESSAGE_MIN : at]))
+                    if len(out) >= PART:
+                        yield out
+                        out = []
             elif opcode in (_CHANNEL_OP, _SCHEMA_OP):
                 stream = ReadDataStream(io.BytesIO(view[body:at]))
                 if opcode == _CHANNEL_OP:
                     self._channel(Channel.read(stream))
                 else:
                     self._other(Schema.read(stream))
-        return out
+        if out:
+            yield out
 
 
 def _what(exc: Exception) -> str:
