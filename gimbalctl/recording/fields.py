@@ -173,7 +173,7 @@ def event_dict(value: Any) -> dict[str, Any]:
 
 def health_dict(value: Any) -> dict[str, Any]:
     """A ``/gimbal/health`` message checked: t and servos (id, temperature_c, voltage_v,
-    errors)."""
+    hardware_error, errors)."""
     obj = _obj(value, "")
     t = number(obj, "t")
     servos = obj.get("servos")
@@ -193,8 +193,12 @@ def health_dict(value: Any) -> dict[str, Any]:
         for j, name in enumerate(errors):
             if type(name) is not str or len(name) > MAX_NAME:
                 raise FieldError(f"{where}errors[{j}]: expected a name, got {_show(name)}")
+        bits = servo.get("hardware_error", 0)
+        if type(bits) is not int or not 0 <= bits < 256:
+            raise FieldError(f"{where}hardware_error: expected a byte 0 to 255, got {_show(bits)}")
         out.append({
             "id": sid,
+            "hardware_error": bits,
             "temperature_c": number(servo, "temperature_c", where),
             "voltage_v": number(servo, "voltage_v", where),
             "errors": errors,

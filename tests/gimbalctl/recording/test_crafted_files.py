@@ -206,7 +206,7 @@ def mutation(rng):
         k = rng.choice([i for i, (t, _) in enumerate(messages) if t == topics.HEALTH_TOPIC])
         body = json.loads(json.dumps(messages[k][1]))
         choice = rng.choice(["t", "servos", "servo", "id", "temperature_c", "voltage_v",
-                             "errors", "error name"])
+                             "hardware_error", "errors", "error name"])
         servo = body["servos"][rng.randrange(3)]
         index = body["servos"].index(servo)
         if choice == "t":
@@ -218,6 +218,9 @@ def mutation(rng):
             body["servos"][index], field = rng.choice(NOT_OBJECTS), f"servos[{index}]"
         elif choice == "id":
             servo["id"], field = rng.choice(NOT_IDS), f"servos[{index}].id"
+        elif choice == "hardware_error":
+            servo[choice] = rng.choice([-1, 256, 1.0, "0", None, True])
+            field = f"servos[{index}].hardware_error"
         elif choice in ("temperature_c", "voltage_v"):
             servo[choice], field = rng.choice(NOT_NUMBERS), f"servos[{index}].{choice}"
         elif choice == "errors":
