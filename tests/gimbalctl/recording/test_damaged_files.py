@@ -1,12 +1,16 @@
 """A truncated, corrupted or foreign file gives one clear InputError naming the file, what is
 wrong and what could be read; never a traceback from deep inside a library."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 import gimbalctl
 from gimbalctl.recording import GimbalInfo, Recorder
 from gimbalctl.telemetry import CycleSample
+
+ROOT = Path(__file__).resolve().parents[3]
 
 
 @pytest.fixture
@@ -96,7 +100,13 @@ def test_the_cli_reports_a_cut_file_with_one_warning_and_exit_0(chunked_file, tm
     import json
 
     doc = json.loads(out)
-    assert doc["ok"] and doc["command"] == "report" and doc["schema_version"] == 1
+    import jsonschema
+
+    from gimbalctl.cli.output import SCHEMA_VERSION
+
+    schema = json.loads((ROOT / "gimbalctl" / "cli" / "output.schema.json").read_text())
+    jsonschema.validate(doc, schema)  # the envelope every command prints
+    assert doc["ok"] and doc["command"] == "report" and doc["schema_version"] == SCHEMA_VERSION
     assert doc["warnings"] == [err.removeprefix("warning: ").strip()]
     assert doc["report"]["complete"] is False and doc["report"]["cycles"] == n
 
