@@ -1,5 +1,7 @@
-"""A truncated, corrupted or foreign file gives one clear InputError naming the file, what is
-wrong and what could be read; never a traceback from deep inside a library."""
+"""A cut or corrupted file gives every chunk before the damage (checked against the ``mcap``
+library's own index of the whole file) and one line saying where reading stopped; a foreign,
+empty or missing file one clear InputError naming the file; never a traceback from deep inside a
+library. Also the recorder's queue and writer failures."""
 
 from pathlib import Path
 
