@@ -20,6 +20,7 @@ controller, ``Gimbal``, the CLI or the simulator.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections import deque
@@ -59,8 +60,9 @@ class Recorder:
     max_queued : int
         Samples, health reads and events held for the writer at most; more are dropped.
     flush_s : float or None
-        How often the writer thread wakes to write what is queued, close the open chunk and
-        fsync the file, s (default :data:`FLUSH_S`, 0.1 s with a live view).
+        How often the writer thread wakes to write what is queued, s (default :data:`FLUSH_S`,
+        0.1 s with a live view); it closes the open chunk and fsyncs the file at the wakes at
+        least :data:`FLUSH_S` apart (and after a fault or watchdog event).
     live_view_port : int or None
         Also serve the channels live to Foxglove on 127.0.0.1 at this port (0: any free one).
     sync : bool
@@ -93,6 +95,7 @@ class Recorder:
         self._queue: deque[tuple[str, Any, Any]] = deque()
         self._wake = threading.Event()
         self._closing = False
+        self._flushed = -math.inf  # (monotonic time of the last flush)
         self._failure: BaseException | None = None
         self._thread = threading.Thread(
             target=self._write_loop, name=f"recorder {self.path.name}", daemon=True
@@ -128,7 +131,8 @@ class Recorder:
         while True:
             closing = self._closing  # (set before the wake: read first, drained after)
             try:
-                if self._drain() and not closing:
+                due = self._flushed + 0.9 * max(self.flush_s, FLUSH_S)  # (a live view wakes
+                if self._drain() and not closing and time.monotonic() >= due:  # it more often)
                     self._flush()
             except BaseException as exc:  # keep the loop running; the caller learns at close()
                 self._failure = exc
@@ -143,6 +147,7 @@ class Recorder:
         if self.sync and self._sink is not None:
             self._sink.flush()
             self.flushes += 1
+            self._flushed = time.monotonic()
 
     def _drain(self) -> bool:
         """Write everything queued; True if anything was."""

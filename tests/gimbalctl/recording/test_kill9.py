@@ -23,6 +23,9 @@ ROOT = HERE.parents[2]
 SIM = ROOT / "config" / "sim.toml"
 RATE_HZ = 100.0  # config/sim.toml
 SYNC_WRITE = 0x83
+#: Tries of a run whose move ends by itself before the kill (a bus fault of a starved simulator
+#: on a loaded machine: not what this test is about; each is listed if all fail).
+ATTEMPTS = 5
 INSTANTS = sorted(random.Random(24).uniform(0.3, 9.7) for _ in range(10))
 
 pytestmark = pytest.mark.e2e
@@ -96,13 +99,13 @@ def killed_move(line_reader, path, instant):
 def test_kill_9_mid_move_loses_at_most_the_last_second(tmp_path, line_reader, instant):
     path = tmp_path / "killed.mcap"
     why = []
-    for _attempt in range(3):
+    for _attempt in range(ATTEMPTS):
         got, reason = killed_move(line_reader, path, instant)
         if got is not None:
             break
         why.append(reason)
     else:
-        pytest.fail(f"the move ended before the kill three times: {why}")
+        pytest.fail(f"the move ended before the kill {ATTEMPTS} times: {why}")
     received, killed_at = got
     rec = gimbalctl.read_recording(path)
     assert not rec.complete and "read " in rec.info.stop_text()
