@@ -316,18 +316,6 @@ def test_track_names_and_skips_every_hostile_line(monkeypatch, capsys):
     assert code == 2 and json.loads(out)["kind"] == "UsageError" and "line 2" in err
 
 
-def _reader_checks_regular_files() -> bool:
-    import inspect
-
-    from gimbalctl.recording import reader
-
-    return "open_regular" in inspect.getsource(reader)
-
-
-@pytest.mark.skipif(
-    not _reader_checks_regular_files(),
-    reason="the recording reader (issue 24's) does not use formats.files.open_regular yet",
-)
 def test_report_refuses_a_fifo(files):
     """``report FIFO``: exit 2 at once naming the file (it used to wait for a writer forever);
     in a child process with a deadline, so a regression fails instead of hanging the suite."""

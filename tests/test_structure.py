@@ -135,9 +135,11 @@ def test_no_source_file_over_600_lines():
     assert long == {}
 
 
-def test_at_most_ten_modules_at_the_top_of_gimbalctl():
+def test_at_most_eleven_modules_at_the_top_of_gimbalctl():
+    """The few that join the wings (Gimbal, the settings, the servo map, bring-up, services,
+    telemetry) and the leaves every wing may use (errors, clock, files)."""
     top = sorted(p.name for p in (ROOT / "gimbalctl").glob("*.py"))
-    assert len(top) <= 10, top
+    assert len(top) <= 11, top
 
 
 def _wing(module: str) -> str:

@@ -11,7 +11,7 @@ as that typo, not only as missing.
 Only data is read: TOML cannot execute code, and no getter opens another file.
 
 Owns :func:`read_toml` and :class:`TableReader`; imports only the standard library, the
-error tree and :mod:`gimbalctl.formats.files` (every other format builds on it, so it must not
+error tree and :mod:`gimbalctl.files` (every other format builds on it, so it must not
 import them).
 """
 
@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from gimbalctl.errors import ConfigError
-from gimbalctl.formats.files import read_regular
+from gimbalctl.files import read_regular
 
 __all__ = ["MAX_FILE_BYTES", "TableReader", "nearest", "read_toml"]
 
@@ -34,7 +34,7 @@ MAX_FILE_BYTES = 16 << 20  # a config or waypoint file larger than this is refus
 
 def read_toml(path: str | Path) -> dict[str, Any]:
     """Parse a TOML file; any failure becomes a :class:`ConfigError` naming the file (a FIFO,
-    a device or a directory is refused before a byte is read: :mod:`gimbalctl.formats.files`).
+    a device or a directory is refused before a byte is read: :mod:`gimbalctl.files`).
 
     Parameters
     ----------

@@ -34,6 +34,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from gimbalctl.errors import InputError
+from gimbalctl.files import open_regular
 from gimbalctl.recording import fields, topics
 from gimbalctl.recording.mcapstream import MAX_CHUNK_BYTES, ChunkTooLargeError, Scan, Stop
 from gimbalctl.rotation.arrays import FloatArray, IntArray
@@ -363,6 +364,10 @@ def _recording_counts(path: Path, metadata: Mapping[str, Mapping[str, str]]) -> 
             )
 
 
+def _file_error(message: str, path: str) -> InputError:
+    return InputError(f"{path}: {message}")
+
+
 def scan_recording(
     path: str | Path,
     sink: Sink,
@@ -375,10 +380,7 @@ def scan_recording(
     gimbalctl recording or a field is wrong; a cut or damaged file is read up to the damage
     (``ReadInfo.stop``)."""
     path = Path(path)
-    try:
-        f = path.open("rb")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    f = open_regular(path, error=_file_error)  # a FIFO or a device would block or never end
     with f:
         try:
             size = os.fstat(f.fileno()).st_size
