@@ -174,6 +174,7 @@ class ControlCycle:
         self._health_reads = 0
         self._move_started = 0.0  # clock time and health reads when the move began
         self._move_health = 0
+        self._move_late = 0  # late cycles when the move began
 
     # -- sessions: the watchdog is armed while the cycle runs ------------------------------
 
@@ -509,6 +510,7 @@ class ControlCycle:
         report.max_tracking_error = source.max_tracking_error
         report.elapsed_s = self.clock.now() - self._move_started
         report.health_checks = self._health_reads - self._move_health
+        report.late_steps = self.late_cycles - self._move_late  # before move_end publishes it
         move.done = True
         if self.move is move:
             self.move = None
@@ -523,6 +525,7 @@ class ControlCycle:
 
     def _publish_start(self, move: PlannedMove, now: float) -> None:
         self._move_started, self._move_health = now, self._health_reads
+        self._move_late = self.late_cycles
         if self.telemetry.active:
             publish_start(self.telemetry, move.source.traj, now, 1.0 / self.period)
 

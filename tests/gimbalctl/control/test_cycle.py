@@ -203,3 +203,14 @@ def test_a_planned_move_replaced_before_it_started_ends_at_once(gimbal):
         assert move.done and move.report.stopped and move.report.replaced_by == "target"
         assert move.report.steps == 0
         assert live.wait(3.0) and gimbal.joints()[0] == pytest.approx(math.radians(-10), abs=1e-3)
+
+
+def test_a_planned_move_s_late_cycles_are_in_its_move_end_event(gimbal, recorder):
+    """Two stalled reads during a planned move: the report and the ``move_end`` event (what a
+    recording keeps) both count 2 late cycles. Catches an event published before the count."""
+    period = 1 / gimbal.config.control.rate_hz
+    stall_reads(gimbal, [0, 0, 0, 3.5 * period, 0, 0, 2.5 * period])
+    report = gimbal.move_to((20.0, 0.0, 0.0), degrees=True)
+    end = [e for e in recorder.events if e.kind == "move_end"][-1]
+    assert report.late_steps == 2
+    assert end.data["late_steps"] == 2
