@@ -6,10 +6,17 @@ Keys (all optional)::
     system_id = 1                 # the vehicle's system id (1..255)
     component_id = 154            # MAV_COMP_ID_GIMBAL (1..255)
     status_rate_hz = 20           # GIMBAL_DEVICE_ATTITUDE_STATUS rate, Hz (0.1..200)
-    accept_system_ids = [1]       # who may command the gimbal (default: system_id)
+    accept_system_ids = [1]       # who may command the gimbal (default: system_id; with
+                                  # manager = true also 245 and 255, MAVSDK's and QGC's)
     retract_ypr_deg = [0, 90, 0]  # the RETRACT pose, yaw/pitch/roll deg like home_ypr_deg
     signing_key_file = "gimbal.key"   # MAVLink 2 signing: 32 bytes, or 64 hex digits
-    rate_timeout_s = 0.2          # dead-man time of a rate setpoint, s (default: live control's)
+    signing_state_file = "gimbal.key.timestamps"  # where signing timestamps persist
+                                  # (default: the key file's name + ".timestamps")
+    rate_timeout_s = 0.2          # dead-man of a GIMBAL_DEVICE_SET_ATTITUDE rate, s
+                                  # (default: live control's, 0.2 s)
+    stream_rate_timeout_s = 1.5   # dead-man of a GIMBAL_MANAGER_SET_ATTITUDE/_PITCHYAW rate, s
+    command_rate_timeout_s = 60   # longest turn of a one-shot MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
+                                  # rate, s (it also ends when its sender is silent for 3 s)
     attitude_timeout_s = 1.0      # AUTOPILOT_STATE_FOR_GIMBAL_DEVICE older than this is stale, s
     manager = false               # also act as its own gimbal manager (no autopilot present)
 
@@ -31,7 +38,7 @@ from pathlib import Path
 from gimbalctl.formats.config import GimbalConfig
 from gimbalctl.formats.tomlreader import TableReader
 
-__all__ = ["SIGNING_KEY_BYTES", "MavlinkConfig", "mavlink_config"]
+__all__ = ["GROUND_STATION_IDS", "SIGNING_KEY_BYTES", "MavlinkConfig", "mavlink_config"]
 
 SIGNING_KEY_BYTES = 32
 
@@ -45,7 +52,9 @@ class MavlinkConfig:
     roll) rad, intrinsic ZYX, or None when no retract pose is configured); ``signing_key``
     (32 bytes or None); ``rate_timeout_s`` (s, None: live control's own dead-man time);
     ``attitude_timeout_s`` (s); ``manager`` (also answer as the gimbal's own manager);
-    ``source`` (the config file, for messages).
+    ``source`` (the config file, for messages); ``signing_state_file`` (the file the signing
+    timestamps persist in, or None without signing); ``stream_rate_timeout_s`` and
+    ``command_rate_timeout_s`` (s, see :mod:`gimbalctl.mavlink.rates`).
     """
 
     system_id: int = 1
@@ -58,6 +67,9 @@ class MavlinkConfig:
     attitude_timeout_s: float = 1.0
     manager: bool = False
     source: str = "<config>"
+    signing_state_file: Path | None = None
+    stream_rate_timeout_s: float = 1.5
+    command_rate_timeout_s: float = 60.0
 
 
 def mavlink_config(config: GimbalConfig) -> MavlinkConfig:
@@ -67,14 +79,21 @@ def mavlink_config(config: GimbalConfig) -> MavlinkConfig:
     system_id = t.integer("system_id", 1, low=1, high=255)
     component_id = t.integer("component_id", 154, low=1, high=255)
     status_rate = t.number("status_rate_hz", 20, low=0.1, high=200)
-    accept = _system_ids(t, raw.get("accept_system_ids"), system_id)
+    manager = t.boolean("manager", False)
+    accept = _system_ids(t, raw.get("accept_system_ids"), system_id, manager)
     retract = None
     if t.has("retract_ypr_deg"):
         ypr = t.numbers("retract_ypr_deg", 3)
         retract = (math.radians(ypr[0]), math.radians(ypr[1]), math.radians(ypr[2]))
-    key = None
+    key, state = None, None
+    folder = Path(config.source).parent
     if t.has("signing_key_file"):
-        key = _signing_key(t, t.string("signing_key_file"), Path(config.source).parent)
+        name = t.string("signing_key_file")
+        key = _signing_key(t, name, folder)
+        state_name = t.string("signing_state_file", name + ".timestamps")
+        state = Path(state_name) if Path(state_name).is_absolute() else folder / state_name
+    elif t.has("signing_state_file"):
+        raise t.error("signing_state_file", "needs signing_key_file (signing is off)")
     settings = MavlinkConfig(
         system_id=system_id,
         component_id=component_id,
@@ -86,17 +105,23 @@ def mavlink_config(config: GimbalConfig) -> MavlinkConfig:
             t.number("rate_timeout_s", positive=True, high=10) if t.has("rate_timeout_s") else None
         ),
         attitude_timeout_s=t.number("attitude_timeout_s", 1.0, positive=True, high=60),
-        manager=t.boolean("manager", False),
+        manager=manager,
         source=config.source,
+        signing_state_file=state,
+        stream_rate_timeout_s=t.number("stream_rate_timeout_s", 1.5, positive=True, high=10),
+        command_rate_timeout_s=t.number("command_rate_timeout_s", 60, positive=True, high=3600),
     )
     t.finish()
     return settings
 
 
-def _system_ids(t: TableReader, value: object, own: int) -> tuple[int, ...]:
+GROUND_STATION_IDS = (245, 255)  # MAVSDK's default ground-station system id, QGC's/MAVProxy's
+
+
+def _system_ids(t: TableReader, value: object, own: int, manager: bool) -> tuple[int, ...]:
     t.skip("accept_system_ids")
     if value is None:
-        return (own,)
+        return tuple(dict.fromkeys((own, *GROUND_STATION_IDS))) if manager else (own,)
     if not isinstance(value, list) or not value:
         raise t.error("accept_system_ids", f"expected a non-empty array of ids, got {value!r}")
     for item in value:

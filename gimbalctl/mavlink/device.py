@@ -2,26 +2,31 @@
 
 :class:`GimbalDevice` takes decoded messages (:meth:`GimbalDevice.handle`) and, on every
 :meth:`GimbalDevice.tick`, sends what is due (HEARTBEAT at 1 Hz, GIMBAL_DEVICE_ATTITUDE_STATUS
-at its interval) through an injected ``send`` function; time comes from an injected clock, the
-gimbal is driven through a live-control object (``Gimbal.live()``: :class:`LiveLike`), so the
-whole protocol runs in tests on a fake and a virtual clock.
+at its interval, GIMBAL_MANAGER_STATUS at 5 Hz and on every change with the built-in manager)
+through an injected ``send`` function; time comes from an injected clock, the gimbal is driven
+through a live-control object (``Gimbal.live()``: :class:`LiveLike`), so the whole protocol
+runs in tests on a fake and a virtual clock.
 
 Obeys GIMBAL_DEVICE_SET_ATTITUDE (quaternion, or rates when the quaternion is NaN; RETRACT,
-NEUTRAL, the locks, see :mod:`.setpoint`), keeps the latest AUTOPILOT_STATE_FOR_GIMBAL_DEVICE
-for the locks, answers COMMAND_LONG / COMMAND_INT MAV_CMD_REQUEST_MESSAGE (GIMBAL_DEVICE_
+NEUTRAL, the locks, see :mod:`.setpoint`; rates: :mod:`.rates`), keeps the latest
+AUTOPILOT_STATE_FOR_GIMBAL_DEVICE for the locks, answers MAV_CMD_REQUEST_MESSAGE (GIMBAL_DEVICE_
 INFORMATION, the status, HEARTBEAT), MAV_CMD_SET_MESSAGE_INTERVAL and MAV_CMD_GET_MESSAGE_
-INTERVAL, and NACKs (MAV_RESULT_UNSUPPORTED) every other command addressed to it. Messages
-from systems not in ``accept_system_ids``, or addressed to another system or component, move
-nothing; they are counted in :attr:`GimbalDevice.counters`.
+INTERVAL, as COMMAND_LONG or COMMAND_INT (:mod:`.commands`), and NACKs
+(MAV_RESULT_UNSUPPORTED) every other command addressed to it. Messages from systems not in
+``accept_system_ids`` (logged once per system), or addressed to another system or component,
+move nothing; they are counted in :attr:`GimbalDevice.counters`. An error while handling one
+message is logged, counted (``handler_error``) and, for a command, NACKed (MAV_RESULT_FAILED);
+it never ends the device.
 
 Owns :class:`GimbalDevice`, :class:`LiveLike`, :class:`LiveStateLike`. Imports the MAVLink
-wing's frames, setpoint, status and message modules, the planning Jacobian, the clock
-protocol, the config type of ``[mavlink]`` and the error tree; never the gimbal façade, the
-driver or the CLI.
+wing's frames, setpoint, rates, intervals, commands, status and message modules, the planning
+Jacobian, the clock protocol, the config type of ``[mavlink]`` and the error tree; never the
+gimbal façade, the driver or the CLI.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
@@ -32,10 +37,12 @@ from numpy.typing import ArrayLike
 from pymavlink.dialects.v20 import common as mav
 
 from gimbalctl.clock import Clock
+from gimbalctl.control.live import DEAD_MAN_S
 from gimbalctl.control.state import ServoHealth
 from gimbalctl.errors import BusError, GimbalError, InputError, ServoError
 from gimbalctl.formats.mavlinkconfig import MavlinkConfig
 from gimbalctl.mavlink import messages
+from gimbalctl.mavlink.commands import command_of, whole
 from gimbalctl.mavlink.frames import (
     from_mavlink_q,
     is_nan_quaternion,
@@ -43,10 +50,11 @@ from gimbalctl.mavlink.frames import (
     rate_to_mavlink,
     to_mavlink_q,
 )
+from gimbalctl.mavlink.intervals import Schedule
 from gimbalctl.mavlink.manager import GimbalManager
+from gimbalctl.mavlink.rates import RateKeeper, euler_rates_of
 from gimbalctl.mavlink.setpoint import (
     LOCK_FLAGS,
-    euler_rates_to_base,
     joint_axes,
     reachable_joints,
     resolve,
@@ -66,9 +74,10 @@ from gimbalctl.rotation.quaternion import Quaternion
 
 __all__ = ["MANAGER_TIMEOUT_S", "GimbalDevice", "LiveLike", "LiveStateLike"]
 
+LOG = logging.getLogger("gimbalctl.mavlink")
 MANAGER_TIMEOUT_S = 3.0  # no message from an accepted system for this long: NO_MANAGER, s
 HEARTBEAT_INTERVAL_S = 1.0
-_MIN_INTERVAL_US = 5_000  # SET_MESSAGE_INTERVAL faster than 200 Hz is denied
+MANAGER_STATUS_INTERVAL_S = 0.2  # GIMBAL_MANAGER_STATUS: common.xml suggests 5 Hz
 _VEHICLE_FRAME = mav.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME
 _FATAL = (
     mav.GIMBAL_DEVICE_ERROR_FLAGS_COMMS_ERROR
@@ -76,6 +85,9 @@ _FATAL = (
     | mav.GIMBAL_DEVICE_ERROR_FLAGS_POWER_ERROR
     | mav.GIMBAL_DEVICE_ERROR_FLAGS_SOFTWARE_ERROR
 )
+_HEARTBEAT = mav.MAVLINK_MSG_ID_HEARTBEAT
+_STATUS = mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS
+_MANAGER_STATUS = mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_STATUS
 
 
 class LiveStateLike(Protocol):
@@ -162,7 +174,9 @@ class GimbalDevice:
         self.model, self.version = model, version
         self.counters: Counter[str] = Counter()
         """Messages by outcome: ``handled``, ``bad_data`` (unparsable, bad CRC, unsigned when
-        signing is on), ``foreign_system``, ``not_for_us``, ``invalid``, ``ignored``."""
+        signing is on), ``foreign_system``, ``not_for_us``, ``invalid``, ``ignored``,
+        ``not_in_control`` (a setpoint from a system the manager does not obey now),
+        ``handler_error``."""
         self.fault: GimbalError | None = None
         """The last error live control raised (reported in the failure flags), or None."""
         self.fallback = False
@@ -171,9 +185,9 @@ class GimbalDevice:
         """Clock time (s) of the last setpoint handed to live control."""
         self.started = clock.now()
         """Clock time (s) the device started (time_boot_ms counts from it)."""
-        self._status_interval: float | None = 1.0 / settings.status_rate_hz
-        self._heartbeat_interval: float | None = HEARTBEAT_INTERVAL_S
-        self._next_status = self._next_heartbeat = self.started
+        self.heard: dict[tuple[int, int], float] = {}
+        """Clock time (s) each accepted (system, component) was last heard."""
+        self._dropped_systems: set[int] = set()
         self._manager_t: float | None = None
         self._vehicle: tuple[Quaternion, float] | None = None
         self._setpoint: tuple[Quaternion, int] | None = None
@@ -182,32 +196,89 @@ class GimbalDevice:
         self._last_state: Any = None
         self.manager = GimbalManager(self) if settings.manager else None
         """The device's own gimbal manager (``[mavlink] manager = true``), or None."""
+        periodic: dict[int, float | None] = {
+            _HEARTBEAT: HEARTBEAT_INTERVAL_S,
+            _STATUS: 1.0 / settings.status_rate_hz,
+        }
+        if self.manager is not None:
+            periodic[_MANAGER_STATUS] = MANAGER_STATUS_INTERVAL_S
+        self.schedule = Schedule(clock, periodic)
+        self.rates = RateKeeper(
+            clock,
+            lambda omega, timeout: self._call(
+                self.live.set_rate, omega, frame="base", timeout_s=timeout
+            ),
+            lambda: self._call(self.live.stop),
+            self._orientation,
+            lambda who: self.silent(who),
+        )
+
+    @property
+    def gimbal_device_id(self) -> int:
+        """The gimbal_device_id of this gimbal in the device and manager messages: 1 when the
+        built-in manager and the device are one component (common.xml: 1-6 then), else 0."""
+        return 1 if self.manager is not None else 0
 
     # -- receiving ------------------------------------------------------------------------
 
-    def handle(self, msg: Any) -> None:
-        """Act on one decoded message (pymavlink object; BAD_DATA counts as bad data)."""
+    def handle(self, msg: Any) -> bool:
+        """Act on one decoded message (pymavlink object; BAD_DATA counts as bad data).
+        Returns True when the message came from an accepted system (its sender may be sent
+        telemetry), False otherwise. Never raises for a message's content."""
         kind = msg.get_type()
         if kind in ("BAD_DATA", "UNKNOWN") or kind.startswith("UNKNOWN_"):
             self.counters["bad_data" if kind == "BAD_DATA" else "ignored"] += 1
-            return
-        if msg.get_srcSystem() not in self.settings.accept_system_ids:
+            return False
+        system = msg.get_srcSystem()
+        if system not in self.settings.accept_system_ids:
             self.counters["foreign_system"] += 1
-            return
+            if system not in self._dropped_systems:
+                self._dropped_systems.add(system)
+                LOG.warning(
+                    "mavlink: dropping %s from system %d (not in accept_system_ids %s); "
+                    "logged once per system",
+                    kind,
+                    system,
+                    list(self.settings.accept_system_ids),
+                )
+            return False
+        now = self.clock.now()
+        self.heard[(system, msg.get_srcComponent())] = now
         if not self._for_us(msg):
             self.counters["not_for_us"] += 1
-            return
+            return True
         handler = self._HANDLERS.get(kind)
         extra = self.manager.handlers.get(kind) if self.manager is not None else None
         if handler is None and extra is None:
             self.counters["ignored"] += 1
-            return
-        self._manager_t = self.clock.now()
+            return True
+        self._manager_t = now
         self.counters["handled"] += 1
-        if handler is not None:
-            handler(self, msg)
-        elif extra is not None:
-            extra(msg)
+        try:
+            if handler is not None:
+                handler(self, msg)
+            elif extra is not None:
+                extra(msg)
+            if self.manager is not None:
+                self.manager.report_if_changed()
+        except Exception as exc:  # one bad message must not end the device
+            self.counters["handler_error"] += 1
+            LOG.error("mavlink: error handling %s from %d: %r", kind, system, exc)
+            if kind in ("COMMAND_LONG", "COMMAND_INT"):
+                self.send(
+                    messages.command_ack(
+                        int(msg.command),
+                        mav.MAV_RESULT_FAILED,
+                        system,
+                        msg.get_srcComponent(),
+                    )
+                )
+        return True
+
+    def silent(self, who: tuple[int, int]) -> bool:
+        """True when (system, component) ``who`` has not been heard for MANAGER_TIMEOUT_S."""
+        t = self.heard.get(who)
+        return t is None or self.clock.now() - t > MANAGER_TIMEOUT_S
 
     def _for_us(self, msg: Any) -> bool:
         system = getattr(msg, "target_system", 0)
@@ -230,16 +301,29 @@ class GimbalDevice:
             self._apply_setpoint()
 
     def _on_set_attitude(self, msg: Any) -> None:
+        source = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self.manager is not None and not self.manager.obeys(source):
+            self.counters["not_in_control"] += 1
+            return
         rates = (msg.angular_velocity_x, msg.angular_velocity_y, msg.angular_velocity_z)
-        self.command_attitude(msg.q, int(msg.flags), rates)
+        timeout = self.settings.rate_timeout_s
+        hold_s = DEAD_MAN_S if timeout is None else timeout
+        self.command_attitude(msg.q, int(msg.flags), rates, hold_s)
 
     def command_attitude(
-        self, q_wxyz: Sequence[float], flags: int, rates_frd: Sequence[float]
+        self,
+        q_wxyz: Sequence[float],
+        flags: int,
+        rates_frd: Sequence[float],
+        rate_for_s: float,
+        commander: tuple[int, int] | None = None,
     ) -> bool:
         """Obey one attitude setpoint in MAVLink's terms (GIMBAL_DEVICE_SET_ATTITUDE's
         fields): the quaternion (w, x, y, z, FRD; NaN: ignore), the GIMBAL_DEVICE_FLAGS and
-        the angular rates (rad/s, FRD; used when the quaternion is NaN). Returns False for a
-        setpoint the protocol does not allow (counted ``invalid``); nothing moves then."""
+        the rates (rad/s, roll/pitch/yaw rates as :mod:`.rates` defines them; used when the
+        quaternion is NaN) held for ``rate_for_s`` s (and, with ``commander``, while that
+        system is heard). Returns False for a setpoint the protocol does not allow (counted
+        ``invalid``); nothing moves then."""
         both = _VEHICLE_FRAME | mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME
         if flags & both == both:  # not allowed by the protocol
             self.counters["invalid"] += 1
@@ -267,8 +351,16 @@ class GimbalDevice:
         if not all(math.isfinite(r) or math.isnan(r) for r in rates):
             self.counters["invalid"] += 1
             return False
-        self._apply_rates(rates)
+        roll, pitch, yaw = (float(r) for r in rate_from_mavlink(rates))
+        self._setpoint, self._stopped = None, (False, False, False)
+        self._flags, self.fallback = _VEHICLE_FRAME, False
+        if self.rates.start([yaw, pitch, roll], rate_for_s, commander):
+            self.last_goal_t = self.clock.now()
         return True
+
+    def _orientation(self) -> Quaternion:
+        state = self.state()
+        return state.orientation if state is not None else Quaternion.identity()
 
     def _go_to_pose(self, pose: Quaternion, flag: int) -> None:
         self._setpoint = None
@@ -283,93 +375,48 @@ class GimbalDevice:
         self._target(resolved.body)
 
     def _target(self, body: Quaternion) -> None:
+        self.rates.cancel()
         state = self.state()
         seed = state.goal if state is not None else np.zeros(3)
         joints, self._stopped = reachable_joints(self.geometry, body, seed)
         if self._call(self.live.set_joint_target, joints):
             self.last_goal_t = self.clock.now()
 
-    def _apply_rates(self, rates_frd: list[float]) -> None:
-        roll, pitch, yaw = (
-            0.0 if math.isnan(r) else float(r) for r in rate_from_mavlink(rates_frd)
-        )
-        self._setpoint, self._stopped = None, (False, False, False)
-        self._flags, self.fallback = _VEHICLE_FRAME, False
-        state = self.state()
-        orientation = state.orientation if state is not None else Quaternion.identity()
-        omega = euler_rates_to_base([yaw, pitch, roll], orientation)
-        timeout = self.settings.rate_timeout_s
-        if self._call(self.live.set_rate, omega, frame="base", timeout_s=timeout):
-            self.last_goal_t = self.clock.now()
-
     # -- commands -------------------------------------------------------------------------
 
     def _on_command(self, msg: Any) -> None:
-        command = int(msg.command)
-        message_id = _message_id(msg.param1)
+        cmd = command_of(msg)
+        message_id = whole(cmd.param(1), 0, (1 << 24) - 1)
+        message_id = -1 if message_id is None else message_id
         reply: list[Any] = []
-        if command == mav.MAV_CMD_REQUEST_MESSAGE:
+        if cmd.command == mav.MAV_CMD_REQUEST_MESSAGE:
             message = self._requested(message_id)
             result = mav.MAV_RESULT_DENIED if message is None else mav.MAV_RESULT_ACCEPTED
             reply = [] if message is None else [message]
-        elif command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = self._set_interval(message_id, float(msg.param2))
-        elif command == mav.MAV_CMD_GET_MESSAGE_INTERVAL:
-            interval = self._interval_of(message_id)
+        elif cmd.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
+            result = self.schedule.set(message_id, cmd.param(2))
+        elif cmd.command == mav.MAV_CMD_GET_MESSAGE_INTERVAL:
+            interval = self.schedule.get(message_id)
             result = mav.MAV_RESULT_ACCEPTED if interval is not None else mav.MAV_RESULT_DENIED
             if interval is not None:
                 reply = [messages.message_interval(message_id, interval)]
         else:
-            managed = self.manager.command(msg) if self.manager is not None else None
+            managed = self.manager.command(cmd) if self.manager is not None else None
             result = mav.MAV_RESULT_UNSUPPORTED if managed is None else managed
-        self.send(
-            messages.command_ack(command, result, msg.get_srcSystem(), msg.get_srcComponent())
-        )
+        holder = self.manager.in_control() if self.manager is not None else None
+        detail = holder[0] if result == mav.MAV_RESULT_TEMPORARILY_REJECTED and holder else 0
+        self.send(messages.command_ack(cmd.command, result, *cmd.source, result_param2=detail))
         for message in reply:
             self.send(message)
 
     def _requested(self, message_id: int) -> Any:
         if message_id == mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_INFORMATION:
             return self.information()
-        if message_id == mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS:
+        if message_id == _STATUS:
             return self.status()
-        if message_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
+        if message_id == _HEARTBEAT:
             return self.heartbeat()
         return self.manager.requested(message_id) if self.manager is not None else None
-
-    def _set_interval(self, message_id: int, interval_us: float) -> int:
-        if message_id not in (
-            mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS,
-            mav.MAVLINK_MSG_ID_HEARTBEAT,
-        ) or not math.isfinite(interval_us):
-            return mav.MAV_RESULT_DENIED
-        if interval_us == -1:
-            interval: float | None = None
-        elif interval_us == 0:
-            interval = (
-                1.0 / self.settings.status_rate_hz
-                if message_id == mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS
-                else HEARTBEAT_INTERVAL_S
-            )
-        elif interval_us >= _MIN_INTERVAL_US:
-            interval = interval_us / 1e6
-        else:
-            return mav.MAV_RESULT_DENIED
-        now = self.clock.now()
-        if message_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
-            self._heartbeat_interval, self._next_heartbeat = interval, now
-        else:
-            self._status_interval, self._next_status = interval, now
-        return mav.MAV_RESULT_ACCEPTED
-
-    def _interval_of(self, message_id: int) -> int | None:
-        if message_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
-            value = self._heartbeat_interval
-        elif message_id == mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS:
-            value = self._status_interval
-        else:
-            return None
-        return -1 if value is None else round(value * 1e6)
 
     _HANDLERS: ClassVar[dict[str, Callable[[GimbalDevice, Any], None]]] = {
         "HEARTBEAT": _on_heartbeat,
@@ -382,8 +429,8 @@ class GimbalDevice:
     # -- sending --------------------------------------------------------------------------
 
     def tick(self) -> None:
-        """Send what is due now; fall back to follow when the vehicle attitude went stale."""
-        now = self.clock.now()
+        """Send what is due now, keep a held rate going; fall back to follow when the
+        vehicle attitude went stale."""
         if (
             self._setpoint is not None
             and self._setpoint[1] & LOCK_FLAGS
@@ -391,26 +438,21 @@ class GimbalDevice:
             and self.vehicle_attitude() is None
         ):
             self._apply_setpoint()
-        if self._heartbeat_interval is not None and now >= self._next_heartbeat:
-            self.send(self.heartbeat())
-            if self.manager is not None:
+        self.rates.tick()
+        if self.manager is not None:
+            self.manager.report_if_changed()
+        for message_id in self.schedule.due():
+            if message_id == _HEARTBEAT:
+                self.send(self.heartbeat())
+            elif message_id == _STATUS:
+                self.send(self.status())
+            elif message_id == _MANAGER_STATUS and self.manager is not None:
                 self.send(self.manager.status())
-            self._next_heartbeat = _next(self._next_heartbeat, self._heartbeat_interval, now)
-        if self._status_interval is not None and now >= self._next_status:
-            self.send(self.status())
-            self._next_status = _next(self._next_status, self._status_interval, now)
 
     def next_due(self) -> float:
-        """Clock time (s) when :meth:`tick` has something to send next."""
-        due = [
-            t
-            for t, interval in (
-                (self._next_heartbeat, self._heartbeat_interval),
-                (self._next_status, self._status_interval),
-            )
-            if interval is not None
-        ]
-        return min(due, default=self.clock.now() + HEARTBEAT_INTERVAL_S)
+        """Clock time when :meth:`tick` has something to do next."""
+        due = min(self.schedule.next_due(), self.rates.due())
+        return due if math.isfinite(due) else self.clock.now() + HEARTBEAT_INTERVAL_S
 
     def vehicle_attitude(self) -> Quaternion | None:
         """The latest vehicle attitude (body -> NWU), or None when none is recent."""
@@ -472,19 +514,25 @@ class GimbalDevice:
             q = status_frame(body, vehicle, earth and vehicle is not None)
             world = joint_axes_world(self.geometry, np.asarray(state.joints, dtype=float))
             omega = (q * body.inverse()).rotate(world @ np.asarray(state.velocities, dtype=float))
+            yaw_rate, pitch_rate, roll_rate = euler_rates_of(omega, q)
+            omega = np.array([roll_rate, pitch_rate, yaw_rate])  # REP 103 signs, see .rates
         vehicle = self.vehicle_attitude()
         delta_yaw = -float(vehicle.as_euler("ZYX")[0]) if vehicle is not None else math.nan
-        flags = self._flags
-        if self.fallback or vehicle is None:
-            flags = (flags & ~LOCK_FLAGS) | _VEHICLE_FRAME
         return messages.attitude_status(
             now - self.started,
-            flags,
+            self.current_flags(),
             to_mavlink_q(q),
-            rate_to_mavlink(omega),
+            rate_to_mavlink(omega),  # (roll, pitch, yaw) rates: the same sign changes
             self.failure_flags(),
             delta_yaw,
+            self.gimbal_device_id,
         )
+
+    def current_flags(self) -> int:
+        """The GIMBAL_DEVICE_FLAGS in effect now (the locks only while they can be kept)."""
+        if self.fallback or self.vehicle_attitude() is None:
+            return (self._flags & ~LOCK_FLAGS) | _VEHICLE_FRAME
+        return self._flags
 
     def information(self) -> Any:
         """The GIMBAL_DEVICE_INFORMATION of this gimbal."""
@@ -504,20 +552,5 @@ class GimbalDevice:
             uid=uid,
             cap_flags=cap_flags(self.geometry, self.axes, self.retract is not None),
             ranges=axis_ranges(self.geometry, self.axes),
+            gimbal_device_id=self.gimbal_device_id,
         )
-
-
-def _message_id(param: float) -> int:
-    """A command's message-id parameter as an int; -1 (no such message) when it is not a
-    whole number in 0..2^24 (NaN, inf and fractions from a fuzzer included)."""
-    value = float(param)
-    if not math.isfinite(value) or value != int(value) or not 0 <= value < 1 << 24:
-        return -1
-    return int(value)
-
-
-def _next(previous: float, interval: float, now: float) -> float:
-    """The next due time after ``previous`` on a fixed grid; restarts from ``now`` when more
-    than one interval behind (no burst after a stall)."""
-    due = previous + interval
-    return due if due > now else now + interval if due + interval <= now else due + interval

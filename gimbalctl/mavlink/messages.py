@@ -45,10 +45,13 @@ def attitude_status(
     omega_frd: Sequence[float],
     failure_flags: int,
     delta_yaw: float,
+    gimbal_device_id: int = 0,
 ) -> mav.MAVLink_gimbal_device_attitude_status_message:
     """GIMBAL_DEVICE_ATTITUDE_STATUS (broadcast): ``uptime_s`` (s), the active
-    GIMBAL_DEVICE_FLAGS, the attitude (w, x, y, z), the angular velocity (rad/s, FRD), the
-    GIMBAL_DEVICE_ERROR_FLAGS and the vehicle's yaw ``delta_yaw`` (rad, NaN if unknown)."""
+    GIMBAL_DEVICE_FLAGS, the attitude (w, x, y, z), the roll, pitch and yaw rates (rad/s,
+    FRD; see :mod:`.rates`), the GIMBAL_DEVICE_ERROR_FLAGS, the vehicle's yaw ``delta_yaw``
+    (rad, NaN if unknown) and the ``gimbal_device_id`` (1-6 when the manager is the same
+    component, else 0)."""
     return mav.MAVLink_gimbal_device_attitude_status_message(
         0,
         0,
@@ -61,7 +64,7 @@ def attitude_status(
         failure_flags,
         float(delta_yaw),
         math.nan,
-        0,
+        gimbal_device_id,
     )
 
 
@@ -79,6 +82,7 @@ def device_information(
     uid: int,
     cap_flags: int,
     ranges: Mapping[str, tuple[float, float]],
+    gimbal_device_id: int = 0,
 ) -> mav.MAVLink_gimbal_device_information_message:
     """GIMBAL_DEVICE_INFORMATION: names (truncated to 32 bytes), the packed firmware version,
     the uid, the cap flags and the (min, max) rad of ``"roll"``, ``"pitch"``, ``"yaw"``."""
@@ -95,16 +99,24 @@ def device_information(
         *ranges["roll"],
         *ranges["pitch"],
         *ranges["yaw"],
-        0,
+        gimbal_device_id,
         0,
     )
 
 
 def command_ack(
-    command: int, result: int, target_system: int, target_component: int
+    command: int,
+    result: int,
+    target_system: int,
+    target_component: int,
+    *,
+    result_param2: int = 0,
 ) -> mav.MAVLink_command_ack_message:
-    """COMMAND_ACK of ``command`` with MAV_RESULT ``result``, to the sender."""
-    return mav.MAVLink_command_ack_message(command, result, 0, 0, target_system, target_component)
+    """COMMAND_ACK of ``command`` with MAV_RESULT ``result`` (and ``result_param2``), to the
+    sender."""
+    return mav.MAVLink_command_ack_message(
+        command, result, 0, result_param2, target_system, target_component
+    )
 
 
 def message_interval(message_id: int, interval_us: int) -> mav.MAVLink_message_interval_message:

@@ -19,9 +19,9 @@ relative to the gimbal's base (follow) and :class:`Resolved` says so.
 A setpoint that the joint ranges cannot reach is brought to the nearest reachable joint angles
 (per joint) and the joints that had to stop at their range are reported (AT_*_LIMIT).
 
-Owns :class:`Resolved`, :func:`resolve`, :func:`reachable_joints`, :func:`euler_rates_to_base`
-and :func:`joint_axes`. Imports the rotation maths, the planning kinematics and pymavlink's
-flag constants; no I/O.
+Owns :class:`Resolved`, :func:`resolve`, :func:`reachable_joints` and :func:`joint_axes`
+(rates live in :mod:`.rates`). Imports the rotation maths, the planning kinematics and
+pymavlink's flag constants; no I/O.
 """
 
 from __future__ import annotations
@@ -42,7 +42,6 @@ from gimbalctl.rotation.quaternion import Quaternion
 __all__ = [
     "LOCK_FLAGS",
     "Resolved",
-    "euler_rates_to_base",
     "joint_axes",
     "reachable_joints",
     "resolve",
@@ -164,23 +163,3 @@ def reachable_joints(
 
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
-def euler_rates_to_base(rates_ypr: ArrayLike, orientation: Quaternion) -> FloatArray:
-    """The base-frame angular velocity (rad/s, REP 103) that turns the camera's ZYX yaw, pitch
-    and roll at ``rates_ypr`` (rad/s, REP 103 signs) from ``orientation``.
-
-    ω = ψ̇·z + θ̇·Rz(ψ)·y + φ̇·Rz(ψ)·Ry(θ)·x: a yaw rate turns about the vertical, a pitch rate
-    tilts about the camera's own horizontal axis whatever its yaw, a roll rate rolls about the
-    optical axis.
-    """
-    yaw_rate, pitch_rate, roll_rate = (float(r) for r in np.asarray(rates_ypr, dtype=float))
-    yaw, pitch, _ = (float(a) for a in orientation.as_euler("ZYX"))
-    cy, sy, cp, sp = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch)
-    return np.array(
-        [
-            -pitch_rate * sy + roll_rate * cy * cp,
-            pitch_rate * cy + roll_rate * sy * cp,
-            yaw_rate - roll_rate * sp,
-        ]
-    )

@@ -16,8 +16,8 @@ from scipy.spatial.transform import Rotation
 from gimbalctl.formats.config import load_config
 from gimbalctl.gimbal import geometry_from_config
 from gimbalctl.mavlink.frames import from_mavlink_q, to_mavlink_q
+from gimbalctl.mavlink.rates import euler_rates_to_base
 from gimbalctl.mavlink.setpoint import (
-    euler_rates_to_base,
     joint_axes,
     reachable_joints,
     resolve,
