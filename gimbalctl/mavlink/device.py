@@ -221,10 +221,18 @@ class GimbalDevice:
 
     # -- receiving ------------------------------------------------------------------------
 
+    def accepts(self, msg: Any) -> bool:
+        """Whether ``msg`` passed the acceptance rules: parsed (and, with signing on, well
+        signed: the parser drops the rest as BAD_DATA) and from a system in
+        ``accept_system_ids``. Only such a sender may be sent telemetry."""
+        kind = msg.get_type()
+        if kind in ("BAD_DATA", "UNKNOWN") or kind.startswith("UNKNOWN_"):
+            return False
+        return bool(msg.get_srcSystem() in self.settings.accept_system_ids)
+
     def handle(self, msg: Any) -> bool:
         """Act on one decoded message (pymavlink object; BAD_DATA counts as bad data).
-        Returns True when the message came from an accepted system (its sender may be sent
-        telemetry), False otherwise. Never raises for a message's content."""
+        Returns :meth:`accepts` of it. Never raises for a message's content."""
         kind = msg.get_type()
         if kind in ("BAD_DATA", "UNKNOWN") or kind.startswith("UNKNOWN_"):
             self.counters["bad_data" if kind == "BAD_DATA" else "ignored"] += 1

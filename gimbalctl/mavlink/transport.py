@@ -1,27 +1,38 @@
-"""The MAVLink transport of the gimbal device: a pymavlink connection and the serving loop.
+"""The MAVLink transport of the gimbal device: the links and the serving loop.
 
-:class:`MavlinkLink` opens a pymavlink connection string (``udpin:HOST:PORT``,
-``udpout:HOST:PORT``, ``tcp:HOST:PORT``, ``tcpin:HOST:PORT`` or a serial ``DEV,BAUD``) for its
-bytes only, and encodes and decodes with its own MAVLink 2 parser of the common dialect (robust
-parsing: a bad frame becomes BAD_DATA, never an exception), so nothing depends on
-``mavutil``'s process-wide dialect. With a signing key every message sent is signed and
-unsigned or badly signed messages are dropped by the parser (BAD_DATA). On datagram links each
-datagram is parsed on its own, so a truncated frame cannot swallow the next one.
+:class:`MavlinkLink` opens a connection string (``udpin:HOST:PORT`` or ``udp:HOST:PORT``:
+listen; ``udpout:HOST:PORT``: send to that address; ``tcp:HOST:PORT``, ``tcpin:HOST:PORT`` or
+a serial ``DEV,BAUD`` through pymavlink's ``mavutil``) for its bytes only, and encodes and
+decodes with its own MAVLink 2 parser of the common dialect (robust parsing: a bad frame
+becomes BAD_DATA, never an exception), so nothing depends on ``mavutil``'s process-wide
+dialect. With a signing key every message sent is signed and unsigned or badly signed messages
+are dropped by the parser (BAD_DATA), the signature checked before anything is recorded
+(:mod:`.signing`). Each UDP datagram is parsed on its own, so a truncated frame cannot swallow
+the next one.
+
+Who gets telemetry on ``udpin``: only peers (address, port) that sent a message the device
+accepted (from a system in ``accept_system_ids``, signed when signing is on), for as long as
+they keep talking (:data:`PEER_TIMEOUT_S`), at most :data:`MAX_PEERS` at once. A socket that
+sends one datagram of anything else gets nothing. ``udpout`` sends to its one address.
 
 :func:`serve` runs a :class:`~gimbalctl.mavlink.device.GimbalDevice` on a link until it is told
 to stop or interrupted (Ctrl-C/SIGTERM arrive as KeyboardInterrupt): the caller closes live
 control (brake and hold) and the link.
 
 Owns :data:`DEFAULT_URL`, :class:`MavlinkLink`, :func:`serve`, :func:`run_device` (link, live
-control and device, opened and closed in order), :func:`signing_timestamp`. Imports pymavlink,
-the device, the geometry and quaternion types, the ``[mavlink]`` config type and the errors.
+control and device, opened and closed in order). Imports pymavlink, the device, the signing
+module, the geometry and quaternion types, the ``[mavlink]`` config type and the errors.
 """
 
 from __future__ import annotations
 
+import contextlib
+import select
+import socket
 import time
 from collections.abc import Callable
 from importlib import metadata
+from pathlib import Path
 from typing import Any
 
 from pymavlink import mavutil
@@ -31,11 +42,14 @@ from gimbalctl.clock import Clock
 from gimbalctl.errors import BusError, InputError, PortInUseError
 from gimbalctl.formats.mavlinkconfig import MavlinkConfig
 from gimbalctl.mavlink.device import GimbalDevice, LiveLike
+from gimbalctl.mavlink.signing import SignedMAVLink, SigningState, signing_timestamp
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.rotation.quaternion import Quaternion
 
 __all__ = [
     "DEFAULT_URL",
+    "MAX_PEERS",
+    "PEER_TIMEOUT_S",
     "MavlinkLink",
     "package_version",
     "run_device",
@@ -44,23 +58,61 @@ __all__ = [
 ]
 
 DEFAULT_URL = "udpin:127.0.0.1:14560"
+PEER_TIMEOUT_S = 10.0  # a udpin peer silent this long gets no more telemetry, s
+MAX_PEERS = 8  # udpin peers served at once (the longest silent is dropped first)
 _SCHEMES = ("udpin:", "udpout:", "udp:", "tcp:", "tcpin:")
 _MAX_READS = 256  # datagrams or chunks read per poll before the device gets to send
-_SIGNING_EPOCH = 1420070400  # 2015-01-01 00:00:00 UTC, MAVLink's signing time origin, s
 
-
-def signing_timestamp(unix_s: float) -> int:
-    """MAVLink 2 signing time (units of 10 µs since 2015-01-01) of a Unix time, s."""
-    return max(0, int((unix_s - _SIGNING_EPOCH) * 100_000))
+Peer = tuple[str, int] | None  # a UDP (host, port); None on a stream link
 
 
 class _Writer:
-    def __init__(self, conn: Any) -> None:
-        self.conn = conn
+    def __init__(self) -> None:
+        self.out: list[bytes] = []
 
     def write(self, buf: bytes) -> None:
-        self.conn.write(buf)
+        self.out.append(bytes(buf))
 
+
+class _Udp:
+    """One UDP socket: listening (``udpin``/``udp``) or sending to one address (``udpout``)."""
+
+    def __init__(self, url: str) -> None:
+        scheme, _, rest = url.partition(":")
+        host, sep, port_text = rest.rpartition(":")
+        if not sep or not host or not port_text.isdigit() or int(port_text) > 65535:
+            raise ValueError("expected host:port")
+        self.listening = scheme in ("udpin", "udp")
+        self.port = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # name as mavutil's
+        try:
+            if self.listening:
+                self.port.bind((host, int(port_text)))
+                self.target: Peer = None
+            else:
+                self.port.bind(("0.0.0.0" if host not in ("127.0.0.1", "localhost") else host, 0))
+                self.target = (socket.gethostbyname(host), int(port_text))
+        except BaseException:
+            self.port.close()
+            raise
+        self.port.setblocking(False)
+
+    def fileno(self) -> int:
+        return self.port.fileno()
+
+    def recv(self) -> tuple[bytes, Peer] | None:
+        try:
+            data, addr = self.port.recvfrom(65536)
+        except (BlockingIOError, InterruptedError):
+            return None
+        except ConnectionRefusedError:  # an ICMP error of an earlier send
+            return b"", None
+        return data, (addr[0], addr[1])
+
+    def sendto(self, buf: bytes, peer: tuple[str, int]) -> None:
+        self.port.sendto(buf, peer)
+
+    def close(self) -> None:
+        self.port.close()
 
 class MavlinkLink:
     """One MAVLink 2 connection of the device.
@@ -68,11 +120,13 @@ class MavlinkLink:
     Parameters
     ----------
     url : str
-        pymavlink connection string (see the module docstring).
+        Connection string (see the module docstring).
     system_id, component_id : int
         The ids every message is sent with.
     signing_key : bytes or None
         32-byte MAVLink 2 signing key: sign everything, accept only good signatures.
+    signing_state : Path or None
+        The file the signing timestamps persist in (:mod:`.signing`; None: memory only).
     unix_time : callable
         Wall-clock time (s since 1970) for the signing timestamp.
     """
@@ -84,59 +138,116 @@ class MavlinkLink:
         system_id: int,
         component_id: int,
         signing_key: bytes | None = None,
+        signing_state: Path | None = None,
         unix_time: Callable[[], float] = time.time,
     ) -> None:
-        self.url = url
+        self.url, self.unix_time = url, unix_time
+        self.state = SigningState(signing_state) if signing_key is not None else None
         self.conn = _open(url, system_id, component_id)
-        self.datagrams = isinstance(self.conn, mavutil.mavudp)
-        self.mav = mav.MAVLink(_Writer(self.conn), srcSystem=system_id, srcComponent=component_id)
+        self.udp = isinstance(self.conn, _Udp)
+        self._writer = _Writer()
+        state = self.state or SigningState(None)
+        self.mav = SignedMAVLink(
+            self._writer, srcSystem=system_id, srcComponent=component_id, state=state
+        )
         self.mav.robust_parsing = True
         if signing_key is not None:
             self.mav.signing.secret_key = signing_key
             self.mav.signing.sign_outgoing = True
-            self.mav.signing.timestamp = signing_timestamp(unix_time())
+            self.mav.signing.timestamp = max(signing_timestamp(unix_time()), state.own)
+        self.peers: dict[tuple[str, int], float] = {}
+        """udpin: the accepted peers and when each was last heard (``time.monotonic``)."""
         self.parser_errors = 0
         """Datagrams on which pymavlink's parser itself raised (counted, then dropped)."""
 
     def send(self, message: Any) -> None:
-        """Pack (and sign) ``message`` and write it. UDP drops a send that fails (a peer
-        that went away: the next status goes out again); a serial or TCP link that fails
-        raises BusError."""
+        """Pack (and sign) ``message`` and write it to the peers. UDP drops a send that fails
+        (a peer that went away: the next status goes out again); a serial or TCP link that
+        fails raises BusError."""
+        signing = self.mav.signing
+        if self.state is not None:
+            signing.timestamp = max(signing.timestamp, signing_timestamp(self.unix_time()))
+            self.state.reserve_own(signing.timestamp + 1)
+        self.mav.send(message)
+        buf = b"".join(self._writer.out)
+        self._writer.out.clear()
         try:
-            self.mav.send(message)
+            if not self.udp:
+                self.conn.write(buf)
+                return
+            for peer in self._destinations():
+                with contextlib.suppress(OSError):  # a peer gone: the next status retries
+                    self.conn.sendto(buf, peer)
         except OSError as exc:
             raise BusError(f"MAVLink link {self.url}: {exc.strerror or exc}") from None
+
+    def _destinations(self) -> list[tuple[str, int]]:
+        if self.conn.target is not None:
+            return [self.conn.target]
+        now = time.monotonic()
+        for peer in [p for p, t in self.peers.items() if now - t > PEER_TIMEOUT_S]:
+            del self.peers[peer]
+        return list(self.peers)
+
+    def accept(self, peer: Peer) -> None:
+        """``peer`` sent a message the device accepted: it gets telemetry from now on."""
+        if peer is None or not self.udp:
+            return
+        self.peers[peer] = time.monotonic()
+        while len(self.peers) > MAX_PEERS:
+            del self.peers[min(self.peers, key=self.peers.__getitem__)]
 
     def receive(self, timeout_s: float) -> list[Any]:
         """Every message that arrives within ``timeout_s`` s (0: what is already there),
         BAD_DATA included."""
-        out: list[Any] = []
-        if not self.conn.select(max(0.0, timeout_s)):
+        return [m for m, _ in self.receive_from(timeout_s)]
+
+    def receive_from(self, timeout_s: float) -> list[tuple[Any, Peer]]:
+        """As :meth:`receive`, each message with the UDP address it came from (None on a
+        stream link)."""
+        out: list[tuple[Any, Peer]] = []
+        if not self.udp:
+            if not self.conn.select(max(0.0, timeout_s)):
+                return out
+            for _ in range(_MAX_READS):
+                data = self.conn.recv(4096)
+                if not data:
+                    break
+                out += [(m, None) for m in self._parse(bytes(data), whole=False)]
+                if not self.conn.select(0.0):
+                    break
+            return out
+        if not select.select([self.conn], [], [], max(0.0, timeout_s))[0]:
             return out
         for _ in range(_MAX_READS):
-            data = self.conn.recv(4096)
-            if not data:
+            got = self.conn.recv()
+            if got is None:
                 break
-            out += self._parse(bytes(data))
-            if not self.conn.select(0.0):
-                break
+            data, peer = got
+            out += [(m, peer) for m in self._parse(data, whole=True)]
         return out
 
-    def _parse(self, data: bytes) -> list[Any]:
-        if self.datagrams:  # a datagram holds whole frames: forget any partial one
-            self.mav.buf, self.mav.buf_index = bytearray(), 0
-            self.mav.expected_length = mav.HEADER_LEN_V1 + 2
+    def _parse(self, data: bytes, *, whole: bool) -> list[Any]:
+        if whole:  # a datagram holds whole frames: forget any partial one
+            self._reset()
         try:
             return self.mav.parse_buffer(data) or []
         except Exception:  # pymavlink's parser must not stop the device; count and drop
             self.parser_errors += 1
-            self.mav.buf, self.mav.buf_index = bytearray(), 0
-            self.mav.expected_length = mav.HEADER_LEN_V1 + 2
+            self._reset()
             return []
 
+    def _reset(self) -> None:
+        self.mav.buf, self.mav.buf_index = bytearray(), 0
+        self.mav.expected_length = mav.HEADER_LEN_V1 + 2
+
     def close(self) -> None:
-        """Release the socket or serial port."""
-        self.conn.close()
+        """Release the socket or serial port (and persist the signing timestamps)."""
+        try:
+            if self.state is not None:
+                self.state.save()
+        finally:
+            self.conn.close()
 
 
 def _open(url: str, system_id: int, component_id: int) -> Any:
@@ -146,6 +257,8 @@ def _open(url: str, system_id: int, component_id: int) -> Any:
             "tcpin:HOST:PORT or a serial device DEV,BAUD"
         )
     try:
+        if url.startswith(("udpin:", "udpout:", "udp:")):
+            return _Udp(url)
         return mavutil.mavlink_connection(
             url, source_system=system_id, source_component=component_id, autoreconnect=False
         )
@@ -169,7 +282,9 @@ def serve(
     until the device's next due message (and ``max_wait_s`` s)."""
     while not should_stop():
         wait = min(max_wait_s, device.next_due() - clock.now())
-        for message in link.receive(wait):
+        for message, peer in link.receive_from(wait):
+            if device.accepts(message):  # before handling: a reply goes to it
+                link.accept(peer)
             device.handle(message)
         device.tick()
 
@@ -205,6 +320,7 @@ def run_device(
         system_id=settings.system_id,
         component_id=settings.component_id,
         signing_key=settings.signing_key,
+        signing_state=settings.signing_state_file,
     )
     try:
         live = start_live()

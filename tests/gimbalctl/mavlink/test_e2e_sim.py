@@ -74,7 +74,9 @@ class Harness:
         while self.clock.now() < end - 1e-9:
             if each is not None:
                 each(self.clock.now())
-            for message in self.link.receive(0.0):
+            for message, peer in self.link.receive_from(0.0):
+                if self.device.accepts(message):
+                    self.link.accept(peer)
                 self.device.handle(message)
             self.device.tick()
             try:

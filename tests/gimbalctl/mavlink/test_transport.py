@@ -34,7 +34,9 @@ def linked(rig, settings=None, key=None):
 
 def pump(rig, link, seconds, dt=0.01):
     for _ in range(round(seconds / dt)):
-        for message in link.receive(0.0):
+        for message, peer in link.receive_from(0.0):
+            if rig.device.accepts(message):
+                link.accept(peer)
             rig.device.handle(message)
         rig.device.tick()
         rig.live.step(dt)
