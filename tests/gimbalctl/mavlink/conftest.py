@@ -5,7 +5,10 @@
   joint axes, a rate's dead-man timeout stops it, health and faults are settable;
 - ``Wire``: a ground station's MAVLink 2 encoder/decoder and the device's, so every message
   in a unit test goes through real bytes (pymavlink packs and parses them);
-- ``make_device``: a :class:`GimbalDevice` of ``config/sim.toml`` on a FakeLive and a Wire.
+- ``make_device``: a :class:`GimbalDevice` of ``config/sim.toml`` on a FakeLive and a Wire;
+- ``LiveServer``: the built-in simulator on the wall clock, live control in its thread and the
+  device (built-in manager on) served in another on UDP 127.0.0.1, for the real clients'
+  tests (MAVSDK, MAVProxy); truth from its servo ticks.
 """
 
 from __future__ import annotations
@@ -283,3 +286,86 @@ def udp_gcs():
     yield make
     for gcs in made:
         gcs.close()
+
+
+TICK_DEG = 360 / 4096
+
+
+def wait_until(predicate, timeout, what, poll=0.02):
+    """Poll ``predicate`` until it is truthy (returns it) or fail after ``timeout`` s."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(poll)
+    pytest.fail(f"{what}: not within {timeout} s")
+
+
+class LiveServer:
+    """config/sim.toml on the wall clock, served as a MAVLink gimbal with its own manager."""
+
+    def __init__(self, settings=None):
+        import threading
+
+        import gimbalctl
+        from gimbalctl.mavlink import MavlinkLink, serve
+
+        self.gimbal = gimbalctl.open(SIM)
+        self.live = self.gimbal.live(thread=True)
+        self.settings = settings or MavlinkConfig(manager=True, accept_system_ids=(1, 245, 255))
+        self.link = MavlinkLink("udpin:127.0.0.1:0", system_id=1, component_id=154)
+        self.port = self.link.conn.port.getsockname()[1]
+        self.device = GimbalDevice(
+            self.live,
+            self.gimbal.geometry,
+            self.settings,
+            servo_ids=self.gimbal.config.servo_ids,
+            home=self.gimbal.home_orientation,
+            clock=self.gimbal.clock,
+            send=self.link.send,
+            model="XM430-W350 gimbal",
+        )
+        self.stop = threading.Event()
+        self.server = threading.Thread(
+            target=serve,
+            args=(self.device, self.link, self.gimbal.clock),
+            kwargs={"should_stop": self.stop.is_set},
+        )
+        self.server.start()
+
+    def frd_deg(self):
+        """(roll, pitch, yaw) deg in FRD from the simulator's present positions
+        (docs/conventions.md: tick = 2048 + angle·4096/2π; the ZYX joints in REP 103 are
+        yaw = -j1, pitch = -j2, roll = j3 in FRD)."""
+        sim = self.gimbal.simulator
+        j = [(sim.servo(i).present_position - 2048) * TICK_DEG for i in (1, 2, 3)]
+        return (j[2], -j[1], -j[0])
+
+    def at_rest(self, seconds=0.3):
+        """True once the ticks have not changed for ``seconds`` s (polls meanwhile)."""
+        import time
+
+        first, start = self.frd_deg(), time.monotonic()
+        while time.monotonic() - start < seconds:
+            if self.frd_deg() != first:
+                return False
+            time.sleep(0.02)
+        return True
+
+    def close(self):
+        self.stop.set()
+        self.server.join(5)
+        self.live.close()
+        self.link.close()
+        self.gimbal.close()
+
+
+@pytest.fixture(scope="session")
+def clients_kit():
+    """``LiveServer`` and ``wait_until`` for the real clients' tests."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(LiveServer=LiveServer, wait_until=wait_until)

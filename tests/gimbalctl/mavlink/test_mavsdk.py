@@ -1,0 +1,159 @@
+"""MAVSDK (``mavsdk`` on PyPI: MAVSDK-Python on the in-process C++ library) drives the gimbal
+through its Gimbal plugin, on UDP 127.0.0.1, as a ground station (system 245) talking to the
+built-in manager: discovery, take_control, set_angles ONCE and STREAM, set_angular_rates ONCE
+and STREAM, the attitude subscription, release_control.
+
+The gimbal is the built-in simulator on the wall clock, live control in its thread, the
+device served in another thread. Truth is the simulator's servo ticks, turned into FRD angles
+by docs/conventions.md's formula (tick = 2048 + angle·4096/2π for config/sim.toml; the ZYX
+joints in REP 103 are yaw = -j1, pitch = -j2, roll = j3 in FRD), and the wall clock for
+rates. Every wait is a bounded wait on a condition; nothing sleeps for a fixed time to let
+motion happen.
+"""
+
+import math
+import time
+
+import pytest
+
+mavsdk = pytest.importorskip("mavsdk")
+from mavsdk.plugins.gimbal.gimbal import (  # noqa: E402
+    ControlMode,
+    Gimbal,
+    GimbalMode,
+    GimbalResult,
+    SendMode,
+)
+
+pytestmark = pytest.mark.e2e
+STREAM_DEAD_MAN_S = 1.5  # MavlinkConfig's stream_rate_timeout_s default
+
+
+class Rig:
+    """A LiveServer (conftest) and MAVSDK talking to it as a ground station."""
+
+    def __init__(self, kit):
+        self.server = kit.LiveServer()
+        self.wait = kit.wait_until
+        self.frd_deg, self.at_rest, self.device = (
+            self.server.frd_deg,
+            self.server.at_rest,
+            self.server.device,
+        )
+        assert self.server.settings.stream_rate_timeout_s == STREAM_DEAD_MAN_S
+        config = mavsdk.Configuration.create_with_component_type(
+            mavsdk.ComponentType.GROUND_STATION
+        )
+        self.sdk = mavsdk.Mavsdk(config)
+        self.sdk.add_any_connection(f"udpout://127.0.0.1:{self.server.port}")
+        self.system = self.wait(lambda: (self.sdk.get_systems() or [None])[0], 20, "system")
+        self.plugin = Gimbal(self.system)
+        self.wait(lambda: self.plugin.gimbal_list().gimbals, 20, "gimbal discovered")
+        self.attitudes = []
+        self.plugin.subscribe_attitude(lambda a, _ud=None: self.attitudes.append(a))
+
+    def close(self):
+        try:
+            self.plugin.destroy()
+            self.sdk.destroy()
+        finally:
+            self.server.close()
+
+
+@pytest.fixture(scope="module")
+def rig(clients_kit):
+    r = Rig(clients_kit)
+    yield r
+    r.close()
+
+
+def test_discovered_as_one_gimbal_with_its_device_id(rig):
+    (item,) = rig.plugin.gimbal_list().gimbals
+    assert (item.gimbal_id, item.gimbal_device_id, item.gimbal_manager_component_id) == (1, 1, 154)
+    assert item.model_name == "XM430-W350 gimbal"
+
+
+def test_take_control_then_angles_once(rig):
+    assert rig.plugin.take_control(1, ControlMode.PRIMARY) == GimbalResult.SUCCESS
+    status = rig.wait(
+        lambda: (s := rig.plugin.get_control_status(1)).control_mode == ControlMode.PRIMARY and s,
+        5,
+        "primary control reported",
+    )
+    assert (status.sysid_primary_control, status.compid_primary_control) == (245, 190)
+    rig.plugin.set_angles(1, 0, -30, 45, GimbalMode.YAW_FOLLOW, SendMode.ONCE)
+    rig.wait(lambda: rig.at_rest() and abs(rig.frd_deg()[2] - 45) < 1, 15, "reached")
+    roll, pitch, yaw = rig.frd_deg()
+    assert (roll, pitch, yaw) == pytest.approx((0, -30, 45), abs=0.1)
+    att = rig.wait(
+        lambda: (
+            rig.attitudes
+            and abs(rig.attitudes[-1].euler_angle_forward.yaw_deg - 45) < 0.2
+            and rig.attitudes[-1]
+        ),
+        3,
+        "attitude reported",
+    )
+    e = att.euler_angle_forward
+    assert (e.roll_deg, e.pitch_deg, e.yaw_deg) == pytest.approx((roll, pitch, yaw), abs=0.1)
+
+
+def test_angles_stream(rig):
+    rig.plugin.take_control(1, ControlMode.PRIMARY)
+    for _ in range(5):  # a stream is the caller's loop
+        rig.plugin.set_angles(1, 5, -20, -30, GimbalMode.YAW_FOLLOW, SendMode.STREAM)
+        time.sleep(0.05)
+    rig.wait(lambda: rig.at_rest() and abs(rig.frd_deg()[2] + 30) < 1, 15, "reached")
+    assert rig.frd_deg() == pytest.approx((5, -20, -30), abs=0.1)
+
+
+def test_rates_once_turn_on_at_the_commanded_rate(rig):
+    rig.plugin.set_angles(1, 0, 0, -100, GimbalMode.YAW_FOLLOW, SendMode.ONCE)
+    rig.wait(lambda: rig.at_rest() and abs(rig.frd_deg()[2] + 100) < 1, 20, "start pose")
+    rig.plugin.set_angular_rates(1, 0, 0, 20, GimbalMode.YAW_FOLLOW, SendMode.ONCE)
+    sent = time.monotonic()
+    rig.wait(lambda: rig.frd_deg()[2] > -95, 5, "turning")
+    t0, y0 = time.monotonic(), rig.frd_deg()[2]
+    rig.wait(lambda: time.monotonic() - sent > 3.0, 5, "3 s")  # a bounded wait, no motion
+    t1, y1 = time.monotonic(), rig.frd_deg()[2]
+    rate = (y1 - y0) / (t1 - t0)
+    reported = math.degrees(rig.attitudes[-1].angular_velocity.yaw_rad_s)
+    print(
+        f"\nrates ONCE: {rate:.2f} deg/s by the ticks over {t1 - t0:.2f} s, {reported:.2f} reported"
+    )
+    assert rate == pytest.approx(20, rel=0.05)
+    assert reported == pytest.approx(20, rel=0.05)  # rates in and out: one definition
+    assert not rig.at_rest(0.2)  # still turning after 3 s (the dead-man no longer ends it)
+    rig.plugin.set_angular_rates(1, 0, 0, 0, GimbalMode.YAW_FOLLOW, SendMode.ONCE)
+    rig.wait(rig.at_rest, 5, "stopped on rates 0")
+
+
+def test_rates_stream_stop_after_the_dead_man(rig):
+    last = None
+    start = time.monotonic()
+    while time.monotonic() - start < 1.0:  # 10 Hz for 1 s
+        rig.plugin.set_angular_rates(1, 0, 10, 0, GimbalMode.YAW_FOLLOW, SendMode.STREAM)
+        last = time.monotonic()
+        time.sleep(0.1)
+    p0 = rig.frd_deg()[1]
+    rig.wait(lambda: time.monotonic() - last > STREAM_DEAD_MAN_S - 0.4, 3, "dead-man near")
+    assert not rig.at_rest(0.2) and rig.frd_deg()[1] > p0  # still turning within it
+    rig.wait(rig.at_rest, STREAM_DEAD_MAN_S + 2.0, "stopped after the dead-man")
+    stopped = time.monotonic() - last
+    print(
+        f"\nrates STREAM: at rest {stopped:.2f} s after the last message "
+        f"(dead-man {STREAM_DEAD_MAN_S} s)"
+    )
+    assert STREAM_DEAD_MAN_S - 0.4 < stopped < STREAM_DEAD_MAN_S + 1.5
+
+
+def test_release_control(rig):
+    assert rig.plugin.take_control(1, ControlMode.PRIMARY) == GimbalResult.SUCCESS
+    assert rig.plugin.release_control(1) == GimbalResult.SUCCESS
+    status = rig.wait(
+        lambda: (s := rig.plugin.get_control_status(1)).control_mode == ControlMode.NONE and s,
+        5,
+        "control released",
+    )
+    assert status.sysid_primary_control == 0 and status.sysid_secondary_control == 0
+    assert rig.device.counters["handler_error"] == 0
