@@ -11,6 +11,7 @@ API (``gimbalctl``, :mod:`gimbalctl.formats`).
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from typing import Any
 
@@ -44,11 +45,15 @@ def cmd_mavlink(args: argparse.Namespace) -> int:
     config = gimbalctl.load_config(path, port=args.port)
     settings = mavlink_config(config)
 
+    _log_to_stderr(verbose=bool(getattr(args, "verbose", 0)))
+
     def ready(device: Any) -> None:
         print(
             f"mavlink: gimbal device {settings.system_id}/{settings.component_id} on "
             f"{args.url}, status at {settings.status_rate_hz:g} Hz"
-            + (", signing on" if settings.signing_key else ""),
+            + (", signing on" if settings.signing_key else "")
+            + (", its own gimbal manager" if settings.manager else "")
+            + f"; accepting systems {', '.join(map(str, settings.accept_system_ids))}",
             flush=True,
         )
 
@@ -57,3 +62,16 @@ def cmd_mavlink(args: argparse.Namespace) -> int:
     if device.fault is not None:
         print(f"mavlink: last fault: {device.fault}", file=sys.stderr)
     return 0
+
+
+def _log_to_stderr(*, verbose: bool) -> None:
+    """The MAVLink wing's log lines (a dropped system, a handler error) as plain lines on
+    stderr; ``-v`` adds the informational ones."""
+    log = logging.getLogger("gimbalctl.mavlink")
+    if not any(getattr(h, "_gimbalctl", False) for h in log.handlers):
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        handler._gimbalctl = True  # type: ignore[attr-defined]
+        log.addHandler(handler)
+        log.propagate = False
+    log.setLevel(logging.INFO if verbose else logging.WARNING)

@@ -29,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import select
 import socket
+import sys
 import time
 from collections.abc import Callable
 from importlib import metadata
@@ -50,6 +51,7 @@ __all__ = [
     "DEFAULT_URL",
     "MAX_PEERS",
     "PEER_TIMEOUT_S",
+    "SWITCH_S",
     "MavlinkLink",
     "package_version",
     "run_device",
@@ -62,6 +64,7 @@ PEER_TIMEOUT_S = 10.0  # a udpin peer silent this long gets no more telemetry, s
 MAX_PEERS = 8  # udpin peers served at once (the longest silent is dropped first)
 _SCHEMES = ("udpin:", "udpout:", "udp:", "tcp:", "tcpin:")
 _MAX_READS = 256  # datagrams or chunks read per poll before the device gets to send
+SWITCH_S = 0.0005  # the GIL switch interval while serving, s (Python's default is 5 ms)
 
 Peer = tuple[str, int] | None  # a UDP (host, port); None on a stream link
 
@@ -155,6 +158,14 @@ class MavlinkLink:
             self.mav.signing.secret_key = signing_key
             self.mav.signing.sign_outgoing = True
             self.mav.signing.timestamp = max(signing_timestamp(unix_time()), state.own)
+            try:
+                state.reserve_own(self.mav.signing.timestamp)  # writable? say so now
+            except OSError as exc:
+                self.conn.close()
+                raise InputError(
+                    f"mavlink.signing_state_file {signing_state}: cannot write it: "
+                    f"{exc.strerror or exc}"
+                ) from None
         self.peers: dict[tuple[str, int], float] = {}
         """udpin: the accepted peers and when each was last heard (``time.monotonic``)."""
         self.parser_errors = 0
@@ -279,7 +290,27 @@ def serve(
     max_wait_s: float = 0.05,
 ) -> None:
     """Receive, handle and send until ``should_stop()`` is true; waits on the link at most
-    until the device's next due message (and ``max_wait_s`` s)."""
+    until the device's next due message (and ``max_wait_s`` s).
+
+    While serving, the interpreter's thread switch interval is at most :data:`SWITCH_S`
+    (restored after): a datagram wakes this thread at once, but with the default 5 ms it may
+    then wait that long for the control loop's thread to let go of the GIL, which was most
+    of what MAVLink added to a setpoint's latency (``tests/bench/mavlink_latency.py``)."""
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(min(previous, SWITCH_S))
+    try:
+        _serve(device, link, clock, should_stop, max_wait_s)
+    finally:
+        sys.setswitchinterval(previous)
+
+
+def _serve(
+    device: GimbalDevice,
+    link: MavlinkLink,
+    clock: Clock,
+    should_stop: Callable[[], bool],
+    max_wait_s: float,
+) -> None:
     while not should_stop():
         wait = min(max_wait_s, device.next_due() - clock.now())
         for message, peer in link.receive_from(wait):

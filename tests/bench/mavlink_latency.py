@@ -1,12 +1,17 @@
-"""Benchmark: latency from a MAVLink setpoint to the first new goal the live loop writes to the bus.
+"""Benchmark: latency from a MAVLink setpoint to the Sync Write that carries it.
 
 The gimbal is the built-in simulator on the wall clock with live control in its thread (100 Hz)
 and the MAVLink device served in another thread on UDP 127.0.0.1; a pymavlink ground station in
 the main thread sends GIMBAL_DEVICE_SET_ATTITUDE (yaw alternating ±20°, the gimbal at rest
-before each). A telemetry observer stamps every control cycle (``time.monotonic``); the latency
-is the time from ``sendto`` to the first cycle whose commanded goal moved. Baseline in the same
-run: the same targets handed to ``LiveControl.set_joint_target`` directly (no MAVLink), so the
-ratio shows what the MAVLink path adds to the live loop's own wait for its next cycle.
+before each). A telemetry observer finds the first control cycle whose
+commanded goal moved; the latency is the time from ``sendto`` to that cycle's Sync Write (the
+simulator records every Goal Position written with its ``time.monotonic`` time; a jerk-limited
+start may not change a tick in the first cycles, so the tick alone cannot say which write
+carries it). The time the device hands the target to live control is recorded
+too, so the MAVLink part (parse, IK, hand-off) and the wait for the next control cycle are
+printed apart. Baseline in the same run: the same targets handed to
+``LiveControl.set_joint_target`` directly (no MAVLink), so the ratio shows what the MAVLink
+path adds to the live loop's own wait for its next cycle.
 
 Run: ``python tests/bench/mavlink_latency.py [--trials N]``.
 """
@@ -35,9 +40,11 @@ from gimbalctl.mavlink import GimbalDevice, MavlinkLink, serve  # noqa: E402
 
 
 class Stamps:
-    """Telemetry observer: the monotonic time and goal of every cycle."""
+    """Telemetry observer: the monotonic time and commanded goal (rad) of every cycle; with
+    the simulator's record of Goal Positions written, the Sync Write of a given cycle."""
 
-    def __init__(self) -> None:
+    def __init__(self, recorder) -> None:
+        self.recorder = recorder
         self.cycles: list[tuple[float, np.ndarray]] = []
         self.lock = threading.Lock()
 
@@ -51,16 +58,33 @@ class Stamps:
     def on_event(self, event) -> None:
         pass
 
-    def first_move_after(self, t0: float, timeout: float = 2.0) -> float:
+    def sync_write_after(self, t0: float, timeout: float = 2.0) -> float:
+        """Seconds from ``t0`` to the Sync Write of the first cycle whose goal moved: the
+        last goal written (servo 1) before that cycle published its telemetry."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             with self.lock:
                 cycles = self.cycles[-400:]
             for (_, before), (t, goal) in itertools.pairwise(cycles):
                 if t > t0 and np.max(np.abs(goal - before)) > 1e-12:
-                    return t - t0
+                    writes = [g.t for g in list(self.recorder.goals) if g.servo_id == 1]
+                    return max(w for w in writes if w <= t) - t0
             time.sleep(0.001)
         raise TimeoutError("no goal moved")
+
+
+class Posts:
+    """Wraps ``set_joint_target`` to stamp when the device hands a target over."""
+
+    def __init__(self, live) -> None:
+        self.live, self.times = live, []
+
+    def set_joint_target(self, joints) -> None:
+        self.times.append(time.monotonic())
+        self.live.set_joint_target(joints)
+
+    def __getattr__(self, name):
+        return getattr(self.live, name)
 
 
 def wait_rest(live, timeout=5.0) -> None:
@@ -77,14 +101,15 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=30)
     args = ap.parse_args()
     gimbal = gimbalctl.open(ROOT / "config" / "sim.toml")
-    stamps = Stamps()
+    stamps = Stamps(gimbal.simulator.recorder)
     gimbal.telemetry.subscribe(stamps)
     live = gimbal.live(thread=True)
+    posts = Posts(live)
     settings = MavlinkConfig()
     link = MavlinkLink("udpin:127.0.0.1:0", system_id=1, component_id=154)
     port = link.conn.port.getsockname()[1]
     device = GimbalDevice(
-        live,
+        posts,
         gimbal.geometry,
         settings,
         servo_ids=gimbal.config.servo_ids,
@@ -102,6 +127,7 @@ def main() -> None:
     gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     enc = mav.MAVLink(None, srcSystem=1, srcComponent=190)
     results: dict[str, list[float]] = {"mavlink": [], "direct": []}
+    handoff: list[float] = []
     try:
         for i in range(2 * args.trials):
             yaw = math.radians(20 if i % 4 < 2 else -20)
@@ -114,11 +140,12 @@ def main() -> None:
                 ).pack(enc)
                 t0 = time.monotonic()
                 gcs.sendto(buf, ("127.0.0.1", port))
-                results["mavlink"].append(stamps.first_move_after(t0))
+                results["mavlink"].append(stamps.sync_write_after(t0))
+                handoff.append(posts.times[-1] - t0)
             else:
                 t0 = time.monotonic()
                 live.set_joint_target([yaw, 0.0, 0.0])
-                results["direct"].append(stamps.first_move_after(t0))
+                results["direct"].append(stamps.sync_write_after(t0))
     finally:
         stop.set()
         server.join(5)
@@ -126,8 +153,8 @@ def main() -> None:
         link.close()
         gimbal.close()
         gcs.close()
-    print(f"latency setpoint -> first moved goal, {args.trials} trials each (ms):")
-    for name, values in results.items():
+    print(f"latency setpoint -> the Sync Write that carries it, {args.trials} trials each (ms):")
+    for name, values in [*results.items(), ("handoff", handoff)]:
         ms = sorted(v * 1000 for v in values)
         p95 = ms[min(len(ms) - 1, round(0.95 * (len(ms) - 1)))]
         print(
@@ -135,6 +162,7 @@ def main() -> None:
             f"min {ms[0]:6.2f}  max {ms[-1]:6.2f}"
         )
     ratio = statistics.median(results["mavlink"]) / statistics.median(results["direct"])
+    print("  (handoff: sendto -> the device calls set_joint_target, inside 'mavlink')")
     print(f"  ratio of medians mavlink/direct: {ratio:.2f}")
 
 

@@ -120,3 +120,17 @@ def test_ctrl_c_exits_130(device_process, udp_gcs, stop_process):
     wait_for(gcs, lambda m: m.get_type() == "HEARTBEAT", 1.5, hello=lambda: gcs.send(heartbeat()))
     assert stop_process(proc, signal.SIGINT) == 130
     assert b"interrupted" in proc.stderr.read()
+
+
+def test_a_dropped_system_is_logged_once_per_system(device_process, udp_gcs, line_reader):
+    proc, port = device_process
+    err = line_reader(proc.stderr, proc)
+    setpoint = mav.MAVLink_gimbal_device_set_attitude_message(1, 154, 32, [1, 0, 0, 0], 0, 0, 0)
+    stranger = udp_gcs(port, system=42)
+    for _ in range(3):
+        stranger.send(setpoint)
+    first = err.next(10.0)
+    assert "system 42" in first and "accept_system_ids" in first
+    udp_gcs(port, system=43).send(setpoint)
+    second = err.next(10.0)  # not system 42 again: the next line is the next system's
+    assert "system 43" in second, second
