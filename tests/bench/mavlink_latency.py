@@ -7,11 +7,12 @@ before each). A telemetry observer finds the first control cycle whose
 commanded goal moved; the latency is the time from ``sendto`` to that cycle's Sync Write (the
 simulator records every Goal Position written with its ``time.monotonic`` time; a jerk-limited
 start may not change a tick in the first cycles, so the tick alone cannot say which write
-carries it). The time the device hands the target to live control is recorded
-too, so the MAVLink part (parse, IK, hand-off) and the wait for the next control cycle are
-printed apart. Baseline in the same run: the same targets handed to
-``LiveControl.set_joint_target`` directly (no MAVLink), so the ratio shows what the MAVLink
-path adds to the live loop's own wait for its next cycle.
+carries it). The times the serving thread wakes with the datagram and the device hands the
+target to live control are recorded too, so the MAVLink part (thread wake-up, parse, inverse
+kinematics, hand-off) and the wait for the next control cycle are printed apart. Baseline in
+the same run: the same targets handed to ``LiveControl.set_joint_target`` directly (no
+MAVLink), so the ratio shows what the MAVLink path adds to the live loop's own wait for its
+next cycle.
 
 Run: ``python tests/bench/mavlink_latency.py [--trials N]``.
 """
@@ -73,6 +74,21 @@ class Stamps:
         raise TimeoutError("no goal moved")
 
 
+class Woken:
+    """Wraps the link's ``receive_from`` to stamp when the serving thread gets a datagram."""
+
+    def __init__(self, link) -> None:
+        self.link, self.times = link, []
+        self._receive = link.receive_from
+        link.receive_from = self.receive_from
+
+    def receive_from(self, timeout_s):
+        out = self._receive(timeout_s)
+        if out:
+            self.times.append(time.monotonic())
+        return out
+
+
 class Posts:
     """Wraps ``set_joint_target`` to stamp when the device hands a target over."""
 
@@ -108,6 +124,7 @@ def main() -> None:
     settings = MavlinkConfig()
     link = MavlinkLink("udpin:127.0.0.1:0", system_id=1, component_id=154)
     port = link.conn.port.getsockname()[1]
+    woken = Woken(link)
     device = GimbalDevice(
         posts,
         gimbal.geometry,
@@ -128,6 +145,7 @@ def main() -> None:
     enc = mav.MAVLink(None, srcSystem=1, srcComponent=190)
     results: dict[str, list[float]] = {"mavlink": [], "direct": []}
     handoff: list[float] = []
+    wake: list[float] = []
     try:
         for i in range(2 * args.trials):
             yaw = math.radians(20 if i % 4 < 2 else -20)
@@ -142,6 +160,7 @@ def main() -> None:
                 gcs.sendto(buf, ("127.0.0.1", port))
                 results["mavlink"].append(stamps.sync_write_after(t0))
                 handoff.append(posts.times[-1] - t0)
+                wake.append(woken.times[-1] - t0)
             else:
                 t0 = time.monotonic()
                 live.set_joint_target([yaw, 0.0, 0.0])
@@ -154,7 +173,7 @@ def main() -> None:
         gimbal.close()
         gcs.close()
     print(f"latency setpoint -> the Sync Write that carries it, {args.trials} trials each (ms):")
-    for name, values in [*results.items(), ("handoff", handoff)]:
+    for name, values in [*results.items(), ("handoff", handoff), ("wake", wake)]:
         ms = sorted(v * 1000 for v in values)
         p95 = ms[min(len(ms) - 1, round(0.95 * (len(ms) - 1)))]
         print(
@@ -162,7 +181,8 @@ def main() -> None:
             f"min {ms[0]:6.2f}  max {ms[-1]:6.2f}"
         )
     ratio = statistics.median(results["mavlink"]) / statistics.median(results["direct"])
-    print("  (handoff: sendto -> the device calls set_joint_target, inside 'mavlink')")
+    print("  (inside 'mavlink': wake = sendto -> the serving thread has the datagram;")
+    print("   handoff = sendto -> the device calls set_joint_target)")
     print(f"  ratio of medians mavlink/direct: {ratio:.2f}")
 
 

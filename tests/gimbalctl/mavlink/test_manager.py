@@ -290,3 +290,21 @@ def test_mavproxy_gimbal_angle_and_mode(make_rig):
     assert np.degrees(rig.live.joints) == pytest.approx([0, 0, 0], abs=0.5)
     rig.deliver(long(mav.MAV_CMD_DO_MOUNT_CONTROL, 0, 0, 0, 0, 0, 0, mav.MAV_MOUNT_MODE_GPS_POINT))
     assert acks(rig)[-1] == (mav.MAV_CMD_DO_MOUNT_CONTROL, mav.MAV_RESULT_DENIED)
+
+
+def test_device_setpoints_obey_the_same_control_rule(make_rig):
+    rig = make_rig(MANAGER)
+    qgc = sender(255, 190)
+    rig.deliver(configure(255, 190), mav_from=qgc)
+    rig.deliver(mav.MAVLink_gimbal_device_set_attitude_message(1, 154, 32, [1, 0, 0, 0], 0, 0, 0))
+    assert rig.live.calls == [] and rig.device.counters["not_in_control"] == 1
+
+
+def test_a_one_shot_rate_stops_when_its_commander_loses_control(make_rig):
+    rig = make_rig(MANAGER)
+    qgc = sender(255, 190)
+    rig.deliver(pitchyaw_int(NAN, NAN, 0, 10, HORIZON, 1), mav_from=qgc)
+    rig.run(0.5)
+    assert rig.live.mode == "rate"
+    rig.deliver(configure(1, 190))  # system 1 takes primary control
+    assert rig.live.mode == "stopping"

@@ -158,3 +158,16 @@ def test_one_datagram_from_any_local_socket_gets_no_telemetry(make_rig, udp_gcs)
         for sock in probes:
             sock.close()
         link.close()
+
+
+def test_an_unreadable_or_unwritable_state_file_is_refused_at_start(make_rig, tmp_path):
+    import pytest
+
+    from gimbalctl.errors import ConfigError, InputError
+
+    bad = tmp_path / "ts.json"
+    bad.write_text("{not json")
+    with pytest.raises(ConfigError, match=r"signing_state_file .*ts\.json.*delete it"):
+        linked(make_rig(), state=bad)
+    with pytest.raises(InputError, match=r"signing_state_file .*cannot write"):
+        linked(make_rig(), state=tmp_path / "no-such-folder" / "ts.json")
