@@ -18,7 +18,7 @@ move nothing; they are counted in :attr:`GimbalDevice.counters`. An error while 
 message is logged, counted (``handler_error``) and, for a command, NACKed (MAV_RESULT_FAILED);
 it never ends the device.
 
-Owns :class:`GimbalDevice`, :class:`LiveLike`, :class:`LiveStateLike`. Imports the MAVLink
+Owns :class:`GimbalDevice` (and re-exports :mod:`.livelike`'s protocols). Imports the MAVLink
 wing's frames, setpoint, rates, intervals, commands, status and message modules, the planning
 Jacobian, the clock protocol, the config type of ``[mavlink]`` and the error tree; never the
 gimbal façade, the driver or the CLI.
@@ -29,16 +29,14 @@ from __future__ import annotations
 import logging
 import math
 from collections import Counter
-from collections.abc import Callable, Mapping, Sequence
-from typing import Any, ClassVar, Protocol
+from collections.abc import Callable, Sequence
+from typing import Any, ClassVar
 
 import numpy as np
-from numpy.typing import ArrayLike
 from pymavlink.dialects.v20 import common as mav
 
 from gimbalctl.clock import Clock
 from gimbalctl.control.live import DEAD_MAN_S
-from gimbalctl.control.state import ServoHealth
 from gimbalctl.errors import BusError, GimbalError, InputError, ServoError
 from gimbalctl.formats.mavlinkconfig import MavlinkConfig
 from gimbalctl.mavlink import messages
@@ -51,6 +49,7 @@ from gimbalctl.mavlink.frames import (
     to_mavlink_q,
 )
 from gimbalctl.mavlink.intervals import Schedule
+from gimbalctl.mavlink.livelike import LiveLike, LiveStateLike
 from gimbalctl.mavlink.manager import GimbalManager
 from gimbalctl.mavlink.rates import RateKeeper, euler_rates_of
 from gimbalctl.mavlink.setpoint import (
@@ -69,7 +68,6 @@ from gimbalctl.mavlink.status import (
 )
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import axes as joint_axes_world
-from gimbalctl.rotation.arrays import FloatArray
 from gimbalctl.rotation.quaternion import Quaternion
 
 __all__ = ["MANAGER_TIMEOUT_S", "GimbalDevice", "LiveLike", "LiveStateLike"]
@@ -88,43 +86,6 @@ _FATAL = (
 _HEARTBEAT = mav.MAVLINK_MSG_ID_HEARTBEAT
 _STATUS = mav.MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS
 _MANAGER_STATUS = mav.MAVLINK_MSG_ID_GIMBAL_MANAGER_STATUS
-
-
-class LiveStateLike(Protocol):
-    """What the device reads of ``LiveControl.state()`` (see BRIEF's LiveState)."""
-
-    @property
-    def joints(self) -> FloatArray: ...  # rad, (3,)
-    @property
-    def velocities(self) -> FloatArray: ...  # rad/s, (3,)
-    @property
-    def goal(self) -> FloatArray: ...  # rad, (3,)
-    @property
-    def orientation(self) -> Quaternion: ...  # measured, relative to the base
-    @property
-    def at_limit(self) -> tuple[bool, ...]: ...
-    @property
-    def health(self) -> Mapping[int, ServoHealth]: ...
-    @property
-    def fault(self) -> str | None: ...
-
-
-class LiveLike(Protocol):
-    """What the device calls of live control (``Gimbal.live()``)."""
-
-    def set_target(self, orientation: Any, *, degrees: bool = False) -> None: ...
-    def set_joint_target(self, joints_rad: ArrayLike) -> None: ...
-    def set_rate(
-        self,
-        angular_velocity: ArrayLike,
-        *,
-        frame: str = "camera",
-        degrees: bool = False,
-        timeout_s: float | None = None,
-    ) -> None: ...
-    def stop(self) -> None: ...
-    def state(self) -> Any: ...  # a LiveStateLike
-    def close(self) -> None: ...
 
 
 Sender = Callable[[Any], None]
