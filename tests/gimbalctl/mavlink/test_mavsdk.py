@@ -11,6 +11,7 @@ rates. Every wait is a bounded wait on a condition; nothing sleeps for a fixed t
 motion happen.
 """
 
+import itertools
 import math
 import time
 
@@ -131,20 +132,23 @@ def test_rates_once_turn_on_at_the_commanded_rate(rig):
 def test_rates_stream_stop_after_the_dead_man(rig):
     last = None
     start = time.monotonic()
-    while time.monotonic() - start < 1.0:  # 10 Hz for 1 s
+    while time.monotonic() - start < 1.0:  # the caller streams at 10 Hz for 1 s
         rig.plugin.set_angular_rates(1, 0, 10, 0, GimbalMode.YAW_FOLLOW, SendMode.STREAM)
         last = time.monotonic()
         time.sleep(0.1)
-    p0 = rig.frd_deg()[1]
-    rig.wait(lambda: time.monotonic() - last > STREAM_DEAD_MAN_S - 0.4, 3, "dead-man near")
-    assert not rig.at_rest(0.2) and rig.frd_deg()[1] > p0  # still turning within it
-    rig.wait(rig.at_rest, STREAM_DEAD_MAN_S + 2.0, "stopped after the dead-man")
-    stopped = time.monotonic() - last
+    rig.wait(lambda: time.monotonic() - last > STREAM_DEAD_MAN_S, 5, "past the dead-man")
+    rig.wait(rig.at_rest, 5, "at rest")
+    # the pitch servo's Goal Positions as the simulator received them (time.monotonic)
+    goals = list(rig.server.gimbal.simulator.recorder.goals)
+    pitch = [(g.t, g.position) for g in goals if g.servo_id == 2 and g.t > start]
+    assert pitch[0][0] - start < 0.5  # the record reaches back to the stream's start
+    changes = [t for (_, a), (t, b) in itertools.pairwise(pitch) if a != b]
+    moving_until = max(changes) - last
     print(
-        f"\nrates STREAM: at rest {stopped:.2f} s after the last message "
+        f"\nrates STREAM: last goal change {moving_until:.2f} s after the last message "
         f"(dead-man {STREAM_DEAD_MAN_S} s)"
     )
-    assert STREAM_DEAD_MAN_S - 0.4 < stopped < STREAM_DEAD_MAN_S + 1.5
+    assert STREAM_DEAD_MAN_S - 0.15 <= moving_until <= STREAM_DEAD_MAN_S + 0.5
 
 
 def test_release_control(rig):
