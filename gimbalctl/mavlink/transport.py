@@ -78,26 +78,24 @@ class _Writer:
 
 
 class _Udp:
-    """One UDP socket: listening (``udpin``/``udp``) or sending to one address (``udpout``)."""
+    """One UDP socket: listening (``udpin``/``udp``) or sending to one address (``udpout``).
 
-    def __init__(self, url: str) -> None:
-        scheme, _, rest = url.partition(":")
-        host, sep, port_text = rest.rpartition(":")
-        if not sep or not host or not port_text.isdigit() or int(port_text) > 65535:
-            raise ValueError("expected host:port")
-        self.listening = scheme in ("udpin", "udp")
-        self.port = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # name as mavutil's
-        try:
-            if self.listening:
-                self.port.bind((host, int(port_text)))
-                self.target: Peer = None
-            else:
-                self.port.bind(("0.0.0.0" if host not in ("127.0.0.1", "localhost") else host, 0))
-                self.target = (socket.gethostbyname(host), int(port_text))
-        except BaseException:
-            self.port.close()
-            raise
-        self.port.setblocking(False)
+    pymavlink's ``mavudp`` makes and binds the socket (the address is the user's ``--url``);
+    this class reads and writes it itself, since ``mavudp.recv`` would make any sender its
+    destination. SO_REUSEADDR (which mavudp sets) is cleared once bound, so no other socket can
+    bind the same port and share our datagrams (a second device on it gets "in use")."""
+
+    def __init__(self, url: str, system_id: int, component_id: int) -> None:
+        self._conn = mavutil.mavlink_connection(
+            url, source_system=system_id, source_component=component_id
+        )
+        self.port = self._conn.port  # the socket (named as in mavutil)
+        self.listening = bool(self._conn.udp_server)
+        self.port.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 0)
+        self.target: Peer = None
+        if not self.listening:
+            host, port = self._conn.destination_addr
+            self.target = (socket.gethostbyname(host), int(port))
 
     def fileno(self) -> int:
         return self.port.fileno()
@@ -115,7 +113,7 @@ class _Udp:
         self.port.sendto(buf, peer)
 
     def close(self) -> None:
-        self.port.close()
+        self._conn.close()
 
 class MavlinkLink:
     """One MAVLink 2 connection of the device.
@@ -269,7 +267,7 @@ def _open(url: str, system_id: int, component_id: int) -> Any:
         )
     try:
         if url.startswith(("udpin:", "udpout:", "udp:")):
-            return _Udp(url)
+            return _Udp(url, system_id, component_id)
         return mavutil.mavlink_connection(
             url, source_system=system_id, source_component=component_id, autoreconnect=False
         )

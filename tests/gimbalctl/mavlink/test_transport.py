@@ -206,3 +206,20 @@ def test_a_busy_address_is_reported():
             MavlinkLink(f"tcpin:127.0.0.1:{port}", system_id=1, component_id=154)
     finally:
         holder.close()
+
+
+def test_no_other_socket_can_share_a_udpin_port():
+    """pymavlink binds udpin with SO_REUSEADDR, which would let another local socket bind the
+    same port and take our datagrams (and a second device start silently); cleared after bind."""
+    link = MavlinkLink("udpin:127.0.0.1:0", system_id=1, component_id=154)
+    port = link.conn.port.getsockname()[1]
+    thief = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        thief.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        with pytest.raises(OSError):
+            thief.bind(("127.0.0.1", port))
+        with pytest.raises(PortInUseError, match="in use"):
+            MavlinkLink(f"udpin:127.0.0.1:{port}", system_id=1, component_id=154)
+    finally:
+        thief.close()
+        link.close()
