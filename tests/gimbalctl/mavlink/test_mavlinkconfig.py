@@ -79,3 +79,35 @@ def test_a_bad_signing_key_is_refused(tmp_path, content, text):
 def test_the_main_config_accepts_the_section():
     config = config_with({"system_id": 2})  # parse_config does not refuse [mavlink]
     assert mavlink_config(config).system_id == 2
+
+
+def test_with_the_manager_ground_stations_on_the_host_are_accepted_by_default():
+    s = mavlink_config(config_with({"manager": True}))
+    assert s.accept_system_ids == (1, 245, 255)  # own, MAVSDK's, QGroundControl's/MAVProxy's
+    s = mavlink_config(config_with({"manager": True, "accept_system_ids": [7]}))
+    assert s.accept_system_ids == (7,)  # a list given is the list
+
+
+def test_rate_durations_and_their_limits():
+    s = mavlink_config(config_with(None))
+    assert (s.stream_rate_timeout_s, s.command_rate_timeout_s) == (1.5, 60)
+    s = mavlink_config(config_with({"stream_rate_timeout_s": 0.5, "command_rate_timeout_s": 5}))
+    assert (s.stream_rate_timeout_s, s.command_rate_timeout_s) == (0.5, 5)
+    for key in ("stream_rate_timeout_s", "command_rate_timeout_s"):
+        with pytest.raises(ConfigError) as info:
+            mavlink_config(config_with({key: 0}))
+        assert info.value.key == f"mavlink.{key}"
+
+
+def test_the_signing_state_file_sits_beside_the_key_by_default(tmp_path):
+    (tmp_path / "gimbal.key").write_bytes(bytes(range(1, 33)))
+    s = mavlink_config(config_with({"signing_key_file": "gimbal.key"}, tmp_path))
+    assert s.signing_state_file == tmp_path / "gimbal.key.timestamps"
+    s = mavlink_config(
+        config_with({"signing_key_file": "gimbal.key", "signing_state_file": "ts.json"}, tmp_path)
+    )
+    assert s.signing_state_file == tmp_path / "ts.json"
+    assert mavlink_config(config_with(None)).signing_state_file is None
+    with pytest.raises(ConfigError, match="needs signing_key_file") as info:
+        mavlink_config(config_with({"signing_state_file": "ts.json"}, tmp_path))
+    assert info.value.key == "mavlink.signing_state_file"
