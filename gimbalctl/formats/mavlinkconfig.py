@@ -14,7 +14,7 @@ Keys (all optional)::
                                   # (default: the key file's name + ".timestamps")
     rate_timeout_s = 0.2          # dead-man of a GIMBAL_DEVICE_SET_ATTITUDE rate, s
                                   # (default: live control's, 0.2 s)
-    stream_rate_timeout_s = 1.5   # dead-man of a GIMBAL_MANAGER_SET_ATTITUDE/_PITCHYAW rate, s
+    stream_rate_timeout_s = 2.0   # dead-man of a GIMBAL_MANAGER_SET_ATTITUDE/_PITCHYAW rate, s
     command_rate_timeout_s = 60   # longest turn of a one-shot MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW
                                   # rate, s (it also ends when its sender is silent for 3 s)
     attitude_timeout_s = 1.0      # AUTOPILOT_STATE_FOR_GIMBAL_DEVICE older than this is stale, s
@@ -68,7 +68,7 @@ class MavlinkConfig:
     manager: bool = False
     source: str = "<config>"
     signing_state_file: Path | None = None
-    stream_rate_timeout_s: float = 1.5
+    stream_rate_timeout_s: float = 2.0
     command_rate_timeout_s: float = 60.0
 
 
@@ -108,7 +108,7 @@ def mavlink_config(config: GimbalConfig) -> MavlinkConfig:
         manager=manager,
         source=config.source,
         signing_state_file=state,
-        stream_rate_timeout_s=t.number("stream_rate_timeout_s", 1.5, positive=True, high=10),
+        stream_rate_timeout_s=t.number("stream_rate_timeout_s", 2.0, positive=True, high=10),
         command_rate_timeout_s=t.number("command_rate_timeout_s", 60, positive=True, high=3600),
     )
     t.finish()

@@ -90,11 +90,11 @@ def test_with_the_manager_ground_stations_on_the_host_are_accepted_by_default():
 
 def test_rate_durations_and_their_limits():
     s = mavlink_config(config_with(None))
-    assert (s.stream_rate_timeout_s, s.command_rate_timeout_s) == (1.5, 60)
+    assert (s.stream_rate_timeout_s, s.command_rate_timeout_s) == (2.0, 60)
     s = mavlink_config(config_with({"stream_rate_timeout_s": 0.5, "command_rate_timeout_s": 5}))
     assert (s.stream_rate_timeout_s, s.command_rate_timeout_s) == (0.5, 5)
     for key in ("stream_rate_timeout_s", "command_rate_timeout_s"):
-        with pytest.raises(ConfigError) as info:
+        with pytest.raises(ConfigError, match="expected a number > 0") as info:
             mavlink_config(config_with({key: 0}))
         assert info.value.key == f"mavlink.{key}"
 

@@ -80,7 +80,8 @@ def test_gimbal_rate_at_1_hz_turns_at_the_rate_and_stops_when_mavproxy_does(
     t1, y1 = time.monotonic(), server.frd_deg()[2]
     rate = (y1 - y0) / (t1 - t0)
     print(f"\nMAVProxy gimbal rate 0 0 20 at 1 Hz: {rate:.2f} deg/s over {t1 - t0:.2f} s")
-    assert rate == pytest.approx(20, rel=0.05)  # 3 s at 20°/s is 60°, not 12°
+    why = f"{rate:.2f} deg/s, device counters {dict(server.device.counters)}"
+    assert rate == pytest.approx(20, rel=0.05), why  # 3 s at 20°/s is 60°, not 12°
     stop_process(proc, signal.SIGTERM)
     gone = time.monotonic()
     wait(server.at_rest, 5, "at rest after MAVProxy stopped")

@@ -27,7 +27,7 @@ from mavsdk.plugins.gimbal.gimbal import (  # noqa: E402
 )
 
 pytestmark = pytest.mark.e2e
-STREAM_DEAD_MAN_S = 1.5  # MavlinkConfig's stream_rate_timeout_s default
+STREAM_DEAD_MAN_S = 2.0  # MavlinkConfig's stream_rate_timeout_s default
 
 
 class Rig:

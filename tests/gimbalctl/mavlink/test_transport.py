@@ -216,7 +216,7 @@ def test_no_other_socket_can_share_a_udpin_port():
     thief = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         thief.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        with pytest.raises(OSError):
+        with pytest.raises(OSError, match="in use"):
             thief.bind(("127.0.0.1", port))
         with pytest.raises(PortInUseError, match="in use"):
             MavlinkLink(f"udpin:127.0.0.1:{port}", system_id=1, component_id=154)
