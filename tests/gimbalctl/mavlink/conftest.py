@@ -291,8 +291,12 @@ def udp_gcs():
 TICK_DEG = 360 / 4096
 
 
+SERVERS: list = []  # the LiveServers open now (their state goes into a wait's failure)
+
+
 def wait_until(predicate, timeout, what, poll=0.02):
-    """Poll ``predicate`` until it is truthy (returns it) or fail after ``timeout`` s."""
+    """Poll ``predicate`` until it is truthy (returns it) or fail after ``timeout`` s, saying
+    what the open LiveServers' live control and device looked like."""
     import time
 
     deadline = time.monotonic() + timeout
@@ -301,7 +305,7 @@ def wait_until(predicate, timeout, what, poll=0.02):
         if value:
             return value
         time.sleep(poll)
-    pytest.fail(f"{what}: not within {timeout} s")
+    pytest.fail(f"{what}: not within {timeout} s; " + "; ".join(s.describe() for s in SERVERS))
 
 
 class LiveServer:
@@ -335,6 +339,7 @@ class LiveServer:
             kwargs={"should_stop": self.stop.is_set},
         )
         self.server.start()
+        SERVERS.append(self)
 
     def frd_deg(self):
         """(roll, pitch, yaw) deg in FRD from the simulator's present positions
@@ -355,7 +360,25 @@ class LiveServer:
             time.sleep(0.02)
         return True
 
+    def describe(self):
+        """One line: live control's mode, fault and cycle count, the device's counters, the
+        threads of this process."""
+        import threading
+
+        try:
+            st = self.live.state()
+            live = f"mode {st.mode}, fault {st.fault}, {st.cycles} cycles"
+        except Exception as exc:  # the loop's fault, raised
+            live = f"live control raised {exc!r}"
+        threads = [t.name for t in threading.enumerate()]
+        pose = ", ".join(f"{a:.2f}" for a in self.frd_deg())
+        return (
+            f"{live}; FRD ({pose}) deg; device {dict(self.device.counters)}, fault "
+            f"{self.device.fault!r}; threads {threads}"
+        )
+
     def close(self):
+        SERVERS.remove(self)
         self.stop.set()
         self.server.join(5)
         self.live.close()

@@ -141,7 +141,9 @@ def test_rates_stream_stop_after_the_dead_man(rig):
     # the pitch servo's Goal Positions as the simulator received them (time.monotonic)
     goals = list(rig.server.gimbal.simulator.recorder.goals)
     pitch = [(g.t, g.position) for g in goals if g.servo_id == 2 and g.t > start]
-    assert pitch[0][0] - start < 0.5  # the record reaches back to the stream's start
+    last_goals = [(round(g.t - start, 3), g.servo_id, g.position) for g in goals[-6:]]
+    why = f"{rig.server.describe()}; last goals {last_goals}; {len(goals)} recorded"
+    assert pitch and pitch[0][0] - start < 0.5, why  # the record reaches the stream's start
     changes = [t for (_, a), (t, b) in itertools.pairwise(pitch) if a != b]
     moving_until = max(changes) - last
     print(
