@@ -350,12 +350,13 @@ class LiveServer:
         return (j[2], -j[1], -j[0])
 
     def at_rest(self, seconds=0.3):
-        """True once the ticks have not changed for ``seconds`` s (polls meanwhile)."""
+        """True once no servo has moved more than one tick for ``seconds`` s (polls
+        meanwhile; one tick of dither at a target, seen under heavy load, is rest)."""
         import time
 
         first, start = self.frd_deg(), time.monotonic()
         while time.monotonic() - start < seconds:
-            if self.frd_deg() != first:
+            if max(abs(a - b) for a, b in zip(self.frd_deg(), first, strict=True)) > TICK_DEG:
                 return False
             time.sleep(0.02)
         return True
