@@ -275,24 +275,23 @@ class GimbalDevice:
             self.counters["not_in_control"] += 1
             return
         rates = (msg.angular_velocity_x, msg.angular_velocity_y, msg.angular_velocity_z)
-        timeout = self.settings.rate_timeout_s
-        hold_s = DEAD_MAN_S if timeout is None else timeout
-        self.command_attitude(msg.q, int(msg.flags), rates, hold_s)
+        self.command_attitude(msg.q, int(msg.flags), rates)
 
     def command_attitude(
         self,
         q_wxyz: Sequence[float],
         flags: int,
         rates_frd: Sequence[float],
-        rate_for_s: float,
+        rate_for_s: float | None = None,
         commander: tuple[int, int] | None = None,
     ) -> bool:
         """Obey one attitude setpoint in MAVLink's terms (GIMBAL_DEVICE_SET_ATTITUDE's
         fields): the quaternion (w, x, y, z, FRD; NaN: ignore), the GIMBAL_DEVICE_FLAGS and
         the rates (rad/s, roll/pitch/yaw rates as :mod:`.rates` defines them; used when the
-        quaternion is NaN) held for ``rate_for_s`` s (and, with ``commander``, while that
-        system is heard). Returns False for a setpoint the protocol does not allow (counted
-        ``invalid``); nothing moves then."""
+        quaternion is NaN) held for ``rate_for_s`` s (None: ``rate_timeout_s``, the
+        device-level dead-man; with ``commander``, also only while that system is heard).
+        Returns False for a setpoint the protocol does not allow (counted ``invalid``);
+        nothing moves then."""
         both = _VEHICLE_FRAME | mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME
         if flags & both == both:  # not allowed by the protocol
             self.counters["invalid"] += 1
@@ -323,6 +322,9 @@ class GimbalDevice:
         roll, pitch, yaw = (float(r) for r in rate_from_mavlink(rates))
         self._setpoint, self._stopped = None, (False, False, False)
         self._flags, self.fallback = _VEHICLE_FRAME, False
+        if rate_for_s is None:
+            timeout = self.settings.rate_timeout_s
+            rate_for_s = DEAD_MAN_S if timeout is None else timeout
         if self.rates.start([yaw, pitch, roll], rate_for_s, commander):
             self.last_goal_t = self.clock.now()
         return True

@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike
 from pymavlink.dialects.v20 import common as mav
 
 from gimbalctl.errors import LimitError
+from gimbalctl.mavlink.rates import euler_rates_to_base  # re-exported: it lived here before
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.kinematics import ik
 from gimbalctl.rotation.arrays import FloatArray
@@ -42,6 +43,7 @@ from gimbalctl.rotation.quaternion import Quaternion
 __all__ = [
     "LOCK_FLAGS",
     "Resolved",
+    "euler_rates_to_base",
     "joint_axes",
     "reachable_joints",
     "resolve",
