@@ -167,8 +167,8 @@ def test_config_modules_read_files_only_through_read_toml():
     banned_calls = {"eval", "exec", "compile", "__import__", "import_module", "read_text",
                     "read_bytes", "load", "system", "popen", "expanduser", "expandvars"}
     reads = []
-    for name in ("config.py", "tomlreader.py", "waypoints.py", "files.py"):
-        tree = ast.parse((ROOT / "gimbalctl" / "formats" / name).read_text(encoding="utf-8"))
+    for name in ("formats/config.py", "formats/tomlreader.py", "formats/waypoints.py", "files.py"):
+        tree = ast.parse((ROOT / "gimbalctl" / name).read_text(encoding="utf-8"))
         for node in ast.walk(tree):
             if isinstance(node, ast.Import | ast.ImportFrom):
                 modules = [a.name for a in node.names] + [getattr(node, "module", "") or ""]

@@ -94,7 +94,7 @@ def test_rate_durations_and_their_limits():
     s = mavlink_config(config_with({"stream_rate_timeout_s": 0.5, "command_rate_timeout_s": 5}))
     assert (s.stream_rate_timeout_s, s.command_rate_timeout_s) == (0.5, 5)
     for key in ("stream_rate_timeout_s", "command_rate_timeout_s"):
-        with pytest.raises(ConfigError, match="expected a number > 0") as info:
+        with pytest.raises(ConfigError, match=r"0 is outside the allowed range \(0, ") as info:
             mavlink_config(config_with({key: 0}))
         assert info.value.key == f"mavlink.{key}"
 
