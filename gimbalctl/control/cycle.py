@@ -292,8 +292,13 @@ class ControlCycle:
         report = move.report
         stats_before = dict(vars(self.bus.stats))
         late_before = self.late_cycles
-        own = contextlib.nullcontext(self) if self.running else self.session(from_present=False)
-        with own:  # inside live control (thread=False) its session goes on
+        if self.running:  # inside live control (thread=False) its session goes on
+            own: contextlib.AbstractContextManager[ControlCycle] = contextlib.nullcontext(self)
+        else:  # planned from the servos at rest where it starts: the commanded state is there
+            own = self.session(from_present=False)
+            self.motion.reset(list(move.source.joints[0]))
+            self.source = HoldSource(self.motion, self.scale)
+        with own:
             self.post("planned", move)
             try:
                 while not move.done:

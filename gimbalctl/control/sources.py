@@ -288,9 +288,9 @@ class PlannedSource:
         return max(self.index, 0)
 
     def start(self, state: Commanded, now: float) -> None:
-        here = zip(state.position, self.joints[0], strict=True)
-        if state.at_rest and all(abs(p - q) <= 1e-9 for p, q in here):
-            return  # at rest where the plan starts: played as it is
+        here = zip(self.scale.exact(state.position), self.scale.exact(self.joints[0]), strict=True)
+        if state.at_rest and all(abs(p - q) <= 1.0 for p, q in here):
+            return  # at rest within a tick of where the plan starts: played as it is
         # moving, or at rest elsewhere (the plan was made from a commanded pose the cycle has
         # since left): joined from where the joints are, never a jump
         self.join, first = join_path(self.traj, state, self.geometry, self.ranges, self.camera_cap)
