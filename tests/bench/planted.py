@@ -1,4 +1,5 @@
-"""Re-plant the three bugs of issue 16, one at a time, in a scratch copy; show which tests fail.
+"""Re-plant known bugs (issue 16's three, issue 26's four classes), one at a time, in a scratch
+copy; show which tests fail.
 
 Each bug is a small textual edit of one module, applied to a copy of the work tree in a
 temporary directory (the real tree is never touched). The suite (or ``--tests``) runs against
@@ -9,7 +10,14 @@ the copy; the script prints, per bug, the failing tests, and exits 1 if a bug is
 
 Bugs: ``unstuff`` (``parse_status`` no longer un-stuffs the reply), ``direction``
 (``ServoMap.to_rad`` ignores ``direction``), ``fast-id`` (the Fast Sync Read per-segment ID
-check removed).
+check removed); issue 26's four classes (the probe's own bugs are kept back; these stand for
+them, and all but ``switch-accel`` passed the suite before issue 26):
+``dead-man`` (a live parameter the loop ignores: the rate's dead-man time counted from the
+cycle that took it, not from the call), ``switch-accel`` (a switch that drops the commanded
+acceleration), ``earth-yaw-follow`` and ``lock-yaw`` (GIMBAL_DEVICE_FLAGS combinations: an
+earth-frame yaw without roll/pitch locks that ignores the heading; one lock taking yaw from
+the vehicle's body), ``multiturn-zero`` (a multi-turn zero reduced with C's remainder,
+negative for a negative turn).
 """
 
 from __future__ import annotations
@@ -41,6 +49,31 @@ BUGS: dict[str, tuple[str, str, str]] = {
         "gimbalctl/dynamixel/packets.py",
         "if fields[base + 1] != sid:",
         "if False:",
+    ),
+    "dead-man": (
+        "gimbalctl/control/cycle.py",
+        "omega, frame, t_call + timeout)",
+        "omega, frame, now + timeout)",
+    ),
+    "switch-accel": (
+        "gimbalctl/control/sources.py",
+        "motion.set_state(state.position, state.velocity, state.acceleration)",
+        "motion.set_state(state.position, state.velocity, [0.0, 0.0, 0.0])",
+    ),
+    "earth-yaw-follow": (
+        "gimbalctl/mavlink/setpoint.py",
+        "follow = vehicle * (heading.inverse() * setpoint if earth_yaw else setpoint)",
+        "follow = vehicle * setpoint",
+    ),
+    "lock-yaw": (
+        "gimbalctl/mavlink/setpoint.py",
+        "ypr = [h[0], h[1] if pitch_lock else f[1], h[2] if roll_lock else f[2]]",
+        "ypr = [f[0], h[1] if pitch_lock else f[1], h[2] if roll_lock else f[2]]",
+    ),
+    "multiturn-zero": (
+        "gimbalctl/dynamixel/calibration.py",
+        "out[spec.servo_id] = tick % turn if spec.multi_turn else tick",
+        "out[spec.servo_id] = tick - turn * int(tick / turn) if spec.multi_turn else tick",
     ),
 }
 
