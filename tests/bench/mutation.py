@@ -64,6 +64,7 @@ MODULES: dict[str, list[str]] = {
     ],
     "gimbalctl/control/motion.py": [
         f"{C}test_motion.py",
+        f"{C}test_motion_outputs.py",
         f"{C}test_cycle.py",
         f"{C}test_loop.py",
         f"{C}test_switches.py",
@@ -72,6 +73,7 @@ MODULES: dict[str, list[str]] = {
     ],
     "gimbalctl/control/cycle.py": [
         f"{C}test_cycle.py",
+        f"{C}test_cycle_reports.py",
         f"{C}test_loop.py",
         f"{C}test_drifts.py",
         f"{C}test_live_parameters.py",
@@ -82,6 +84,7 @@ MODULES: dict[str, list[str]] = {
     ],
     "gimbalctl/control/sources.py": [
         f"{C}test_loop.py",
+        f"{C}test_cycle_reports.py",
         f"{C}test_switches.py",
         f"{C}test_switch_continuity.py",
         f"{C}test_live_parameters.py",
