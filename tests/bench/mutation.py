@@ -74,6 +74,7 @@ MODULES: dict[str, list[str]] = {
     "gimbalctl/control/cycle.py": [
         f"{C}test_cycle.py",
         f"{C}test_cycle_reports.py",
+        f"{C}test_source_edges.py",
         f"{C}test_loop.py",
         f"{C}test_drifts.py",
         f"{C}test_live_parameters.py",
@@ -83,6 +84,7 @@ MODULES: dict[str, list[str]] = {
         "tests/gimbalctl/test_move_faults.py",
     ],
     "gimbalctl/control/sources.py": [
+        f"{C}test_source_edges.py",
         f"{C}test_loop.py",
         f"{C}test_cycle_reports.py",
         f"{C}test_switches.py",

@@ -1,0 +1,143 @@
+"""The motion sources at their edges, on the real cycle and the virtual clock (issue 26: these
+survived mutation): the dead-man brake really stops, a planned move flags no joint at a
+limit, the hold of a planned move's final pose (the goal it writes, the velocity it reports,
+the state a switch starts from), and a switch right after a planned move's first sample.
+
+Truth: the simulator's servos and accepted goals (docs/conventions.md's tick formula),
+Ruckig's offline trajectory from the state docs/control.md says a switch starts from (at the
+final pose at rest; at a plan's first sample: its position and velocity, no acceleration),
+and the virtual clock. Without the camera speed cap where Ruckig's numbers are compared (with
+it the per-cycle speed shares change the limits).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+import gimbalctl
+
+Q = gimbalctl.Quaternion
+TICKS_PER_RAD = 4096 / (2 * math.pi)
+PROFILE_VELOCITY = 112
+
+
+def ruckig_from(geometry, position, velocity, acceleration, target, t):
+    """Ruckig's offline trajectory (the joints' limits) from the state, at time ``t`` (s)."""
+    inp = InputParameter(3)
+    inp.current_position, inp.current_velocity = list(position), list(velocity)
+    inp.current_acceleration, inp.target_position = list(acceleration), list(target)
+    inp.max_velocity = geometry.max_speeds.tolist()
+    inp.max_acceleration = geometry.max_accels.tolist()
+    inp.max_jerk = geometry.jerk_limits.tolist()
+    traj = Trajectory(3)
+    assert Ruckig(3).calculate(inp, traj) in (Result.Working, Result.Finished)
+    return traj.at_time(t)[0]
+
+
+def test_the_dead_man_brake_brings_the_joints_to_rest_and_holds(gimbal, recorder):
+    """One set_rate (timeout 0.3 s), then nothing: one "stop" event, and within a second the
+    joints are at rest (mode idle, velocities 0) and the servos stay where they stopped.
+    Catches a dead-man that announces the stop but keeps following the rate."""
+    with gimbal.live(thread=False) as live:
+        live.set_rate((0.0, 0.0, 40.0), frame="base", degrees=True, timeout_s=0.3)
+        for _ in range(130):
+            live.step()
+        state = live.state()
+        held = [gimbal.simulator.servo(i).present_position for i in (1, 2, 3)]
+        for _ in range(20):
+            live.step()
+        assert [gimbal.simulator.servo(i).present_position for i in (1, 2, 3)] == held
+        assert recorder.kinds().count("stop") == 1  # (close() adds its own after the block)
+    assert state.mode == "idle" and not state.moving
+    assert np.all(state.velocities == 0.0)
+    assert held[0] > 2048 + 100  # it did turn before braking
+
+
+def test_a_planned_move_flags_no_joint_at_a_limit(gimbal, recorder):
+    """Catches a planned source that reports a joint braked at its range's end (a "limit"
+    event, ``state().at_limit``) while it plays a move well inside every range."""
+    with gimbal.live(thread=False) as live:
+        move = gimbal.cycle.planned(gimbal.plan([Q.from_euler("ZYX", [60, 20, 0], degrees=True)]))
+        gimbal.cycle.post("planned", move)
+        flags = []
+        while not move.done:
+            live.step()
+            flags.append(live.state().at_limit)
+    assert set(flags) == {(False, False, False)}
+    assert "limit" not in recorder.kinds()
+
+
+def lagging_plan_in_hold(g, live):
+    """A 90° yaw plan inside live with the yaw servo held to 55 °/s: stepped past its last
+    sample into the hold of its final pose; (the PlannedMove, its final joints)."""
+    g.simulator.servo(1).poke(PROFILE_VELOCITY, 4, 40)
+    traj = g.plan([Q.from_euler("ZYX", [90, 0, 0], degrees=True)])
+    move = g.cycle.planned(traj)
+    g.cycle.post("planned", move)
+    for _ in range(len(traj.t) + 3):
+        live.step()
+    assert not move.done  # still holding: the servo lags
+    return move, traj.joints[-1]
+
+
+def test_the_hold_of_a_planned_moves_final_pose_writes_that_pose_at_rest(open_sim):
+    """After the last sample, until the lagging servo arrives, every cycle writes the final
+    sample's ticks and reports zero commanded velocity. Catches a hold that writes another
+    sample, or that reports a velocity."""
+    g, _ = open_sim(max_camera_speed_deg_s=0)
+    with g.live(thread=False) as live:
+        move, final = lagging_plan_in_hold(g, live)
+        want = [round(2048 + a * TICKS_PER_RAD) for a in final]
+        while not move.done:
+            goal = [g.simulator.servo(i).item_value("Goal Position") for i in (1, 2, 3)]
+            assert goal == want
+            assert np.all(live.state().velocities == 0.0)
+            live.step()
+    assert move.error is None and not move.report.stopped
+
+
+def test_a_target_from_the_hold_of_a_planned_move_starts_at_rest_at_its_final_pose(open_sim):
+    """A target posted while a planned move holds its final pose: the target's first samples
+    are Ruckig's from rest at the plan's final joints. Catches a switch from the hold that
+    starts from another sample, with a velocity or acceleration, or that crashes."""
+    g, rec = open_sim(max_camera_speed_deg_s=0)
+    target = np.radians([40.0, -20.0, 10.0])
+    dt = 1 / g.config.control.rate_hz
+    with g.live(thread=False) as live:
+        move, final = lagging_plan_in_hold(g, live)
+        first = len(rec.cycles)
+        live.set_joint_target(target)
+        for _ in range(5):
+            live.step()
+        assert live.state().fault is None
+    assert move.report.stopped and move.report.replaced_by == "target"
+    for k in range(5):
+        want = ruckig_from(g.geometry, final, [0] * 3, [0] * 3, target, (k + 1) * dt)
+        np.testing.assert_allclose(rec.cycles[first + k].goal, want, atol=1e-12)
+
+
+def test_a_target_right_after_a_planned_moves_first_sample_starts_from_that_sample(open_sim):
+    """A planned move plays its first sample (at rest, its start), then a target replaces
+    it: the target's samples are Ruckig's from that sample's position and velocity at rest.
+    Catches a switch at the plan's first sample that crashes or starts elsewhere."""
+    g, rec = open_sim(max_camera_speed_deg_s=0)
+    target = np.radians([-30.0, 15.0, 0.0])
+    dt = 1 / g.config.control.rate_hz
+    with g.live(thread=False) as live:
+        traj = g.plan([Q.from_euler("ZYX", [90, 0, 0], degrees=True)])
+        g.cycle.post("planned", g.cycle.planned(traj))
+        live.step()
+        first = len(rec.cycles)
+        live.set_joint_target(target)
+        for _ in range(5):
+            live.step()
+        assert live.state().fault is None
+    start = traj.joints[0]
+    for k in range(5):
+        want = ruckig_from(g.geometry, start, traj.velocities[0], [0] * 3, target, (k + 1) * dt)
+        np.testing.assert_allclose(rec.cycles[first + k].goal, want, atol=1e-12)
+    assert rec.cycles[first - 1].goal == pytest.approx(list(start), abs=1e-12)
