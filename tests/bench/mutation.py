@@ -102,6 +102,7 @@ MODULES: dict[str, list[str]] = {
     ],
     "gimbalctl/mavlink/setpoint.py": [
         f"{M}test_setpoint.py",
+        f"{M}test_reach_table.py",
         f"{M}test_flag_table.py",
         f"{M}test_device.py",
     ],
