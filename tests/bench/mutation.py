@@ -40,7 +40,8 @@ MUTMUT = shutil.which("mutmut", path=str(BIN)) or "mutmut"
 C, M, D = "tests/gimbalctl/control/", "tests/gimbalctl/mavlink/", "tests/gimbalctl/dynamixel/"
 
 MODULES: dict[str, list[str]] = {
-    # module -> its focused test selection (fast, in-process, no e2e)
+    # module -> its focused test selection (fast, in-process, no e2e; not the CLI tests,
+    # which tell a shipped config by its path and fail in a scratch copy)
     "gimbalctl/dynamixel/packets.py": [
         f"{D}test_packets.py",
         f"{D}test_receive_side.py",
@@ -96,6 +97,7 @@ MODULES: dict[str, list[str]] = {
     ],
     "gimbalctl/mavlink/frames.py": [
         f"{M}test_frames.py",
+        f"{M}test_frames_bounds.py",
         f"{M}test_setpoint.py",
         f"{M}test_flag_table.py",
         f"{M}test_device.py",
@@ -114,13 +116,11 @@ MODULES: dict[str, list[str]] = {
     "gimbalctl/dynamixel/calibration.py": [
         f"{D}test_box_to_gimbal.py",
         f"{D}test_multiturn_calibration.py",
-        "tests/gimbalctl/cli/test_setup.py",
     ],
     "gimbalctl/dynamixel/setup.py": [
         f"{D}test_setup.py",
         f"{D}test_box_to_gimbal.py",
         f"{D}test_multiturn_setup.py",
-        "tests/gimbalctl/cli/test_setup.py",
     ],
     "gimbalctl/formats/config.py": [
         "tests/gimbalctl/formats/test_config.py",

@@ -1,0 +1,41 @@
+"""A MAVLink quaternion that is no attitude is refused with its norm named, however large its
+components (issue 26: found by mutation testing). Truth: a unit quaternion has norm 1; the
+field's components are 32-bit floats on the wire, so anything from 1e-45 to 3.4e38 and inf
+can arrive.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from gimbalctl.errors import InputError
+from gimbalctl.mavlink.frames import from_mavlink_q
+
+
+@pytest.mark.parametrize(
+    "wxyz",
+    [
+        (1e200, 0.0, 0.0, 0.0),
+        (3.4e38, 3.4e38, 0.0, 0.0),
+        (1e150, 0.0, 0.0, 0.0),
+        (math.inf, 0.0, 0.0, 0.0),
+        (0.0, -math.inf, 0.0, 0.0),
+        (2.0, 0.0, 0.0, 0.0),
+        (0.5, 0.0, 0.0, 0.0),
+    ],
+)
+def test_a_quaternion_far_from_unit_norm_is_refused(wxyz):
+    """Catches a huge or infinite quaternion treated as unit (normalised into an attitude
+    the sender never meant) instead of refused."""
+    with pytest.raises(InputError, match="norm"):
+        from_mavlink_q(wxyz)
+
+
+@pytest.mark.parametrize("scale", [0.91, 1.0, 1.09])
+def test_a_quaternion_within_the_tolerance_is_taken_and_normalised(scale):
+    q = from_mavlink_q((0.6 * scale, 0.8 * scale, 0.0, 0.0))
+    x, y, z, w = q.as_xyzw()
+    assert math.hypot(x, y, z, w) == pytest.approx(1.0)
+    assert (w, x) == pytest.approx((0.6, 0.8))
