@@ -110,6 +110,7 @@ MODULES: dict[str, list[str]] = {
     ],
     "gimbalctl/mavlink/device.py": [
         f"{M}test_device.py",
+        f"{M}test_device_edges.py",
         f"{M}test_flag_table.py",
         f"{M}test_manager.py",
     ],
