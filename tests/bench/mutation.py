@@ -125,6 +125,7 @@ MODULES: dict[str, list[str]] = {
     ],
     "gimbalctl/formats/config.py": [
         "tests/gimbalctl/formats/test_config.py",
+        "tests/gimbalctl/formats/test_config_defaults.py",
         "tests/gimbalctl/formats/test_config_rate.py",
         "tests/gimbalctl/formats/test_did_you_mean.py",
     ],
