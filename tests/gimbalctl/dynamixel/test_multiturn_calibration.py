@@ -161,3 +161,44 @@ def test_a_slip_ring_yaw_calibrated_in_any_half_turn_moves_from_where_it_rests(t
     zero, after = calibrate_and_move(tmp_path, rest)
     assert zero == rest % TURN
     assert abs(after - expected_after_30_deg(rest)) <= 2
+
+
+class CountingClock:
+    """The simulator's clock, counting the sleeps taken on it."""
+
+    def __init__(self, clock):
+        self.clock, self.sleeps = clock, 0
+
+    def now(self):
+        return self.clock.now()
+
+    def sleep(self, seconds):
+        self.sleeps += 1
+        self.clock.sleep(seconds)
+
+
+@pytest.mark.parametrize("rest", [2048, -3 * TURN + 100])
+def test_a_jog_that_cannot_arrive_times_out_on_the_given_clock_naming_the_servo(rest):
+    """The servo held to 0.229 rev/min (Profile Velocity 1, poked after connect) cannot turn
+    400 ticks in the default 5 s: ServoError naming servo 1 after 5 s on the clock handed to
+    the Calibrator, torque off. Catches the clock not handed to the bus, another timeout, a
+    torque left on, or the error without its servo."""
+    sim = simulator.SimulatedBus({1: XM}, baudrate=1_000_000, positions={1: rest})
+    clock = CountingClock(sim.clock)
+    port = simulator.InProcessPort(sim)
+    spec = ServoSpec(1, XM, multi_turn=True)
+    with Calibrator(port, [spec], baudrate=1_000_000, latency_ms=1, clock=clock) as cal:
+        sim.servo(1).poke(112, 4, 1)
+        t0 = sim.clock.now()
+        with pytest.raises(gimbalctl.ServoError, match="within 5 s") as info:
+            cal.jog(1, 400)
+        assert info.value.servo_id == 1
+        assert 5.0 <= sim.clock.now() - t0 < 5.1
+        assert clock.sleeps > 100
+        assert sim.servo(1).read(TORQUE_ENABLE, 1) == 0
+
+
+def test_a_jog_of_a_servo_not_being_calibrated_is_refused_naming_it():
+    _, cal = calibrator_at(2048)
+    with cal, pytest.raises(gimbalctl.InputError, match=r"servo ID 9 is not being calibrated"):
+        cal.jog(9, 64)
