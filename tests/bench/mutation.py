@@ -179,7 +179,7 @@ def mutmut_section(module: str, tests: list[str]) -> str:
         "[tool.mutmut]\n"
         'source_paths = ["gimbalctl"]\n'
         f"only_mutate = {toml_list([module])}\n"
-        'also_copy = ["simulator", "config"]\n'
+        'also_copy = ["simulator", "config", "gimbalctl/data"]\n'
         'pytest_add_cli_args = ["-p", "no:cacheprovider", "-p", "no:randomly", '
         '"-m", "not slow and not e2e"]\n'
         f"pytest_add_cli_args_test_selection = {toml_list(tests)}\n"
