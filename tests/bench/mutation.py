@@ -120,6 +120,7 @@ MODULES: dict[str, list[str]] = {
     ],
     "gimbalctl/dynamixel/setup.py": [
         f"{D}test_setup.py",
+        f"{D}test_setup_edges.py",
         f"{D}test_box_to_gimbal.py",
         f"{D}test_multiturn_setup.py",
     ],
