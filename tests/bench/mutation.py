@@ -132,13 +132,26 @@ MODULES: dict[str, list[str]] = {
     ],
 }
 
-SMOKE: dict[str, int] = {
-    # the safety-critical modules of the smoke and how many of their mutants it runs
-    "gimbalctl/control/motion.py": 25,
-    "gimbalctl/control/sources.py": 25,
-    "gimbalctl/mavlink/setpoint.py": 25,
-    "gimbalctl/mavlink/frames.py": 15,
-    "gimbalctl/dynamixel/calibration.py": 15,
+SMOKE: dict[str, tuple[int, list[str]]] = {
+    # the safety-critical modules of the smoke: how many of their mutants, and a lighter
+    # test selection than MODULES' (the stats run of each selection is most of the time)
+    "gimbalctl/control/motion.py": (
+        20,
+        [f"{C}test_motion.py", f"{C}test_motion_outputs.py", f"{C}test_switch_continuity.py"],
+    ),
+    "gimbalctl/control/sources.py": (
+        20,
+        [f"{C}test_source_edges.py", f"{C}test_switch_continuity.py", f"{C}test_param_loop.py"],
+    ),
+    "gimbalctl/mavlink/setpoint.py": (
+        20,
+        [f"{M}test_setpoint.py", f"{M}test_flag_table.py", f"{M}test_reach_table.py"],
+    ),
+    "gimbalctl/mavlink/frames.py": (
+        15,
+        [f"{M}test_frames.py", f"{M}test_frames_bounds.py", f"{M}test_flag_table.py"],
+    ),
+    "gimbalctl/dynamixel/calibration.py": (15, [f"{D}test_multiturn_calibration.py"]),
 }
 SMOKE_SEED = 26
 SMOKE_FLOOR = 0.80
@@ -187,14 +200,15 @@ def mutmut_section(module: str, tests: list[str]) -> str:
     )
 
 
-def prepare(work: Path, module: str) -> Path:
-    """A fresh scratch tree for ``module``: the work tree's files, ``[tool.mutmut]`` for it."""
+def prepare(work: Path, module: str, selection: list[str] | None = None) -> Path:
+    """A fresh scratch tree for ``module``: the work tree's files, ``[tool.mutmut]`` for it
+    (its test ``selection``, default MODULES')."""
     tree = work / slug(module)
     if tree.exists():
         shutil.rmtree(tree)
     tree.mkdir(parents=True)
     copy_tree(tree)
-    tests = [t for t in MODULES[module] if (tree / t).exists()]
+    tests = [t for t in (selection or MODULES[module]) if (tree / t).exists()]
     pyproject = tree / "pyproject.toml"
     text = pyproject.read_text()
     text = re.sub(r"(?ms)^\[tool\.mutmut\]\n.*?(?=^\[|\Z)", "", text)
@@ -295,8 +309,8 @@ def main() -> int:
     by_module: dict[str, dict[str, str]] = {}
     if args.smoke:
         work = work / "smoke"
-        for module, count in SMOKE.items():
-            tree = prepare(work, module)
+        for module, (count, selection) in SMOKE.items():
+            tree = prepare(work, module, selection)
             by_module[module] = run_module(tree, count, SMOKE_SEED, args.max_children)
         low = report(by_module, SMOKE_FLOOR)
         print(f"\nmutation smoke: {time.monotonic() - start:.0f} s, floor {SMOKE_FLOOR:.0%}")
