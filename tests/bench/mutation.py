@@ -180,7 +180,10 @@ def copy_tree(dest: Path) -> None:
     ).stdout.split("\0")
     for name in filter(None, listed):
         src = ROOT / name
-        if src.is_file() and not src.is_symlink():
+        if src.is_symlink():  # e.g. gimbalctl/data/*.toml -> config/
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            os.symlink(os.readlink(src), dest / name)
+        elif src.is_file():
             (dest / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dest / name)
 
@@ -303,7 +306,8 @@ def main() -> int:
     work = args.work / "gimbalctl-mutation"
     if args.show:
         module = next(m for m in MODULES if args.show.startswith(slug(m) + "."))
-        print(mutmut(work / slug(module), "show", args.show))
+        trees = [work / slug(module), work / "smoke" / slug(module)]
+        print(mutmut(next((t for t in trees if t.exists()), trees[0]), "show", args.show))
         return 0
     start = time.monotonic()
     by_module: dict[str, dict[str, str]] = {}
