@@ -129,3 +129,26 @@ def test_a_trajectory_planned_at_another_rate_is_refused_naming_both_rates(open_
         gimbalctl.InputError, match=r"sampled at 50 Hz, the control cycle runs at 100 Hz"
     ):
         fast.run(traj)
+
+
+@pytest.mark.e2e
+def test_a_script_that_exits_with_live_control_still_on_does_not_hang():
+    """A user script leaves ``live()`` open and returns: the interpreter exits (the cycle's
+    thread must not keep the process alive, turning the gimbal on forever; the armed Bus
+    Watchdog then stops the servos). Bounded wait; a hang fails the test."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    sim = Path(__file__).resolve().parents[3] / "config" / "sim.toml"
+    script = (
+        "import gimbalctl\n"
+        f"g = gimbalctl.open({str(sim)!r})\n"
+        "live = g.live()\n"
+        "live.set_target((20.0, 0.0, 0.0), degrees=True)\n"
+        "print('started', flush=True)\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=30, check=False
+    )
+    assert proc.stdout == "started\n", proc.stderr
