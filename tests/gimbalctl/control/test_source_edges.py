@@ -23,6 +23,7 @@ import gimbalctl
 Q = gimbalctl.Quaternion
 TICKS_PER_RAD = 4096 / (2 * math.pi)
 PROFILE_VELOCITY = 112
+SYNC_WRITE = 0x83  # Protocol 2.0 instruction (docs/dynamixel.md §2.4)
 
 
 def ruckig_from(geometry, position, velocity, acceleration, target, t):
@@ -141,3 +142,29 @@ def test_a_target_right_after_a_planned_moves_first_sample_starts_from_that_samp
         want = ruckig_from(g.geometry, start, traj.velocities[0], [0] * 3, target, (k + 1) * dt)
         np.testing.assert_allclose(rec.cycles[first + k].goal, want, atol=1e-12)
     assert rec.cycles[first - 1].goal == pytest.approx(list(start), abs=1e-12)
+
+
+@pytest.mark.parametrize("lagging", [1, 2, 3])
+def test_a_planned_moves_tracking_error_is_the_largest_lag_of_any_joint(gimbal, lagging):
+    """One servo held to 55 °/s lags a 90° move of its joint: ``max_tracking_error`` is the
+    largest |present - previous goal| over the streamed samples, from the present joints each
+    step reports (as ticks by the formula) and the goals the simulator accepted. Catches a
+    joint's lag compared with another joint's, or the last lag kept instead of the largest."""
+    gimbal.simulator.servo(lagging).poke(PROFILE_VELOCITY, 4, 40)
+    ypr = [0.0, 0.0, 0.0]
+    ypr[{1: 0, 2: 1, 3: 2}[lagging]] = 80.0 if lagging != 2 else 60.0
+    traj = gimbal.plan([Q.from_euler("ZYX", ypr, degrees=True)])
+    seen = []
+    gimbal.simulator.recorder.goals.clear()
+    report = gimbal.run(traj, on_step=lambda k, t, joints: seen.append(joints.copy()))
+    goals = np.array(
+        [
+            r.position
+            for r in gimbal.simulator.recorder.goals
+            if r.servo_id == lagging and r.instruction == SYNC_WRITE
+        ]
+    )[: len(seen)]
+    present = np.round(2048 + np.array(seen)[:, lagging - 1] * TICKS_PER_RAD)  # the formula
+    lag = np.abs(present[1:] - goals[:-1])  # each step's present against the goal before
+    assert report.max_tracking_error == pytest.approx(lag.max() / TICKS_PER_RAD, rel=1e-12)
+    assert lag.max() > lag[-1]  # the largest is not the last one
