@@ -202,3 +202,20 @@ def test_a_jog_of_a_servo_not_being_calibrated_is_refused_naming_it():
     _, cal = calibrator_at(2048)
     with cal, pytest.raises(gimbalctl.InputError, match=r"servo ID 9 is not being calibrated"):
         cal.jog(9, 64)
+
+
+def test_a_jog_as_wide_as_the_room_below_turns_back_and_a_wider_one_is_refused():
+    """A single-turn servo at 3000 in [0, 4095]: a 3000-tick jog has no room above but just
+    enough below (to tick 0), so it turns back; from 2048 neither way has room: InputError
+    naming the servo, the jog and the range."""
+    _, cal = calibrator_at(3000, multi_turn=False)
+    with cal:
+        assert cal.jog_ticks(1, 3000) == -3000
+    _, cal = calibrator_at(2048, multi_turn=False)
+    with (
+        cal,
+        pytest.raises(
+            gimbalctl.InputError, match=r"servo ID 1: no room for a 3000-tick jog in \[0, 4095\]"
+        ),
+    ):
+        cal.jog_ticks(1, 3000)

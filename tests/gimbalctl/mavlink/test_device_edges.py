@@ -223,3 +223,17 @@ def test_a_fault_of_the_real_loop_is_reported_with_its_type(tmp_path):
     assert isinstance(device.fault, gimbalctl.BusError)
     assert flags & mav.GIMBAL_DEVICE_ERROR_FLAGS_COMMS_ERROR
     assert not flags & mav.GIMBAL_DEVICE_ERROR_FLAGS_SOFTWARE_ERROR
+
+
+def test_a_setpoint_with_nothing_in_it_holds_and_is_accepted(make_rig):
+    """Quaternion and rates all NaN: "nothing to do", the last setpoint is held; accepted
+    (True), nothing handed to live control."""
+    rig = make_rig()
+    rig.deliver(set_attitude((20, 0, 0)))
+    calls = len(rig.live.calls)
+    assert rig.device.command_attitude([NAN] * 4, VEHICLE, (NAN, NAN, NAN)) is True
+    assert len(rig.live.calls) == calls
+    # RETRACT without a retract pose: to the home (neutral) pose, accepted
+    assert rig.device.command_attitude([NAN] * 4, mav.GIMBAL_DEVICE_FLAGS_RETRACT, (NAN,) * 3)
+    assert rig.live.calls[-1][0] == "set_joint_target"
+    assert np.allclose(rig.live.calls[-1][1], 0.0)
