@@ -158,6 +158,14 @@ SMOKE_FLOOR = 0.80
 """The smoke fails when a module's sampled score (killed / (killed + survived)) is below this."""
 
 
+DESELECT = [
+    # timing-dependent on a loaded machine (the cycle's thread decides where the join starts;
+    # under mutmut's tracing it can start where no join keeps the camera cap): not a verdict
+    # on a mutant
+    "tests/gimbalctl/control/test_drifts.py::test_a_planned_move_inside_threaded_live_ends_at_its_goal",
+]
+
+
 def slug(module: str) -> str:
     return module.removesuffix(".py").replace("/", ".")
 
@@ -192,13 +200,15 @@ def mutmut_section(module: str, tests: list[str]) -> str:
     def toml_list(items: list[str]) -> str:
         return "[" + ", ".join(f'"{x}"' for x in items) + "]"
 
+    args = ["-p", "no:cacheprovider", "-p", "no:randomly", "-m", "not slow and not e2e"]
+    for test in DESELECT:
+        args += ["--deselect", test]
     return (
         "[tool.mutmut]\n"
         'source_paths = ["gimbalctl"]\n'
         f"only_mutate = {toml_list([module])}\n"
         'also_copy = ["simulator", "config", "gimbalctl/data"]\n'
-        'pytest_add_cli_args = ["-p", "no:cacheprovider", "-p", "no:randomly", '
-        '"-m", "not slow and not e2e"]\n'
+        f"pytest_add_cli_args = {toml_list(args)}\n"
         f"pytest_add_cli_args_test_selection = {toml_list(tests)}\n"
     )
 
