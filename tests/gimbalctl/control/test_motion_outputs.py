@@ -86,18 +86,23 @@ def test_speed_shares_from_rest_split_the_cap_in_proportion_to_the_distance_to_g
     assert sum(shares) <= cap * (1 + 1e-12)
 
 
-def test_speed_shares_reserve_what_a_moving_joint_reaches_anyway():
-    """Yaw at 0.5 rad/s speeding up at 2 rad/s²: it reaches 0.5 + 2·2/(2J) rad/s before the
-    jerk limit stops its acceleration; that much is its own, the rest of the cap is shared
-    by distance. Catches the carried-on speed left out (the shares could then add past the
-    cap)."""
+@pytest.mark.parametrize("joint", [0, 1, 2])
+def test_speed_shares_reserve_what_a_moving_joint_reaches_anyway(joint):
+    """A joint at 0.5 rad/s speeding up at 2 rad/s²: it reaches 0.5 + 2·2/(2J) rad/s before
+    the jerk limit stops its acceleration; that much is its own, the rest of the cap is
+    shared by distance. Catches the carried-on speed left out or mis-scaled for any joint
+    (the shares could then add past the cap)."""
     cap, v, a = 1.5, 0.5, 2.0
     reach = v + a * abs(a) / (2 * JERK)
-    position, target = [0.3, 0.0, 0.0], [1.3, 0.5, 0.0]
-    shares = speed_shares(cap, [SPEED] * 3, [JERK] * 3, [v, 0, 0], [a, 0, 0], position, target)
-    n = np.array([1.0, 0.5, 0.0])
+    velocity, acceleration = [0.0] * 3, [0.0] * 3
+    velocity[joint], acceleration[joint] = v, a
+    position, target = [0.3, -0.2, 0.1], [1.3, 0.3, 0.1]
+    shares = speed_shares(cap, [SPEED] * 3, [JERK] * 3, velocity, acceleration, position, target)
+    n = np.abs(np.array(target) - np.array(position))
     floors = np.maximum(SHARE_FLOOR * cap, n / SHARE_HORIZON_S)
+    reserve = np.zeros(3)
+    reserve[joint] = reach
     spare = cap - floors.sum() - reach
-    want = floors + np.array([reach, 0, 0]) + spare * n / n.sum()
+    want = floors + reserve + spare * n / n.sum()
     np.testing.assert_allclose(shares, want, rtol=1e-12)
     assert sum(shares) == pytest.approx(cap, rel=1e-12)

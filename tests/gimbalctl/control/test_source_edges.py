@@ -168,3 +168,29 @@ def test_a_planned_moves_tracking_error_is_the_largest_lag_of_any_joint(gimbal, 
     lag = np.abs(present[1:] - goals[:-1])  # each step's present against the goal before
     assert report.max_tracking_error == pytest.approx(lag.max() / TICKS_PER_RAD, rel=1e-12)
     assert lag.max() > lag[-1]  # the largest is not the last one
+
+
+def test_the_dead_man_and_stop_say_what_they_do_and_the_mode_follows(gimbal, recorder):
+    """The dead-man's stop event says why; stop() while moving reports ``stopping`` until at
+    rest, then ``idle``; stop() once a target has arrived is ``idle`` at once. Catches the
+    mode names or the event's text changed (a ground station and the CLI show them)."""
+    with gimbal.live(thread=False) as live:
+        live.set_rate((0.0, 0.0, 40.0), frame="base", degrees=True, timeout_s=0.1)
+        for _ in range(40):
+            live.step()
+        stop = next(e for e in recorder.events if e.kind == "stop")
+        assert stop.text == "rate input stopped (dead-man): braking to rest"
+        live.set_target((60.0, 0.0, 0.0), degrees=True)
+        for _ in range(30):
+            live.step()
+        live.stop()
+        live.step()
+        assert live.state().mode == "stopping"
+        for _ in range(60):
+            live.step()
+        assert live.state().mode == "idle"
+        live.set_target((10.0, 0.0, 0.0), degrees=True)
+        assert live.wait(5.0)
+        live.stop()
+        live.step()
+        assert live.state().mode == "idle"

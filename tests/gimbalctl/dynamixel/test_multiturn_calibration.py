@@ -219,3 +219,19 @@ def test_a_jog_as_wide_as_the_room_below_turns_back_and_a_wider_one_is_refused()
         ),
     ):
         cal.jog_ticks(1, 3000)
+
+
+def test_a_protocol_1_servo_is_calibrated_over_protocol_1():
+    """An AX-12A (Protocol 1.0, 1024 ticks over 300°) at rest at 700: zero 700, and a jog that
+    turns it. Catches the protocol not handed to the bus (Protocol 2.0 packets: no reply)."""
+    sim = simulator.SimulatedBus(
+        {1: "AX-12A"}, baudrate=1_000_000, protocol=1.0, positions={1: 700}
+    )
+    port = simulator.InProcessPort(sim)
+    spec = ServoSpec(1, "AX-12A")
+    with Calibrator(
+        port, [spec], baudrate=1_000_000, protocol=1.0, latency_ms=1, clock=sim.clock
+    ) as cal:
+        assert cal.zero_ticks() == {1: 700}
+        assert abs(cal.jog(1, 20) - 20) <= 3
+        cal.jog_back(1)
