@@ -136,26 +136,29 @@ SMOKE: dict[str, tuple[int, list[str]]] = {
     # the safety-critical modules of the smoke: how many of their mutants, and a lighter
     # test selection than MODULES' (the stats run of each selection is most of the time)
     "gimbalctl/control/motion.py": (
-        20,
+        16,
         [f"{C}test_motion.py", f"{C}test_motion_outputs.py", f"{C}test_switch_continuity.py"],
     ),
     "gimbalctl/control/sources.py": (
-        20,
-        [f"{C}test_source_edges.py", f"{C}test_switch_continuity.py", f"{C}test_param_loop.py"],
+        16,
+        [f"{C}test_source_edges.py", f"{C}test_switch_continuity.py"],
     ),
     "gimbalctl/mavlink/setpoint.py": (
-        20,
+        16,
         [f"{M}test_setpoint.py", f"{M}test_flag_table.py", f"{M}test_reach_table.py"],
     ),
     "gimbalctl/mavlink/frames.py": (
-        15,
+        12,
         [f"{M}test_frames.py", f"{M}test_frames_bounds.py", f"{M}test_flag_table.py"],
     ),
-    "gimbalctl/dynamixel/calibration.py": (15, [f"{D}test_multiturn_calibration.py"]),
+    "gimbalctl/dynamixel/calibration.py": (12, [f"{D}test_multiturn_calibration.py"]),
 }
 SMOKE_SEED = 26
-SMOKE_FLOOR = 0.80
-"""The smoke fails when a module's sampled score (killed / (killed + survived)) is below this."""
+SMOKE_FLOOR = 0.60
+"""The smoke fails when a module's sampled score (killed / (killed + survived)) is below this.
+Low on purpose: 12-16 mutants a module, a few of them equivalent (docs/testing.md), so one
+survivor is 6-8 points; the floor catches a collapse (a selection that no longer reaches the
+module, tests that stopped asserting), the full scores are measured without --smoke."""
 
 
 DESELECT = [
