@@ -60,7 +60,7 @@ def test_ctrl_c_during_a_planned_move_brakes_to_rest_jerk_limited_and_reraises(g
         if step == 40:
             raise KeyboardInterrupt
 
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt, match=r"^$"):  # the bare interrupt, re-raised
         gimbal.run(traj, on_step=interrupt)
     stop = [e for e in recorder.events if e.kind == "stop"]
     assert len(stop) == 1 and stop[0].data["step"] == 40
@@ -111,7 +111,7 @@ def test_a_fault_event_names_the_error_and_the_servo(gimbal, recorder):
         for _ in range(10):
             live.step()
         gimbal.simulator.faults.silence(3)
-        with pytest.raises(gimbalctl.GimbalError) as info:
+        with pytest.raises(gimbalctl.GimbalError, match=r"servo ID 3: .*no status packet") as info:
             for _ in range(20):
                 live.step()
     fault = next(e for e in recorder.events if e.kind == "fault")

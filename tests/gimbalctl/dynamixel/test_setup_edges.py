@@ -69,7 +69,7 @@ def test_found_servo_as_dict_has_every_field():
 
 
 def test_nobody_there_says_what_to_check():
-    with pytest.raises(BusError) as info:
+    with pytest.raises(BusError, match=r"^no servo answers") as info:
         setup_on(empty_bus()).find_one(baudrates=(57_600,), protocols=(2.0,))
     assert str(info.value) == (
         "no servo answers at any baud rate or protocol: check power (the LED blinks once "
@@ -81,7 +81,7 @@ def test_two_servos_on_one_id_say_connect_only_one():
     sim = empty_bus()
     sim.attach(XM, 1, position=1000)
     sim.attach(XM, 1, position=3000)
-    with pytest.raises(BusError) as info:
+    with pytest.raises(BusError, match=r"^replies from ID 1 at 57600 bps collide") as info:
         setup_on(sim).find_one(baudrates=(57_600,), protocols=(2.0,))
     assert str(info.value) == (
         "replies from ID 1 at 57600 bps collide: more than one servo has this ID; connect only one"
@@ -115,7 +115,7 @@ def test_an_id_taken_at_the_new_rate_says_what_to_do():
     sim.attach(XM, 2, baudrate=1_000_000)
     setup = setup_on(sim)
     found = setup.find_one(baudrates=(57_600,), protocols=(2.0,))
-    with pytest.raises(ServoError) as info:
+    with pytest.raises(ServoError, match=r"ID 2 is already taken at 1000000 bps") as info:
         setup.assign(found, 2, 1_000_000)
     assert str(info.value).endswith(
         "ID 2 is already taken at 1000000 bps: disconnect that servo or choose another ID"
@@ -148,7 +148,7 @@ def test_a_rolled_back_rate_change_says_what_to_check():
     sim = empty_bus()
     sim.attach(XM)
     found = setup_on(sim).find_one(baudrates=(57_600,), protocols=(2.0,))
-    with pytest.raises(ServoError) as info:
+    with pytest.raises(ServoError, match=r"rolled back: the servo is ID 2") as info:
         setup_on(sim, MuteAt).assign(found, 2, 1_000_000)
     assert str(info.value).endswith(
         "rolled back: the servo is ID 2 at 57600 bps (check that the adapter and cable can do "

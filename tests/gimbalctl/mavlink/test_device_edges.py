@@ -214,7 +214,7 @@ def test_a_fault_of_the_real_loop_is_reported_with_its_type(tmp_path):
         for _ in range(5):
             live.step()
         g.simulator.faults.silence(2)
-        with pytest.raises(gimbalctl.GimbalError):
+        with pytest.raises(gimbalctl.GimbalError, match=r"servo ID 2: .*no status packet"):
             for _ in range(20):
                 live.step()
         device.tick()
