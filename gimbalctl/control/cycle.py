@@ -326,7 +326,8 @@ class ControlCycle:
                     break
                 self.step()
         except (GimbalError, KeyboardInterrupt) as exc:  # hold where the servos are now
-            log.warning("braking after Ctrl-C cut short (%s); holding in place", exc or "Ctrl-C")
+            why = str(exc) or "Ctrl-C"  # a KeyboardInterrupt has no text
+            log.warning("braking after Ctrl-C cut short (%s); holding in place", why)
         finally:
             self.bus.stop()
 

@@ -306,7 +306,8 @@ def _read_joint(t: TableReader) -> JointConfig:
 
 
 def _check_servo_range(t: TableReader, joint: JointConfig) -> None:
-    """The model must exist, and the joint's angle range must map into its tick range."""
+    """The model must exist, and (but for a continuous joint, whose servo turns without a tick
+    range) the joint's angle range must map into its tick range."""
     try:
         model = get_model(joint.model)
     except InputError as exc:
@@ -317,6 +318,8 @@ def _check_servo_range(t: TableReader, joint: JointConfig) -> None:
             f"{joint.zero_tick} is outside {model.name}'s ticks "
             f"[{model.tick_min}, {model.tick_max}]",
         )
+    if joint.continuous:  # Extended Position Mode: the angle keys bound no tick range
+        return
     for key, angle in (("min_deg", joint.min_angle), ("max_deg", joint.max_angle)):
         tick = joint.zero_tick + joint.direction * angle * model.ticks_per_rad
         if not model.tick_min - 0.5 <= tick <= model.tick_max + 0.5:

@@ -145,16 +145,6 @@ def test_a_slip_ring_yaw_calibrated_near_mid_turn_moves_from_where_it_rests(tmp_
     assert abs(after - expected_after_30_deg(rest)) <= 2
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=gimbalctl.ConfigError,
-    reason="bug (formats/config.py _check_servo_range): a continuous joint's zero_tick is "
-    "checked against min_deg/max_deg mapped into one turn [0, 4095], so the zero that "
-    "calibration measures for a slip-ring servo resting away from mid-turn (here any rest "
-    "more than ~170 deg from tick 2048 mod 4096) makes the config refused, although a "
-    "continuous joint ignores its angle keys (servo_map.py); calibrate then says 'remount "
-    "the horn'",
-)
 @pytest.mark.parametrize("rest", [500, 3500, 4095 + 7 * TURN, -1, 100 - 9 * TURN])
 def test_a_slip_ring_yaw_calibrated_in_any_half_turn_moves_from_where_it_rests(tmp_path, rest):
     """As above, for a rest in the lower or upper quarter of a turn (negative turns too)."""
