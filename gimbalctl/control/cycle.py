@@ -19,8 +19,8 @@ Who runs the cycles: the caller's thread while a planned move is played outside 
 ``thread=False`` a test steps it on a virtual clock. Commands and the status snapshot are the
 only ways other threads talk to it.
 
-Owns :class:`ControlCycle` and :class:`PlannedMove`. Imports the driver's bus, the servo map,
-the planning geometry and trajectory, kinematics (FK of the snapshot), the clock, telemetry,
+Owns :class:`ControlCycle` (and re-exports :class:`~.sources.PlannedMove`). Imports the
+driver's bus, the servo map, the planning geometry and trajectory, the clock, telemetry,
 the error tree and the control wing's modules; must not import ``Gimbal``, the file formats,
 the CLI or the simulator.
 """
@@ -45,6 +45,7 @@ from gimbalctl.control.settings import LoopSettings
 from gimbalctl.control.sources import (
     HoldSource,
     MotionSource,
+    PlannedMove,
     PlannedSource,
     RateSource,
     StepCallback,
@@ -68,16 +69,6 @@ tick, so that every rounded goal is inside the range)."""
 
 LATE_WARNING = 0.01
 """A session with more than this fraction of late cycles says so (a warning in the log)."""
-
-
-class PlannedMove:
-    """A planned move handed to the cycle: ``report`` fills as it plays; ``done`` once it
-    ended (at its goal, stopped, replaced or on a fault: ``error``)."""
-
-    def __init__(self, source: PlannedSource) -> None:
-        self.source, self.report = source, source.report
-        self.done = False
-        self.error: BaseException | None = None
 
 
 class ControlCycle:

@@ -13,7 +13,8 @@ acceleration: :class:`Commanded`), so nothing stops or jolts at a switch. The on
 share one :class:`~.motion.JointMotion` (its state *is* the commanded state); a planned move
 started while the joints move is entered through a jerk-limited join (:mod:`.join`).
 
-Owns :class:`Commanded`, :class:`MotionSource`, :class:`TickScale` and the four sources.
+Owns :class:`Commanded`, :class:`MotionSource`, :class:`TickScale`, the four sources and
+:class:`PlannedMove` (a planned source posted to the cycle, with its report).
 Imports numpy, the planning geometry and trajectory, the error tree and the control wing's
 motion, join and rates modules; no bus, no clock, no threads.
 """
@@ -39,6 +40,7 @@ __all__ = [
     "Commanded",
     "HoldSource",
     "MotionSource",
+    "PlannedMove",
     "PlannedSource",
     "RateSource",
     "TargetSource",
@@ -369,3 +371,13 @@ class PlannedSource:
         period = self.times[k] - self.times[k - 1]
         a = [(x - y) / period for x, y in zip(v, self.velocities[k - 1], strict=True)]
         return Commanded(list(self.joints[k]), list(v), a)
+
+
+class PlannedMove:
+    """A planned move handed to the cycle: ``report`` fills as it plays; ``done`` once it
+    ended (at its goal, stopped, replaced or on a fault: ``error``)."""
+
+    def __init__(self, source: PlannedSource) -> None:
+        self.source, self.report = source, source.report
+        self.done = False
+        self.error: BaseException | None = None
