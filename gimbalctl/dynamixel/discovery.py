@@ -48,9 +48,7 @@ def first_contact(link: Link, servo_id: int, timeout_s: float) -> ServoInfo:
         except BusTimeoutError:
             if port.getCurrentTime() >= deadline_ms:
                 raise BusTimeoutError(
-                    f"no answer to Ping within {timeout_s:g} s (check the ID, "
-                    f"baud rate {link.baudrate}, Protocol {link.protocol.version}, wiring and "
-                    "power)",
+                    f"no answer to Ping within {timeout_s:g} s {link.where_to_look()}",
                     servo_id=servo_id,
                 ) from None
             link.drain(14, 14)

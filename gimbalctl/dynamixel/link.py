@@ -123,6 +123,8 @@ class Link:
         """When the last transaction ended, ms on the port's clock."""
         self.rx_bytes = 0
         """Bytes collected by the last :meth:`exchange`."""
+        self.last_attempts = 1
+        """How many attempts the last :meth:`retry` made (named in timeout errors)."""
         self.wait: Callable[[float], bool] | None = getattr(port, "wait_readable", None)
         """The port's ``wait_readable(timeout_s)``, or None to poll."""
 
@@ -167,11 +169,13 @@ class Link:
         Returns the last attempt's result (successful, failed for good, or out of retries).
         """
         out = attempt(*args)
+        self.last_attempts = 1
         if out[0] not in RETRYABLE:  # the usual case, first
             return out
         extra = self.retries if retries is None else retries
         while extra > 0 and out[0] in RETRYABLE:
             extra -= 1
+            self.last_attempts += 1
             self.stats.retries += 1
             if out[0] == COMM_RX_TIMEOUT:
                 self.stats.timeouts += 1
@@ -204,11 +208,7 @@ class Link:
             version = self.protocol.version
             if result == COMM_RX_TIMEOUT:
                 self.stats.timeouts += 1
-                raise BusTimeoutError(
-                    f"{action}: no status packet (check the ID, baud rate {self.baudrate}, "
-                    f"Protocol {version}, wiring and power)",
-                    servo_id=servo_id,
-                )
+                raise BusTimeoutError(self.timeout_text(action), servo_id=servo_id)
             if result == COMM_RX_CORRUPT:
                 self.stats.corrupt += 1
                 raise CorruptReplyError(
@@ -230,6 +230,36 @@ class Link:
             alert_ok=alert_ok,
             model=self.models.get(servo_id) if servo_id is not None else None,
             alarm_detail=lambda: self.alarm_detail(servo_id),
+        )
+
+    def timeout_text(self, action: str) -> str:
+        """What timed out, after how long, and where to look: ``"read torque_enable: no status
+        packet within 52 ms (3 attempts) (...)"``; see :meth:`where_to_look`."""
+        port = self.port
+        window = getattr(port, "armed_timeout_ms", 0.0) if port is not None else 0.0
+        if not window and port is not None:
+            window = self.timeout_ms(14, 14)
+        what = f"{action}: no status packet"
+        what += f" within {window:.0f} ms" if window else ""
+        what += f" ({self.last_attempts} attempts)" if self.last_attempts > 1 else ""
+        return f"{what} {self.where_to_look()}"
+
+    def where_to_look(self) -> str:
+        """Where to look when a servo does not answer, in parentheses: on the in-process
+        simulator its servos; on a pty or TCP port the process serving it (not the wiring);
+        on a serial port the ID, rate, protocol, wiring and power, and ``setup --scan``."""
+        where = f"baud rate {self.baudrate}, Protocol {self.protocol.version}"
+        name = self.port_name
+        if name == "sim":
+            return f"(no simulated servo answers this ID at {where})"
+        if name.startswith("/dev/pts/") or "://" in name:
+            return (
+                f"(from the process serving {name}: is it still running, e.g. `gimbalctl sim`, "
+                f"and does it serve this ID at {where}?)"
+            )
+        return (
+            f"(check the ID, {where}, wiring and power; `gimbalctl setup --scan` finds servos "
+            "at other baud rates)"
         )
 
     def alarm_detail(self, servo_id: int | None) -> str:
@@ -341,11 +371,14 @@ class Link:
             )
 
     def write_without_status(self, servo_id: int, address: int, data: Sequence[int]) -> None:
-        """One SDK Write that expects no status packet (e.g. to Status Return Level)."""
+        """One SDK Write that expects no status packet (e.g. to Status Return Level). A servo
+        that does answer it (Status Return Level 2 after all) is heard out and its reply
+        discarded, so that it is not taken for the answer to the next request."""
         try:
             self.packet_handler.writeTxOnly(self.port, servo_id, address, len(data), list(data))
         finally:
             self.port.is_using = False
+        self.drain(12 + len(data), 11)
 
     def find_silent(self, ids: Sequence[int], guess: int | None) -> int | None:
         """The first of ``ids`` not answering a Ping (after a group timeout), else ``guess``."""

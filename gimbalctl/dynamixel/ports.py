@@ -20,6 +20,12 @@ simulator, the link or the bus.
 :func:`open_port` also sets ``dynamixel_sdk.port_handler.LATENCY_TIMER`` (a module global that the
 SDK reads at every timeout, §1.2) to the adapter's real latency timer: 16 ms is the FTDI default,
 1 ms is what the README tells users to set. It is process-wide: the last port opened sets it.
+
+A pseudo-terminal or a network URL has no latency timer, but the other end is a process (the
+simulator, socat, ser2net): it answers only when the scheduler runs it, and on a loaded machine
+that is tens of ms after the request (measured in docs/simulator.md, "Reply timeouts"). On such a
+port (:func:`process_peer`) the SDK's latency constant is at least :data:`PEER_LATENCY_MS`, so a
+reply timeout (wire time + 2 x latency + 2 ms) is about 52 ms there instead of about 4 ms.
 """
 
 from __future__ import annotations
@@ -35,7 +41,17 @@ from dynamixel_sdk.port_handler import PortHandler
 
 from gimbalctl.errors import BusError, InputError, PortInUseError
 
-__all__ = ["SerialPortHandler", "UrlPortHandler", "open_port", "set_latency_timer"]
+__all__ = [
+    "PEER_LATENCY_MS",
+    "SerialPortHandler",
+    "UrlPortHandler",
+    "open_port",
+    "process_peer",
+    "set_latency_timer",
+]
+
+PEER_LATENCY_MS = 25.0
+"""The least latency constant (ms) on a port whose other end is a process (see above)."""
 
 _termios_error: type[Exception]
 try:  # POSIX: pyserial's tcflush on a vanished tty raises termios.error (not an OSError)
@@ -45,6 +61,12 @@ try:  # POSIX: pyserial's tcflush on a vanished tty raises termios.error (not an
 except ImportError:  # pragma: no cover - Windows
     _termios_error = OSError
 _IO_ERRORS = (serial.SerialException, OSError, _termios_error)
+
+
+def process_peer(name: str) -> bool:
+    """Whether the port called ``name`` leads to another process, not a USB adapter: a
+    pseudo-terminal (``/dev/pts/N``) or a URL (``socket://…``)."""
+    return name.startswith("/dev/pts/") or "://" in name
 
 
 def set_latency_timer(latency_ms: float) -> None:
@@ -64,6 +86,20 @@ class SerialPortHandler(PortHandler):
     """
 
     is_open: bool  # set by the SDK's PortHandler.__init__ (an untyped base class)
+    packet_timeout: float
+    packet_start_time: float
+    armed_timeout_ms = 0.0
+    """The last reply timeout armed (ms), for error messages (the SDK zeroes its own)."""
+
+    def setPacketTimeout(self, packet_length: int) -> None:
+        """Arm the reply timer for ``packet_length`` bytes, as the SDK does (and remember it)."""
+        super().setPacketTimeout(packet_length)
+        self.armed_timeout_ms = self.packet_timeout
+
+    def setPacketTimeoutMillis(self, msec: float) -> None:
+        """Arm the reply timer for ``msec`` ms (and remember it)."""
+        super().setPacketTimeoutMillis(msec)
+        self.armed_timeout_ms = msec
 
     def getCurrentTime(self) -> float:
         """Milliseconds on the monotonic clock (the SDK uses ``time.time``)."""
@@ -94,9 +130,17 @@ class SerialPortHandler(PortHandler):
         return BusError(f"port {self.port_name!r}: I/O failed (adapter unplugged?): {exc}")
 
     def readPort(self, length: int) -> bytes:
-        """Up to ``length`` bytes that have arrived (non-blocking)."""
+        """Up to ``length`` bytes that have arrived; while a packet timer runs and nothing has
+        arrived, waits in ``select`` for input or the timer's end (s) instead of returning at
+        once, so the SDK's receive loops sleep instead of spinning (B9)."""
         try:
-            return self.ser.read(length)
+            data = self.ser.read(length)
+            if data or self.packet_timeout <= 0:
+                return data
+            left_ms = self.packet_timeout - (self.getCurrentTime() - self.packet_start_time)
+            if left_ms > 0 and self.wait_readable(left_ms / 1000.0):
+                data = self.ser.read(length)
+            return data
         except _IO_ERRORS as exc:
             raise self._lost(exc) from exc
 
@@ -167,7 +211,8 @@ def open_port(name: str, baudrate: int, *, latency_ms: float = 16.0) -> SerialPo
     baudrate : int
         Bits per second; one the SDK accepts (e.g. 57600, 1000000, 4000000).
     latency_ms : float
-        The adapter's latency timer, ms; sets ``dynamixel_sdk.port_handler.LATENCY_TIMER``.
+        The adapter's latency timer, ms; sets ``dynamixel_sdk.port_handler.LATENCY_TIMER``
+        (at least :data:`PEER_LATENCY_MS` on a pty or URL).
 
     Raises
     ------
@@ -180,7 +225,7 @@ def open_port(name: str, baudrate: int, *, latency_ms: float = 16.0) -> SerialPo
     """
     if not isinstance(name, str) or not name.strip() or "\x00" in name:
         raise InputError(f"port name must be a non-empty string without NUL, got {name!r}")
-    set_latency_timer(latency_ms)
+    set_latency_timer(max(latency_ms, PEER_LATENCY_MS) if process_peer(name) else latency_ms)
     port = UrlPortHandler(name) if "://" in name else SerialPortHandler(name)
     try:
         ok = port.setBaudRate(baudrate)
