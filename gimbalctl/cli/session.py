@@ -6,6 +6,7 @@ same gimbal. Uses the public API only."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -47,6 +48,21 @@ def open_gimbal(
     """
     config = _config(args)
     remember = _remembers(args, config)
+    # one process owns the remembered simulator (PortInUseError otherwise); kept while it runs
+    owner = simstate.claim() if remember and connect else contextlib.nullcontext()
+    with owner, _remembered(args, config, remember, connect, torque_on, live) as gimbal:
+        yield gimbal
+
+
+@contextmanager
+def _remembered(
+    args: argparse.Namespace,
+    config: gimbalctl.GimbalConfig,
+    remember: bool,
+    connect: bool,
+    torque_on: bool,
+    live: bool,
+) -> Iterator[Gimbal]:
     state = None
     if remember:
         limits = Gimbal(config).tick_limits
@@ -65,8 +81,10 @@ def open_gimbal(
             if state is not None and all(state.torque.values()):
                 gimbal.torque(True)  # as it was left
             note(args, f"connected in {time.perf_counter() - started:.3f} s", verbose=1)
+        saver = simstate.Autosave(gimbal) if remember and connect else contextlib.nullcontext()
         try:
-            yield gimbal
+            with saver:  # the pose saved during a move, so a kill loses at most ~0.5 s of it
+                yield gimbal
         except KeyboardInterrupt as exc:  # live control has braked and held by now
             if live and connect and not hasattr(exc, "stopped_at"):
                 try:

@@ -9,27 +9,55 @@ cannot be read, or that does not fit the config (other servo IDs, positions outs
 joints' ranges), is ignored with a warning, never an error. Only positions and torque are
 remembered: no alarms, no tripped watchdogs, no faults.
 
-Owns :data:`STATE_VERSION`, :func:`state_file`, :class:`SimState`, :func:`load`,
-:func:`with_positions`, :func:`save` and :func:`reset`. Imports only the standard library and
-the public config type; it touches the simulator only through ``Gimbal.simulator`` (its
-servos' public ``present_position`` and ``torque_enabled``).
+One process at a time owns the remembered simulator (:func:`claim`: an exclusive ``flock`` on
+``sim-state.lock`` beside the file, which the kernel releases even after a kill -9); a second
+gets :class:`~gimbalctl.errors.PortInUseError` naming the owner, as a busy serial port does.
+(Sharing was weighed: every process holds its own in-process copy, so sharing would need one
+of them to serve the others, which is what ``gimbalctl sim`` and ``--port`` are for.) While a
+command runs, :class:`Autosave` writes the pose of the last control cycle every
+:data:`AUTOSAVE_S` seconds, so a killed process loses at most that much motion.
+
+Owns :data:`STATE_VERSION`, :data:`AUTOSAVE_S`, :func:`state_file`, :class:`SimState`,
+:func:`load`, :func:`with_positions`, :func:`save`, :func:`reset`, :func:`claim`,
+:class:`Owner` and :class:`Autosave`. Imports only the standard library, the public config
+type and the error tree; it touches the simulator only through ``Gimbal.simulator`` (its
+servos' public ``present_position`` and ``torque_enabled``) and the gimbal's telemetry.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import json
 import os
+import sys
+import threading
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from gimbalctl import Gimbal, GimbalConfig
+from gimbalctl.errors import PortInUseError
 
-__all__ = ["STATE_VERSION", "SimState", "load", "reset", "save", "state_file", "with_positions"]
+__all__ = [
+    "AUTOSAVE_S",
+    "STATE_VERSION",
+    "Autosave",
+    "Owner",
+    "SimState",
+    "claim",
+    "load",
+    "reset",
+    "save",
+    "state_file",
+    "with_positions",
+]
 
 STATE_VERSION = 1
+AUTOSAVE_S = 0.5
+"""How often (s) a running command writes the pose of its last control cycle."""
 
 
 @dataclass(frozen=True)
@@ -102,27 +130,143 @@ def with_positions(config: GimbalConfig, positions: Mapping[int, int]) -> Gimbal
 
 def save(gimbal: Gimbal) -> Path:
     """Write where the in-process simulator's servos are now, and their torque; returns the
-    file. Written to a temporary file first, then renamed, so a reader never sees half of it."""
-    servos = {}
+    file (see :func:`write`)."""
+    positions, torque = {}, {}
     for sid in gimbal.config.servo_ids:
         servo = gimbal.simulator.servo(sid)
-        servos[str(sid)] = {
-            "position": int(servo.present_position),
-            "torque": bool(servo.torque_enabled),
-        }
+        positions[sid] = int(servo.present_position)
+        torque[sid] = bool(servo.torque_enabled)
+    return write(positions, torque)
+
+
+def write(
+    positions: Mapping[int, int], torque: Mapping[int, bool], *, moving: bool = False
+) -> Path:
+    """Write ``positions`` (servo ID -> ticks) and ``torque`` (ID -> on) with the time they
+    were taken (``sampled_at``, Unix s) and whether a move was under way; returns the file.
+    Written to a temporary file, flushed to disk, then renamed, so a reader (or the next
+    command after a crash) never sees half of it."""
+    servos = {
+        str(sid): {"position": int(tick), "torque": bool(torque[sid])}
+        for sid, tick in positions.items()
+    }
+    doc = {"version": STATE_VERSION, "servos": servos, "sampled_at": time.time(), "moving": moving}
     path = state_file()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}")
-    tmp.write_text(json.dumps({"version": STATE_VERSION, "servos": servos}, indent=1) + "\n")
+    with tmp.open("w", encoding="utf-8") as fh:
+        fh.write(json.dumps(doc, indent=1) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
     os.replace(tmp, path)
     return path
 
 
 def reset() -> tuple[Path, bool]:
-    """Delete the state file; returns it and whether there was one."""
+    """Delete the state file; returns it and whether there was one. PortInUseError while
+    another process owns the simulator (it would write the file again)."""
     path = state_file()
-    try:
-        path.unlink()
-    except FileNotFoundError:
-        return path, False
+    with claim():
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            return path, False
     return path, True
+
+
+class Owner:
+    """This process's hold on the remembered simulator (from :func:`claim`); a context
+    manager, released by :meth:`release` or at exit (by the kernel, even after a kill -9)."""
+
+    def __init__(self, fd: int | None) -> None:
+        self._fd: int | None = fd
+
+    def release(self) -> None:
+        """Give the simulator up (safe to call twice)."""
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            os.close(fd)  # closing the descriptor drops the flock
+
+    def __enter__(self) -> Owner:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+def claim() -> Owner:
+    """Own the remembered simulator, or PortInUseError naming the process that does. Where
+    the lock file cannot be made, the state cannot be saved either (that is warned about
+    after the command): then nothing is held."""
+    path = state_file().with_name("sim-state.lock")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError:
+        return Owner(None)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        holder = os.pread(fd, 512, 0).decode("utf-8", "replace").strip() or "another process"
+        os.close(fd)
+        raise PortInUseError(
+            f"the built-in simulator is in use by {holder}; run one command at a time on it, "
+            "or serve a simulator to several with `gimbalctl sim` and `--port`"
+        ) from None
+    command = " ".join(["gimbalctl", *sys.argv[1:]])[:200]
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"pid {os.getpid()} ({command})\n".encode(), 0)
+    return Owner(fd)
+
+
+class Autosave:
+    """While a command runs: every :data:`AUTOSAVE_S` s, the goal ticks of the latest control
+    cycle are written (:func:`write`, torque on, ``moving``) from a thread of its own.
+
+    It is a telemetry observer: the control loop only drops its sample in a slot (no file I/O
+    on the loop's thread). Use as a context manager around the command's work."""
+
+    def __init__(self, gimbal: Gimbal, period_s: float = AUTOSAVE_S) -> None:
+        self.ids = tuple(gimbal.config.servo_ids)
+        self.telemetry = gimbal.telemetry
+        self.period_s = period_s
+        self._latest: tuple[int, ...] | None = None
+        self._saved: tuple[int, ...] | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="sim-autosave", daemon=True)
+        self._unsubscribe = lambda: None
+        self.error: OSError | None = None
+
+    # the Observer protocol (called on the control loop's thread)
+    def on_cycle(self, sample: Any) -> None:
+        """Keep the cycle's goal ticks (joint order)."""
+        self._latest = tuple(int(t) for t in sample.goal_ticks)
+
+    def on_health(self, t: float, health: Any) -> None:
+        """Not used."""
+
+    def on_event(self, event: Any) -> None:
+        """Not used."""
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.period_s):
+            latest = self._latest
+            if latest is None or latest == self._saved:
+                continue
+            try:
+                write(dict(zip(self.ids, latest, strict=True)),
+                      dict.fromkeys(self.ids, True), moving=True)
+            except OSError as exc:  # reported once, by the caller, after the command
+                self.error = exc
+                return
+            self._saved = latest
+
+    def __enter__(self) -> Autosave:
+        self._unsubscribe = self.telemetry.subscribe(self)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._unsubscribe()
+        self._stop.set()
+        self._thread.join()
