@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import grp
 import os
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -148,6 +149,9 @@ def _access_check(path: Path, facts: HostFacts) -> Check:
 def _holders_check(path: Path, facts: HostFacts) -> Check:
     target = os.path.realpath(path)
     holders: list[str] = []
+    servers: list[str] = []  # holders of the pty's master: the end that serves it
+    pty = re.fullmatch(r"/dev/pts/(\d+)", target)
+    pty_index = int(pty.group(1)) if pty else None
     try:
         pids = [p for p in facts.proc.iterdir() if p.name.isdigit()]
     except OSError:
@@ -159,15 +163,26 @@ def _holders_check(path: Path, facts: HostFacts) -> Check:
             fds = list((pid_dir / "fd").iterdir())
         except OSError:
             continue  # another user's process, or gone
+        if pty_index is not None and _serves_pty(pid_dir, fds, pty_index):
+            # it holds this pty's master side: the simulator (or a bridge) serving the port
+            comm = _comm(pid_dir)
+            servers.append(f"{comm} (pid {pid_dir.name})")
+            continue
         for fd in fds:
             try:
                 if os.path.realpath(fd) == target:
-                    comm = (pid_dir / "comm").read_text().strip() or "?"
-                    holders.append(f"{comm} (pid {pid_dir.name})")
+                    holders.append(f"{_comm(pid_dir)} (pid {pid_dir.name})")
                     break
             except OSError:
                 continue
     if not holders:
+        if servers:
+            return Check(
+                "port free",
+                True,
+                f"served by {', '.join(servers)} from the pty's master side; no other process "
+                "has it open",
+            )
         return Check("port free", True, "no other process has it open")
     names = ", ".join(holders)
     if any(h.startswith("ModemManager") for h in holders):
@@ -179,6 +194,28 @@ def _holders_check(path: Path, facts: HostFacts) -> Check:
     else:
         fix = f"close it first: {names} (e.g. Dynamixel Wizard, another gimbalctl, a terminal)"
     return Check("port free", False, f"held by {names}", fix)
+
+
+def _comm(pid_dir: Path) -> str:
+    try:
+        return (pid_dir / "comm").read_text().strip() or "?"
+    except OSError:
+        return "?"
+
+
+def _serves_pty(pid_dir: Path, fds: list[Path], index: int) -> bool:
+    """Whether the process ``pid_dir`` holds the master side (``/dev/ptmx``) of pty ``index``
+    (its fdinfo says ``tty-index: N``, Linux 4.7+)."""
+    for fd in fds:
+        try:
+            if os.readlink(fd) != "/dev/ptmx":
+                continue
+            info = (pid_dir / "fdinfo" / fd.name).read_text()
+        except OSError:
+            continue
+        if re.search(rf"^tty-index:\s*{index}$", info, re.MULTILINE):
+            return True
+    return False
 
 
 def _latency_check(path: Path, latency_ms: float, facts: HostFacts) -> Check:
