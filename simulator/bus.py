@@ -135,6 +135,8 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
         self._twins: dict[int, list[EmulatedServo]] = {}
         self._read_lists = {}  # Sync Read params -> their reads
         self._inst = 0  # instruction being executed (for the goal recorder)
+        self.unplugged: list[tuple[str, float]] = []
+        """Factory mode: (model name, position) of the servos still in the box, in order."""
         self._fast_heads = {}  # header, its CRC
         # Fast Sync Read of Present Position: params length -> (header, CRC six bytes on)
         self._position_heads = {}
@@ -171,7 +173,25 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
                   positions=spec.positions, wire_timing=spec.wire_timing, seed=spec.seed,
                   unstuffed=spec.unstuffed)
         spec.install_faults(bus.faults)
+        if spec.factory:
+            bus.factory_fresh()
         return bus
+
+    def factory_fresh(self) -> None:
+        """Unplug every servo and put factory-fresh ones of the same models in a box: ID 1,
+        57,600 bps, torque off, EEPROM defaults, each at the position its predecessor had. The
+        first is plugged in now; each next one when the host looks for a new servo (a broadcast
+        Ping) and no servo on the bus is still at the factory ID and rate, as a person plugs
+        in the next servo when the setup walk asks for it."""
+        box: list[tuple[str, float]] = [(s.model.name, s.present_position) for s in self.servos]
+        for servo in list(self.servos):
+            self.detach(servo)
+        self.unplugged = box
+        self._plug_next()
+
+    def _plug_next(self) -> None:
+        model, position = self.unplugged.pop(0)
+        self.attach(model, position=position)
 
     # ------------------------------------------------------------------ host API
     def servo(self, servo_id: int) -> EmulatedServo:
@@ -206,6 +226,8 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
         packets = self._parser.feed(data, t_first, t_last)
         if not packets:
             return []
+        if self.unplugged:  # factory mode: the next servo goes in when the host looks for it
+            self._maybe_plug(packets)
         if baud != self._hearing_baud or self._version != self._hearing_version:
             self._rebuild(baud)
         recorder = self.recorder
@@ -263,6 +285,13 @@ class SimulatedBus(Protocol2Dispatch, Protocol1Dispatch, GroupTransfers):
         self._version += 1
 
     # ------------------------------------------------------------------ internals
+    def _maybe_plug(self, packets: list[framing.Packet]) -> None:
+        if not any(p.servo_id == BROADCAST and p.instruction == PING for p in packets):
+            return
+        if any(s.id == 1 and s.baudrate == 57_600 for s in self.servos):
+            return  # a fresh one is still waiting to be set up
+        self._plug_next()
+
     def _invalidate(self) -> None:
         self._version += 1
 

@@ -44,6 +44,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--events", action="store_true",
                    help="after the first line, print Bus Watchdog (armed, tripped) and "
                    "motion (moving, stopped) events with their times on stdout")
+    p.add_argument("--factory", action="store_true",
+                   help="factory-fresh servos (ID 1, 57,600 bps, torque off, EEPROM defaults), "
+                   "plugged in one at a time as the host looks for a new one (as [simulator] "
+                   "factory = true)")
     timing = p.add_mutually_exclusive_group()
     timing.add_argument("--wire-timing", dest="wire_timing", action="store_true", default=None,
                         help="delay replies by wire time + Return Delay Time (default)")
@@ -53,9 +57,16 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _banner(bus: SimulatedBus, config: str, where: str) -> None:
-    servos = ", ".join(f"ID {s.id} {s.model.name}" for s in bus.servos)
-    print(f"simulator: serving {len(bus.servos)} servos ({servos}) at {bus.baudrate} bps, "
-          f"Protocol {bus.protocol:.1f}, on {where}", file=sys.stderr)
+    if bus.unplugged:
+        boxed = len(bus.unplugged) + len(bus.servos)
+        print(f"simulator: {boxed} factory-fresh servos (ID 1, 57600 bps, torque off), one "
+              "plugged in; the next goes in when the host looks for a new one (a broadcast "
+              f"Ping) and none is left at ID 1, 57600 bps; Protocol {bus.protocol:.1f}, on "
+              f"{where}", file=sys.stderr)
+    else:
+        servos = ", ".join(f"ID {s.id} {s.model.name}" for s in bus.servos)
+        print(f"simulator: serving {len(bus.servos)} servos ({servos}) at {bus.baudrate} bps, "
+              f"Protocol {bus.protocol:.1f}, on {where}", file=sys.stderr)
     print(f"simulator: config {config}; Ctrl-C to stop", file=sys.stderr, flush=True)
 
 
@@ -77,6 +88,11 @@ def run(argv: list[str] | None = None, *, signal_status: bool = False) -> int:
         return 2
     if args.wire_timing is not None:
         bus.wire_timing = args.wire_timing
+    if args.factory and not bus.unplugged:
+        if bus.protocol != 2.0:
+            print("simulator: --factory needs Protocol 2.0 ([bus].protocol)", file=sys.stderr)
+            return 2
+        bus.factory_fresh()
     if args.tcp is not None and not 0 <= args.tcp <= 65535:
         print(f"simulator: --tcp {args.tcp}: not a TCP port number", file=sys.stderr)
         return 2

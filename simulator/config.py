@@ -6,7 +6,7 @@ Keys read (everything else is left to gimbalctl)::
     [[joint]]    id, model, zero_tick (optional: the initial position, ticks)
     [simulator]  wire_timing (bool), goal_limit ("error" | "clamp"),
                  fast_read_missing ("truncate" | "silent"), unstuffed ("resync" | "accept"),
-                 seed (int),
+                 seed (int), factory (bool: factory-fresh servos, plugged in one at a time),
                  initial_position = {"<id>" = ticks, ...}
     [[simulator.servo]]   extra servos: id, model, position (optional)
     [[simulator.faults]]  kind = "drop" | "corrupt" | "truncate" | "delay" (replies),
@@ -36,7 +36,7 @@ if TYPE_CHECKING:
 __all__ = ["BusSpec", "parse_mapping"]
 
 _SIM_KEYS = frozenset({"wire_timing", "goal_limit", "fast_read_missing", "unstuffed", "seed",
-                       "initial_position", "faults", "servo"})
+                       "initial_position", "faults", "servo", "factory"})
 _FAULT_KINDS = ("drop", "corrupt", "truncate", "delay", "corrupt_instruction", "absent",
                 "silent", "overheat", "overload")
 _FAULT_KEYS = frozenset({"kind", "nth", "rate", "servo_id", "count", "keep", "seconds",
@@ -57,6 +57,7 @@ class BusSpec:
     fast_read_missing: str = "truncate"
     unstuffed: str = "resync"
     seed: int = 0
+    factory: bool = False
     faults: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
 
     def install_faults(self, faults: Faults) -> None:
@@ -220,6 +221,13 @@ def parse_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> BusSpec
     wire = sim.get("wire_timing", True)
     if not isinstance(wire, bool):
         raise _err(source, "simulator.wire_timing", f"{wire!r} must be true or false")
+    factory = sim.get("factory", False)
+    if not isinstance(factory, bool):
+        raise _err(source, "simulator.factory", f"{factory!r} must be true or false")
+    if factory and protocol != 2.0:
+        raise _err(source, "simulator.factory",
+                   "factory-fresh servos need Protocol 2.0 (a new servo is plugged in when the "
+                   "host looks for one with a broadcast Ping)")
     spec = BusSpec(
         source=source, baudrate=baudrate, protocol=protocol, servos=servos,
         positions=positions, wire_timing=wire,
@@ -230,6 +238,7 @@ def parse_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> BusSpec
         unstuffed=_choice(sim.get("unstuffed", "resync"), source, "simulator.unstuffed",
                           ("resync", "accept")),
         seed=_int(sim.get("seed", 0), source, "simulator.seed"),
+        factory=factory,
     )
     faults = sim.get("faults", [])
     if not isinstance(faults, list):

@@ -307,6 +307,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     config = default_config_path() if args.config is None else gimbalctl.find_config(args.config)
     argv = ["--config", str(config)]
     argv += ["--tcp", str(args.tcp)] if args.tcp is not None else ["--pty"]
+    argv += ["--factory"] if args.factory else []
     return simulator.main(argv, signal_status=True)  # Ctrl-C: 130, SIGTERM: 143
 
 

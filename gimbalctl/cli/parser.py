@@ -196,6 +196,7 @@ def build_parser() -> Parser:
         action="store_true",
         help="forget where the built-in simulator's servos are (delete its state file), exit",
     )
+    sim.add_argument("--factory", action="store_true", help="factory-fresh servos, one at a time")
     demo = sub.add_parser(
         "demo", help="a tour with live progress: on a fresh in-process simulator, or on --port"
     )

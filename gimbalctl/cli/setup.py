@@ -16,8 +16,10 @@ left out of the search. Owns the subcommand's arguments (:func:`add_parser`) and
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
-from collections.abc import Callable
+import sys
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import gimbalctl
@@ -25,6 +27,9 @@ from gimbalctl.cli.calibrate import refuse_packaged
 from gimbalctl.errors import UsageError
 
 __all__ = ["add_parser", "ask", "cmd_setup"]
+
+Progress = Callable[[int, int, float, int], None]
+"""A scan's progress callback: (steps done, steps in all, protocol, baud rate)."""
 
 ask: Callable[[str], str] = input
 """How a question is put to the person (tests replace it)."""
@@ -62,7 +67,10 @@ def cmd_setup(args: argparse.Namespace) -> int:
     try:
         setup = g.servo_setup()
         if args.scan:
-            servos = setup.scan(protocols=_protocols(args, g.config.bus.protocol))
+            with _progress(args, "scanning") as progress:
+                servos = setup.scan(
+                    protocols=_protocols(args, g.config.bus.protocol), progress=progress
+                )
             text = "\n".join(f.describe() for f in servos) or "no servo answers"
             document: dict[str, Any] = {"servos": [f.as_dict() for f in servos]}
             print(json.dumps(document, indent=2) if args.json else text)
@@ -96,7 +104,12 @@ def cmd_setup(args: argparse.Namespace) -> int:
                         "setup asks questions: run it in a terminal, or use "
                         "--assign JOINT=ID for one servo at a time"
                     ) from None
-            found = setup.find_one(protocols=_protocols(args, g.config.bus.protocol), ignore=others)
+            with _progress(args, f"looking for the {name} servo") as progress:
+                found = setup.find_one(
+                    protocols=_protocols(args, g.config.bus.protocol),
+                    ignore=others,
+                    progress=progress,
+                )
             if found.protocol != g.config.bus.protocol:
                 raise UsageError(
                     f"{found.describe()} but [bus].protocol is {g.config.bus.protocol}: set "
@@ -117,6 +130,42 @@ def cmd_setup(args: argparse.Namespace) -> int:
         return 0
     finally:
         g.close()
+
+
+@contextlib.contextmanager
+def _progress(args: argparse.Namespace, what: str) -> Iterator[Progress]:
+    """A scan's progress on stderr: a rich progress bar on a terminal, else one line per
+    (protocol, baud rate) step; nothing with ``--json``."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
+    from rich.progress import Progress as Bar
+
+    console = Console(stderr=True)
+
+    def step_text(protocol: float, baudrate: int) -> str:
+        return f"{what}: {baudrate} bps, Protocol {protocol}"
+
+    if args.json or not console.is_terminal:
+
+        def lines(done: int, total: int, protocol: float, baudrate: int) -> None:
+            if done < total and not args.json:
+                print(f"{step_text(protocol, baudrate)} ({done + 1}/{total})", file=sys.stderr)
+
+        yield lines
+        return
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+    )
+    with Bar(*columns, console=console, transient=True) as bar:
+        task = bar.add_task(what, total=None)
+
+        def show(done: int, total: int, protocol: float, baudrate: int) -> None:
+            bar.update(task, completed=done, total=total, description=step_text(protocol, baudrate))
+
+        yield show
 
 
 def _write(

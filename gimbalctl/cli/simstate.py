@@ -254,8 +254,11 @@ class Autosave:
             if latest is None or latest == self._saved:
                 continue
             try:
-                write(dict(zip(self.ids, latest, strict=True)),
-                      dict.fromkeys(self.ids, True), moving=True)
+                write(
+                    dict(zip(self.ids, latest, strict=True)),
+                    dict.fromkeys(self.ids, True),
+                    moving=True,
+                )
             except OSError as exc:  # reported once, by the caller, after the command
                 self.error = exc
                 return

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+from dynamixel_sdk import port_handler as sdk_port_handler
 from dynamixel_sdk.robotis_def import COMM_RX_CORRUPT, COMM_RX_TIMEOUT
 
 from gimbalctl.clock import Clock
@@ -16,7 +17,13 @@ from gimbalctl.dynamixel.models import model_by_number
 from gimbalctl.dynamixel.servos import ServoInfo
 from gimbalctl.errors import BusTimeoutError
 
-__all__ = ["first_contact", "ping", "scan", "wait_after_reboot"]
+__all__ = ["SWEEP_LATENCY_MS", "first_contact", "ping", "scan", "wait_after_reboot"]
+
+SWEEP_LATENCY_MS = 2.0
+"""The most latency (ms) a Ping of a sweep over every ID allows (Protocol 1.0 has no broadcast
+Ping): a sweep waits one timeout per missing ID, 254 of them, and on a pty the peer allowance
+(:data:`~.ports.PEER_LATENCY_MS`) would make that 52 ms each. A servo that answers later than
+that is missed by the sweep; every other transaction keeps the full timeout."""
 
 
 def ping(link: Link, servo_id: int, *, retries: int | None = 0, alert_ok: bool = True) -> ServoInfo:
@@ -77,11 +84,17 @@ def scan(link: Link, ids: Iterable[int] | None) -> list[ServoInfo]:
         # Every ID: one try each (a missing ID costs a whole timeout); listed IDs: retried.
         retries = 0 if ids is None else link.retries
         candidates = range(0, link.protocol.max_id + 1) if ids is None else ids
-        for sid in candidates:
-            try:
-                found.append(ping(link, sid, retries=retries))
-            except BusTimeoutError:
-                continue
+        saved = sdk_port_handler.LATENCY_TIMER
+        if ids is None:  # a sweep: at most SWEEP_LATENCY_MS a try (see its docstring)
+            sdk_port_handler.LATENCY_TIMER = min(saved, SWEEP_LATENCY_MS)
+        try:
+            for sid in candidates:
+                try:
+                    found.append(ping(link, sid, retries=retries))
+                except BusTimeoutError:
+                    continue
+        finally:
+            sdk_port_handler.LATENCY_TIMER = saved
         return found
 
 

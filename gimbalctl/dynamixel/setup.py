@@ -37,6 +37,7 @@ __all__ = [
     "SCAN_BAUDRATES",
     "FoundServo",
     "PortSource",
+    "Progress",
     "ServoSetup",
     "baud_code",
 ]
@@ -55,6 +56,9 @@ _X_BAUD_CODES = {
     4_500_000: 7,
 }
 VERIFY_TRIES = 3  # pings of a servo where it should now be, before a write counts as failed
+
+Progress = Callable[[int, int, float, int], None]
+"""A scan's progress: (steps done, steps in all, protocol, baud rate of the next step)."""
 
 PortSource = str | Callable[[], Any]
 """A port name for :func:`~gimbalctl.dynamixel.ports.open_port`, or a factory of SDK-like port
@@ -158,33 +162,40 @@ class ServoSetup:
         baudrates: Iterable[int] = SCAN_BAUDRATES,
         protocols: Iterable[float] = (2.0, 1.0),
         ids: Iterable[int] | None = None,
+        *,
+        progress: Progress | None = None,
     ) -> list[FoundServo]:
         """Every servo that answers, at each of ``baudrates`` (bps) and ``protocols``.
 
         Protocol 2.0: one broadcast Ping per rate (``ids`` None) or a Ping of each of ``ids``;
         Protocol 1.0 has no broadcast: a Ping of each ID (0..253 unless ``ids``), one timeout
         per missing ID. A rate the port refuses is skipped. Replies that collide (two servos
-        with one ID) raise :class:`CorruptReplyError` naming the rate.
+        with one ID) raise :class:`CorruptReplyError` naming the rate. ``progress(done, total,
+        protocol, baudrate)`` is called before each (protocol, rate) step and once at the end.
         """
         wanted = None if ids is None else list(ids)
         found: list[FoundServo] = []
-        for protocol in protocols:
-            for baudrate in baudrates:
-                try:
-                    with self.session(baudrate, protocol) as bus:
-                        infos = bus.scan(wanted)
-                        if wanted is None and protocol == 2.0:
-                            infos += self._factory_id(bus, infos)
-                except CorruptReplyError as exc:
-                    raise CorruptReplyError(
-                        f"garbled replies at {baudrate} bps, Protocol {protocol} (two servos "
-                        f"with one ID? connect one at a time): {exc}"
-                    ) from None
-                except BusError as exc:
-                    if "refused" in str(exc):
-                        continue
-                    raise
-                found += [FoundServo(baudrate, protocol, info) for info in infos]
+        steps = [(p, b) for p in protocols for b in baudrates]
+        for k, (protocol, baudrate) in enumerate(steps):
+            if progress is not None:
+                progress(k, len(steps), protocol, baudrate)
+            try:
+                with self.session(baudrate, protocol) as bus:
+                    infos = bus.scan(wanted)
+                    if wanted is None and protocol == 2.0:
+                        infos += self._factory_id(bus, infos)
+            except CorruptReplyError as exc:
+                raise CorruptReplyError(
+                    f"garbled replies at {baudrate} bps, Protocol {protocol} (two servos "
+                    f"with one ID? connect one at a time): {exc}"
+                ) from None
+            except BusError as exc:
+                if "refused" in str(exc):
+                    continue
+                raise
+            found += [FoundServo(baudrate, protocol, info) for info in infos]
+        if progress is not None and steps:
+            progress(len(steps), len(steps), *steps[-1])
         return found
 
     def find_one(
@@ -193,6 +204,7 @@ class ServoSetup:
         protocols: Iterable[float] = (2.0, 1.0),
         *,
         ignore: Iterable[tuple[int, int]] = (),
+        progress: Progress | None = None,
     ) -> FoundServo:
         """The one servo on the bus that is not in ``ignore`` ((baud rate, ID) pairs: servos
         already set up may stay connected), wherever it is. ``protocols`` are tried in order,
@@ -205,7 +217,9 @@ class ServoSetup:
         found: list[FoundServo] = []
         for protocol in protocols:  # the next protocol only if this one finds nobody
             found = [
-                f for f in self.scan(rates, (protocol,)) if (f.baudrate, f.servo_id) not in skip
+                f
+                for f in self.scan(rates, (protocol,), progress=progress)
+                if (f.baudrate, f.servo_id) not in skip
             ]
             if found:
                 break
