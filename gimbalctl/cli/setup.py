@@ -24,7 +24,7 @@ from typing import Any
 
 import gimbalctl
 from gimbalctl.cli.calibrate import refuse_packaged
-from gimbalctl.errors import UsageError
+from gimbalctl.errors import ConfigError, UsageError
 
 __all__ = ["add_parser", "ask", "cmd_setup"]
 
@@ -93,36 +93,22 @@ def cmd_setup(args: argparse.Namespace) -> int:
             ids = {j.name: j.servo_id for j in g.config.joints}
             order = list(ids)
         done: list[dict[str, Any]] = []
-        for name in order:
-            others = [(baud, i) for n, i in ids.items() if n != name]
-            others += [(baud, j.servo_id) for j in g.config.joints if j.name != name]
-            if not args.assign:
-                try:
-                    ask(f"Connect only the {name} servo (those set up may stay), press Enter ")
-                except EOFError:
-                    raise UsageError(
-                        "setup asks questions: run it in a terminal, or use "
-                        "--assign JOINT=ID for one servo at a time"
-                    ) from None
-            with _progress(args, f"looking for the {name} servo") as progress:
-                found = setup.find_one(
-                    protocols=_protocols(args, g.config.bus.protocol),
-                    ignore=others,
-                    progress=progress,
+        try:
+            for name in order:
+                step = _one_joint(args, g, setup, name, ids, baud, done)
+                done.append(step)
+                if not args.json:
+                    print(step["line"])
+        except BaseException:  # EOF, Ctrl-C, SIGTERM, a later joint's failure: say what holds
+            if done and not args.json:
+                left = [n for n in order if n not in {d["joint"] for d in done}]
+                print(
+                    f"setup stopped; {args.config} has what was done "
+                    f"({', '.join(d['joint'] for d in done)}); run setup again for "
+                    f"{', '.join(left)}",
+                    file=sys.stderr,
                 )
-            if found.protocol != g.config.bus.protocol:
-                raise UsageError(
-                    f"{found.describe()} but [bus].protocol is {g.config.bus.protocol}: set "
-                    "[bus].protocol, or switch the servo's Protocol Type with Dynamixel Wizard"
-                )
-            planned = {"joint": name, "now": {**found.as_dict(), "id": ids[name]}}
-            _write(args, g, [*done, planned], baud, dry_run=True)  # refused before any write
-            now = setup.assign(found, ids[name], baud)
-            line = f"{name}: {found.describe()} -> ID {now.servo_id} at {now.baudrate} bps"
-            done.append({"joint": name, "was": found.as_dict(), "now": now.as_dict(), "line": line})
-            if not args.json:
-                print(line)
-        _write(args, g, done, baud, dry_run=False)
+            raise
         if args.json:
             print(json.dumps({"servos": done, "written": str(args.config)}, indent=2))
         else:
@@ -168,6 +154,77 @@ def _progress(args: argparse.Namespace, what: str) -> Iterator[Progress]:
         yield show
 
 
+def _one_joint(
+    args: argparse.Namespace,
+    g: Any,
+    setup: Any,
+    name: str,
+    ids: dict[str, int],
+    baud: int,
+    done: list[dict[str, Any]],
+) -> dict[str, Any]:
+    """Set up the servo of joint ``name`` and write the config with it (and ``done``): the
+    config is written atomically after each joint, or the servo is put back where it was
+    found (on an interruption or a failure between the first EEPROM write and the config
+    write), so no servo is ever where the config does not say."""
+    others = [(baud, i) for n, i in ids.items() if n != name]
+    others += [(baud, j.servo_id) for j in g.config.joints if j.name != name]
+    if not args.assign:
+        there = setup.scan([baud], (g.config.bus.protocol,), ids=[ids[name]])
+        if there:  # set up before (a setup that was stopped): nothing to do
+            line = f"{name}: already {there[0].describe()}"
+            return {
+                "joint": name,
+                "was": there[0].as_dict(),
+                "now": there[0].as_dict(),
+                "line": line,
+            }
+        try:
+            ask(f"Connect only the {name} servo (those set up may stay), press Enter ")
+        except EOFError:
+            raise UsageError(
+                "setup asks questions: run it in a terminal, or use "
+                "--assign JOINT=ID for one servo at a time"
+            ) from None
+    with _progress(args, f"looking for the {name} servo") as progress:
+        found = setup.find_one(
+            protocols=_protocols(args, g.config.bus.protocol), ignore=others, progress=progress
+        )
+    if found.protocol != g.config.bus.protocol:
+        raise UsageError(
+            f"{found.describe()} but [bus].protocol is {g.config.bus.protocol}: set "
+            "[bus].protocol, or switch the servo's Protocol Type with Dynamixel Wizard"
+        )
+    planned = {"joint": name, "now": {**found.as_dict(), "id": ids[name]}}
+    _write(args, g, [*done, planned], baud, dry_run=True)  # refused before any write
+    try:
+        now = setup.assign(found, ids[name], baud)
+        line = f"{name}: {found.describe()} -> ID {now.servo_id} at {now.baudrate} bps"
+        step = {"joint": name, "was": found.as_dict(), "now": now.as_dict(), "line": line}
+        _write(args, g, [*done, step], baud, dry_run=False)
+    except BaseException:
+        _put_back(setup, found, ids[name], baud)
+        raise
+    return step
+
+
+def _put_back(setup: Any, found: Any, servo_id: int, baud: int) -> None:
+    """Best effort, never raising: the servo ``found`` (as it was found) moved back there
+    from wherever a partial :meth:`assign` left it (the new ID at the new or the old rate)."""
+    rates = list(dict.fromkeys([baud, found.baudrate]))
+    try:
+        for where in setup.scan(rates, (found.protocol,), ids=[servo_id]):
+            if (where.servo_id, where.baudrate) != (found.servo_id, found.baudrate):
+                setup.assign(where, found.servo_id, found.baudrate)
+                print(f"put the servo back: {found.describe()}", file=sys.stderr)
+            return
+    except Exception as exc:  # the first error is the one to report
+        print(
+            f"could not put the servo back where it was ({found.describe()}): {exc}",
+            file=sys.stderr,
+        )
+
+
 def _write(
     args: argparse.Namespace, g: Any, done: list[dict[str, Any]], baud: int, *, dry_run: bool
 ) -> None:
@@ -192,4 +249,7 @@ def _write(
         text = Path(args.config).read_text(encoding="utf-8")
         edited_text(text, source=str(args.config), bus=bus, joints=joints)
     elif joints or bus:
-        edit_config(args.config, bus=bus, joints=joints)
+        try:
+            edit_config(args.config, bus=bus, joints=joints)
+        except OSError as exc:
+            raise ConfigError(f"cannot write {args.config}: {exc.strerror or exc}") from None
