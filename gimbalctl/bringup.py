@@ -67,4 +67,5 @@ def calibrator(settings: Settings, port: str | Any, clock: Clock | None) -> Cali
         protocol=bus.protocol,
         latency_ms=bus.latency_ms,
         clock=clock,
+        limits={s.servo_id: s.tick_range for s in settings.servos if not s.multi_turn},
     )

@@ -84,18 +84,21 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
                 said_yes = _yes(f"Did the camera {sense}?")
                 cal.jog_back(joint.servo_id)
                 directions[joint.name] = (1 if ticks > 0 else -1) * (1 if said_yes else -1)
+            changes = {
+                j.name: {"zero_tick": zeros[j.name], "direction": directions[j.name]}
+                for j in joints
+            }
+            try:
+                edit_config(args.config, joints=changes)
+            except ConfigError as exc:
+                raise ConfigError(
+                    f"{exc}; the horn sits too far from the servo's middle for this range: "
+                    "remount it a spline nearer tick 2048, or narrow min_deg/max_deg"
+                ) from None
+            # the servos' position limits as the new config's ranges say (written on exit)
+            cal.set_limits(gimbalctl.Gimbal(gimbalctl.load_config(args.config)).tick_limits)
     finally:
         g.close()
-    changes = {
-        j.name: {"zero_tick": zeros[j.name], "direction": directions[j.name]} for j in joints
-    }
-    try:
-        edit_config(args.config, joints=changes)
-    except ConfigError as exc:
-        raise ConfigError(
-            f"{exc}; the horn sits too far from the servo's middle for this range: remount it "
-            "a spline nearer tick 2048, or narrow min_deg/max_deg"
-        ) from None
     lines = []
     for k, j in enumerate(joints):
         ticks_per_deg = float(g.servo_map.ticks_per_rad[k]) * math.pi / 180.0

@@ -11,7 +11,10 @@ servo that a person watches to confirm which way it turns.
 On entry the servos are configured as for a move (Extended Position Mode for a multi-turn one;
 the EEPROM position limits opened to the whole turn, since the old ones were set from a zero
 tick that may be wrong), then torque goes off: the camera can be set by hand. Torque is on only
-during :meth:`Calibrator.jog`, for the one servo; on exit every torque is off.
+during :meth:`Calibrator.jog`, for the one servo; on exit every torque is off, and the Min/Max
+Position Limit registers are written back: to the ranges of the new config when the caller gave
+them (:meth:`Calibrator.set_limits`), else (an interrupted calibration) to the ranges it started
+with, so no servo is left open at the whole turn.
 
 Owns :class:`Calibrator` and the jog's defaults. Imports the bus and servos of this wing; must
 not import formats, planning, the CLI or the simulator (a simulated port comes in as an object).
@@ -58,7 +61,10 @@ class Calibrator:
         protocol: float = 2.0,
         latency_ms: float = 16.0,
         clock: Clock | None = None,
+        limits: dict[int, tuple[int, int]] | None = None,
     ) -> None:
+        self.limits = dict(limits or {})
+        """Servo ID -> (Min, Max) Position Limit written on exit, ticks (see the module)."""
         specs = []
         for s in servos:
             m = s.servo_model
@@ -92,8 +98,24 @@ class Calibrator:
     def __exit__(self, *exc: object) -> None:
         try:
             self.bus.torque(False)
+            self._write_limits()
         finally:
             self.bus.close()
+
+    def set_limits(self, limits: dict[int, tuple[int, int]]) -> None:
+        """The ranges (servo ID -> (min, max) ticks) to leave in the Min/Max Position Limit
+        registers on exit: the new config's, once it is written."""
+        self.limits.update(limits)
+
+    def _write_limits(self) -> None:
+        bus = self.bus
+        for spec in self.specs:
+            lo_hi = self.limits.get(spec.servo_id)
+            if lo_hi is None or spec.multi_turn or not spec.servo_model.has("max_position_limit"):
+                continue
+            # opened to the whole turn at entry: Min first keeps min <= max at every step
+            bus.write(spec.servo_id, "min_position_limit", lo_hi[0], alert_ok=True)
+            bus.write(spec.servo_id, "max_position_limit", lo_hi[1], alert_ok=True)
 
     def present(self) -> dict[int, int]:
         """Present Position of every servo, ticks."""
