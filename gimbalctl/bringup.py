@@ -53,7 +53,7 @@ def doctor(
 def servo_setup(settings: Settings, port: PortSource) -> ServoSetup:
     """Scans and ID / baud-rate assignment on ``port`` (servos connected one at a time; see
     :class:`~gimbalctl.dynamixel.setup.ServoSetup`)."""
-    return ServoSetup(port, latency_ms=settings.bus.latency_ms)
+    return ServoSetup(port, latency_ms=settings.bus.latency_ms, line_rate=settings.bus.baudrate)
 
 
 def calibrator(settings: Settings, port: str | Any, clock: Clock | None) -> Calibrator:

@@ -93,7 +93,7 @@ def run_doctor(
     report = DoctorReport(host_checks(port_name, latency_ms, host))
     if is_device(port_name) and not report.ok:
         return report  # no bus checks through a port that cannot be opened
-    setup = ServoSetup(port, latency_ms=latency_ms)
+    setup = ServoSetup(port, latency_ms=latency_ms, line_rate=baudrate)
     try:
         with setup.session(baudrate, protocol, servos) as bus:
             present = _found_check(report, bus, servos, baudrate, protocol)
@@ -155,6 +155,18 @@ def _where_else(
 ) -> None:
     ids = [s.servo_id for s in missing]
     other = 1.0 if protocol == 2.0 else 2.0
+    if setup.fixed_rate is not None:
+        report.checks.append(
+            Check(
+                "servos elsewhere",
+                False,
+                f"not searched: a TCP link runs at the far end's rate ({baudrate} bps), so no "
+                "other rate can be tried from here",
+                "check what the far end serves (for `gimbalctl sim --tcp`: its config), or "
+                "search over a pty or serial adapter with `gimbalctl setup --scan`",
+            )
+        )
+        return
     try:
         found = setup.scan(
             [b for b in SCAN_BAUDRATES if b != baudrate],

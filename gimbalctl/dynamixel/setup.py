@@ -130,12 +130,24 @@ class ServoSetup:
         The USB adapter's latency timer, ms (the SDK's reply timeouts grow with it).
     retries : int
         Extra attempts of a failed read.
+    fixed_rate : int or None
+        On a port whose baud rate is not the host's to set (a TCP link: the rate is the far
+        end's, bps): scans try only this rate, and :meth:`assign` refuses to change a servo's.
+        Default: fixed at ``line_rate`` for a ``scheme://`` port name, else None.
     """
 
-    def __init__(self, port: PortSource, *, latency_ms: float = 16.0, retries: int = 1) -> None:
+    def __init__(
+        self,
+        port: PortSource,
+        *,
+        latency_ms: float = 16.0,
+        retries: int = 1,
+        line_rate: int | None = None,
+    ) -> None:
         self.port = port
         self.latency_ms = latency_ms
         self.retries = retries
+        self.fixed_rate = line_rate if isinstance(port, str) and "://" in port else None
 
     @contextlib.contextmanager
     def session(
@@ -175,6 +187,8 @@ class ServoSetup:
         """
         wanted = None if ids is None else list(ids)
         found: list[FoundServo] = []
+        if self.fixed_rate is not None:  # the link's rate is the far end's: one rate to try
+            baudrates = [self.fixed_rate]
         steps = [(p, b) for p in protocols for b in baudrates]
         for k, (protocol, baudrate) in enumerate(steps):
             if progress is not None:
@@ -264,6 +278,12 @@ class ServoSetup:
             raise InputError(f"servo ID must be an integer 0..{max_id}, got {servo_id!r}")
         code = baud_code(model, baudrate)
         old_id, old_baud = found.servo_id, found.baudrate
+        if self.fixed_rate is not None and baudrate != old_baud:
+            raise InputError(
+                f"{self.port} carries no baud rate of its own (a TCP link runs at the far "
+                f"end's {self.fixed_rate} bps): a servo moved to {baudrate} bps could not be "
+                "reached; set servos up over a pty (`gimbalctl sim --pty`) or a serial adapter"
+            )
         if baudrate != old_baud:  # the ID must be free where the servo is going, too
             with self.session(baudrate, found.protocol, [ServoSpec(servo_id, model)]) as bus:
                 if self._answers(bus, servo_id, tries=1):

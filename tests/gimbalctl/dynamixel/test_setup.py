@@ -219,3 +219,20 @@ def test_a_lost_status_reply_of_the_baud_write_is_verified_not_trusted():
     # 57,600 bps to a servo already at 2 Mbps, went unheard)
     assert (now.servo_id, now.baudrate) == (3, 2_000_000)
     assert (servo.id, servo.baudrate) == (3, 2_000_000)
+
+
+def test_no_rate_change_over_a_tcp_link():
+    """A TCP link runs at the far end's rate (issue 22): moving a servo to another rate would
+    strand it, so assign refuses before any byte goes out (nothing listens on the port)."""
+    from gimbalctl.dynamixel.models import get_model
+    from gimbalctl.dynamixel.servos import ServoInfo
+    from gimbalctl.dynamixel.setup import FoundServo, ServoSetup
+    from gimbalctl.errors import InputError
+
+    model = get_model("XM430-W350")
+    found = FoundServo(1_000_000, 2.0, ServoInfo(1, model.model_number, model, 48))
+    setup = ServoSetup("socket://127.0.0.1:9", line_rate=1_000_000)
+    assert setup.fixed_rate == 1_000_000
+    with pytest.raises(InputError, match="carries no baud rate of its own"):
+        setup.assign(found, 2, 57_600)
+    assert ServoSetup("/dev/ttyUSB0", line_rate=1_000_000).fixed_rate is None
