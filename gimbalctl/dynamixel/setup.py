@@ -37,6 +37,7 @@ __all__ = [
     "SCAN_BAUDRATES",
     "FoundServo",
     "PortSource",
+    "Progress",
     "ServoSetup",
     "baud_code",
 ]
@@ -55,6 +56,9 @@ _X_BAUD_CODES = {
     4_500_000: 7,
 }
 VERIFY_TRIES = 3  # pings of a servo where it should now be, before a write counts as failed
+
+Progress = Callable[[int, int, float, int], None]
+"""A scan's progress: (steps done, steps in all, protocol, baud rate of the next step)."""
 
 PortSource = str | Callable[[], Any]
 """A port name for :func:`~gimbalctl.dynamixel.ports.open_port`, or a factory of SDK-like port
@@ -126,12 +130,24 @@ class ServoSetup:
         The USB adapter's latency timer, ms (the SDK's reply timeouts grow with it).
     retries : int
         Extra attempts of a failed read.
+    fixed_rate : int or None
+        On a port whose baud rate is not the host's to set (a TCP link: the rate is the far
+        end's, bps): scans try only this rate, and :meth:`assign` refuses to change a servo's.
+        Default: fixed at ``line_rate`` for a ``scheme://`` port name, else None.
     """
 
-    def __init__(self, port: PortSource, *, latency_ms: float = 16.0, retries: int = 1) -> None:
+    def __init__(
+        self,
+        port: PortSource,
+        *,
+        latency_ms: float = 16.0,
+        retries: int = 1,
+        line_rate: int | None = None,
+    ) -> None:
         self.port = port
         self.latency_ms = latency_ms
         self.retries = retries
+        self.fixed_rate = line_rate if isinstance(port, str) and "://" in port else None
 
     @contextlib.contextmanager
     def session(
@@ -158,33 +174,42 @@ class ServoSetup:
         baudrates: Iterable[int] = SCAN_BAUDRATES,
         protocols: Iterable[float] = (2.0, 1.0),
         ids: Iterable[int] | None = None,
+        *,
+        progress: Progress | None = None,
     ) -> list[FoundServo]:
         """Every servo that answers, at each of ``baudrates`` (bps) and ``protocols``.
 
         Protocol 2.0: one broadcast Ping per rate (``ids`` None) or a Ping of each of ``ids``;
         Protocol 1.0 has no broadcast: a Ping of each ID (0..253 unless ``ids``), one timeout
         per missing ID. A rate the port refuses is skipped. Replies that collide (two servos
-        with one ID) raise :class:`CorruptReplyError` naming the rate.
+        with one ID) raise :class:`CorruptReplyError` naming the rate. ``progress(done, total,
+        protocol, baudrate)`` is called before each (protocol, rate) step and once at the end.
         """
         wanted = None if ids is None else list(ids)
         found: list[FoundServo] = []
-        for protocol in protocols:
-            for baudrate in baudrates:
-                try:
-                    with self.session(baudrate, protocol) as bus:
-                        infos = bus.scan(wanted)
-                        if wanted is None and protocol == 2.0:
-                            infos += self._factory_id(bus, infos)
-                except CorruptReplyError as exc:
-                    raise CorruptReplyError(
-                        f"garbled replies at {baudrate} bps, Protocol {protocol} (two servos "
-                        f"with one ID? connect one at a time): {exc}"
-                    ) from None
-                except BusError as exc:
-                    if "refused" in str(exc):
-                        continue
-                    raise
-                found += [FoundServo(baudrate, protocol, info) for info in infos]
+        if self.fixed_rate is not None:  # the link's rate is the far end's: one rate to try
+            baudrates = [self.fixed_rate]
+        steps = [(p, b) for p in protocols for b in baudrates]
+        for k, (protocol, baudrate) in enumerate(steps):
+            if progress is not None:
+                progress(k, len(steps), protocol, baudrate)
+            try:
+                with self.session(baudrate, protocol) as bus:
+                    infos = bus.scan(wanted)
+                    if wanted is None and protocol == 2.0:
+                        infos += self._factory_id(bus, infos)
+            except CorruptReplyError as exc:
+                raise CorruptReplyError(
+                    f"garbled replies at {baudrate} bps, Protocol {protocol} (two servos "
+                    f"with one ID? connect one at a time): {exc}"
+                ) from None
+            except BusError as exc:
+                if "refused" in str(exc):
+                    continue
+                raise
+            found += [FoundServo(baudrate, protocol, info) for info in infos]
+        if progress is not None and steps:
+            progress(len(steps), len(steps), *steps[-1])
         return found
 
     def find_one(
@@ -193,6 +218,7 @@ class ServoSetup:
         protocols: Iterable[float] = (2.0, 1.0),
         *,
         ignore: Iterable[tuple[int, int]] = (),
+        progress: Progress | None = None,
     ) -> FoundServo:
         """The one servo on the bus that is not in ``ignore`` ((baud rate, ID) pairs: servos
         already set up may stay connected), wherever it is. ``protocols`` are tried in order,
@@ -205,7 +231,9 @@ class ServoSetup:
         found: list[FoundServo] = []
         for protocol in protocols:  # the next protocol only if this one finds nobody
             found = [
-                f for f in self.scan(rates, (protocol,)) if (f.baudrate, f.servo_id) not in skip
+                f
+                for f in self.scan(rates, (protocol,), progress=progress)
+                if (f.baudrate, f.servo_id) not in skip
             ]
             if found:
                 break
@@ -250,6 +278,12 @@ class ServoSetup:
             raise InputError(f"servo ID must be an integer 0..{max_id}, got {servo_id!r}")
         code = baud_code(model, baudrate)
         old_id, old_baud = found.servo_id, found.baudrate
+        if self.fixed_rate is not None and baudrate != old_baud:
+            raise InputError(
+                f"{self.port} carries no baud rate of its own (a TCP link runs at the far "
+                f"end's {self.fixed_rate} bps): a servo moved to {baudrate} bps could not be "
+                "reached; set servos up over a pty (`gimbalctl sim --pty`) or a serial adapter"
+            )
         if baudrate != old_baud:  # the ID must be free where the servo is going, too
             with self.session(baudrate, found.protocol, [ServoSpec(servo_id, model)]) as bus:
                 if self._answers(bus, servo_id, tries=1):
