@@ -32,7 +32,7 @@ import logging
 import math
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -174,17 +174,19 @@ class ControlCycle:
         """A session is open (the Bus Watchdog armed, the cycle owning the bus)."""
         return self._session is not None
 
-    def begin(self, *, from_present: bool = True) -> None:
-        """Open a session: arm the Bus Watchdog and (``from_present``) start the commanded
-        state at rest at the servos' present positions (one read)."""
+    def begin(self, start: Sequence[float] | None = None) -> None:
+        """Open a session: arm the Bus Watchdog and start the commanded state at rest at
+        ``start`` (joint angles, rad), or at the servos' present positions (one read)."""
         if self._session is not None:
             return
         self.fault, self.fault_delivered = None, False
-        if from_present:
+        if start is None:
             ticks = self.bus.read_position_list()
             self.motion.reset(self.servo_map.to_rad(ticks).tolist())
-            self.source = HoldSource(self.motion, self.scale)
             self.snapshot = (self.clock.now(), ticks, [0.0] * 3, self.motion.position, False)
+        else:
+            self.motion.reset([float(q) for q in start])
+        self.source = HoldSource(self.motion, self.scale)
         stack = contextlib.ExitStack()
         stack.enter_context(self.bus.streaming())
         self._session, self._session_cycles, self._session_late = stack, 0, 0
@@ -209,9 +211,9 @@ class ControlCycle:
             )
 
     @contextlib.contextmanager
-    def session(self, *, from_present: bool = True) -> Iterator[ControlCycle]:
-        """:meth:`begin` for the block, :meth:`end` after it (also on an error)."""
-        self.begin(from_present=from_present)
+    def session(self, start: Sequence[float] | None = None) -> Iterator[ControlCycle]:
+        """:meth:`begin` at ``start`` for the block, :meth:`end` after it (also on an error)."""
+        self.begin(start)
         try:
             yield self
         except BaseException:
@@ -286,9 +288,7 @@ class ControlCycle:
         if self.running:  # inside live control (thread=False) its session goes on
             own: contextlib.AbstractContextManager[ControlCycle] = contextlib.nullcontext(self)
         else:  # planned from the servos at rest where it starts: the commanded state is there
-            own = self.session(from_present=False)
-            self.motion.reset(list(move.source.joints[0]))
-            self.source = HoldSource(self.motion, self.scale)
+            own = self.session(start=move.source.joints[0])
         with own:
             self.post("planned", move)
             try:

@@ -80,7 +80,7 @@ class LiveControl:
         self.lower, self.upper = cycle.lower, cycle.upper
         self._on_close = on_close
         self._closed = False
-        cycle.begin(from_present=True)
+        cycle.begin()
         cycle.live = True
         if thread:
             cycle.start_thread()
