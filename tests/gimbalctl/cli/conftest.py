@@ -42,6 +42,24 @@ class Runner:
         return code, doc, err
 
 
+def run_cli_process(*argv: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    """``python -m gimbalctl *argv`` as a separate process at the repository's root (its own
+    built-in simulator state, inherited ``XDG_STATE_HOME``), output captured as text."""
+    return subprocess.run(
+        [sys.executable, "-m", "gimbalctl", *argv],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@pytest.fixture
+def gimbalctl():
+    """:func:`run_cli_process`: the CLI as a process, for the tests of process behaviour."""
+    return run_cli_process
+
+
 @pytest.fixture
 def cli(capsys):
     return Runner(capsys)
@@ -103,13 +121,7 @@ def stock_read():
 def run_gimbalctl(config, device, *argv, timeout=60.0):
     """``gimbalctl --config CONFIG --port DEVICE ARGV...`` in a separate process; the
     CompletedProcess (text output), within ``timeout`` s."""
-    return subprocess.run(
-        [sys.executable, "-m", "gimbalctl", "--config", config, "--port", device, *argv],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+    return run_cli_process("--config", config, "--port", device, *argv, timeout=timeout)
 
 
 @pytest.fixture

@@ -22,17 +22,7 @@ pytestmark = [
 ]
 
 
-def gimbalctl(*argv: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "gimbalctl", *argv],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-
-
-def test_the_state_file_carries_the_pose_from_one_run_to_the_next():
+def test_the_state_file_carries_the_pose_from_one_run_to_the_next(gimbalctl):
     state = Path(os.environ["XDG_STATE_HOME"]) / "gimbalctl" / "sim-state.json"
     moved = gimbalctl("move", "--ypr", "30,0,0")
     assert moved.returncode == 0, moved.stderr

@@ -26,16 +26,6 @@ pytestmark = [
 ]
 
 
-def gimbalctl(*argv: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "gimbalctl", *argv],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-
-
 def state_dir() -> Path:
     return Path(os.environ["XDG_STATE_HOME"]) / "gimbalctl"
 
@@ -79,7 +69,7 @@ def moving_state() -> dict | None:
     return state if state and state.get("moving") else None
 
 
-def test_a_second_process_is_refused_naming_the_owner(slow_move):
+def test_a_second_process_is_refused_naming_the_owner(gimbalctl, slow_move):
     wait_for(moving_state, 60.0, slow_move)  # it owns the simulator and is moving
     second = gimbalctl("move", "--ypr", "20,0,0")
     assert second.returncode != 0
@@ -94,7 +84,7 @@ def test_a_second_process_is_refused_naming_the_owner(slow_move):
     assert 0.0 < yaw < GOAL_DEG  # stopped mid-move, and the second move never ran
 
 
-def test_a_kill_9_mid_move_loses_at_most_one_second_of_motion(slow_move):
+def test_a_kill_9_mid_move_loses_at_most_one_second_of_motion(gimbalctl, slow_move):
     start = 2048  # yaw's zero tick: a fresh state directory starts at home
     # well into the move: a quarter of the way
     wait_for(
