@@ -11,7 +11,8 @@ handed out by a session-scoped fixture (usable from fixtures of any scope):
 - ``stop_process``: :func:`stop_process`, a signal to a child and a bounded wait for its exit.
 
 Owns these helpers and the suite-wide autouse fixtures (the SDK's latency timer restored, a
-private ``XDG_STATE_HOME``); imports no project code.
+private ``XDG_STATE_HOME``), and runs the suite at the repository's root whatever directory
+pytest was started from (``pytest gimbalctl/tests``); imports no project code.
 """
 
 from __future__ import annotations
@@ -21,12 +22,22 @@ import selectors
 import signal
 import subprocess
 import time
+from pathlib import Path
 from typing import IO
 
 import dynamixel_sdk as sdk
 import pytest
 import serial
 from dynamixel_sdk import port_handler
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Tests and the configs they name (``config/sim.toml``) are relative to the repository's
+    root: work there, so that ``pytest gimbalctl/tests`` from outside the clone runs the same
+    suite as ``pytest`` inside it (``pythonpath = ["."]`` makes it import this checkout)."""
+    os.chdir(REPO_ROOT)
 
 
 @pytest.fixture(autouse=True)
