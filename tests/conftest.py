@@ -38,6 +38,12 @@ def pytest_configure(config: pytest.Config) -> None:
     root: work there, so that ``pytest gimbalctl/tests`` from outside the clone runs the same
     suite as ``pytest`` inside it (``pythonpath = ["."]`` makes it import this checkout)."""
     os.chdir(REPO_ROOT)
+    # A shell without job control starts background commands (``nohup ... &``, a CI script's
+    # ``&``) with SIGINT ignored, and an ignored signal stays ignored across exec: every child
+    # the suite starts would then shrug off the Ctrl-C the signal tests send it. Children get
+    # the SIGINT a terminal would deliver, whatever started the suite.
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(autouse=True)
