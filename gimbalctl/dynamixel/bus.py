@@ -443,6 +443,8 @@ class DynamixelBus:
 
         Switching on first writes Present Position as Goal Position, so no servo jumps;
         :class:`LimitError` if a present position is outside its servo's tick range.
+        Switching off is tried on every servo, and the first error is raised after: one servo
+        in alarm (or silent) never leaves the others' torque on.
         """
         chosen = set(self.ids if ids is None else ids)
         servos = [spec for spec in self.servos if spec.servo_id in chosen]
@@ -458,8 +460,17 @@ class DynamixelBus:
                             "with torque off before enabling torque"
                         )
                     self.write(spec.servo_id, "goal_position", present)
+                for spec in servos:
+                    self.write(spec.servo_id, "torque_enable", 1)
+                return
+            first: GimbalError | None = None
             for spec in servos:
-                self.write(spec.servo_id, "torque_enable", 1 if on else 0)
+                try:
+                    self.write(spec.servo_id, "torque_enable", 0)
+                except GimbalError as exc:
+                    first = first or exc
+            if first is not None:
+                raise first
 
     def torque_enabled(self) -> dict[int, bool]:
         """Servo ID -> whether its torque is on (one Read of Torque Enable per servo)."""

@@ -27,7 +27,7 @@ from typing import Any
 
 from gimbalctl.clock import Clock
 from gimbalctl.dynamixel.bus import DynamixelBus, ServoSpec
-from gimbalctl.errors import InputError, ServoError
+from gimbalctl.errors import GimbalError, InputError, ServoError
 
 __all__ = ["JOG_SPEED_RAD_S", "JOG_TICKS", "Calibrator"]
 
@@ -96,11 +96,20 @@ class Calibrator:
         return self
 
     def __exit__(self, *exc: object) -> None:
+        # both steps run whatever the other raised (a servo in alarm refuses nothing, but its
+        # status reports the alarm): no servo is left open at the whole turn; the first error
+        # is raised after them
+        first: GimbalError | None = None
         try:
-            self.bus.torque(False)
-            self._write_limits()
+            for step in (lambda: self.bus.torque(False), self._write_limits):
+                try:
+                    step()
+                except GimbalError as err:
+                    first = first or err
         finally:
             self.bus.close()
+        if first is not None:
+            raise first
 
     def set_limits(self, limits: dict[int, tuple[int, int]]) -> None:
         """The ranges (servo ID -> (min, max) ticks) to leave in the Min/Max Position Limit
@@ -108,14 +117,19 @@ class Calibrator:
         self.limits.update(limits)
 
     def _write_limits(self) -> None:
-        bus = self.bus
+        """Write every servo's range back (each servo tried; the first error raised after)."""
+        bus, first = self.bus, None
         for spec in self.specs:
             lo_hi = self.limits.get(spec.servo_id)
             if lo_hi is None or spec.multi_turn or not spec.servo_model.has("max_position_limit"):
                 continue
-            # opened to the whole turn at entry: Min first keeps min <= max at every step
-            bus.write(spec.servo_id, "min_position_limit", lo_hi[0], alert_ok=True)
-            bus.write(spec.servo_id, "max_position_limit", lo_hi[1], alert_ok=True)
+            try:  # opened to the whole turn at entry: Min first keeps min <= max at every step
+                bus.write(spec.servo_id, "min_position_limit", lo_hi[0], alert_ok=True)
+                bus.write(spec.servo_id, "max_position_limit", lo_hi[1], alert_ok=True)
+            except GimbalError as err:
+                first = first or err
+        if first is not None:
+            raise first
 
     def present(self) -> dict[int, int]:
         """Present Position of every servo, ticks."""
