@@ -40,6 +40,7 @@ controller, ``Gimbal`` or simulator).
 
 from __future__ import annotations
 
+import itertools
 import math
 import numbers
 from collections.abc import Callable, Sequence
@@ -455,22 +456,21 @@ def _sample(
     joints = np.empty((n, 3))
     vel = np.zeros((n, 3))
     wp_index = np.zeros(n, dtype=np.int64)
-    t0 = 0.0
-    filled = np.zeros(n, dtype=bool)
-    for k, piece in enumerate(pieces):
-        t1 = t0 + piece.duration
-        last = k == len(pieces) - 1
-        mask = (t_plan >= t0) & ((t_plan < t1) | last) & ~filled
-        if mask.any():
-            tau = np.minimum(t_plan[mask] - t0, piece.duration)
-            q, j, v, w = _eval_piece(geom, piece, tau)
-            quats[mask], joints[mask], vel[mask], wp_index[mask] = q, j, v / stretch, w
-            filled |= mask
-        t0 = t1
     if not pieces:
         raise PlanError("internal: no pieces")  # pragma: no cover
-    if not filled.all():  # pragma: no cover
-        raise PlanError("internal: unsampled times")
+    # piece k holds the times t0_k <= t < t1_k (the last one also every later time): the ends
+    # t1_k are summed in order, as the pieces follow each other, so a sorted search finds each
+    # piece's run of samples (one pass, not one mask over all samples per piece)
+    ends = list(itertools.accumulate(p.duration for p in pieces))
+    starts = [0.0, *ends[:-1]]
+    owner = np.minimum(np.searchsorted(np.array(ends), t_plan, side="right"), len(pieces) - 1)
+    bounds = np.searchsorted(owner, np.arange(len(pieces) + 1), side="left").tolist()
+    for k, piece in enumerate(pieces):
+        lo, hi = bounds[k], bounds[k + 1]
+        if hi > lo:
+            tau = np.minimum(t_plan[lo:hi] - starts[k], piece.duration)
+            q, j, v, w = _eval_piece(geom, piece, tau)
+            quats[lo:hi], joints[lo:hi], vel[lo:hi], wp_index[lo:hi] = q, j, v / stretch, w
     vel[-1] = 0.0
     jerk_limited = geom.jerk_configured
     return Trajectory(

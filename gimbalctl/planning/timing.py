@@ -129,44 +129,103 @@ def time_optimal(
     safe = np.where(rising, slope, 1.0)
     a_b = np.where(rising, 1.0 / safe, 0.0)
     b_b = np.where(rising, half_width / safe, np.inf)
-    rows_b = np.column_stack([static, a_b, b_b]).tolist()
-    big = [0.0] * m
-    k_next = 0.0
-    for i in range(m - 2, -1, -1):
-        st, a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5 = rows_b[i]
-        k_next = min(
-            st,
-            a0 * k_next + b0,
-            a1 * k_next + b1,
-            a2 * k_next + b2,
-            a3 * k_next + b3,
-            a4 * k_next + b4,
-            a5 * k_next + b5,
-        )
-        big[i] = k_next
     c_f = np.where(moving, slope, 0.0)
     d_f = np.where(moving, half_width, np.inf)
-    rows_f = np.column_stack([c_f, d_f]).tolist()
-    x = [0.0] * m
-    xi = 0.0
-    for i in range(m - 1):
-        c0, c1, c2, c3, c4, c5, d0, d1, d2, d3, d4, d5 = rows_f[i]
-        xi = min(
-            big[i + 1],
-            d0 + c0 * xi,
-            d1 + c1 * xi,
-            d2 + c2 * xi,
-            d3 + c3 * xi,
-            d4 + c4 * xi,
-            d5 + c5 * xi,
-        )
-        if xi < 0.0:
-            xi = 0.0
-        x[i + 1] = xi
+    big = _backward(static, a_b, b_b)
+    x = _forward(np.array(big), c_f, d_f)
     out = np.array(x)
     if not np.all(np.isfinite(out)):
         raise PlanError("time-optimal scaling failed: a joint has no speed limit along the path")
     return out
+
+
+def _backward(static: FloatArray, a_b: FloatArray, b_b: FloatArray) -> list[float]:
+    """The backward pass K_i = min(static_i, min_k a_ik K_{i+1} + b_ik), K_{M-1} = 0, as a list
+    (M,) of floats.
+
+    Where K_{i+1} = static_{i+1} and static_i <= min_k a_ik static_{i+1} + b_ik (checked for
+    every row at once) K_i = static_i exactly, the value the recursion itself returns there
+    (min returns its first argument on a tie); only the runs where the limits propagate (the
+    decelerations) are walked row by row, with the same float operations, so the result is
+    bit for bit the plain recursion's."""
+    m = static.shape[0] + 1
+    big = [*static.tolist(), 0.0]
+    nxt = np.array(big[1:])
+    with np.errstate(over="ignore"):
+        holds = static <= (a_b * nxt[:, None] + b_b).min(axis=1)
+    rows = np.column_stack([a_b, b_b])
+    walk = np.flatnonzero(~holds).tolist()
+    i = m - 2  # the next row to settle (the rows after it are final)
+    while walk:
+        start = walk.pop()
+        if start > i:  # settled by the walk before
+            continue
+        i = start
+        k_next = big[i + 1]
+        while i >= 0:  # row by row until the recursion returns to the static bound
+            a0, a1, a2, a3, a4, a5, b0, b1, b2, b3, b4, b5 = rows[i].tolist()
+            st = big[i]
+            k_next = min(
+                st,
+                a0 * k_next + b0,
+                a1 * k_next + b1,
+                a2 * k_next + b2,
+                a3 * k_next + b3,
+                a4 * k_next + b4,
+                a5 * k_next + b5,
+            )
+            big[i] = k_next
+            i -= 1
+            if k_next == st:
+                break
+        if i < 0:
+            break
+    return big
+
+
+def _forward(big: FloatArray, c_f: FloatArray, d_f: FloatArray) -> list[float]:
+    """The forward pass x_{i+1} = max(0, min(K_{i+1}, min_k d_ik + c_ik x_i)), x_0 = 0, as a
+    list (M,) of floats; like :func:`_backward`, rows where x_i = K_i and K_{i+1} is the least
+    bound are taken at once, the rest (the accelerations) row by row, bit for bit."""
+    m = big.shape[0]
+    x = big.tolist()
+    x[0] = 0.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        reach = (d_f + c_f * big[:-1, None]).min(axis=1)
+    holds = (big[1:] <= reach) & (big[1:] >= 0.0)
+    rows = np.column_stack([c_f, d_f])
+    walk = np.flatnonzero(~holds).tolist()
+    walk.reverse()
+    if x[0] != big[0]:
+        walk.append(0)
+    i = 0  # the last settled row (x[i] is final, and so are the rows before it)
+    while walk:
+        start = walk.pop()
+        if start < i:  # settled by the walk before
+            continue
+        i = start
+        xi = x[i]
+        while i < m - 1:  # row by row until the profile returns to the backward bound
+            c0, c1, c2, c3, c4, c5, d0, d1, d2, d3, d4, d5 = rows[i].tolist()
+            bound = big[i + 1]
+            xi = min(
+                bound,
+                d0 + c0 * xi,
+                d1 + c1 * xi,
+                d2 + c2 * xi,
+                d3 + c3 * xi,
+                d4 + c4 * xi,
+                d5 + c5 * xi,
+            )
+            if xi < 0.0:
+                xi = 0.0
+            i += 1
+            x[i] = xi
+            if xi == bound:
+                break
+        if i >= m - 1:
+            break
+    return x
 
 
 def grid_times(s: FloatArray, x: FloatArray) -> FloatArray:
