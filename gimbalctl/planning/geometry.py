@@ -228,7 +228,11 @@ class GimbalGeometry:
     def without_angle_limits(self) -> GimbalGeometry:
         """The same axes, speed and acceleration limits and names with every joint continuous
         (no angle range): where a joint range blocks a solution, this geometry finds the
-        solution it blocks."""
+        solution it blocks. Made once per geometry (front ends ask for it per setpoint)."""
+        return self._free
+
+    @cached_property
+    def _free(self) -> GimbalGeometry:
         joints = tuple(replace(j, continuous=True) for j in self.joints)
         return GimbalGeometry(self.sequence, joints, self.home)  # type: ignore[arg-type]
 

@@ -292,8 +292,14 @@ def ik(
     """
     q = _quat_rows(quaternion)
     single = q.ndim == 1
-    q2 = q.reshape(-1, 4)
     prev = stack_array(previous_joints, "previous_joints", 3, "joint angles (rad)")
+    if single and prev.ndim == 1:
+        # one orientation: in floats, no array set-up (the live API and MAVLink call this per
+        # setpoint); the same numbers as the array kernel, which decides lock and refusal
+        fast = _ik_scalar(geom, q.tolist(), prev.tolist())
+        if fast is not None:
+            return np.array(fast)
+    q2 = q.reshape(-1, 4)
     prev2 = (
         np.broadcast_to(prev.reshape(-1, 3), (q2.shape[0], 3))
         if prev.ndim == 1 or prev.shape[0] == q2.shape[0]
@@ -304,6 +310,12 @@ def ik(
             f"previous_joints: expected (3,) or ({q2.shape[0]}, 3), got shape {prev.shape}"
         )
     prev2 = np.ascontiguousarray(prev2, dtype=np.float64)
+    return _ik_rows(geom, q2, prev2, single)
+
+
+def _ik_rows(geom: GimbalGeometry, q2: FloatArray, prev2: FloatArray, single: bool) -> FloatArray:
+    """:func:`ik` on rows (N, 4), (N, 3): the solutions, or LimitError for the first row
+    without one."""
     sol, ok = ik_nearest(geom, q2, prev2)
     if not ok.all():
         r = int(np.flatnonzero(~ok)[0])
@@ -328,37 +340,43 @@ def _turn_one(value: float, prev: float, lower: float, upper: float) -> float | 
 
 
 _OneConstants = tuple[list[float], list[float], list[float]]
-_one_last: tuple[GimbalGeometry, _OneConstants] | None = None
+#: Constants of the last few geometries :func:`ik_one` saw, by id (the geometry is kept with
+#: them, so an id is never reused while its entry lives).
+_one_cache: dict[int, tuple[GimbalGeometry, _OneConstants]] = {}
 
 
 def _one_constants(geom: GimbalGeometry) -> _OneConstants:
     """(lower, upper, speed weights) of ``geom`` as lists of floats (read-only), kept for the
-    geometry of the last call (hashing a geometry costs more than computing them)."""
-    global _one_last
-    last = _one_last
-    if last is not None and last[0] is geom:
-        return last[1]
+    last few geometries (hashing a geometry costs more than computing them; a front end may
+    alternate between a geometry and its :meth:`~GimbalGeometry.without_angle_limits`)."""
+    hit = _one_cache.get(id(geom))
+    if hit is not None and hit[0] is geom:
+        return hit[1]
     weight = 1.0 / geom.max_speeds**2
     constants = (geom.lower.tolist(), geom.upper.tolist(), weight.tolist())
-    _one_last = (geom, constants)
+    if len(_one_cache) >= 8:
+        _one_cache.clear()
+    _one_cache[id(geom)] = (geom, constants)
     return constants
 
 
 def _ik_as_is(geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]) -> list[float]:
-    # through ik with the components as given (a raw array would be renormalised there)
-    quat = wrap_trusted(np.array(xyzw, dtype=np.float64))
-    joints: list[float] = ik(geom, quat, np.array(prev, dtype=np.float64)).tolist()
+    # through the array kernel with the components as given (a raw array would be
+    # renormalised by ik)
+    q = np.array(xyzw, dtype=np.float64)
+    p = np.array(prev, dtype=np.float64)
+    joints: list[float] = _ik_rows(geom, q[None, :], p[None, :], True).tolist()
     return joints
 
 
-def ik_one(geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]) -> list[float]:
-    """:func:`ik` of one unit quaternion ``xyzw`` (x, y, z, w) nearest the joints ``prev``
-    (3 floats, rad): joint angles (3 floats, rad), the same numbers as :func:`ik`. At gimbal
-    lock and without an admissible solution it hands over to :func:`ik` (which raises
-    LimitError there). No validation: ``xyzw`` must be a unit quaternion, ``prev`` finite."""
+def _ik_scalar(
+    geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]
+) -> list[float] | None:
+    """:func:`ik_one` in floats, or None at gimbal lock or without an admissible solution
+    (the array kernel decides those)."""
     ang = quat_to_euler_one(xyzw, geom.sequence, IK_LOCK_TOL)
     if ang is None:
-        return _ik_as_is(geom, xyzw, prev)
+        return None
     (l0, l1, l2), (u0, u1, u2), (w0, w1, w2) = _one_constants(geom)
     p0, p1, p2 = prev
     a0, a1, a2 = ang
@@ -378,6 +396,17 @@ def ik_one(geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]) -
         if c < cost:
             best, cost = [c0, c1, c2], c
     if best is None or not math.isfinite(cost):
+        return None
+    return best
+
+
+def ik_one(geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]) -> list[float]:
+    """:func:`ik` of one unit quaternion ``xyzw`` (x, y, z, w) nearest the joints ``prev``
+    (3 floats, rad): joint angles (3 floats, rad), the same numbers as :func:`ik`. At gimbal
+    lock and without an admissible solution it hands over to the array kernel (which raises
+    LimitError there). No validation: ``xyzw`` must be a unit quaternion, ``prev`` finite."""
+    best = _ik_scalar(geom, xyzw, prev)
+    if best is None:
         return _ik_as_is(geom, xyzw, prev)
     return best
 

@@ -1,4 +1,6 @@
-"""The one-orientation float paths against the array kernels they stand in for: ik_one vs ik,
+"""The one-orientation float paths against the array kernels they stand in for: ik_one and
+ik of one orientation vs the array kernel (``array_ik``: what ik ran for one orientation before
+its float path),
 quat_to_euler_one vs quat_to_euler, euler_to_quat_one vs euler_to_quat (the input boundary's
 as_quaternion vs Quaternion.from_euler is in tests/gimbalctl/rotation/test_inputs.py): the same
 numbers, bit for bit, on random orientations, near and at gimbal lock, in every sequence, with
@@ -13,7 +15,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from gimbalctl import GimbalGeometry, LimitError, Quaternion
-from gimbalctl.planning.kinematics import ik, ik_one
+from gimbalctl.planning import kinematics
+from gimbalctl.planning.kinematics import fk, ik, ik_one
 from gimbalctl.rotation.euler import (
     euler_to_quat,
     euler_to_quat_one,
@@ -58,6 +61,11 @@ def outcome(call):  # the joints, or the LimitError's text and joint
         return (str(exc), exc.joint)
 
 
+def array_ik(g: GimbalGeometry, xyzw: np.ndarray, prev: np.ndarray) -> np.ndarray:
+    """IK of one orientation by the array kernel (ik_nearest, its lock policy and refusal)."""
+    return kinematics._ik_rows(g, xyzw[None, :], prev[None, :], True)
+
+
 @pytest.mark.parametrize("seq", SEQUENCES)
 def test_quat_to_euler_one_is_the_array_kernel(seq: str) -> None:
     rng = np.random.default_rng(sum(map(ord, seq)))
@@ -81,9 +89,10 @@ def test_ik_one_gives_the_numbers_of_ik(seq: str, limits: str) -> None:
     for row, p in zip(q, prev, strict=True):
         quat = Quaternion.from_xyzw(row)  # as set_target hands it over (ik then uses it as is)
         xyzw = quat.as_xyzw().tolist()
-        want = outcome(lambda: ik(g, quat, p).tolist())  # noqa: B023 - called at once
+        want = outcome(lambda: array_ik(g, quat.as_xyzw(), p).tolist())  # noqa: B023
         got = outcome(lambda: ik_one(g, xyzw, p.tolist()))  # noqa: B023
         assert got == want, (xyzw, p.tolist())
+        assert outcome(lambda: ik(g, quat, p).tolist()) == want  # noqa: B023
         refused += isinstance(want, tuple)
     assert (refused > 0) == (limits == "limited")
 
@@ -104,3 +113,59 @@ def test_euler_to_quat_one_is_the_array_kernel(seq: str, degrees: bool) -> None:
     want = euler_to_quat(seq, ang, degrees=degrees).tolist()
     got = [list(euler_to_quat_one(seq, row, degrees)) for row in ang.tolist()]
     assert got == want
+
+
+def edge_orientations(g: GimbalGeometry, rng: np.random.Generator, n: int) -> np.ndarray:
+    """Orientations whose joints sit on a range end (within ±1e-9 rad, inside and outside),
+    at pitch exactly ±90 deg (the lock) and next to it, and uniform ones."""
+    lower = np.where(np.isfinite(g.lower), g.lower, -math.pi)
+    upper = np.where(np.isfinite(g.upper), g.upper, math.pi)
+    joints = rng.uniform(lower, upper, (n, 3))
+    j = rng.integers(0, 3, n)
+    side = np.where(rng.random(n) < 0.5, lower[j], upper[j])
+    joints[np.arange(n), j] = side + rng.choice([-1e-9, 0.0, 1e-9, -1e-12, 1e-12], n)
+    lock = rng.choice([-math.pi / 2, math.pi / 2], n) + rng.choice([0.0, 0.0, 1e-15, 1e-9], n)
+    joints[: n // 3, 1] = lock[: n // 3]
+    uniform = Rotation.random(n // 3, random_state=int(rng.integers(1 << 30))).as_quat()
+    return np.concatenate([Rotation.from_euler(g.sequence, joints).as_quat(), uniform])
+
+
+def uneven_gimbal(seq: str) -> GimbalGeometry:
+    """A gimbal like the default one (pitch ±100 deg) with three different speeds."""
+    return GimbalGeometry.from_values(
+        seq,
+        max_speeds=[3.1, 2.0, 4.5],
+        max_accels=[12.0] * 3,
+        min_angles=[-170 * DEG, -100 * DEG, -160 * DEG],
+        max_angles=[170 * DEG, 100 * DEG, 160 * DEG],
+    )
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("which", ["default", "uneven"])
+def test_ik_of_one_orientation_is_the_array_kernel_and_scipy(geom, which: str, seed: int) -> None:  # type: ignore[no-untyped-def]
+    """The live API's conversion (ik of one Quaternion, the float path) on the default
+    gimbal and one with uneven speeds: bit for bit the array kernel's joints or its
+    LimitError, and SciPy's orientation back from those joints; at and beside pitch ±90 deg
+    and on every joint-range edge."""
+    geom = geom if which == "default" else uneven_gimbal("ZYX")
+    rng = np.random.default_rng(seed)
+    q = edge_orientations(geom, rng, 300)
+    prev = rng.uniform(-1.5, 1.5, (len(q), 3))
+    prev[::4] = 0.0
+    solved = refused = 0
+    for row, p in zip(q, prev, strict=True):
+        quat = Quaternion.from_xyzw(row)
+        want = outcome(lambda: array_ik(geom, quat.as_xyzw(), p).tolist())  # noqa: B023
+        got = outcome(lambda: ik(geom, quat, p).tolist())  # noqa: B023
+        assert got == want, (row.tolist(), p.tolist())
+        assert outcome(lambda: ik_one(geom, quat.as_xyzw().tolist(), p.tolist())) == want  # noqa: B023
+        if isinstance(got, tuple):
+            refused += 1
+            continue
+        solved += 1
+        back = Rotation.from_euler(geom.sequence, got)
+        assert (back.inv() * Rotation.from_quat(row)).magnitude() < 1e-9
+        assert np.all(geom.lower - 1e-9 <= got) and np.all(got <= geom.upper + 1e-9)
+        assert float(fk(geom, got).angle_to(quat)) < 1e-9
+    assert solved > 100 and refused > 0
