@@ -29,10 +29,13 @@ angle it would need and the orientation.
 Units: radians. Arrays: quaternions (..., 4) xyzw, joints (..., 3) in sequence order.
 
 :func:`ik_one` is :func:`ik` for one orientation in Python floats (the live loop validates
-each target with it): the same numbers, bit for bit, at a fraction of the array set-up.
+each target with it): the same numbers, bit for bit, at a fraction of the array set-up;
+:func:`ik` itself takes that path for one orientation, and :func:`ik_one_or_none` is the
+float path alone (None where the array kernel must decide: at the lock, or no solution).
 
-Owns FK (:func:`fk`), IK (:func:`ik`, :func:`ik_one`, :func:`ik_path` and their kernels
-:func:`ik_nearest`, :func:`euler_branches`, :func:`ik_at_lock`, :func:`no_solution_error`)
+Owns FK (:func:`fk`), IK (:func:`ik`, :func:`ik_one`, :func:`ik_one_or_none`, :func:`ik_path`
+and their kernels :func:`ik_nearest`, :func:`euler_branches`, :func:`ik_at_lock`,
+:func:`no_solution_error`)
 and :data:`IK_LOCK_TOL`; the joint axes and the IK Jacobian are :mod:`.jacobian`'s. Imports
 the rotation maths, :mod:`.geometry` and :mod:`.limits`; must not import the path, timing or
 planner modules (they import this one) nor anything outside ``rotation/`` and ``planning/``.
@@ -65,6 +68,7 @@ __all__ = [
     "ik_at_lock",
     "ik_nearest",
     "ik_one",
+    "ik_one_or_none",
     "ik_path",
     "no_solution_error",
 ]
@@ -296,7 +300,7 @@ def ik(
     if single and prev.ndim == 1:
         # one orientation: in floats, no array set-up (the live API and MAVLink call this per
         # setpoint); the same numbers as the array kernel, which decides lock and refusal
-        fast = _ik_scalar(geom, q.tolist(), prev.tolist())
+        fast = ik_one_or_none(geom, q.tolist(), prev.tolist())
         if fast is not None:
             return np.array(fast)
     q2 = q.reshape(-1, 4)
@@ -369,7 +373,7 @@ def _ik_as_is(geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]
     return joints
 
 
-def _ik_scalar(
+def ik_one_or_none(
     geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]
 ) -> list[float] | None:
     """:func:`ik_one` in floats, or None at gimbal lock or without an admissible solution
@@ -405,7 +409,7 @@ def ik_one(geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]) -
     (3 floats, rad): joint angles (3 floats, rad), the same numbers as :func:`ik`. At gimbal
     lock and without an admissible solution it hands over to the array kernel (which raises
     LimitError there). No validation: ``xyzw`` must be a unit quaternion, ``prev`` finite."""
-    best = _ik_scalar(geom, xyzw, prev)
+    best = ik_one_or_none(geom, xyzw, prev)
     if best is None:
         return _ik_as_is(geom, xyzw, prev)
     return best

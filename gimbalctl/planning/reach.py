@@ -24,7 +24,7 @@ import numpy as np
 
 from gimbalctl.errors import LimitError
 from gimbalctl.planning.geometry import GimbalGeometry
-from gimbalctl.planning.kinematics import euler_branches, fk_array, ik_nearest
+from gimbalctl.planning.kinematics import euler_branches, fk_array, ik_nearest, ik_one_or_none
 from gimbalctl.planning.limits import range_text
 from gimbalctl.rotation import kernels as qk
 from gimbalctl.rotation.arrays import FloatArray
@@ -38,7 +38,9 @@ _TWO_PI = 2.0 * math.pi
 def reachable(geom: GimbalGeometry, q: FloatArray, prev: FloatArray) -> bool:
     """True when orientation ``q`` (4,) xyzw has an admissible joint solution (``prev`` (3,)
     rad only picks among them)."""
-    return bool(ik_nearest(geom, q[None, :], prev[None, :])[1][0])
+    if ik_one_or_none(geom, q.tolist(), prev.tolist()) is not None:  # the float path: yes
+        return True
+    return bool(ik_nearest(geom, q[None, :], prev[None, :])[1][0])  # lock, or none in range
 
 
 def _into_range(geom: GimbalGeometry, branch: FloatArray) -> tuple[FloatArray, FloatArray]:

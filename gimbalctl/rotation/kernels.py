@@ -101,6 +101,11 @@ def _rowwise(
     keep the temporaries in cache, which is about 2x faster than whole-array numpy at 10⁶.
     """
     arrs = [_f(a) for a, _ in args]
+    if all(a.shape == t for a, (_, t) in zip(arrs, args, strict=True)):
+        # one row each (one quaternion): the same block, without the broadcasting set-up
+        one = np.empty((1, *out_tail))
+        block(one, *(a[None] for a in arrs))
+        return one.reshape(out_tail)
     tails = [tail for _, tail in args]
     pairs = list(zip(arrs, tails, strict=True))
     lead = np.broadcast_shapes(*(a.shape[: a.ndim - len(t)] for a, t in pairs))
