@@ -38,11 +38,17 @@ import numpy as np
 
 from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.planning.geometry import GimbalGeometry
-from gimbalctl.planning.jacobian import axes, lock_distance, path_derivatives
+from gimbalctl.planning.jacobian import (
+    axes,
+    lock_distance,
+    path_derivatives,
+    path_first,
+    path_second,
+)
 from gimbalctl.planning.kinematics import euler_branches, fk_array, ik_at_lock, ik_path
 from gimbalctl.planning.limits import outside_range
 from gimbalctl.rotation import kernels as qk
-from gimbalctl.rotation.arrays import FloatArray
+from gimbalctl.rotation.arrays import BoolArray, FloatArray
 
 __all__ = ["MAX_JOINT_STEP", "GridPath", "joint_line", "slerp_paths"]
 
@@ -114,6 +120,21 @@ def _grid_derivatives(
     differences of the (continuous, policy-chosen) joints at and near gimbal lock; ``cuts``
     are grid intervals (null moves) the differences must not straddle."""
     dq, ddq, regular = path_derivatives(geom, joints, omega, second)
+    return _near_lock_differences(geom, s, joints, dq, ddq, regular, cuts, second)[:2]
+
+
+def _near_lock_differences(
+    geom: GimbalGeometry,
+    s: FloatArray,
+    joints: FloatArray,
+    dq: FloatArray,
+    ddq: FloatArray,
+    regular: BoolArray,
+    cuts: list[int] | None,
+    second: bool,
+) -> tuple[FloatArray, FloatArray, BoolArray]:
+    """The Jacobian's dq/ds (and d²q/ds²) with the rows at and near gimbal lock replaced by
+    central differences; also the mask of those rows."""
     lock_dist = lock_distance(geom, joints)
     near = ~regular | (lock_dist < _FD_NEAR_LOCK)
     if near.any():
@@ -121,7 +142,31 @@ def _grid_derivatives(
         dq[near] = fd1[near]
         if second:
             ddq[near] = _piecewise_gradient(s, dq, cuts or [])[near]
-    return dq, ddq
+    return dq, ddq, near
+
+
+@dataclass
+class _FirstDerivatives:
+    """dq/ds on a refined grid with what :func:`path_second` needs to go on from it: the axes
+    (M, 3, 3) and the rows near gimbal lock (M,), whose dq/ds are central differences."""
+
+    dq: FloatArray
+    axes: FloatArray
+    near: BoolArray
+
+
+def _first_derivatives(
+    geom: GimbalGeometry,
+    s: FloatArray,
+    joints: FloatArray,
+    omega: FloatArray,
+    cuts: list[int] | None = None,
+) -> _FirstDerivatives:
+    """:func:`_grid_derivatives` without d²q/ds², keeping the axes for :func:`_split_paths`."""
+    a, dq, regular = path_first(geom, joints, omega)
+    dq[~regular] = 0.0
+    dq, _, near = _near_lock_differences(geom, s, joints, dq, dq, regular, cuts, False)
+    return _FirstDerivatives(dq, a, near)
 
 
 def _is_null_move(geom: GimbalGeometry, a: FloatArray, b: FloatArray) -> bool:
@@ -190,9 +235,10 @@ def _refined_slerp(
     angle: float,
     omega: FloatArray,
     long: bool = False,
-) -> tuple[FloatArray, FloatArray, FloatArray, list[int]]:
-    """Grid s, quaternions and continuous joints along the slerp q0 -> q1, and the grid
-    intervals where the joints turn in place at gimbal lock (null moves).
+) -> tuple[FloatArray, FloatArray, FloatArray, list[int], _FirstDerivatives]:
+    """Grid s, quaternions and continuous joints along the slerp q0 -> q1, the grid
+    intervals where the joints turn in place at gimbal lock (null moves), and dq/ds on the
+    grid.
 
     An interval is split while a joint moves more than :data:`MAX_JOINT_STEP` across it or a
     joint's dq/ds changes by more than :data:`_MAX_REL_CHANGE` of its size (near gimbal lock).
@@ -207,7 +253,8 @@ def _refined_slerp(
     arc_omega = omega if long else None
     quats = _arc_points(q0, q1, arc_omega, s)
     joints = _extend_through_lock(geom, s, quats, ik_path(geom, quats, j0))
-    dq = _grid_derivatives(geom, s, joints, omega, second=False)[0]
+    first = _first_derivatives(geom, s, joints, omega)
+    dq = first.dq
     null_at: set[float] = set()  # s at the left end of each null-move interval
     for _ in range(200):
         step = np.abs(np.diff(joints, axis=0)).max(axis=1)
@@ -279,11 +326,12 @@ def _refined_slerp(
             joints = np.concatenate(new_j)[order]
         joints = _extend_through_lock(geom, s, quats, joints)
         cuts = np.flatnonzero(np.isin(s[:-1], list(null_at))).tolist() if null_at else []
-        dq = _grid_derivatives(geom, s, joints, omega, cuts, second=False)[0]
+        first = _first_derivatives(geom, s, joints, omega, cuts)
+        dq = first.dq
     else:  # pragma: no cover - the loop always ends by size or by _MIN_DS
         raise PlanError("path refinement did not converge")
     nulls = sorted(int(k) for k in np.flatnonzero(np.isin(s[:-1], list(null_at))))
-    return s, quats, joints, nulls
+    return s, quats, joints, nulls, first
 
 
 def _jump_error(geom: GimbalGeometry, quats: FloatArray, joints: FloatArray, k: int) -> LimitError:
@@ -336,7 +384,7 @@ def slerp_paths(
         omega = -omega * ((2.0 * math.pi - angle) / angle)
         angle = 2.0 * math.pi - angle
     try:
-        s, quats, joints, nulls = _refined_slerp(geom, q0, q1, j0, angle, omega, long)
+        s, quats, joints, nulls, first = _refined_slerp(geom, q0, q1, j0, angle, omega, long)
     except LimitError:
         # Past the lock the nearest continuation keeps the outer joint and takes the middle
         # joint beyond ±90 deg; if that runs out of range, follow the principal branch instead
@@ -345,13 +393,15 @@ def slerp_paths(
         if principal is None or not principal.lower[1] <= j0[1] <= principal.upper[1]:
             raise
         try:
-            s, quats, joints, nulls = _refined_slerp(principal, q0, q1, j0, angle, omega, long)
+            s, quats, joints, nulls, first = _refined_slerp(
+                principal, q0, q1, j0, angle, omega, long
+            )
         except LimitError:
             pass
         else:
-            return _split_paths(geom, s, quats, joints, nulls, angle, omega)
+            return _split_paths(geom, s, quats, joints, nulls, angle, omega, first)
         raise
-    return _split_paths(geom, s, quats, joints, nulls, angle, omega)
+    return _split_paths(geom, s, quats, joints, nulls, angle, omega, first)
 
 
 def _principal(geom: GimbalGeometry) -> GimbalGeometry | None:
@@ -375,8 +425,13 @@ def _split_paths(
     nulls: list[int],
     angle: float,
     omega: FloatArray,
+    first: _FirstDerivatives,
 ) -> list[GridPath]:
-    """Cut the refined grid into arc paths and null moves (merged runs of null intervals)."""
+    """Cut the refined grid into arc paths and null moves (merged runs of null intervals).
+
+    d²q/ds² of a piece with no row near gimbal lock goes on from the refinement's axes and
+    dq/ds (row by row: the same numbers as computing it afresh); a piece with such rows is
+    differenced on its own."""
     # merge runs of consecutive null intervals [k, m] into one turn in place, if it is one
     runs: list[tuple[int, int]] = []
     for k in nulls:
@@ -389,7 +444,11 @@ def _split_paths(
     for a, b in [*runs, (len(s) - 1, len(s) - 1)]:
         if a > lo:
             sl = slice(lo, a + 1)
-            dq, ddq = _grid_derivatives(geom, s[sl], joints[sl], omega)
+            if first.near[sl].any():
+                dq, ddq = _grid_derivatives(geom, s[sl], joints[sl], omega)
+            else:
+                dq = first.dq[sl].copy()
+                ddq = path_second(geom, first.axes[sl], dq, np.ones(a + 1 - lo, dtype=bool))
             paths.append(
                 GridPath(s[sl], quats[sl], joints[sl], dq, ddq, np.full(a + 1 - lo, angle), omega)
             )

@@ -5,7 +5,8 @@ angular velocity is ω = A(q) q̇. A is singular exactly at gimbal lock; :func:`
 the distance from it (|det A|). :func:`path_derivatives` gives dq/ds and d²q/ds² along a path of
 constant ω per unit s (a slerp), for the path grids of :mod:`.arcpath`.
 
-Owns :func:`axes`, :func:`path_derivatives` and :func:`lock_distance`. Imports only numpy, the
+Owns :func:`axes`, :func:`path_derivatives` (and its halves :func:`path_first`,
+:func:`path_second`) and :func:`lock_distance`. Imports only numpy, the
 array aliases and :mod:`.geometry`; must not import the IK, path, timing or planner modules
 nor anything outside ``rotation/`` and ``planning/``.
 
@@ -19,7 +20,7 @@ import numpy as np
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.rotation.arrays import BoolArray, FloatArray
 
-__all__ = ["axes", "lock_distance", "path_derivatives"]
+__all__ = ["axes", "lock_distance", "path_derivatives", "path_first", "path_second"]
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
 
@@ -81,6 +82,22 @@ def path_derivatives(
     (dq/ds, d²q/ds², regular) : (M, 3), (M, 3) and a bool mask (M,) of the rows where A is
     invertible (|det A| > 1e-13); the other rows (at gimbal lock) hold zeros.
     """
+    a, dq, regular = path_first(geom, joints, omega)
+    if not second:
+        dq[~regular] = 0.0
+        return dq, np.zeros_like(dq), regular
+    ddq = path_second(geom, a, dq, regular)
+    dq[~regular] = 0.0
+    ddq[~regular] = 0.0
+    return dq, ddq, regular
+
+
+def path_first(
+    geom: GimbalGeometry, joints: FloatArray, omega: FloatArray
+) -> tuple[FloatArray, FloatArray, BoolArray]:
+    """The axes A (M, 3, 3), q' = A⁻¹ ω (M, 3) (garbage where A is singular) and the mask of
+    the regular rows: the first half of :func:`path_derivatives`, row by row (a row's numbers
+    do not depend on the other rows)."""
     a = axes(geom, joints)
     det = np.linalg.det(a)
     regular = np.abs(det) > 1e-13
@@ -89,19 +106,33 @@ def path_derivatives(
     w = np.broadcast_to(np.asarray(omega, dtype=np.float64), joints.shape)
     # linalg.solve of float64 is float64 (the stubs say floating[Any]); asarray returns it as is
     dq = np.asarray(np.linalg.solve(a_safe, w[..., None])[..., 0], dtype=np.float64)
-    if not second:
-        dq[~regular] = 0.0
-        return dq, np.zeros_like(dq), regular
+    return a, dq, regular
+
+
+def path_second(
+    geom: GimbalGeometry, a: FloatArray, dq: FloatArray, regular: BoolArray
+) -> FloatArray:
+    """q'' = −A⁻¹ (dA/ds) q' (M, 3) from :func:`path_first`'s A, q' and mask (garbage on the
+    singular rows), row by row."""
+    eye = np.broadcast_to(np.eye(3), a.shape)
+    a_safe = np.where(regular[:, None, None], a, eye)
     order = (0, 1, 2) if geom.intrinsic else (2, 1, 0)
     da = np.zeros_like(a)
     for pos, i in enumerate(order):
         for j in order[:pos]:
-            da[:, :, i] += np.cross(a[:, :, j], a[:, :, i]) * dq[:, j : j + 1]
+            da[:, :, i] += _cross(a[:, :, j], a[:, :, i]) * dq[:, j : j + 1]
     rhs = -np.einsum("mij,mj->mi", da, dq)
-    ddq = np.asarray(np.linalg.solve(a_safe, rhs[..., None])[..., 0], dtype=np.float64)
-    dq[~regular] = 0.0
-    ddq[~regular] = 0.0
-    return dq, ddq, regular
+    return np.asarray(np.linalg.solve(a_safe, rhs[..., None])[..., 0], dtype=np.float64)
+
+
+def _cross(u: FloatArray, v: FloatArray) -> FloatArray:
+    """Row-wise u × v of (M, 3) arrays: numpy.cross's products and differences, in the same
+    order (so the same numbers), without its axis handling."""
+    out = np.empty_like(u)
+    out[:, 0] = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
+    out[:, 1] = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
+    out[:, 2] = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    return out
 
 
 def lock_distance(geom: GimbalGeometry, joints: FloatArray) -> FloatArray:

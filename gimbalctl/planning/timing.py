@@ -94,29 +94,20 @@ def time_optimal(
     slope = np.where(moving, beta / safe_alpha, 0.0)
     half_width = np.where(moving, limit / np.abs(safe_alpha), 0.0)
 
-    static = np.full(m - 1, np.inf)
     # velocity limits at the left grid point (the right one is the next interval's left)
     absp = np.abs(p0)
-    nz = absp > 0
-    vel = np.where(nz, (v / np.where(nz, absp, 1.0)) ** 2, np.inf).min(axis=1)
-    static = np.minimum(static, vel)
+    static = _ratio(v, absp, absp > 0).min(axis=1) ** 2
     # degenerate strips (α = 0): |β| x <= 2Δs a
     absb = np.abs(beta)
-    flat = ~moving & (absb > 0)
-    flat_bound = np.where(flat, limit / np.where(flat, absb, 1.0), np.inf).min(axis=1)
-    static = np.minimum(static, flat_bound)
-    # pairs (lower of strip k, upper of strip j): (slope_k − slope_j) x <= hw_k + hw_j
-    n_strips = slope.shape[1]
-    for k in range(n_strips):
-        coef = slope[:, k : k + 1] - slope
-        both = moving[:, k : k + 1] & moving & (coef > 0)
-        rhs = half_width[:, k : k + 1] + half_width
-        bound = np.where(both, rhs / np.where(both, coef, 1.0), np.inf).min(axis=1)
-        static = np.minimum(static, bound)
+    static = np.minimum(static, _ratio(limit, absb, ~moving & (absb > 0)).min(axis=1))
+    # pairs (lower of strip k, upper of strip j): (slope_k − slope_j) x <= hw_k + hw_j, all
+    # 6 x 6 at once (M-1, k, j)
+    coef = slope[:, :, None] - slope[:, None, :]
+    both = moving[:, :, None] & moving[:, None, :] & (coef > 0)
+    rhs = half_width[:, :, None] + half_width[:, None, :]
+    static = np.minimum(static, _ratio(rhs, coef, both).min(axis=(1, 2)))
     # pair (lower 0, upper of strip j): 0 <= hw_j + slope_j x
-    neg = moving & (slope < 0)
-    bound = np.where(neg, half_width / np.where(neg, -slope, 1.0), np.inf).min(axis=1)
-    static = np.minimum(static, bound)
+    static = np.minimum(static, _ratio(half_width, -slope, moving & (slope < 0)).min(axis=1))
     if max_x is not None:
         static = np.minimum(static, np.asarray(max_x, dtype=np.float64)[:-1])
 
@@ -137,6 +128,12 @@ def time_optimal(
     if not np.all(np.isfinite(out)):
         raise PlanError("time-optimal scaling failed: a joint has no speed limit along the path")
     return out
+
+
+def _ratio(num: FloatArray, den: FloatArray, where: NDArray[np.bool_]) -> FloatArray:
+    """num / den where ``where``, inf elsewhere (elementwise, broadcast)."""
+    shape = np.broadcast_shapes(np.shape(num), np.shape(den))
+    return np.divide(num, den, out=np.full(shape, np.inf), where=where)
 
 
 def _backward(static: FloatArray, a_b: FloatArray, b_b: FloatArray) -> list[float]:
