@@ -3,10 +3,11 @@
 the same run.
 
 Run from the repository root: ``nice python tests/bench/plan_cost.py [--baseline REV]
-[--sizes 10,100,1000] [--rounds 3]``. The baseline (default ``056bb3f``, main before the
-planning-speed work) is exported with ``git archive`` into a temporary directory; each
+[--sizes 10,100,1000] [--rounds 3] [--tree DIR]``. The baseline (default ``056bb3f``, main
+before the planning-speed work) is exported with ``git archive`` into a temporary directory; each
 measurement runs in a fresh subprocess (``python -c`` with that tree first on ``sys.path``),
-the two trees alternating, and the median of the rounds is printed with the spread (lowest to
+the two trees alternating (``--tree``: measure a copy, e.g. ``git archive HEAD``, instead of
+the working tree being edited), and the median of the rounds is printed with the spread (lowest to
 highest), as wall-clock ms per waypoint, CPU ms per waypoint (the process's own time: what
 the planner costs, less sensitive to other programs on the machine than the wall clock) and
 wall-clock planning time over the motion time. Not a test: it prints figures and the goal
@@ -76,11 +77,13 @@ def main() -> None:
     parser.add_argument("--baseline", default="056bb3f", help="git revision of the baseline")
     parser.add_argument("--sizes", default="10,100,1000", help="waypoint counts")
     parser.add_argument("--rounds", type=int, default=3, help="rounds per size (median)")
+    parser.add_argument("--tree", type=Path, default=ROOT,
+                        help="the tree to measure (default: this one; e.g. a copy of a commit)")
     args = parser.parse_args()
     sizes = [int(x) for x in args.sizes.split(",")]
     print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared)")
     with tempfile.TemporaryDirectory() as tmp:
-        trees = {"baseline": _export(args.baseline, Path(tmp)), "this tree": ROOT}
+        trees = {"baseline": _export(args.baseline, Path(tmp)), "this tree": args.tree}
         print(
             f"{'waypoints':>9}  {'tree':<9}  {'wall ms/wp (spread)':>22}  "
             f"{'CPU ms/wp (spread)':>22}  {'plan/motion':>11}  {'CPU/motion':>10}"
