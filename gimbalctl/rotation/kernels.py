@@ -47,6 +47,7 @@ anything above the rotation maths (no buses, files or CLI).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -64,6 +65,7 @@ __all__ = [
     "exp",
     "from_axis_angle",
     "from_matrix",
+    "from_matrix_one",
     "from_rotvec",
     "log",
     "multiply",
@@ -229,6 +231,32 @@ def _from_matrix_block(out: FloatArray, m: FloatArray) -> None:
         v = np.where(is_z, cand[2][comp], v)
         out[:, comp] = np.where(is_w, cand[3][comp], v)
     out /= np.sqrt(np.einsum("ij,ij->i", out, out))[:, None]
+
+
+def from_matrix_one(m: tuple[tuple[float, float, float], ...]) -> list[float]:
+    """:func:`from_matrix` of one rotation matrix (rows of floats) in Python floats: the same
+    operations (to an ulp: the norm's summation order is einsum's own; pinned by a test),
+    without the array set-up."""
+    (d0, m01, m02), (m10, d1, m12), (m20, m21, d2) = m
+    tr = d0 + d1 + d2
+    is_y = d1 > d0
+    best = max(d0, d1)
+    is_z = d2 > best
+    is_w = tr > max(best, d2)
+    s_xy, s_xz, s_yz = m01 + m10, m02 + m20, m12 + m21
+    d_x, d_y, d_z = m21 - m12, m02 - m20, m10 - m01
+    one_m_tr = 1.0 - tr
+    if is_w:
+        out = [d_x, d_y, d_z, 1.0 + tr]
+    elif is_z:
+        out = [s_xz, s_yz, one_m_tr + 2.0 * d2, d_z]
+    elif is_y:
+        out = [s_xy, one_m_tr + 2.0 * d1, s_yz, d_y]
+    else:
+        out = [one_m_tr + 2.0 * d0, s_xy, s_xz, d_x]
+    a, b, c, d = out
+    n = math.sqrt((a * a + c * c) + (b * b + d * d))  # the order numpy's einsum sums in here
+    return [a / n, b / n, c / n, d / n]
 
 
 def angle_between(p: ArrayLike, q: ArrayLike) -> FloatArray:
