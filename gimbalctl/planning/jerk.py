@@ -48,6 +48,7 @@ __all__ = [
     "scurve",
     "smoothed_profile",
     "smoothing_floor",
+    "third_derivative",
 ]
 
 
@@ -172,6 +173,11 @@ def scurve(distance: float, v: float, a: float, j: float) -> SCurve:
 _FRACTIONS = np.linspace(0.02, 1.0, 20)
 
 
+def third_derivative(s: FloatArray, ddq: FloatArray) -> FloatArray:
+    """d³q/ds³ (M, 3) by central differences of d²q/ds² on the grid ``s`` (M,)."""
+    return np.gradient(ddq, s, axis=0) if s.shape[0] > 2 else np.zeros_like(ddq)
+
+
 def path_bounds(
     s: FloatArray,
     dq: FloatArray,
@@ -181,12 +187,15 @@ def path_bounds(
     max_jerk: FloatArray,
     rate: FloatArray | None = None,
     max_rate: float | None = None,
+    dddq: FloatArray | None = None,
 ) -> SCurve:
     """The shortest S-curve along the path grid ``s`` (M,) whose (V, A, J) keep every joint's
     speed, acceleration and jerk limit (rad/s, rad/s², rad/s³; (3,) each) with the path's
     dq/ds and d²q/ds² (M, 3) and their derivative d³q/ds³ (central differences), and the
-    camera rate (M,) rad per unit s under ``max_rate`` rad/s. See the module docstring."""
-    dddq = np.gradient(ddq, s, axis=0) if s.shape[0] > 2 else np.zeros_like(ddq)
+    camera rate (M,) rad per unit s under ``max_rate`` rad/s (``dddq``: d³q/ds³ when the
+    caller has it from :func:`third_derivative`). See the module docstring."""
+    if dddq is None:
+        dddq = third_derivative(s, ddq)
     p = np.maximum(np.abs(dq).max(axis=0), 1e-300)
     q = np.abs(ddq).max(axis=0)
     r = np.abs(dddq).max(axis=0)
@@ -310,6 +319,7 @@ def smoothed_profile(
     max_jerk: FloatArray,
     rate: FloatArray | None = None,
     max_rate: float | None = None,
+    dddq: FloatArray | None = None,
 ) -> SmoothedProfile:
     """The fastest :class:`SmoothedProfile` of a time-optimal profile (x, t_grid on the path
     grid s with dq/ds, d²q/ds²; d³q/ds³ by central differences) over the window widths
@@ -317,7 +327,8 @@ def smoothed_profile(
     are measured at :data:`_PROBES` times and the stretch k that brings them inside the limits
     is max(1, speed ratio, √accel ratio, ∛jerk ratio)."""
     s_rel = s - s[0]
-    dddq = np.gradient(ddq, s, axis=0) if s.shape[0] > 2 else np.zeros_like(ddq)
+    if dddq is None:
+        dddq = third_derivative(s, ddq)
     integral = _integral(s_rel, x, t_grid)
     base = float((max_accel / max_jerk).max())
     widths = base * np.array(_WIDTHS)[:, None]  # (W, 1)

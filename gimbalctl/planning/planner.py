@@ -53,7 +53,12 @@ from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.planning.arcpath import GridPath
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import lock_distance
-from gimbalctl.planning.jerk import path_bounds, smoothed_profile, smoothing_floor
+from gimbalctl.planning.jerk import (
+    path_bounds,
+    smoothed_profile,
+    smoothing_floor,
+    third_derivative,
+)
 from gimbalctl.planning.kinematics import fk_array, ik_nearest
 from gimbalctl.planning.limits import (
     first_outside,
@@ -183,11 +188,12 @@ def _time_path(
             return Piece(index, float(t_grid[-1]), path, t_grid, x)
         # jerk-limited: the faster of one S-curve under bounds that hold along the whole path
         # (optimal for a straight joint move) and the time-optimal profile smoothed
-        curve = path_bounds(path.s, path.dq, path.ddq, vmax, amax, jmax, path.rate, wmax)
+        dddq = third_derivative(path.s, path.ddq)
+        curve = path_bounds(path.s, path.dq, path.ddq, vmax, amax, jmax, path.rate, wmax, dddq)
         if curve.duration <= float(t_grid[-1]) + smoothing_floor(amax, jmax):
             return Piece(index, curve.duration, path, profile=curve)  # no smoothing beats it
         smoothed = smoothed_profile(
-            path.s, path.dq, path.ddq, x, t_grid, vmax, amax, jmax, path.rate, wmax
+            path.s, path.dq, path.ddq, x, t_grid, vmax, amax, jmax, path.rate, wmax, dddq
         )
         profile = curve if curve.duration <= smoothed.duration else smoothed
         return Piece(index, profile.duration, path, profile=profile)

@@ -31,7 +31,12 @@ from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.planning.arcpath import MAX_JOINT_STEP, GridPath
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import axes
-from gimbalctl.planning.jerk import SmoothedProfile, path_bounds, smoothed_profile
+from gimbalctl.planning.jerk import (
+    SmoothedProfile,
+    path_bounds,
+    smoothed_profile,
+    third_derivative,
+)
 from gimbalctl.planning.kinematics import fk_array, ik_nearest
 from gimbalctl.planning.limits import (
     first_outside,
@@ -170,8 +175,9 @@ def smooth_pieces(
         jmax = np.array([j.max_jerk for j in geom.joints], dtype=np.float64) * scale
         lowest = float(per_waypoint.min())  # the S-curve keeps the tightest cap on all of it
         wmax = lowest * scale if math.isfinite(lowest) else None
-        curve = path_bounds(s, dq, ddq, vmax, amax, jmax, rate, wmax)
-        smoothed = smoothed_profile(s, dq, ddq, x, t_grid, vmax, amax, jmax)
+        dddq = third_derivative(s, ddq)
+        curve = path_bounds(s, dq, ddq, vmax, amax, jmax, rate, wmax, dddq)
+        smoothed = smoothed_profile(s, dq, ddq, x, t_grid, vmax, amax, jmax, dddq=dddq)
         if max_x is not None:  # per-waypoint caps: the smoothed profile stretched to keep them
             smoothed = _capped(smoothed, rate, per_waypoint[ks] * scale)
         profile = curve if curve.duration <= smoothed.duration else smoothed
