@@ -99,7 +99,10 @@ def path_first(
     the regular rows: the first half of :func:`path_derivatives`, row by row (a row's numbers
     do not depend on the other rows)."""
     a = axes(geom, joints)
-    det = np.linalg.det(a)
+    # det A as the triple product a0 · (a1 × a2) (LU's det differs by an ulp: only the rows
+    # within ~1e-16 of the threshold could tell, and those are differenced as near the lock)
+    c = _cross(a[:, :, 1], a[:, :, 2])
+    det = a[:, 0, 0] * c[:, 0] + a[:, 1, 0] * c[:, 1] + a[:, 2, 0] * c[:, 2]
     regular = np.abs(det) > 1e-13
     eye = np.broadcast_to(np.eye(3), a.shape)
     a_safe = np.where(regular[:, None, None], a, eye)
