@@ -276,8 +276,9 @@ class SmoothedProfile:
         """s − s0, ṡ, s̈, s⃛ of the box-filtered (unstretched) profile at times ``t`` (s), over
         the window ``width`` (s; default the profile's own, or one per row of ``t``)."""
         w = self.width if width is None else width
-        p1, v1, a1, i1 = self._raw(t)
-        p0, v0, a0, i0 = self._raw(t - w)
+        t = np.asarray(t, dtype=np.float64)
+        both = self._raw(np.stack(np.broadcast_arrays(t, t - w)))  # one pass for both ends
+        (p1, p0), (v1, v0), (a1, a0), (i1, i0) = both
         pos = np.clip((i1 - i0) / w, 0.0, float(self.s_rel[-1]))
         return pos, (p1 - p0) / w, (v1 - v0) / w, (a1 - a0) / w
 
