@@ -5,9 +5,10 @@ the one-quaternion maths around it), this tree against a baseline tree in the sa
 Run from the repository root: ``nice python tests/bench/ik_cost.py [--baseline REV]
 [--rounds 5]``. The baseline (default ``056bb3f``, main before the fast paths) is exported
 with ``git archive``; each round runs both trees in fresh subprocesses, alternating, and each
-figure is the best of 5 repeats of 2,000 calls on 64 random orientations (a fifth of them at
-pitch ±90°, gimbal lock) in that process. Printed: the median over the rounds with the spread
-(lowest to highest), the same-run speed-up and the load average. Not a test.
+figure is the best of 5 repeats of 2,000 calls on 64 random orientations per case (in range;
+at pitch +90° exactly, gimbal lock; or mostly out of range) in that process. Printed: the
+median over the rounds with the spread (lowest to highest), the same-run speed-up and the
+load average. Not a test.
 """
 
 from __future__ import annotations
@@ -34,11 +35,14 @@ from gimbalctl.planning.kinematics import ik, ik_one
 from gimbalctl.planning.lookat import look_at
 from gimbalctl.rotation import kernels as qk
 rng = np.random.default_rng(23)
-ypr = np.column_stack([rng.uniform(-3, 3, 64), rng.uniform(-1.4, 1.4, 64), rng.uniform(-3, 3, 64)])
-ypr[::5, 1] = np.pi / 2
 geom = gimbalctl.open("sim", connect=False).geometry
-quats = [gimbalctl.Quaternion.from_euler("ZYX", a) for a in ypr]
-lists = [q.as_xyzw().tolist() for q in quats]
+def pool(pitch, yaw=2.8, roll=1.6):
+    ypr = np.column_stack([rng.uniform(-yaw, yaw, 64), pitch, rng.uniform(-roll, roll, 64)])
+    return [gimbalctl.Quaternion.from_euler("ZYX", a) for a in ypr], ypr
+inside, ypr = pool(rng.uniform(-1.4, 1.4, 64))       # in range, off the lock
+locked, _ = pool(np.full(64, np.pi / 2))               # pitch exactly +90 deg
+refused, _ = pool(rng.uniform(-1.4, 1.4, 64), 3.1, 3.1)  # yaw/roll mostly past their ranges
+lists = [q.as_xyzw().tolist() for q in inside]
 prev = np.zeros(3)
 state = {"i": 0}
 def pick():
@@ -52,13 +56,15 @@ def safe(f):
             pass
     return g
 cases = {
-    "ik(Quaternion)": safe(lambda: ik(geom, quats[pick()], prev)),
-    "ik(free geometry)": lambda: ik(geom.without_angle_limits(), quats[pick()], prev),
-    "ik_one": safe(lambda: ik_one(geom, lists[pick()], [0.0, 0.0, 0.0])),
+    "ik, in range": lambda: ik(geom, inside[pick()], prev),
+    "ik, at pitch +90 deg": lambda: ik(geom, locked[pick()], prev),
+    "ik, refused (mostly)": safe(lambda: ik(geom, refused[pick()], prev)),
+    "ik, free geometry": lambda: ik(geom.without_angle_limits(), inside[pick()], prev),
+    "ik_one, in range": lambda: ik_one(geom, lists[pick()], [0.0, 0.0, 0.0]),
     "Quaternion.from_euler": lambda: gimbalctl.Quaternion.from_euler("ZYX", ypr[pick()]),
-    "Quaternion * Quaternion": lambda: quats[pick()] * quats[0],
+    "Quaternion * Quaternion": lambda: inside[pick()] * inside[0],
     "angle_between (4,)": lambda: qk.angle_between(lists[pick()], lists[0]),
-    "look_at": lambda: look_at((1.0, 0.5, 0.2)),
+    "look_at (one point)": lambda: look_at((1.0, 0.5, 0.2)),
 }
 out = {}
 for name, fn in cases.items():
