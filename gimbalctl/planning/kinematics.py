@@ -44,7 +44,9 @@ planner modules (they import this one) nor anything outside ``rotation/`` and ``
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from contextvars import ContextVar
 from functools import lru_cache
 
 import numpy as np
@@ -71,6 +73,7 @@ __all__ = [
     "ik_one_or_none",
     "ik_path",
     "no_solution_error",
+    "refusals_unread",
 ]
 
 #: Window (rad) of the middle angle around gimbal lock inside which IK applies the singularity
@@ -80,6 +83,21 @@ __all__ = [
 IK_LOCK_TOL = 1e-13
 
 _TWO_PI = 2.0 * math.pi
+
+#: False inside :func:`refusals_unread`: :func:`no_solution_error` skips its details.
+_REFUSAL_DETAIL: ContextVar[bool] = ContextVar("refusal_detail", default=True)
+
+
+@contextmanager
+def refusals_unread() -> Iterator[None]:
+    """Within it, a refused orientation's LimitError carries a short message: for callers that
+    only need to know that a path is blocked (the path choice's discarded options), since the
+    full message costs an IK without angle limits and array formatting."""
+    token = _REFUSAL_DETAIL.set(False)
+    try:
+        yield
+    finally:
+        _REFUSAL_DETAIL.reset(token)
 
 
 # --- forward --------------------------------------------------------------------------------
@@ -244,7 +262,10 @@ def no_solution_error(
     """The LimitError for an orientation (4,) xyzw with no admissible joints near ``prev`` (3,)
     rad: it names the joint that blocks the nearest solution without angle limits, the angle
     it would need and the orientation; ``where`` prefixes the message (e.g. ``"quaternion 2: "``).
+    Inside :func:`refusals_unread` the message is a short one (nobody reads it).
     """
+    if not _REFUSAL_DETAIL.get():
+        return LimitError(f"{where}no admissible joint solution (details not kept)")
     sol, _ = ik_nearest(geom.without_angle_limits(), q[None, :], prev[None, :])
     sol = sol[0]
     joint = None

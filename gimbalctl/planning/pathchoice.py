@@ -34,6 +34,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
+from contextlib import nullcontext
 from dataclasses import dataclass
 from functools import lru_cache, partial
 
@@ -43,7 +44,13 @@ from gimbalctl.errors import PlanError
 from gimbalctl.planning.arcpath import GridPath, joint_line, slerp_paths
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import lock_distance
-from gimbalctl.planning.kinematics import euler_branches, fk_array, ik_nearest, ik_path
+from gimbalctl.planning.kinematics import (
+    euler_branches,
+    fk_array,
+    ik_nearest,
+    ik_path,
+    refusals_unread,
+)
 from gimbalctl.planning.limits import outside_range
 from gimbalctl.planning.piece import Piece
 from gimbalctl.rotation import kernels as qk
@@ -179,9 +186,10 @@ def choose_segment(
 
     def consider(kind: str, build: Callable[[], list[list[GridPath]]], tie: bool = False) -> None:
         nonlocal best
-        try:
-            legs = build()
-            pieces = time_legs(legs)
+        try:  # only the joint line's error is ever raised: the others need no details
+            with nullcontext() if kind == "joint" else refusals_unread():
+                legs = build()
+                pieces = time_legs(legs)
         except PlanError as exc:  # LimitError too: a blocked path or a duration too short
             errors.setdefault(kind, exc)
             return

@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 from gimbalctl.errors import DegenerateEulerWarning, InputError, NonUnitQuaternionWarning
 from gimbalctl.rotation import kernels as qk
 from gimbalctl.rotation.arrays import FloatArray
-from gimbalctl.rotation.euler import DEGENERATE_EULER_TOL, parse_seq
+from gimbalctl.rotation.euler import DEGENERATE_EULER_TOL, euler_to_quat_one, parse_seq
 from gimbalctl.rotation.validate import (
     fmt,
     matrix_array,
@@ -221,6 +221,8 @@ class Quaternion:
         """
         parsed = parse_seq(seq)
         arr = stack_array(angles, f"Quaternion.from_euler({seq!r})", 3, "Euler angles")
+        if arr.ndim == 1:  # one orientation: in floats, the same numbers (no array set-up)
+            return cls._wrap(np.array(euler_to_quat_one(parsed, arr.tolist(), degrees)))
         return cls._wrap(qk.euler_to_quat(parsed, arr, degrees=degrees))
 
     @classmethod
