@@ -40,6 +40,7 @@ controller, ``Gimbal`` or simulator).
 
 from __future__ import annotations
 
+import itertools
 import math
 import numbers
 from collections.abc import Callable, Sequence
@@ -52,7 +53,12 @@ from gimbalctl.errors import LimitError, PlanError
 from gimbalctl.planning.arcpath import GridPath
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.jacobian import lock_distance
-from gimbalctl.planning.jerk import path_bounds, smoothed_profile, smoothing_floor
+from gimbalctl.planning.jerk import (
+    path_bounds,
+    smoothed_profile,
+    smoothing_floor,
+    third_derivative,
+)
 from gimbalctl.planning.kinematics import fk_array, ik_nearest
 from gimbalctl.planning.limits import (
     first_outside,
@@ -182,11 +188,12 @@ def _time_path(
             return Piece(index, float(t_grid[-1]), path, t_grid, x)
         # jerk-limited: the faster of one S-curve under bounds that hold along the whole path
         # (optimal for a straight joint move) and the time-optimal profile smoothed
-        curve = path_bounds(path.s, path.dq, path.ddq, vmax, amax, jmax, path.rate, wmax)
+        dddq = third_derivative(path.s, path.ddq)
+        curve = path_bounds(path.s, path.dq, path.ddq, vmax, amax, jmax, path.rate, wmax, dddq)
         if curve.duration <= float(t_grid[-1]) + smoothing_floor(amax, jmax):
             return Piece(index, curve.duration, path, profile=curve)  # no smoothing beats it
         smoothed = smoothed_profile(
-            path.s, path.dq, path.ddq, x, t_grid, vmax, amax, jmax, path.rate, wmax
+            path.s, path.dq, path.ddq, x, t_grid, vmax, amax, jmax, path.rate, wmax, dddq
         )
         profile = curve if curve.duration <= smoothed.duration else smoothed
         return Piece(index, profile.duration, path, profile=profile)
@@ -455,22 +462,21 @@ def _sample(
     joints = np.empty((n, 3))
     vel = np.zeros((n, 3))
     wp_index = np.zeros(n, dtype=np.int64)
-    t0 = 0.0
-    filled = np.zeros(n, dtype=bool)
-    for k, piece in enumerate(pieces):
-        t1 = t0 + piece.duration
-        last = k == len(pieces) - 1
-        mask = (t_plan >= t0) & ((t_plan < t1) | last) & ~filled
-        if mask.any():
-            tau = np.minimum(t_plan[mask] - t0, piece.duration)
-            q, j, v, w = _eval_piece(geom, piece, tau)
-            quats[mask], joints[mask], vel[mask], wp_index[mask] = q, j, v / stretch, w
-            filled |= mask
-        t0 = t1
     if not pieces:
         raise PlanError("internal: no pieces")  # pragma: no cover
-    if not filled.all():  # pragma: no cover
-        raise PlanError("internal: unsampled times")
+    # piece k holds the times t0_k <= t < t1_k (the last one also every later time): the ends
+    # t1_k are summed in order, as the pieces follow each other, so a sorted search finds each
+    # piece's run of samples (one pass, not one mask over all samples per piece)
+    ends = list(itertools.accumulate(p.duration for p in pieces))
+    starts = [0.0, *ends[:-1]]
+    owner = np.minimum(np.searchsorted(np.array(ends), t_plan, side="right"), len(pieces) - 1)
+    bounds = np.searchsorted(owner, np.arange(len(pieces) + 1), side="left").tolist()
+    for k, piece in enumerate(pieces):
+        lo, hi = bounds[k], bounds[k + 1]
+        if hi > lo:
+            tau = np.minimum(t_plan[lo:hi] - starts[k], piece.duration)
+            q, j, v, w = _eval_piece(geom, piece, tau)
+            quats[lo:hi], joints[lo:hi], vel[lo:hi], wp_index[lo:hi] = q, j, v / stretch, w
     vel[-1] = 0.0
     jerk_limited = geom.jerk_configured
     return Trajectory(
