@@ -6,9 +6,17 @@ the field (``goal_ticks[2]``, ``servos[0].temperature_c``, ``rate_hz``) and what
 reader adds the file, topic, message number and byte offset. Unknown extra keys are ignored
 (newer writers may add some).
 
-Owns :class:`FieldError`, :class:`GimbalMeta`, :func:`gimbal_meta`, :func:`cycle_row`,
-:func:`cycle_columns` (the same checks over many cycles at once: the fast path),
-:func:`event_dict`, :func:`health_dict`, :func:`decode_json` and the bounds. Imports numpy only.
+Two ways to the same checks: the fast path decodes and checks many cycle messages (or one
+health read) at once with ``msgspec`` into typed structs whose constraints are the checks below
+(:func:`fast_cycles`, :func:`fast_health`); it only says yes or no. Where it says no, the
+one-by-one path (:func:`cycle_row`, :func:`health_dict` of :func:`decode_json`) is the authority
+and names the first wrong field (it may also accept what the fast path refused, such as an
+escaped lone surrogate in a string). The fast path never accepts what the one-by-one path
+refuses (``tests/gimbalctl/recording/test_fast_fields.py`` checks that they agree).
+
+Owns :class:`FieldError`, :class:`GimbalMeta`, :class:`Cycle`, :func:`gimbal_meta`,
+:func:`cycle_row`, :func:`fast_cycles`, :func:`event_dict`, :func:`health_dict`,
+:func:`fast_health`, :func:`decode_json` and the bounds. Imports numpy and msgspec only.
 """
 
 from __future__ import annotations
@@ -16,17 +24,20 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
 
+import msgspec
 import numpy as np
 
 __all__ = [
+    "Cycle",
     "FieldError",
     "GimbalMeta",
-    "cycle_columns",
     "cycle_row",
     "decode_json",
     "event_dict",
+    "fast_cycles",
+    "fast_health",
     "gimbal_meta",
     "health_dict",
 ]
@@ -64,10 +75,23 @@ def _plain(value: Any) -> bool:
     return value is None or isinstance(value, bool | int | float | str)
 
 
+def finite(value: Any) -> bool:
+    """A JSON number (int or float, not a bool) that is finite as a float (an integer too
+    large for a float, such as 10**400, is not)."""
+    if type(value) is float:
+        return math.isfinite(value)
+    if type(value) is int:
+        try:
+            return math.isfinite(float(value))
+        except OverflowError:
+            return False
+    return False
+
+
 def number(obj: dict[str, Any], key: str, where: str = "") -> float:
     """``obj[key]`` as a finite float (JSON number, not a bool)."""
     value: Any = obj.get(key)
-    if type(value) not in (int, float) or not math.isfinite(value):
+    if not finite(value):
         raise FieldError(f"{where}{key}: expected a finite number, got {_show(value)}")
     return float(value)
 
@@ -89,7 +113,7 @@ def _vec3(obj: dict[str, Any], key: str, nullable: bool) -> list[float] | None:
         what = "3 numbers" + (" or null" if nullable else "")
         raise FieldError(f"{key}: expected {what}, got {_show(value)}")
     for k, x in enumerate(value):
-        if type(x) not in (int, float) or not math.isfinite(x):
+        if not finite(x):
             raise FieldError(f"{key}[{k}]: expected a finite number, got {_show(x)}")
     return value
 
@@ -166,7 +190,7 @@ def event_dict(value: Any) -> dict[str, Any]:
         if type(times) is not list or len(times) > MAX_LIST:
             raise FieldError(f"data.waypoint_t: expected a list of numbers, got {_show(times)}")
         for k, x in enumerate(times):
-            if type(x) not in (int, float) or not math.isfinite(x):
+            if not finite(x):
                 raise FieldError(f"data.waypoint_t[{k}]: expected a finite number, got {_show(x)}")
     return out
 
@@ -242,9 +266,10 @@ def _meta_list(meta: dict[str, str], key: str, kind: str) -> list[Any]:
 def _degrees(meta: dict[str, str], key: str, *, positive: bool) -> np.ndarray:
     values = _meta_list(meta, key, "numbers")
     for k, x in enumerate(values):
-        ok = type(x) in (int, float) and not math.isnan(x)
+        # (a limit may be infinite: no limit; an integer too large for a float is refused)
+        ok = finite(x) or (type(x) is float and not math.isnan(x) and not positive)
         if ok and positive:
-            ok = math.isfinite(x) and x > 0
+            ok = x > 0
         if not ok:
             want = "a positive finite number" if positive else "a number"
             raise FieldError(f"{key}[{k}]: expected {want}, got {_show(x)}")
@@ -293,44 +318,104 @@ def gimbal_meta(meta: dict[str, str]) -> GimbalMeta:
     return GimbalMeta(tuple(names), tuple(ids), lower, upper, speeds, rate, sequence)
 
 
-_NUMBER_TYPES = {int, float}
+# -- the fast path: the same checks as msgspec constraints -------------------------------------
+
+_FLOAT_MAX = float.fromhex("0x1.fffffffffffffp+1023")
+_Finite = Annotated[float, msgspec.Meta(ge=-_FLOAT_MAX, le=_FLOAT_MAX)]  # (JSON ints too)
+_Vec3 = tuple[_Finite, _Finite, _Finite]
+_Tick = Annotated[int, msgspec.Meta(ge=-TICK_LIMIT, lt=TICK_LIMIT)]
+_Name = Annotated[str, msgspec.Meta(max_length=MAX_NAME)]
 
 
-def _numbers(flat: list[Any], ints: bool = False) -> bool:
-    kinds = set(map(type, flat))
-    if ints:
-        return kinds <= {int} and (not flat or max(map(abs, flat)) < TICK_LIMIT)
-    return kinds <= _NUMBER_TYPES and (not flat or math.isfinite(math.fsum(map(abs, flat))))
+class Cycle(msgspec.Struct, frozen=True):
+    """A checked ``/gimbal/cycle`` message: ``t`` s, ``source``, ``goal`` rad, ``goal_ticks``,
+    ``present`` and ``error`` rad (None where not read)."""
+
+    t: _Finite
+    source: _Name
+    goal: _Vec3
+    goal_ticks: tuple[_Tick, _Tick, _Tick]
+    present: _Vec3 | None
+    error: _Vec3 | None
 
 
-def cycle_columns(values: list[Any]) -> tuple[list[Any], ...] | None:
-    """Many ``/gimbal/cycle`` messages checked at once, as columns (t, source, goal,
-    goal_ticks, present, error); None if any is wrong (then :func:`cycle_row` of each names
-    the first wrong field). The same checks as :func:`cycle_row`, a few times faster."""
+class _Servo(msgspec.Struct):
+    id: Annotated[int, msgspec.Meta(ge=0, lt=MAX_SERVOS)]
+    temperature_c: _Finite
+    voltage_v: _Finite
+    hardware_error: Annotated[int, msgspec.Meta(ge=0, lt=256)] = 0
+    errors: Annotated[list[_Name], msgspec.Meta(max_length=MAX_LIST)] = []
+
+
+class _Health(msgspec.Struct):
+    t: _Finite
+    servos: Annotated[list[_Servo], msgspec.Meta(max_length=MAX_SERVOS)]
+
+
+_CYCLES = msgspec.json.Decoder(list[Cycle])
+_HEALTH = msgspec.json.Decoder(_Health)
+
+
+def _brackets(data: bytes) -> int:
+    return data.count(b"[") + data.count(b"{")
+
+
+def fast_cycles(run: list[bytes]) -> tuple[list[Any], ...] | None:
+    """``/gimbal/cycle`` messages checked all at once (one decode of them joined), as columns
+    (t, source, goal, goal_ticks, present, error), or None if any is wrong or unusual (then
+    :func:`cycle_row` of each is the authority).
+
+    Unless every message starts with ``{`` and the text has exactly the brackets of the fields
+    read (no nested extra key, no bracket in a string), the slow way is taken too: then each
+    top-level ``{`` starts a message's object, so each message is one whole object on its own
+    (no message split across the joining commas, none holding two objects), and
+    :data:`MAX_DEPTH` holds."""
     try:
-        if {type(v) for v in values} != {dict}:
-            return None
-        t = [v["t"] for v in values]
-        source = [v["source"] for v in values]
-        goal = [v["goal"] for v in values]
-        ticks = [v["goal_ticks"] for v in values]
-        present = [v["present"] for v in values]
-        error = [v["error"] for v in values]
-    except KeyError:
+        firsts = [m[0] for m in run]
+    except IndexError:  # (an empty message)
         return None
-    if not _numbers(t) or {type(s) for s in source} != {str}:
+    if firsts.count(0x7B) != len(run):
         return None
-    if max(map(len, source)) > MAX_NAME:
+    joined = b"[" + b",".join(run) + b"]"
+    try:
+        got = _CYCLES.decode(joined)
+    except (msgspec.DecodeError, ValueError, RecursionError):  # (bad UTF-8: ValueError)
         return None
-    for column, nullable, ints in (
-        (goal, False, False),
-        (ticks, False, True),
-        (present, True, False),
-        (error, True, False),
-    ):
-        rows = [r for r in column if r is not None] if nullable else column
-        if {type(r) for r in rows} - {list} or {len(r) for r in rows} - {3}:
-            return None
-        if not _numbers([x for r in rows for x in r], ints):
-            return None
-    return t, source, goal, ticks, present, error
+    if len(got) != len(run):
+        return None
+    present = [c.present for c in got]
+    error = [c.error for c in got]
+    # each message: its object and goal and goal_ticks, and present and error when not null
+    needed = 1 + 5 * len(run) - present.count(None) - error.count(None)
+    if _brackets(joined) != needed:
+        return None
+    return (
+        [c.t for c in got],
+        [c.source for c in got],
+        [c.goal for c in got],
+        [c.goal_ticks for c in got],
+        present,
+        error,
+    )
+
+
+def fast_health(data: bytes) -> dict[str, Any] | None:
+    """A ``/gimbal/health`` message checked as :func:`health_dict` checks it, or None if it
+    is wrong or unusual (then :func:`health_dict` is the authority)."""
+    if _brackets(data) > MAX_DEPTH:
+        return None
+    try:
+        read = _HEALTH.decode(data)
+    except (msgspec.DecodeError, ValueError, RecursionError):
+        return None
+    servos = [
+        {
+            "id": s.id,
+            "hardware_error": s.hardware_error,
+            "temperature_c": s.temperature_c,
+            "voltage_v": s.voltage_v,
+            "errors": s.errors,
+        }
+        for s in read.servos
+    ]
+    return {"t": read.t, "servos": servos}

@@ -35,7 +35,7 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader
 
-__all__ = ["MAX_CHUNK_BYTES", "PART", "ChunkTooLargeError", "Scan", "Stop"]
+__all__ = ["MAX_CHUNK_BYTES", "PART", "ChunkTooLargeError", "Run", "Scan", "Stop"]
 
 #: The largest chunk (decompressed) or record read, bytes. gimbalctl's writer closes a chunk
 #: at 1 MB (foxglove-sdk's default ``chunk_size``) or every flush, whichever comes first.
@@ -44,8 +44,12 @@ MAX_CHUNK_BYTES = 16 * 2**20
 #: Messages handed over at once, at most.
 PART = 4096
 
+#: One channel and the bytes of consecutive messages on it.
+Run = tuple[Channel, list[bytes]]
+
 _HEAD = struct.Struct("<BQ")  # opcode, record length
-_CHANNEL_ID = struct.Struct("<H")  # a message's first field (then sequence, log, publish time)
+# a record's head and, for a message, its first field (then sequence, log and publish time)
+_MESSAGE_HEAD = struct.Struct("<BQH")
 _MESSAGE_MIN = 2 + 4 + 8 + 8
 _MESSAGE_OP, _CHANNEL_OP, _SCHEMA_OP = int(Opcode.MESSAGE), int(Opcode.CHANNEL), int(Opcode.SCHEMA)
 
@@ -104,8 +108,9 @@ class _Exact:
         return data
 
 
-def _inflate(chunk: Chunk, limit: int) -> bytes:
-    """The chunk's records, decompressed to at most its stated size (<= ``limit``)."""
+def _inflate(chunk: Chunk, limit: int, zstd: Any = None) -> bytes:
+    """The chunk's records, decompressed to at most its stated size (<= ``limit``);
+    ``zstd``: a ``zstandard.ZstdDecompressor`` to reuse (one is made when None)."""
     stated = chunk.uncompressed_size
     if stated > limit:
         raise ChunkTooLargeError(
@@ -114,10 +119,14 @@ def _inflate(chunk: Chunk, limit: int) -> bytes:
     if chunk.compression == "":
         data = chunk.data
     elif chunk.compression == "zstd":
-        import zstandard
+        if zstd is None:
+            import zstandard
 
+            zstd = zstandard.ZstdDecompressor()
+        # (a stream read to the stated size: ``decompress`` would allocate whatever size the
+        # zstd frame's own header states)
         out = io.BytesIO()
-        with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(chunk.data)) as reader:
+        with zstd.stream_reader(io.BytesIO(chunk.data)) as reader:
             while out.tell() <= stated:
                 piece = reader.read(min(stated + 1 - out.tell(), 1 << 20))
                 if not piece:
@@ -182,17 +191,20 @@ class Scan:
         self.stop: Stop | None = None
         self.read_to = 0
         self._keep: dict[int, bool] = {}
+        self._zstd: Any = None
 
     def _channel(self, channel: Channel) -> None:
         self.channels.setdefault(channel.id, channel)
         self.counts.setdefault(channel.id, 0)
         self._keep[channel.id] = bool(self.wanted(self.channels[channel.id]))
 
-    def messages(self) -> Iterator[list[tuple[Channel, bytes]]]:
-        """Lists of (channel, message bytes) of the messages on wanted channels, in file order,
-        one list per chunk (or top-level message); the others only counted. Ends at the
-        footer, or early (see :attr:`stop`); raises :class:`ChunkTooLargeError` for an
-        oversized chunk or record."""
+    def messages(self) -> Iterator[list[Run]]:
+        """The messages on wanted channels, in file order, as lists of runs (a :data:`Run`:
+        one channel and the bytes of its consecutive messages, those of other channels
+        between them left out), one list per chunk (or top-level message) or per
+        :data:`PART` messages of a chunk; the others only counted. Ends at the footer, or
+        early (see :attr:`stop`); raises :class:`ChunkTooLargeError` for an oversized chunk
+        or record."""
         reader = _Reader(
             self._file,  # type: ignore[arg-type]  # any object with read() does
             emit_chunks=True,
@@ -225,7 +237,11 @@ class Scan:
                 return
             if isinstance(record, Chunk):
                 try:
-                    yield from self._chunk(_inflate(record, self.limit))
+                    if record.compression == "zstd" and self._zstd is None:
+                        import zstandard
+
+                        self._zstd = zstandard.ZstdDecompressor()
+                    yield from self._chunk(_inflate(record, self.limit, self._zstd))
                 except ChunkTooLargeError:
                     raise
                 except Exception as exc:  # zstd/lz4 errors, CRC, a malformed inner record
@@ -238,7 +254,7 @@ class Scan:
                     self._stopped(False, _what(exc))
                     return
                 if self._keep[record.channel_id]:
-                    yield [(channel, record.data)]
+                    yield [(channel, [record.data])]
             else:
                 self._other(record)
             self.read_to = self._file.pos
@@ -265,17 +281,23 @@ class Scan:
         elif isinstance(record, Footer):
             self.footer = True
 
-    def _chunk(self, data: bytes) -> Iterator[list[tuple[Channel, bytes]]]:
-        """The chunk's wanted messages, in lists of at most :data:`PART` (bounded memory even
-        for a chunk of many tiny messages)."""
-        view, end, at = memoryview(data), len(data), 0
-        head, message = _HEAD.unpack_from, _CHANNEL_ID.unpack_from
+    def _chunk(self, data: bytes) -> Iterator[list[Run]]:
+        """The chunk's wanted messages as runs, in lists of at most :data:`PART` messages
+        (bounded memory even for a chunk of many tiny messages). One ``struct`` read per
+        record: opcode, length and (for a message) its channel."""
+        end, at = len(data), 0
+        head, first = _HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
         counts, keep, channels = self.counts, self._keep, self.channels
-        out: list[tuple[Channel, bytes]] = []
+        out: list[Run] = []
+        run: list[bytes] = []
+        run_id, held = -1, 0  # (the channel of ``run``; messages in ``out`` and ``run``)
         while at < end:
-            if at + 9 > end:
+            if at + 11 <= end:
+                opcode, length, channel_id = first(data, at)
+            elif at + 9 <= end:
+                (opcode, length), channel_id = head(data, at), -1
+            else:
                 raise ValueError("a record header runs past the end of its chunk")
-            opcode, length = head(view, at)
             body = at + 9
             at = body + length
             if at > end:
@@ -283,21 +305,38 @@ class Scan:
             if opcode == _MESSAGE_OP:
                 if length < _MESSAGE_MIN:
                     raise ValueError("a message record shorter than its header")
-                (channel_id,) = message(view, body)
-                if channel_id not in channels:
-                    raise ValueError(f"a message on channel {channel_id}, never declared")
-                counts[channel_id] += 1
-                if keep[channel_id]:
-                    out.append((channels[channel_id], data[body + _MESSAGE_MIN : at]))
-                    if len(out) >= PART:
+                if channel_id == run_id:
+                    run.append(data[body + _MESSAGE_MIN : at])
+                    held += 1
+                    if held >= PART:
+                        counts[run_id] += len(run)
                         yield out
-                        out = []
+                        out, run, run_id, held = [], [], -1, 0
+                    continue
+                wanted = keep.get(channel_id)
+                if wanted is None:
+                    raise ValueError(f"a message on channel {channel_id}, never declared")
+                if not wanted:
+                    counts[channel_id] += 1
+                    continue
+                if run:
+                    counts[run_id] += len(run)
+                run = [data[body + _MESSAGE_MIN : at]]
+                run_id = channel_id
+                out.append((channels[channel_id], run))
+                held += 1
+                if held >= PART:
+                    counts[run_id] += 1
+                    yield out
+                    out, run, run_id, held = [], [], -1, 0
             elif opcode in (_CHANNEL_OP, _SCHEMA_OP):
-                stream = ReadDataStream(io.BytesIO(view[body:at]))
+                stream = ReadDataStream(io.BytesIO(data[body:at]))
                 if opcode == _CHANNEL_OP:
                     self._channel(Channel.read(stream))
                 else:
                     self._other(Schema.read(stream))
+        if run:
+            counts[run_id] += len(run)
         if out:
             yield out
 

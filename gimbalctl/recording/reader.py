@@ -24,7 +24,6 @@ rotation maths and the errors; must not import the writer side (``foxglove``), t
 from __future__ import annotations
 
 import itertools
-import json
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -36,7 +35,7 @@ import numpy as np
 from gimbalctl.errors import InputError
 from gimbalctl.files import open_regular
 from gimbalctl.recording import fields, topics
-from gimbalctl.recording.mcapstream import MAX_CHUNK_BYTES, ChunkTooLargeError, Scan, Stop
+from gimbalctl.recording.mcapstream import MAX_CHUNK_BYTES, ChunkTooLargeError, Run, Scan, Stop
 from gimbalctl.rotation.arrays import FloatArray, IntArray
 from gimbalctl.rotation.euler import euler_to_quat
 
@@ -45,7 +44,7 @@ __all__ = ["BATCH", "Cycles", "ReadInfo", "Recording", "read_recording", "scan_r
 MAGIC = b"\x89MCAP0\r\n"
 #: Cycles handed to a sink at once.
 BATCH = 8192
-#: Cycle messages decoded at once (one ``json.loads`` of them joined), at most.
+#: Cycle messages decoded at once (one decode of them joined), at most.
 RUN = 2048
 #: Most different ``source`` labels a recording may have (gimbalctl writes two).
 MAX_SOURCES = 16
@@ -218,6 +217,7 @@ class _Pass:
         self.numbers = dict.fromkeys(_JSON_TOPICS, 0)
         self.sources: set[str] = set()
         self.start_pending = False
+        self.checked: set[int] = set()  # (channels whose encoding is checked)
 
     def _where(self, topic: str) -> str:
         return (
@@ -242,49 +242,55 @@ class _Pass:
             self.sink.begin(self.meta)
         return self.meta
 
-    def messages(self, items: list[tuple[Any, bytes]]) -> None:
-        """One chunk's messages on the JSON topics, in order."""
+    def messages(self, runs: list[Run]) -> None:
+        """One chunk's (or part of a chunk's) messages on the JSON topics, in order."""
         self.gimbal()
-        run: list[bytes] = []
-        for channel, data in items:
+        for channel, run in runs:
             topic = channel.topic
-            if channel.message_encoding != "json":
-                raise InputError(
-                    f"{self.path}: channel {topic}: expected JSON messages, got "
-                    f"{channel.message_encoding[:40]!r}"
-                )
-            if len(data) > fields.MAX_MESSAGE_BYTES:
-                if run:  # (the cycles before it first: the message number counts them)
-                    self._cycles(run)
-                self.numbers[topic] += 1
-                raise InputError(
-                    f"{self._where(topic)}: {len(data)} bytes, more than the "
-                    f"{fields.MAX_MESSAGE_BYTES} a gimbalctl message may have"
-                )
+            if channel.id not in self.checked:
+                if channel.message_encoding != "json":
+                    raise InputError(
+                        f"{self.path}: channel {topic}: expected JSON messages, got "
+                        f"{channel.message_encoding[:40]!r}"
+                    )
+                self.checked.add(channel.id)
+            if max(map(len, run)) > fields.MAX_MESSAGE_BYTES:
+                self._too_long(topic, run)
             if topic == topics.CYCLE_TOPIC:
-                run.append(data)
-                if len(run) >= RUN:
-                    self._cycles(run)
-                    run = []
-                continue
-            if run:
-                self._cycles(run)
-                run = []
-            self._other(topic, data)
-        if run:
-            self._cycles(run)
+                for k in range(0, len(run), RUN):
+                    self._cycles(run[k : k + RUN])
+            else:
+                for data in run:
+                    self._other(topic, data)
+
+    def _too_long(self, topic: str, run: list[bytes]) -> None:
+        """The messages of ``run`` before its first one over the limit, then the error."""
+        k = next(k for k, data in enumerate(run) if len(data) > fields.MAX_MESSAGE_BYTES)
+        if topic == topics.CYCLE_TOPIC:
+            if k:  # (the cycles before it first: the message number counts them)
+                self._cycles(run[:k])
+        else:
+            for data in run[:k]:
+                self._other(topic, data)
+        self.numbers[topic] += 1
+        raise InputError(
+            f"{self._where(topic)}: {len(run[k])} bytes, more than the "
+            f"{fields.MAX_MESSAGE_BYTES} a gimbalctl message may have"
+        )
 
     def _other(self, topic: str, data: bytes) -> None:
         self.numbers[topic] += 1
         try:
-            value = fields.decode_json(data)
-            if topic == topics.EVENTS_TOPIC:
-                event = fields.event_dict(value)
-                if event["kind"] == "move_start":
-                    self.start_pending = True
-                self.sink.event(event)
-            else:
-                self.sink.health(fields.health_dict(value))
+            if topic == topics.HEALTH_TOPIC:
+                read = fields.fast_health(data)
+                if read is None:
+                    read = fields.health_dict(fields.decode_json(data))
+                self.sink.health(read)
+                return
+            event = fields.event_dict(fields.decode_json(data))
+            if event["kind"] == "move_start":
+                self.start_pending = True
+            self.sink.event(event)
         except fields.FieldError as exc:
             raise InputError(f"{self._where(topic)}: field {exc}") from None
 
@@ -292,13 +298,8 @@ class _Pass:
         """Consecutive cycle messages: checked all at once, or one by one to name the first
         wrong field."""
         got = None
-        if sum(map(len, run)) < 512 * len(run):  # (gimbalctl's are about 250 bytes each)
-            try:
-                values = json.loads((b"[" + b",".join(run) + b"]").decode())
-            except (ValueError, RecursionError):  # (UnicodeDecodeError is a ValueError)
-                values = None
-            if type(values) is list and len(values) == len(run):
-                got = fields.cycle_columns(values)
+        if sum(map(len, run)) < 512 * len(run):  # (gimbalctl's are about 170 bytes each)
+            got = fields.fast_cycles(run)
         if got is None:
             rows = []
             for data in run:
@@ -310,13 +311,14 @@ class _Pass:
             got = tuple(list(c) for c in zip(*rows, strict=True))
         else:
             self.numbers[topics.CYCLE_TOPIC] += len(run)
-        for s in set(got[1]) - self.sources:
-            if len(self.sources) >= MAX_SOURCES:
-                raise InputError(
-                    f"{self._where(topics.CYCLE_TOPIC)}: field source: more than "
-                    f"{MAX_SOURCES} different values"
-                )
-            self.sources.add(s)
+        if not self.sources.issuperset(got[1]):
+            for s in set(got[1]) - self.sources:
+                if len(self.sources) >= MAX_SOURCES:
+                    raise InputError(
+                        f"{self._where(topics.CYCLE_TOPIC)}: field source: more than "
+                        f"{MAX_SOURCES} different values"
+                    )
+                self.sources.add(s)
         if self.start_pending:
             self.starts.append(len(self.columns[0]))
             self.start_pending = False
