@@ -1,17 +1,22 @@
 """Stream the messages of an MCAP file in bounded memory, and stop cleanly at damage.
 
-The top-level records come from the ``mcap`` library's non-seeking
-:class:`~mcap.stream_reader.StreamReader` (``emit_chunks=True``, ``validate_crcs=True``: the
-data section's CRC; its record parsers), so a file without its summary section (a writer
-killed mid-run) reads as far as it goes. What the library lacks, written here:
+The top-level records are framed here in one pass that needs no summary section, so a file
+whose writer was killed mid-run reads as far as it goes; each is read whole (its opcode and
+length, then its body: two reads), the data section's CRC is checked at its end, as the
+``mcap`` library's non-seeking :class:`~mcap.stream_reader.StreamReader` does with
+``validate_crcs=True``, and the records are parsed by the library's own record classes (a
+chunk's fixed header by ``struct``). The library's stream reader reads each field through
+several Python calls, which was a fifth of ``gimbalctl report``'s time; otherwise it is
+followed step by step (magic at both ends, the same records, indexes and attachments skipped).
+What the library lacks, written here:
 
 - a bound on a chunk's *decompressed* size: the library inflates a chunk to the size its header
   states, however large (a 39 kB file can ask for 1.2 GB); here a chunk stating more than
   ``max_chunk_bytes`` is refused before it is inflated, and one that inflates past its stated
   size is stopped at that size (:class:`ChunkTooLargeError`);
-- messages inside a chunk are parsed one at a time from the inflated bytes (``struct`` at
-  offsets, no list of every record of the chunk), and only the channels asked for are sliced
-  out;
+- messages inside a chunk are parsed one at a time from the inflated bytes (one ``struct``
+  read per record, no list of every record of the chunk), and only the channels asked for are
+  sliced out;
 - a short read is the end of the file (the library's stream returns the short data and fails
   later with a confusing error); the offset of the end of the last complete record is kept, so
   a cut or damaged file says where reading stopped (:attr:`Scan.stop`).
@@ -30,10 +35,20 @@ from dataclasses import dataclass
 from typing import IO, Any
 
 from mcap.data_stream import ReadDataStream
-from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
+from mcap.exceptions import EndOfFile, InvalidMagic
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema, Statistics
-from mcap.stream_reader import StreamReader
+from mcap.records import (
+    Channel,
+    Chunk,
+    DataEnd,
+    Footer,
+    Header,
+    Message,
+    Metadata,
+    Schema,
+    Statistics,
+)
+from mcap.stream_reader import CRCValidationError
 
 __all__ = ["MAX_CHUNK_BYTES", "PART", "ChunkTooLargeError", "Run", "Scan", "Stop"]
 
@@ -70,27 +85,79 @@ class Stop:
     why: str
 
 
-_SKIPPED = frozenset(
-    {
-        Opcode.MESSAGE_INDEX,
-        Opcode.CHUNK_INDEX,
-        Opcode.ATTACHMENT,
-        Opcode.ATTACHMENT_INDEX,
-        Opcode.METADATA_INDEX,
-        Opcode.SUMMARY_OFFSET,
-    }
-)
+MAGIC = b"\x89MCAP0\r\n"
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end time, uncompressed size, CRC, compression
+_PARSED: dict[int, Any] = {
+    int(Opcode.HEADER): Header,
+    int(Opcode.SCHEMA): Schema,
+    int(Opcode.CHANNEL): Channel,
+    int(Opcode.METADATA): Metadata,
+    int(Opcode.STATISTICS): Statistics,
+    int(Opcode.DATA_END): DataEnd,
+    int(Opcode.FOOTER): Footer,
+}  # (the others: message indexes, chunk indexes, attachments, summary offsets: skipped)
+_CHUNK_OP, _DATA_END_OP, _FOOTER_OP = int(Opcode.CHUNK), int(Opcode.DATA_END), int(Opcode.FOOTER)
 
 
-class _Reader(StreamReader):
-    """The library's stream reader, skipping the records a single pass does not use (indexes,
-    attachments) instead of parsing them (message indexes list every message again)."""
+class _TooLargeError(Exception):
+    """A record's length is over the limit (``offset`` of its header, ``opcode``, ``length``)."""
 
-    def _read_record(self, opcode: int, length: int) -> Any:
-        if opcode in _SKIPPED:
-            self._stream.read(length)
-            return None
-        return super()._read_record(opcode, length)
+    def __init__(self, offset: int, opcode: int, length: int) -> None:
+        super().__init__(offset, opcode, length)
+        self.offset, self.opcode, self.length = offset, opcode, length
+
+
+def _chunk_record(body: bytes) -> Chunk:
+    """A Chunk record's body parsed (the library's field order; bytes after the records, a
+    later version's fields, ignored as the library does)."""
+    start, end, size, crc, name_len = _CHUNK_HEAD.unpack_from(body, 0)
+    at = _CHUNK_HEAD.size + name_len
+    compression = str(body[_CHUNK_HEAD.size : at], "utf-8")
+    (records,) = struct.unpack_from("<Q", body, at)
+    at += 8
+    if at + records > len(body):
+        raise ValueError(f"a chunk's records ({records} bytes) run past the end of its record")
+    return Chunk(
+        compression=compression,
+        data=body[at : at + records],
+        message_start_time=start,
+        message_end_time=end,
+        uncompressed_crc=crc,
+        uncompressed_size=size,
+    )
+
+
+def _records(f: _Exact, limit: int) -> Iterator[Any]:
+    """The file's top-level records in order, as the library's stream reader gives them with
+    ``emit_chunks`` and ``validate_crcs`` (None for a skipped one); raises EndOfFile at a
+    short read, :class:`_TooLargeError`, InvalidMagic, CRCValidationError or a parsing error."""
+    magic = f.read(len(MAGIC))
+    if magic != MAGIC:
+        raise InvalidMagic(tuple(magic))
+    crc = zlib.crc32(magic)  # (the data section's, from the start of the file)
+    while True:
+        head = f.read(9)
+        opcode, length = _HEAD.unpack(head)
+        if length > limit:
+            raise _TooLargeError(f.pos - 9, opcode, length)
+        body = f.read(length)
+        if opcode == _CHUNK_OP:
+            record: Any = _chunk_record(body)
+        elif opcode == _MESSAGE_OP:
+            record = Message.read(ReadDataStream(io.BytesIO(body)), length)
+        elif opcode in _PARSED:
+            record = _PARSED[opcode].read(ReadDataStream(io.BytesIO(body)))
+            if opcode == _DATA_END_OP and record.data_section_crc not in (0, crc):
+                raise CRCValidationError(record.data_section_crc, crc, record)
+        else:
+            record = None
+        crc = zlib.crc32(body, zlib.crc32(head, crc))
+        yield record
+        if opcode == _FOOTER_OP:
+            magic = f.read(len(MAGIC))
+            if magic != MAGIC:
+                raise InvalidMagic(tuple(magic))
+            return
 
 
 class _Exact:
@@ -125,14 +192,13 @@ def _inflate(chunk: Chunk, limit: int, zstd: Any = None) -> bytes:
             zstd = zstandard.ZstdDecompressor()
         # (a stream read to the stated size: ``decompress`` would allocate whatever size the
         # zstd frame's own header states)
-        out = io.BytesIO()
-        with zstd.stream_reader(io.BytesIO(chunk.data)) as reader:
-            while out.tell() <= stated:
-                piece = reader.read(min(stated + 1 - out.tell(), 1 << 20))
-                if not piece:
-                    break
-                out.write(piece)
-        data = out.getvalue()
+        with zstd.stream_reader(chunk.data) as reader:
+            data = reader.read(stated + 1)  # (at most the limit + 1 bytes)
+            pieces = [data]
+            while data and sum(map(len, pieces)) <= stated:  # (a short read: read on)
+                data = reader.read(stated + 1 - sum(map(len, pieces)))
+                pieces.append(data)
+        data = pieces[0] if len(pieces) == 1 else b"".join(pieces)
     elif chunk.compression == "lz4":
         import lz4.frame  # type: ignore[import-untyped]
 
@@ -205,14 +271,10 @@ class Scan:
         :data:`PART` messages of a chunk; the others only counted. Ends at the footer, or
         early (see :attr:`stop`); raises :class:`ChunkTooLargeError` for an oversized chunk
         or record."""
-        reader = _Reader(
-            self._file,  # type: ignore[arg-type]  # any object with read() does
-            emit_chunks=True,
-            validate_crcs=True,
-            record_size_limit=self.limit,
-        )
-        records = reader.records
-        self.read_to = 8  # (the magic: checked by the caller, and by the library again)
+        self._file.f.seek(0)
+        self._file.pos = 0
+        records = _records(self._file, self.limit)
+        self.read_to = 8  # (the magic: checked by the caller, and again here)
         while True:
             try:
                 record = next(records)
@@ -221,18 +283,16 @@ class Scan:
             except EndOfFile:
                 self._stopped(True, "the file ends inside a record")
                 return
-            except RecordLengthLimitExceeded:
-                start = self._file.pos - 9  # (the library read just the record's header)
-                self._file.f.seek(start)
-                opcode, length = _HEAD.unpack(self._file.f.read(9))
-                if start + 9 + length > self.size:  # (the placeholder of an open chunk)
+            except _TooLargeError as big:
+                if big.offset + 9 + big.length > self.size:  # (the placeholder of an open chunk)
                     self._stopped(True, "the file ends inside an unfinished record")
                     return
+                opcode = big.opcode
                 name = Opcode(opcode).name if opcode in set(Opcode) else f"opcode {opcode}"
                 raise ChunkTooLargeError(
-                    f"a {name} record of {length} bytes, more than the limit of {self.limit}"
+                    f"a {name} record of {big.length} bytes, more than the limit of {self.limit}"
                 ) from None
-            except Exception as exc:  # the library's CRC, magic and parsing errors
+            except Exception as exc:  # CRC, magic and the library's parsing errors
                 self._stopped(False, _what(exc))
                 return
             if isinstance(record, Chunk):

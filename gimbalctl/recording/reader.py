@@ -218,6 +218,7 @@ class _Pass:
         self.sources: set[str] = set()
         self.start_pending = False
         self.checked: set[int] = set()  # (channels whose encoding is checked)
+        self.pending: list[bytes] = []  # (cycle messages of this chunk, not yet checked)
 
     def _where(self, topic: str) -> str:
         return (
@@ -243,12 +244,18 @@ class _Pass:
         return self.meta
 
     def messages(self, runs: list[Run]) -> None:
-        """One chunk's (or part of a chunk's) messages on the JSON topics, in order."""
+        """One chunk's (or part of a chunk's) messages on the JSON topics, in order. The
+        chunk's cycle messages are checked together (health reads between them do not split
+        them: the sink gets cycles in batches anyway); an event, which may start a move,
+        first has the cycles before it checked, and so has any error, so that the first wrong
+        message of the file is the one named."""
         self.gimbal()
+        pending = self.pending
         for channel, run in runs:
             topic = channel.topic
             if channel.id not in self.checked:
                 if channel.message_encoding != "json":
+                    self._cycles_pending()
                     raise InputError(
                         f"{self.path}: channel {topic}: expected JSON messages, got "
                         f"{channel.message_encoding[:40]!r}"
@@ -257,19 +264,29 @@ class _Pass:
             if max(map(len, run)) > fields.MAX_MESSAGE_BYTES:
                 self._too_long(topic, run)
             if topic == topics.CYCLE_TOPIC:
-                for k in range(0, len(run), RUN):
-                    self._cycles(run[k : k + RUN])
-            else:
-                for data in run:
-                    self._other(topic, data)
+                pending.extend(run)
+                if len(pending) >= RUN:
+                    self._cycles_pending()
+                continue
+            if topic == topics.EVENTS_TOPIC:
+                self._cycles_pending()
+            for data in run:
+                self._other(topic, data)
+        self._cycles_pending()
+
+    def _cycles_pending(self) -> None:
+        pending = self.pending
+        for k in range(0, len(pending), RUN):
+            self._cycles(pending[k : k + RUN])
+        pending.clear()
 
     def _too_long(self, topic: str, run: list[bytes]) -> None:
         """The messages of ``run`` before its first one over the limit, then the error."""
         k = next(k for k, data in enumerate(run) if len(data) > fields.MAX_MESSAGE_BYTES)
         if topic == topics.CYCLE_TOPIC:
-            if k:  # (the cycles before it first: the message number counts them)
-                self._cycles(run[:k])
-        else:
+            self.pending.extend(run[:k])  # (the cycles before it first: numbers count them)
+        self._cycles_pending()
+        if topic != topics.CYCLE_TOPIC:
             for data in run[:k]:
                 self._other(topic, data)
         self.numbers[topic] += 1
@@ -292,6 +309,7 @@ class _Pass:
                 self.start_pending = True
             self.sink.event(event)
         except fields.FieldError as exc:
+            self._cycles_pending()  # (a wrong cycle before this message is named first)
             raise InputError(f"{self._where(topic)}: field {exc}") from None
 
     def _cycles(self, run: list[bytes]) -> None:
@@ -333,7 +351,14 @@ class _Pass:
         if not t or meta is None:
             return
         goal_a = _rows(goal, float)
-        present_a = _rows([_NAN3 if p is None else p for p in present], float)
+        present_a = _nullable_rows(present)
+        goal_quat = euler_to_quat(meta.sequence, goal_a)
+        unread = np.isnan(present_a[:, 0])
+        if unread.all():
+            quat = goal_quat.copy()
+        else:
+            quat = euler_to_quat(meta.sequence, present_a)
+            quat[unread] = goal_quat[unread]
         batch = Cycles(
             self.cycles,
             np.array(t, float),
@@ -341,9 +366,9 @@ class _Pass:
             goal_a,
             _rows(ticks, np.int64),
             present_a,
-            _rows([_NAN3 if e is None else e for e in error], float),
-            euler_to_quat(meta.sequence, goal_a),
-            euler_to_quat(meta.sequence, np.where(np.isnan(present_a), goal_a, present_a)),
+            _nullable_rows(error),
+            goal_quat,
+            quat,
             np.array(self.starts, np.int64),
         )
         self.cycles += len(t)
@@ -351,10 +376,20 @@ class _Pass:
         self.sink.cycles(batch)
 
 
-def _rows(rows: list[list[Any]], dtype: Any) -> np.ndarray:
+def _rows(rows: list[Any], dtype: Any) -> np.ndarray:
     """(n, 3) array of n checked rows of 3 (``np.fromiter``: faster than ``np.array``)."""
     flat = itertools.chain.from_iterable(rows)
     return np.fromiter(flat, dtype, count=3 * len(rows)).reshape(-1, 3)
+
+
+def _nullable_rows(rows: list[Any]) -> np.ndarray:
+    """:func:`_rows` of floats, NaN for the rows that are None."""
+    unread = rows.count(None)
+    if unread == len(rows):
+        return np.full((len(rows), 3), np.nan)
+    if unread:
+        rows = [_NAN3 if r is None else r for r in rows]
+    return _rows(rows, float)
 
 
 def _recording_counts(path: Path, metadata: Mapping[str, Mapping[str, str]]) -> None:

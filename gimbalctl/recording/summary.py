@@ -30,6 +30,7 @@ Owns :class:`Summariser`, :func:`summarise_recording`, :func:`camera_speed` and
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
@@ -85,7 +86,7 @@ class Summariser:
         self.on_rows = on_rows
         self.meta: GimbalMeta | None = None
         self.n = 0
-        self.sources: dict[str, int] = {}
+        self.sources: Counter[str] = Counter()
         self.t_first: float | None = None
         self.t_last = math.nan
         self.late = 0
@@ -101,7 +102,7 @@ class Summariser:
         self.cam = [-math.inf, -math.inf]
         self.kinds: dict[str, int] = {}
         self.listed: dict[str, list[dict[str, Any]]] = {"faults": [], "stops": [], "limits": []}
-        self.servos: dict[str, dict[str, Any]] = {}
+        self.servos: dict[int, list[Any]] = {}  # id -> [max °C, min V, error names]
 
     def begin(self, meta: GimbalMeta) -> None:
         """The recording's gimbal (names, limits, rate)."""
@@ -117,8 +118,7 @@ class Summariser:
             return
         period = 1.0 / meta.rate_hz
         t = batch.t
-        for s in batch.source:
-            self.sources[s] = self.sources.get(s, 0) + 1
+        self.sources.update(batch.source)
         if self.t_first is None:
             self.t_first = float(t[0])
         previous = self.t_last
@@ -200,17 +200,20 @@ class Summariser:
 
     def health(self, read: dict[str, Any]) -> None:
         """One health read (checked by the reader)."""
+        servos = self.servos
         for servo in read["servos"]:
-            s = self.servos.setdefault(
-                str(servo["id"]),
-                {"max_temperature_c": -math.inf, "min_voltage_v": math.inf, "errors": []},
-            )
-            s["max_temperature_c"] = max(s["max_temperature_c"], servo["temperature_c"])
-            s["min_voltage_v"] = min(s["min_voltage_v"], servo["voltage_v"])
-            names = s["errors"]
-            for e in servo["errors"]:
-                if e not in names and len(names) < MAX_ERROR_NAMES:
-                    names.append(e)
+            s = servos.get(servo["id"])
+            if s is None:
+                s = servos[servo["id"]] = [-math.inf, math.inf, []]
+            if servo["temperature_c"] > s[0]:
+                s[0] = servo["temperature_c"]
+            if servo["voltage_v"] < s[1]:
+                s[1] = servo["voltage_v"]
+            if servo["errors"]:
+                names = s[2]
+                for e in servo["errors"]:
+                    if e not in names and len(names) < MAX_ERROR_NAMES:
+                        names.append(e)
 
     # -- the result --------------------------------------------------------------------------
 
@@ -242,7 +245,7 @@ class Summariser:
             "t0_s": round(t0, 6),
             "duration_s": round(self.t_last - t0, 4) if self.n else 0.0,
             "cycles": self.n,
-            "cycles_by_source": self.sources,
+            "cycles_by_source": dict(self.sources),
             "rate_hz": meta.rate_hz,
             "late_cycles": self.late,
             "moves": self.kinds.get("move_start", 0),
@@ -260,7 +263,8 @@ class Summariser:
                 zip(("commanded", "measured"), _deg(_finite(np.array(self.cam))), strict=True)
             ),
             "health": {
-                sid: {**s, "errors": list(s["errors"])} for sid, s in sorted(self.servos.items())
+                sid: {"max_temperature_c": s[0], "min_voltage_v": s[1], "errors": list(s[2])}
+                for sid, s in sorted((str(k), v) for k, v in self.servos.items())
             },
             "faults": listed("faults", faults),
             "stops": listed("stops", stops),
