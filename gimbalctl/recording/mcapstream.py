@@ -190,15 +190,7 @@ def _inflate(chunk: Chunk, limit: int, zstd: Any = None) -> bytes:
             import zstandard
 
             zstd = zstandard.ZstdDecompressor()
-        # (a stream read to the stated size: ``decompress`` would allocate whatever size the
-        # zstd frame's own header states)
-        with zstd.stream_reader(chunk.data) as reader:
-            data = reader.read(stated + 1)  # (at most the limit + 1 bytes)
-            pieces = [data]
-            while data and sum(map(len, pieces)) <= stated:  # (a short read: read on)
-                data = reader.read(stated + 1 - sum(map(len, pieces)))
-                pieces.append(data)
-        data = pieces[0] if len(pieces) == 1 else b"".join(pieces)
+        data = _unzstd(zstd, chunk.data, stated)
     elif chunk.compression == "lz4":
         import lz4.frame  # type: ignore[import-untyped]
 
@@ -212,6 +204,25 @@ def _inflate(chunk: Chunk, limit: int, zstd: Any = None) -> bytes:
     if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
         raise ValueError("chunk CRC mismatch")
     return data
+
+
+def _unzstd(zstd: Any, compressed: bytes, stated: int) -> bytes:
+    """A zstd chunk inflated to at most ``stated`` + 1 bytes (more: past what it states)."""
+    import zstandard
+
+    declared = zstandard.frame_content_size(compressed)
+    if declared in (-1, stated):  # (unknown, as foxglove-sdk writes, or the stated size)
+        try:  # (one call; the output buffer is ``stated`` bytes, so bounded)
+            return zstd.decompress(compressed, max_output_size=stated)
+        except zstandard.ZstdError:
+            pass  # (corrupt, or more than stated: the stream read below tells which)
+    with zstd.stream_reader(compressed) as reader:  # (never more than stated + 1 bytes)
+        data = reader.read(stated + 1)
+        pieces = [data]
+        while data and sum(map(len, pieces)) <= stated:  # (a short read: read on)
+            data = reader.read(stated + 1 - sum(map(len, pieces)))
+            pieces.append(data)
+    return pieces[0] if len(pieces) == 1 else b"".join(pieces)
 
 
 class Scan:
@@ -295,7 +306,9 @@ class Scan:
             except Exception as exc:  # CRC, magic and the library's parsing errors
                 self._stopped(False, _what(exc))
                 return
-            if isinstance(record, Chunk):
+            if record is None:  # (a skipped record: an index, an attachment)
+                pass
+            elif isinstance(record, Chunk):
                 try:
                     if record.compression == "zstd" and self._zstd is None:
                         import zstandard

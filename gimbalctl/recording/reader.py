@@ -15,14 +15,15 @@ gimbalctl recording (not MCAP, a field of the wrong type or range, a chunk large
 limit, counts that disagree with the file's statistics) raises
 :class:`~gimbalctl.errors.InputError` naming the file, the topic, the message and the field.
 
-Owns :class:`Recording`, :class:`Cycles`, :class:`ReadInfo`, :func:`scan_recording` and
-:func:`read_recording`. Imports :mod:`.mcapstream`, :mod:`.fields`, :mod:`.topics`, the
-rotation maths and the errors; must not import the writer side (``foxglove``), the controller,
-``Gimbal`` or the CLI.
+Owns :class:`CycleColumns`, :class:`Recording`, :class:`Cycles`, :class:`ReadInfo`,
+:func:`scan_recording` and :func:`read_recording`. Imports :mod:`.mcapstream`, :mod:`.fields`,
+:mod:`.topics`, the rotation maths and the errors; must not import the writer side
+(``foxglove``), the controller, ``Gimbal`` or the CLI.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import os
 from collections.abc import Mapping
@@ -39,7 +40,15 @@ from gimbalctl.recording.mcapstream import MAX_CHUNK_BYTES, ChunkTooLargeError, 
 from gimbalctl.rotation.arrays import FloatArray, IntArray
 from gimbalctl.rotation.euler import euler_to_quat
 
-__all__ = ["BATCH", "Cycles", "ReadInfo", "Recording", "read_recording", "scan_recording"]
+__all__ = [
+    "BATCH",
+    "CycleColumns",
+    "Cycles",
+    "ReadInfo",
+    "Recording",
+    "read_recording",
+    "scan_recording",
+]
 
 MAGIC = b"\x89MCAP0\r\n"
 #: Cycles handed to a sink at once.
@@ -52,15 +61,14 @@ _JSON_TOPICS = {topics.CYCLE_TOPIC, topics.EVENTS_TOPIC, topics.HEALTH_TOPIC}
 _NAN3 = [float("nan")] * 3
 
 
-@dataclass(frozen=True, eq=False)
-class Cycles:
-    """A batch of consecutive cycles (radians, seconds; quaternions x, y, z, w): ``first``
-    (index of the first in the file), ``t``, ``source``, ``goal``, ``goal_ticks``,
-    ``present`` and ``error`` (NaN where not read), ``goal_quat``, ``quat`` (commanded and
-    measured camera orientation; of ``goal`` where not read), ``starts`` (indexes in the
-    batch of the first cycle after each ``move_start`` event)."""
+@dataclass(frozen=True, eq=False, kw_only=True)
+class CycleColumns:
+    """Cycles as columns, one row per cycle (radians, seconds; quaternions x, y, z, w):
+    ``t`` (s, the loop clock), ``source`` ("move"/"live"), ``goal`` (N, 3) rad,
+    ``goal_ticks`` (N, 3), ``present`` and ``error`` (N, 3) rad (NaN where not read),
+    ``goal_quat`` and ``quat`` (N, 4: the commanded and measured camera orientation, forward
+    kinematics of ``goal`` and ``present``, of ``goal`` where not read, as on ``/tf``)."""
 
-    first: int
     t: FloatArray
     source: tuple[str, ...]
     goal: FloatArray
@@ -69,6 +77,43 @@ class Cycles:
     error: FloatArray
     goal_quat: FloatArray
     quat: FloatArray
+
+
+#: The width of each array column of :class:`CycleColumns` (0: one value per cycle) and its type.
+_COLUMNS = {
+    "t": (0, float),
+    "goal": (3, float),
+    "goal_ticks": (3, np.int64),
+    "present": (3, float),
+    "error": (3, float),
+    "goal_quat": (4, float),
+    "quat": (4, float),
+}
+
+
+def _columns(of: CycleColumns) -> dict[str, Any]:
+    """The :class:`CycleColumns` fields of ``of`` (a batch or a whole recording)."""
+    return {f.name: getattr(of, f.name) for f in dataclasses.fields(CycleColumns)}
+
+
+def _concatenated(batches: list[Cycles]) -> dict[str, Any]:
+    """The :class:`CycleColumns` fields of consecutive batches joined."""
+    out: dict[str, Any] = {"source": tuple(s for b in batches for s in b.source)}
+    for name, (width, dtype) in _COLUMNS.items():
+        if batches:
+            out[name] = np.concatenate([getattr(b, name) for b in batches])
+        else:
+            out[name] = np.zeros((0, width) if width else 0, dtype)
+    return out
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Cycles(CycleColumns):
+    """A batch of consecutive cycles: the columns of :class:`CycleColumns`, ``first`` (index
+    of the batch's first cycle in the file) and ``starts`` (indexes in the batch of the first
+    cycle after each ``move_start`` event)."""
+
+    first: int
     starts: IntArray
 
 
@@ -131,20 +176,18 @@ class ReadInfo:
         return int(self.metadata.get(topics.META_RECORDING, {}).get("dropped", "0"))
 
 
-@dataclass(frozen=True, eq=False)
-class Recording:
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Recording(CycleColumns):
     """A recording read back (radians and seconds, quaternions x, y, z, w).
 
     Attributes: ``path``; ``names``, ``servo_ids`` (joint order); ``lower``, ``upper`` (3,)
-    joint limits, rad; ``max_speeds`` (3,) rad/s; ``rate_hz`` (Hz); per cycle (N rows): ``t``
-    (s, the loop clock), ``source`` ("move"/"live"), ``goal`` (N, 3) rad, ``goal_ticks``
-    (N, 3), ``present`` and ``error`` (N, 3) rad (NaN where not read), ``goal_quat`` and
-    ``quat`` (N, 4: the commanded and measured camera orientation, forward kinematics of
-    ``goal`` and ``present``, of ``goal`` where not read, as on ``/tf``); ``move_starts``
-    (indexes of the first cycle after each ``move_start``); ``health`` (``{"t", "servos"}``
-    dicts), ``events`` (``{"t", "kind", "text", "data"}`` dicts); ``counts`` (topic ->
-    messages), ``schemas`` (topic -> schema name), ``message_encodings`` (topic -> encoding),
-    ``metadata`` (record name -> dict); ``info`` (:class:`ReadInfo`: where reading stopped).
+    joint limits, rad; ``max_speeds`` (3,) rad/s; ``rate_hz`` (Hz); per cycle (N rows), the
+    columns of :class:`CycleColumns` (``t``, ``source``, ``goal``, ``goal_ticks``,
+    ``present``, ``error``, ``goal_quat``, ``quat``); ``move_starts`` (indexes of the first
+    cycle after each ``move_start``); ``health`` (``{"t", "servos"}`` dicts), ``events``
+    (``{"t", "kind", "text", "data"}`` dicts); ``counts`` (topic -> messages), ``schemas``
+    (topic -> schema name), ``message_encodings`` (topic -> encoding), ``metadata`` (record
+    name -> dict); ``info`` (:class:`ReadInfo`: where reading stopped).
     """
 
     path: Path
@@ -154,14 +197,6 @@ class Recording:
     upper: FloatArray
     max_speeds: FloatArray
     rate_hz: float
-    t: FloatArray
-    source: tuple[str, ...]
-    goal: FloatArray
-    goal_ticks: IntArray
-    present: FloatArray
-    error: FloatArray
-    goal_quat: FloatArray
-    quat: FloatArray
     move_starts: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
     health: list[dict[str, Any]] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
@@ -190,18 +225,7 @@ class Recording:
 
     def batch(self) -> Cycles:
         """All cycles as one :class:`Cycles` batch."""
-        return Cycles(
-            0,
-            self.t,
-            self.source,
-            self.goal,
-            self.goal_ticks,
-            self.present,
-            self.error,
-            self.goal_quat,
-            self.quat,
-            self.move_starts,
-        )
+        return Cycles(first=0, starts=self.move_starts, **_columns(self))
 
 
 class _Pass:
@@ -360,16 +384,16 @@ class _Pass:
             quat = euler_to_quat(meta.sequence, present_a)
             quat[unread] = goal_quat[unread]
         batch = Cycles(
-            self.cycles,
-            np.array(t, float),
-            tuple(source),
-            goal_a,
-            _rows(ticks, np.int64),
-            present_a,
-            _nullable_rows(error),
-            goal_quat,
-            quat,
-            np.array(self.starts, np.int64),
+            first=self.cycles,
+            t=np.array(t, float),
+            source=tuple(source),
+            goal=goal_a,
+            goal_ticks=_rows(ticks, np.int64),
+            present=present_a,
+            error=_nullable_rows(error),
+            goal_quat=goal_quat,
+            quat=quat,
+            starts=np.array(self.starts, np.int64),
         )
         self.cycles += len(t)
         self.columns, self.starts = ([], [], [], [], [], []), []
@@ -496,11 +520,6 @@ class _Collect:
     def health(self, read: dict[str, Any]) -> None:
         self.healths.append(read)
 
-    def column(self, name: str, width: int, dtype: Any = float) -> np.ndarray:
-        if not self.batches:
-            return np.zeros((0, width) if width else 0, dtype)
-        return np.concatenate([getattr(b, name) for b in self.batches])
-
 
 def read_recording(path: str | Path, *, max_chunk_bytes: int = MAX_CHUNK_BYTES) -> Recording:
     """Read and check a recording written by :class:`~gimbalctl.recording.Recorder`, whole.
@@ -522,14 +541,7 @@ def read_recording(path: str | Path, *, max_chunk_bytes: int = MAX_CHUNK_BYTES) 
         upper=meta.upper,
         max_speeds=meta.max_speeds,
         rate_hz=meta.rate_hz,
-        t=got.column("t", 0),
-        source=tuple(s for b in got.batches for s in b.source),
-        goal=got.column("goal", 3),
-        goal_ticks=got.column("goal_ticks", 3, np.int64),
-        present=got.column("present", 3),
-        error=got.column("error", 3),
-        goal_quat=got.column("goal_quat", 4),
-        quat=got.column("quat", 4),
+        **_concatenated(got.batches),
         move_starts=np.concatenate(starts) if starts else np.zeros(0, np.int64),
         health=got.healths,
         events=got.events,

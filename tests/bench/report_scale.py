@@ -9,10 +9,16 @@ zstd chunk of 1.2 GB of zeros that states its size, and one that states 1,000 by
 (``os.wait4``'s ``ru_maxrss``), CPU time (user + system) and wall time (on a loaded machine
 the wall time is the CPU time stretched by the share of a core the child got). The 1,000-cycle
 report is the same-run baseline (interpreter, numpy and the imports); the ratios are against
-it. ``--reuse`` keeps files
-already written in ``--keep DIR`` (the 1,000,000-cycle one takes minutes to write).
+it. ``--reuse`` keeps files already written in ``--keep DIR`` (the 1,000,000-cycle one takes
+minutes to write).
 
-Run: ``python tests/bench/report_scale.py [--cycles N ...] [--no-plot] [--keep DIR]``.
+``--baseline DIR`` also runs each report with the gimbalctl of DIR (a tree of an older commit,
+e.g. ``git archive 056bb3f | tar -x -C DIR``) on ``PYTHONPATH``, alternating with this tree
+``--rounds`` times, and prints the ratio of CPU and wall times, this tree over DIR's, per
+round: the machine's load weighs on both alike.
+
+Run: ``python tests/bench/report_scale.py [--cycles N ...] [--no-plot] [--keep DIR]
+[--reuse] [--baseline DIR [--rounds N]]``.
 """
 
 from __future__ import annotations
@@ -98,14 +104,18 @@ def write_bomb(path: Path, inflated: int, stated: int) -> None:
     path.write_bytes(b"\x89MCAP0\r\n" + b.end() + b"\x89MCAP0\r\n")
 
 
-def measure(*argv: str) -> tuple[float, float, float, int, str]:
-    """(wall s, CPU s, peak RSS MB, exit status, last line of stderr) of ``gimbalctl argv``."""
+def measure(*argv: str, tree: Path = ROOT) -> tuple[float, float, float, int, str]:
+    """(wall s, CPU s, peak RSS MB, exit status, last line of stderr) of ``gimbalctl argv``,
+    with the gimbalctl of ``tree``."""
     started = time.perf_counter()
+    env = dict(os.environ, PYTHONPATH=str(tree))
     proc = subprocess.Popen(
-        [sys.executable, "-m", "gimbalctl", *argv],
+        [sys.executable, "-c", "import sys; from gimbalctl.cli import main; "
+         "sys.exit(main(sys.argv[1:]))", *argv],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
-        cwd=ROOT,
+        cwd=tree,
+        env=env,
     )
     assert proc.stderr is not None
     err = proc.stderr.read().decode(errors="replace")
@@ -123,6 +133,8 @@ def main() -> None:
     parser.add_argument("--no-plot", action="store_true", help="skip the --plot runs")
     parser.add_argument("--keep", type=Path, help="write the files here (default: a temp dir)")
     parser.add_argument("--reuse", action="store_true", help="reuse files in --keep DIR")
+    parser.add_argument("--baseline", type=Path, help="a tree of an older gimbalctl to compare")
+    parser.add_argument("--rounds", type=int, default=2, help="alternations with --baseline")
     args = parser.parse_args()
     where = args.keep or Path(tempfile.mkdtemp())
     where.mkdir(parents=True, exist_ok=True)
@@ -160,7 +172,28 @@ def main() -> None:
             f"{cpu:5.2f} s, peak "
             f"{rss:6.1f} MB, exit {code}\n    {line}"
         )
+    if args.baseline is not None:
+        compare(args.baseline.resolve(), [where / f"cycles-{n}.mcap" for n in args.cycles],
+                args.rounds)
     print(f"\nload average {os.getloadavg()[0]:.2f} at the end (2 cores, shared)")
+
+
+def compare(baseline: Path, paths: list[Path], rounds: int) -> None:
+    """This tree's ``report`` against ``baseline``'s, alternating, per file and round."""
+    print(f"\nthis tree against {baseline}, alternating (CPU s = user + system)")
+    print("      cycles  round   base wall   base CPU   base MB    wall      CPU     MB"
+          "   CPU ratio  wall ratio  load")
+    for path in paths:
+        cycles = int(path.stem.split("-")[1])
+        for k in range(rounds):
+            order = (baseline, ROOT) if k % 2 == 0 else (ROOT, baseline)
+            got = {tree: measure("report", str(path), tree=tree) for tree in order}
+            (bw, bc, bm, bx, _), (w, c, m, x, _) = got[baseline], got[ROOT]
+            print(
+                f"  {cycles:10,d}  {k + 1:5d}  {bw:10.2f} {bc:10.2f} {bm:9.1f}  {w:7.2f} {c:8.2f} "
+                f"{m:6.1f}   {c / bc:9.3f}  {w / bw:10.3f}  {os.getloadavg()[0]:4.1f}"
+                + ("" if bx == x == 0 else f"  exit {bx}/{x}")
+            )
 
 
 if __name__ == "__main__":
