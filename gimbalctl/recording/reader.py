@@ -235,7 +235,9 @@ class _Pass:
     def __init__(self, path: Path, sink: Sink, scan: Scan, batch: int) -> None:
         self.path, self.sink, self.scan, self.size = path, sink, scan, batch
         self.meta: fields.GimbalMeta | None = None
-        self.columns: tuple[list[Any], ...] = ([], [], [], [], [], [])
+        self.columns: list[tuple[np.ndarray, ...]] = []  # (t, goal, ticks, present, error)
+        self.source: list[str] = []
+        self.held = 0  # (cycles in columns)
         self.starts: list[int] = []
         self.cycles = 0
         self.numbers = dict.fromkeys(_JSON_TOPICS, 0)
@@ -362,20 +364,33 @@ class _Pass:
                     )
                 self.sources.add(s)
         if self.start_pending:
-            self.starts.append(len(self.columns[0]))
+            self.starts.append(self.held)
             self.start_pending = False
-        for column, values in zip(self.columns, got, strict=True):
-            column.extend(values)
-        if len(self.columns[0]) >= self.size:
+        # as arrays at once: the decoded objects of a chunk die young (in the cache), which
+        # costs less than keeping a batch's worth of them for one conversion
+        t, source, goal, ticks, present, error = got
+        self.source.extend(source)
+        self.columns.append(
+            (
+                np.array(t, float),
+                _rows(goal, float),
+                _rows(ticks, np.int64),
+                _nullable_rows(present),
+                _nullable_rows(error),
+            )
+        )
+        self.held += len(t)
+        if self.held >= self.size:
             self.flush()
 
     def flush(self) -> None:
-        t, source, goal, ticks, present, error = self.columns
         meta = self.meta
-        if not t or meta is None:
+        if not self.held or meta is None:
             return
-        goal_a = _rows(goal, float)
-        present_a = _nullable_rows(present)
+        t, goal_a, ticks, present_a, error = (
+            np.concatenate(c) if len(c) > 1 else c[0] for c in zip(*self.columns, strict=True)
+        )
+        source = self.source
         goal_quat = euler_to_quat(meta.sequence, goal_a)
         unread = np.isnan(present_a[:, 0])
         if unread.all():
@@ -385,18 +400,18 @@ class _Pass:
             quat[unread] = goal_quat[unread]
         batch = Cycles(
             first=self.cycles,
-            t=np.array(t, float),
+            t=t,
             source=tuple(source),
             goal=goal_a,
-            goal_ticks=_rows(ticks, np.int64),
+            goal_ticks=ticks,
             present=present_a,
-            error=_nullable_rows(error),
+            error=error,
             goal_quat=goal_quat,
             quat=quat,
             starts=np.array(self.starts, np.int64),
         )
         self.cycles += len(t)
-        self.columns, self.starts = ([], [], [], [], [], []), []
+        self.columns, self.source, self.starts, self.held = [], [], [], 0
         self.sink.cycles(batch)
 
 
