@@ -1,17 +1,22 @@
 """Stream the messages of an MCAP file in bounded memory, and stop cleanly at damage.
 
-The top-level records come from the ``mcap`` library's non-seeking
-:class:`~mcap.stream_reader.StreamReader` (``emit_chunks=True``, ``validate_crcs=True``: the
-data section's CRC; its record parsers), so a file without its summary section (a writer
-killed mid-run) reads as far as it goes. What the library lacks, written here:
+The top-level records are framed here in one pass that needs no summary section, so a file
+whose writer was killed mid-run reads as far as it goes; each is read whole (its opcode and
+length, then its body: two reads), the data section's CRC is checked at its end, as the
+``mcap`` library's non-seeking :class:`~mcap.stream_reader.StreamReader` does with
+``validate_crcs=True``, and the records are parsed by the library's own record classes (a
+chunk's fixed header by ``struct``). The library's stream reader reads each field through
+several Python calls, which was a fifth of ``gimbalctl report``'s time; otherwise it is
+followed step by step (magic at both ends, the same records, indexes and attachments skipped).
+What the library lacks, written here:
 
 - a bound on a chunk's *decompressed* size: the library inflates a chunk to the size its header
   states, however large (a 39 kB file can ask for 1.2 GB); here a chunk stating more than
   ``max_chunk_bytes`` is refused before it is inflated, and one that inflates past its stated
   size is stopped at that size (:class:`ChunkTooLargeError`);
-- messages inside a chunk are parsed one at a time from the inflated bytes (``struct`` at
-  offsets, no list of every record of the chunk), and only the channels asked for are sliced
-  out;
+- messages inside a chunk are parsed one at a time from the inflated bytes (one ``struct``
+  read per record, no list of every record of the chunk), and only the channels asked for are
+  sliced out;
 - a short read is the end of the file (the library's stream returns the short data and fails
   later with a confusing error); the offset of the end of the last complete record is kept, so
   a cut or damaged file says where reading stopped (:attr:`Scan.stop`).
@@ -30,12 +35,22 @@ from dataclasses import dataclass
 from typing import IO, Any
 
 from mcap.data_stream import ReadDataStream
-from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
+from mcap.exceptions import EndOfFile, InvalidMagic
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema, Statistics
-from mcap.stream_reader import StreamReader
+from mcap.records import (
+    Channel,
+    Chunk,
+    DataEnd,
+    Footer,
+    Header,
+    Message,
+    Metadata,
+    Schema,
+    Statistics,
+)
+from mcap.stream_reader import CRCValidationError
 
-__all__ = ["MAX_CHUNK_BYTES", "PART", "ChunkTooLargeError", "Scan", "Stop"]
+__all__ = ["MAX_CHUNK_BYTES", "PART", "ChunkTooLargeError", "Run", "Scan", "Stop"]
 
 #: The largest chunk (decompressed) or record read, bytes. gimbalctl's writer closes a chunk
 #: at 1 MB (foxglove-sdk's default ``chunk_size``) or every flush, whichever comes first.
@@ -44,8 +59,12 @@ MAX_CHUNK_BYTES = 16 * 2**20
 #: Messages handed over at once, at most.
 PART = 4096
 
+#: One channel and the bytes of consecutive messages on it.
+Run = tuple[Channel, list[bytes]]
+
 _HEAD = struct.Struct("<BQ")  # opcode, record length
-_CHANNEL_ID = struct.Struct("<H")  # a message's first field (then sequence, log, publish time)
+# a record's head and, for a message, its first field (then sequence, log and publish time)
+_MESSAGE_HEAD = struct.Struct("<BQH")
 _MESSAGE_MIN = 2 + 4 + 8 + 8
 _MESSAGE_OP, _CHANNEL_OP, _SCHEMA_OP = int(Opcode.MESSAGE), int(Opcode.CHANNEL), int(Opcode.SCHEMA)
 
@@ -66,27 +85,79 @@ class Stop:
     why: str
 
 
-_SKIPPED = frozenset(
-    {
-        Opcode.MESSAGE_INDEX,
-        Opcode.CHUNK_INDEX,
-        Opcode.ATTACHMENT,
-        Opcode.ATTACHMENT_INDEX,
-        Opcode.METADATA_INDEX,
-        Opcode.SUMMARY_OFFSET,
-    }
-)
+MAGIC = b"\x89MCAP0\r\n"
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end time, uncompressed size, CRC, compression
+_PARSED: dict[int, Any] = {
+    int(Opcode.HEADER): Header,
+    int(Opcode.SCHEMA): Schema,
+    int(Opcode.CHANNEL): Channel,
+    int(Opcode.METADATA): Metadata,
+    int(Opcode.STATISTICS): Statistics,
+    int(Opcode.DATA_END): DataEnd,
+    int(Opcode.FOOTER): Footer,
+}  # (the others: message indexes, chunk indexes, attachments, summary offsets: skipped)
+_CHUNK_OP, _DATA_END_OP, _FOOTER_OP = int(Opcode.CHUNK), int(Opcode.DATA_END), int(Opcode.FOOTER)
 
 
-class _Reader(StreamReader):
-    """The library's stream reader, skipping the records a single pass does not use (indexes,
-    attachments) instead of parsing them (message indexes list every message again)."""
+class _TooLargeError(Exception):
+    """A record's length is over the limit (``offset`` of its header, ``opcode``, ``length``)."""
 
-    def _read_record(self, opcode: int, length: int) -> Any:
-        if opcode in _SKIPPED:
-            self._stream.read(length)
-            return None
-        return super()._read_record(opcode, length)
+    def __init__(self, offset: int, opcode: int, length: int) -> None:
+        super().__init__(offset, opcode, length)
+        self.offset, self.opcode, self.length = offset, opcode, length
+
+
+def _chunk_record(body: bytes) -> Chunk:
+    """A Chunk record's body parsed (the library's field order; bytes after the records, a
+    later version's fields, ignored as the library does)."""
+    start, end, size, crc, name_len = _CHUNK_HEAD.unpack_from(body, 0)
+    at = _CHUNK_HEAD.size + name_len
+    compression = str(body[_CHUNK_HEAD.size : at], "utf-8")
+    (records,) = struct.unpack_from("<Q", body, at)
+    at += 8
+    if at + records > len(body):
+        raise ValueError(f"a chunk's records ({records} bytes) run past the end of its record")
+    return Chunk(
+        compression=compression,
+        data=body[at : at + records],
+        message_start_time=start,
+        message_end_time=end,
+        uncompressed_crc=crc,
+        uncompressed_size=size,
+    )
+
+
+def _records(f: _Exact, limit: int) -> Iterator[Any]:
+    """The file's top-level records in order, as the library's stream reader gives them with
+    ``emit_chunks`` and ``validate_crcs`` (None for a skipped one); raises EndOfFile at a
+    short read, :class:`_TooLargeError`, InvalidMagic, CRCValidationError or a parsing error."""
+    magic = f.read(len(MAGIC))
+    if magic != MAGIC:
+        raise InvalidMagic(tuple(magic))
+    crc = zlib.crc32(magic)  # (the data section's, from the start of the file)
+    while True:
+        head = f.read(9)
+        opcode, length = _HEAD.unpack(head)
+        if length > limit:
+            raise _TooLargeError(f.pos - 9, opcode, length)
+        body = f.read(length)
+        if opcode == _CHUNK_OP:
+            record: Any = _chunk_record(body)
+        elif opcode == _MESSAGE_OP:
+            record = Message.read(ReadDataStream(io.BytesIO(body)), length)
+        elif opcode in _PARSED:
+            record = _PARSED[opcode].read(ReadDataStream(io.BytesIO(body)))
+            if opcode == _DATA_END_OP and record.data_section_crc not in (0, crc):
+                raise CRCValidationError(record.data_section_crc, crc, record)
+        else:
+            record = None
+        crc = zlib.crc32(body, zlib.crc32(head, crc))
+        yield record
+        if opcode == _FOOTER_OP:
+            magic = f.read(len(MAGIC))
+            if magic != MAGIC:
+                raise InvalidMagic(tuple(magic))
+            return
 
 
 class _Exact:
@@ -104,8 +175,9 @@ class _Exact:
         return data
 
 
-def _inflate(chunk: Chunk, limit: int) -> bytes:
-    """The chunk's records, decompressed to at most its stated size (<= ``limit``)."""
+def _inflate(chunk: Chunk, limit: int, zstd: Any = None) -> bytes:
+    """The chunk's records, decompressed to at most its stated size (<= ``limit``);
+    ``zstd``: a ``zstandard.ZstdDecompressor`` to reuse (one is made when None)."""
     stated = chunk.uncompressed_size
     if stated > limit:
         raise ChunkTooLargeError(
@@ -114,16 +186,11 @@ def _inflate(chunk: Chunk, limit: int) -> bytes:
     if chunk.compression == "":
         data = chunk.data
     elif chunk.compression == "zstd":
-        import zstandard
+        if zstd is None:
+            import zstandard
 
-        out = io.BytesIO()
-        with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(chunk.data)) as reader:
-            while out.tell() <= stated:
-                piece = reader.read(min(stated + 1 - out.tell(), 1 << 20))
-                if not piece:
-                    break
-                out.write(piece)
-        data = out.getvalue()
+            zstd = zstandard.ZstdDecompressor()
+        data = _unzstd(zstd, chunk.data, stated)
     elif chunk.compression == "lz4":
         import lz4.frame  # type: ignore[import-untyped]
 
@@ -137,6 +204,25 @@ def _inflate(chunk: Chunk, limit: int) -> bytes:
     if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
         raise ValueError("chunk CRC mismatch")
     return data
+
+
+def _unzstd(zstd: Any, compressed: bytes, stated: int) -> bytes:
+    """A zstd chunk inflated to at most ``stated`` + 1 bytes (more: past what it states)."""
+    import zstandard
+
+    declared = zstandard.frame_content_size(compressed)
+    if declared in (-1, stated):  # (unknown, as foxglove-sdk writes, or the stated size)
+        try:  # (one call; the output buffer is ``stated`` bytes, so bounded)
+            return zstd.decompress(compressed, max_output_size=stated)
+        except zstandard.ZstdError:
+            pass  # (corrupt, or more than stated: the stream read below tells which)
+    with zstd.stream_reader(compressed) as reader:  # (never more than stated + 1 bytes)
+        data = reader.read(stated + 1)
+        pieces = [data]
+        while data and sum(map(len, pieces)) <= stated:  # (a short read: read on)
+            data = reader.read(stated + 1 - sum(map(len, pieces)))
+            pieces.append(data)
+    return pieces[0] if len(pieces) == 1 else b"".join(pieces)
 
 
 class Scan:
@@ -182,25 +268,24 @@ class Scan:
         self.stop: Stop | None = None
         self.read_to = 0
         self._keep: dict[int, bool] = {}
+        self._zstd: Any = None
 
     def _channel(self, channel: Channel) -> None:
         self.channels.setdefault(channel.id, channel)
         self.counts.setdefault(channel.id, 0)
         self._keep[channel.id] = bool(self.wanted(self.channels[channel.id]))
 
-    def messages(self) -> Iterator[list[tuple[Channel, bytes]]]:
-        """Lists of (channel, message bytes) of the messages on wanted channels, in file order,
-        one list per chunk (or top-level message); the others only counted. Ends at the
-        footer, or early (see :attr:`stop`); raises :class:`ChunkTooLargeError` for an
-        oversized chunk or record."""
-        reader = _Reader(
-            self._file,  # type: ignore[arg-type]  # any object with read() does
-            emit_chunks=True,
-            validate_crcs=True,
-            record_size_limit=self.limit,
-        )
-        records = reader.records
-        self.read_to = 8  # (the magic: checked by the caller, and by the library again)
+    def messages(self) -> Iterator[list[Run]]:
+        """The messages on wanted channels, in file order, as lists of runs (a :data:`Run`:
+        one channel and the bytes of its consecutive messages, those of other channels
+        between them left out), one list per chunk (or top-level message) or per
+        :data:`PART` messages of a chunk; the others only counted. Ends at the footer, or
+        early (see :attr:`stop`); raises :class:`ChunkTooLargeError` for an oversized chunk
+        or record."""
+        self._file.f.seek(0)
+        self._file.pos = 0
+        records = _records(self._file, self.limit)
+        self.read_to = 8  # (the magic: checked by the caller, and again here)
         while True:
             try:
                 record = next(records)
@@ -209,23 +294,27 @@ class Scan:
             except EndOfFile:
                 self._stopped(True, "the file ends inside a record")
                 return
-            except RecordLengthLimitExceeded:
-                start = self._file.pos - 9  # (the library read just the record's header)
-                self._file.f.seek(start)
-                opcode, length = _HEAD.unpack(self._file.f.read(9))
-                if start + 9 + length > self.size:  # (the placeholder of an open chunk)
+            except _TooLargeError as big:
+                if big.offset + 9 + big.length > self.size:  # (the placeholder of an open chunk)
                     self._stopped(True, "the file ends inside an unfinished record")
                     return
+                opcode = big.opcode
                 name = Opcode(opcode).name if opcode in set(Opcode) else f"opcode {opcode}"
                 raise ChunkTooLargeError(
-                    f"a {name} record of {length} bytes, more than the limit of {self.limit}"
+                    f"a {name} record of {big.length} bytes, more than the limit of {self.limit}"
                 ) from None
-            except Exception as exc:  # the library's CRC, magic and parsing errors
+            except Exception as exc:  # CRC, magic and the library's parsing errors
                 self._stopped(False, _what(exc))
                 return
-            if isinstance(record, Chunk):
+            if record is None:  # (a skipped record: an index, an attachment)
+                pass
+            elif isinstance(record, Chunk):
                 try:
-                    yield from self._chunk(_inflate(record, self.limit))
+                    if record.compression == "zstd" and self._zstd is None:
+                        import zstandard
+
+                        self._zstd = zstandard.ZstdDecompressor()
+                    yield from self._chunk(_inflate(record, self.limit, self._zstd))
                 except ChunkTooLargeError:
                     raise
                 except Exception as exc:  # zstd/lz4 errors, CRC, a malformed inner record
@@ -238,7 +327,7 @@ class Scan:
                     self._stopped(False, _what(exc))
                     return
                 if self._keep[record.channel_id]:
-                    yield [(channel, record.data)]
+                    yield [(channel, [record.data])]
             else:
                 self._other(record)
             self.read_to = self._file.pos
@@ -265,17 +354,23 @@ class Scan:
         elif isinstance(record, Footer):
             self.footer = True
 
-    def _chunk(self, data: bytes) -> Iterator[list[tuple[Channel, bytes]]]:
-        """The chunk's wanted messages, in lists of at most :data:`PART` (bounded memory even
-        for a chunk of many tiny messages)."""
-        view, end, at = memoryview(data), len(data), 0
-        head, message = _HEAD.unpack_from, _CHANNEL_ID.unpack_from
+    def _chunk(self, data: bytes) -> Iterator[list[Run]]:
+        """The chunk's wanted messages as runs, in lists of at most :data:`PART` messages
+        (bounded memory even for a chunk of many tiny messages). One ``struct`` read per
+        record: opcode, length and (for a message) its channel."""
+        end, at = len(data), 0
+        head, first = _HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
         counts, keep, channels = self.counts, self._keep, self.channels
-        out: list[tuple[Channel, bytes]] = []
+        out: list[Run] = []
+        run: list[bytes] = []
+        run_id, held = -1, 0  # (the channel of ``run``; messages in ``out`` and ``run``)
         while at < end:
-            if at + 9 > end:
+            if at + 11 <= end:
+                opcode, length, channel_id = first(data, at)
+            elif at + 9 <= end:
+                (opcode, length), channel_id = head(data, at), -1
+            else:
                 raise ValueError("a record header runs past the end of its chunk")
-            opcode, length = head(view, at)
             body = at + 9
             at = body + length
             if at > end:
@@ -283,21 +378,38 @@ class Scan:
             if opcode == _MESSAGE_OP:
                 if length < _MESSAGE_MIN:
                     raise ValueError("a message record shorter than its header")
-                (channel_id,) = message(view, body)
-                if channel_id not in channels:
-                    raise ValueError(f"a message on channel {channel_id}, never declared")
-                counts[channel_id] += 1
-                if keep[channel_id]:
-                    out.append((channels[channel_id], data[body + _MESSAGE_MIN : at]))
-                    if len(out) >= PART:
+                if channel_id == run_id:
+                    run.append(data[body + _MESSAGE_MIN : at])
+                    held += 1
+                    if held >= PART:
+                        counts[run_id] += len(run)
                         yield out
-                        out = []
+                        out, run, run_id, held = [], [], -1, 0
+                    continue
+                wanted = keep.get(channel_id)
+                if wanted is None:
+                    raise ValueError(f"a message on channel {channel_id}, never declared")
+                if not wanted:
+                    counts[channel_id] += 1
+                    continue
+                if run:
+                    counts[run_id] += len(run)
+                run = [data[body + _MESSAGE_MIN : at]]
+                run_id = channel_id
+                out.append((channels[channel_id], run))
+                held += 1
+                if held >= PART:
+                    counts[run_id] += 1
+                    yield out
+                    out, run, run_id, held = [], [], -1, 0
             elif opcode in (_CHANNEL_OP, _SCHEMA_OP):
-                stream = ReadDataStream(io.BytesIO(view[body:at]))
+                stream = ReadDataStream(io.BytesIO(data[body:at]))
                 if opcode == _CHANNEL_OP:
                     self._channel(Channel.read(stream))
                 else:
                     self._other(Schema.read(stream))
+        if run:
+            counts[run_id] += len(run)
         if out:
             yield out
 

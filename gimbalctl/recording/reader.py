@@ -15,16 +15,16 @@ gimbalctl recording (not MCAP, a field of the wrong type or range, a chunk large
 limit, counts that disagree with the file's statistics) raises
 :class:`~gimbalctl.errors.InputError` naming the file, the topic, the message and the field.
 
-Owns :class:`Recording`, :class:`Cycles`, :class:`ReadInfo`, :func:`scan_recording` and
-:func:`read_recording`. Imports :mod:`.mcapstream`, :mod:`.fields`, :mod:`.topics`, the
-rotation maths and the errors; must not import the writer side (``foxglove``), the controller,
-``Gimbal`` or the CLI.
+Owns :class:`CycleColumns`, :class:`Recording`, :class:`Cycles`, :class:`ReadInfo`,
+:func:`scan_recording` and :func:`read_recording`. Imports :mod:`.mcapstream`, :mod:`.fields`,
+:mod:`.topics`, the rotation maths and the errors; must not import the writer side
+(``foxglove``), the controller, ``Gimbal`` or the CLI.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
-import json
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -36,16 +36,24 @@ import numpy as np
 from gimbalctl.errors import InputError
 from gimbalctl.files import open_regular
 from gimbalctl.recording import fields, topics
-from gimbalctl.recording.mcapstream import MAX_CHUNK_BYTES, ChunkTooLargeError, Scan, Stop
+from gimbalctl.recording.mcapstream import MAX_CHUNK_BYTES, ChunkTooLargeError, Run, Scan, Stop
 from gimbalctl.rotation.arrays import FloatArray, IntArray
 from gimbalctl.rotation.euler import euler_to_quat
 
-__all__ = ["BATCH", "Cycles", "ReadInfo", "Recording", "read_recording", "scan_recording"]
+__all__ = [
+    "BATCH",
+    "CycleColumns",
+    "Cycles",
+    "ReadInfo",
+    "Recording",
+    "read_recording",
+    "scan_recording",
+]
 
 MAGIC = b"\x89MCAP0\r\n"
 #: Cycles handed to a sink at once.
 BATCH = 8192
-#: Cycle messages decoded at once (one ``json.loads`` of them joined), at most.
+#: Cycle messages decoded at once (one decode of them joined), at most.
 RUN = 2048
 #: Most different ``source`` labels a recording may have (gimbalctl writes two).
 MAX_SOURCES = 16
@@ -53,15 +61,14 @@ _JSON_TOPICS = {topics.CYCLE_TOPIC, topics.EVENTS_TOPIC, topics.HEALTH_TOPIC}
 _NAN3 = [float("nan")] * 3
 
 
-@dataclass(frozen=True, eq=False)
-class Cycles:
-    """A batch of consecutive cycles (radians, seconds; quaternions x, y, z, w): ``first``
-    (index of the first in the file), ``t``, ``source``, ``goal``, ``goal_ticks``,
-    ``present`` and ``error`` (NaN where not read), ``goal_quat``, ``quat`` (commanded and
-    measured camera orientation; of ``goal`` where not read), ``starts`` (indexes in the
-    batch of the first cycle after each ``move_start`` event)."""
+@dataclass(frozen=True, eq=False, kw_only=True)
+class CycleColumns:
+    """Cycles as columns, one row per cycle (radians, seconds; quaternions x, y, z, w):
+    ``t`` (s, the loop clock), ``source`` ("move"/"live"), ``goal`` (N, 3) rad,
+    ``goal_ticks`` (N, 3), ``present`` and ``error`` (N, 3) rad (NaN where not read),
+    ``goal_quat`` and ``quat`` (N, 4: the commanded and measured camera orientation, forward
+    kinematics of ``goal`` and ``present``, of ``goal`` where not read, as on ``/tf``)."""
 
-    first: int
     t: FloatArray
     source: tuple[str, ...]
     goal: FloatArray
@@ -70,6 +77,43 @@ class Cycles:
     error: FloatArray
     goal_quat: FloatArray
     quat: FloatArray
+
+
+#: The width of each array column of :class:`CycleColumns` (0: one value per cycle) and its type.
+_COLUMNS = {
+    "t": (0, float),
+    "goal": (3, float),
+    "goal_ticks": (3, np.int64),
+    "present": (3, float),
+    "error": (3, float),
+    "goal_quat": (4, float),
+    "quat": (4, float),
+}
+
+
+def _columns(of: CycleColumns) -> dict[str, Any]:
+    """The :class:`CycleColumns` fields of ``of`` (a batch or a whole recording)."""
+    return {f.name: getattr(of, f.name) for f in dataclasses.fields(CycleColumns)}
+
+
+def _concatenated(batches: list[Cycles]) -> dict[str, Any]:
+    """The :class:`CycleColumns` fields of consecutive batches joined."""
+    out: dict[str, Any] = {"source": tuple(s for b in batches for s in b.source)}
+    for name, (width, dtype) in _COLUMNS.items():
+        if batches:
+            out[name] = np.concatenate([getattr(b, name) for b in batches])
+        else:
+            out[name] = np.zeros((0, width) if width else 0, dtype)
+    return out
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Cycles(CycleColumns):
+    """A batch of consecutive cycles: the columns of :class:`CycleColumns`, ``first`` (index
+    of the batch's first cycle in the file) and ``starts`` (indexes in the batch of the first
+    cycle after each ``move_start`` event)."""
+
+    first: int
     starts: IntArray
 
 
@@ -132,20 +176,18 @@ class ReadInfo:
         return int(self.metadata.get(topics.META_RECORDING, {}).get("dropped", "0"))
 
 
-@dataclass(frozen=True, eq=False)
-class Recording:
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Recording(CycleColumns):
     """A recording read back (radians and seconds, quaternions x, y, z, w).
 
     Attributes: ``path``; ``names``, ``servo_ids`` (joint order); ``lower``, ``upper`` (3,)
-    joint limits, rad; ``max_speeds`` (3,) rad/s; ``rate_hz`` (Hz); per cycle (N rows): ``t``
-    (s, the loop clock), ``source`` ("move"/"live"), ``goal`` (N, 3) rad, ``goal_ticks``
-    (N, 3), ``present`` and ``error`` (N, 3) rad (NaN where not read), ``goal_quat`` and
-    ``quat`` (N, 4: the commanded and measured camera orientation, forward kinematics of
-    ``goal`` and ``present``, of ``goal`` where not read, as on ``/tf``); ``move_starts``
-    (indexes of the first cycle after each ``move_start``); ``health`` (``{"t", "servos"}``
-    dicts), ``events`` (``{"t", "kind", "text", "data"}`` dicts); ``counts`` (topic ->
-    messages), ``schemas`` (topic -> schema name), ``message_encodings`` (topic -> encoding),
-    ``metadata`` (record name -> dict); ``info`` (:class:`ReadInfo`: where reading stopped).
+    joint limits, rad; ``max_speeds`` (3,) rad/s; ``rate_hz`` (Hz); per cycle (N rows), the
+    columns of :class:`CycleColumns` (``t``, ``source``, ``goal``, ``goal_ticks``,
+    ``present``, ``error``, ``goal_quat``, ``quat``); ``move_starts`` (indexes of the first
+    cycle after each ``move_start``); ``health`` (``{"t", "servos"}`` dicts), ``events``
+    (``{"t", "kind", "text", "data"}`` dicts); ``counts`` (topic -> messages), ``schemas``
+    (topic -> schema name), ``message_encodings`` (topic -> encoding), ``metadata`` (record
+    name -> dict); ``info`` (:class:`ReadInfo`: where reading stopped).
     """
 
     path: Path
@@ -155,14 +197,6 @@ class Recording:
     upper: FloatArray
     max_speeds: FloatArray
     rate_hz: float
-    t: FloatArray
-    source: tuple[str, ...]
-    goal: FloatArray
-    goal_ticks: IntArray
-    present: FloatArray
-    error: FloatArray
-    goal_quat: FloatArray
-    quat: FloatArray
     move_starts: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
     health: list[dict[str, Any]] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
@@ -191,18 +225,7 @@ class Recording:
 
     def batch(self) -> Cycles:
         """All cycles as one :class:`Cycles` batch."""
-        return Cycles(
-            0,
-            self.t,
-            self.source,
-            self.goal,
-            self.goal_ticks,
-            self.present,
-            self.error,
-            self.goal_quat,
-            self.quat,
-            self.move_starts,
-        )
+        return Cycles(first=0, starts=self.move_starts, **_columns(self))
 
 
 class _Pass:
@@ -212,12 +235,16 @@ class _Pass:
     def __init__(self, path: Path, sink: Sink, scan: Scan, batch: int) -> None:
         self.path, self.sink, self.scan, self.size = path, sink, scan, batch
         self.meta: fields.GimbalMeta | None = None
-        self.columns: tuple[list[Any], ...] = ([], [], [], [], [], [])
+        self.columns: list[tuple[np.ndarray, ...]] = []  # (t, goal, ticks, present, error)
+        self.source: list[str] = []
+        self.held = 0  # (cycles in columns)
         self.starts: list[int] = []
         self.cycles = 0
         self.numbers = dict.fromkeys(_JSON_TOPICS, 0)
         self.sources: set[str] = set()
         self.start_pending = False
+        self.checked: set[int] = set()  # (channels whose encoding is checked)
+        self.pending: list[bytes] = []  # (cycle messages of this chunk, not yet checked)
 
     def _where(self, topic: str) -> str:
         return (
@@ -242,63 +269,81 @@ class _Pass:
             self.sink.begin(self.meta)
         return self.meta
 
-    def messages(self, items: list[tuple[Any, bytes]]) -> None:
-        """One chunk's messages on the JSON topics, in order."""
+    def messages(self, runs: list[Run]) -> None:
+        """One chunk's (or part of a chunk's) messages on the JSON topics, in order. The
+        chunk's cycle messages are checked together (health reads between them do not split
+        them: the sink gets cycles in batches anyway); an event, which may start a move,
+        first has the cycles before it checked, and so has any error, so that the first wrong
+        message of the file is the one named."""
         self.gimbal()
-        run: list[bytes] = []
-        for channel, data in items:
+        pending = self.pending
+        for channel, run in runs:
             topic = channel.topic
-            if channel.message_encoding != "json":
-                raise InputError(
-                    f"{self.path}: channel {topic}: expected JSON messages, got "
-                    f"{channel.message_encoding[:40]!r}"
-                )
-            if len(data) > fields.MAX_MESSAGE_BYTES:
-                if run:  # (the cycles before it first: the message number counts them)
-                    self._cycles(run)
-                self.numbers[topic] += 1
-                raise InputError(
-                    f"{self._where(topic)}: {len(data)} bytes, more than the "
-                    f"{fields.MAX_MESSAGE_BYTES} a gimbalctl message may have"
-                )
+            if channel.id not in self.checked:
+                if channel.message_encoding != "json":
+                    self._cycles_pending()
+                    raise InputError(
+                        f"{self.path}: channel {topic}: expected JSON messages, got "
+                        f"{channel.message_encoding[:40]!r}"
+                    )
+                self.checked.add(channel.id)
+            if max(map(len, run)) > fields.MAX_MESSAGE_BYTES:
+                self._too_long(topic, run)
             if topic == topics.CYCLE_TOPIC:
-                run.append(data)
-                if len(run) >= RUN:
-                    self._cycles(run)
-                    run = []
+                pending.extend(run)
+                if len(pending) >= RUN:
+                    self._cycles_pending()
                 continue
-            if run:
-                self._cycles(run)
-                run = []
-            self._other(topic, data)
-        if run:
-            self._cycles(run)
+            if topic == topics.EVENTS_TOPIC:
+                self._cycles_pending()
+            for data in run:
+                self._other(topic, data)
+        self._cycles_pending()
+
+    def _cycles_pending(self) -> None:
+        pending = self.pending
+        for k in range(0, len(pending), RUN):
+            self._cycles(pending[k : k + RUN])
+        pending.clear()
+
+    def _too_long(self, topic: str, run: list[bytes]) -> None:
+        """The messages of ``run`` before its first one over the limit, then the error."""
+        k = next(k for k, data in enumerate(run) if len(data) > fields.MAX_MESSAGE_BYTES)
+        if topic == topics.CYCLE_TOPIC:
+            self.pending.extend(run[:k])  # (the cycles before it first: numbers count them)
+        self._cycles_pending()
+        if topic != topics.CYCLE_TOPIC:
+            for data in run[:k]:
+                self._other(topic, data)
+        self.numbers[topic] += 1
+        raise InputError(
+            f"{self._where(topic)}: {len(run[k])} bytes, more than the "
+            f"{fields.MAX_MESSAGE_BYTES} a gimbalctl message may have"
+        )
 
     def _other(self, topic: str, data: bytes) -> None:
         self.numbers[topic] += 1
         try:
-            value = fields.decode_json(data)
-            if topic == topics.EVENTS_TOPIC:
-                event = fields.event_dict(value)
-                if event["kind"] == "move_start":
-                    self.start_pending = True
-                self.sink.event(event)
-            else:
-                self.sink.health(fields.health_dict(value))
+            if topic == topics.HEALTH_TOPIC:
+                read = fields.fast_health(data)
+                if read is None:
+                    read = fields.health_dict(fields.decode_json(data))
+                self.sink.health(read)
+                return
+            event = fields.event_dict(fields.decode_json(data))
+            if event["kind"] == "move_start":
+                self.start_pending = True
+            self.sink.event(event)
         except fields.FieldError as exc:
+            self._cycles_pending()  # (a wrong cycle before this message is named first)
             raise InputError(f"{self._where(topic)}: field {exc}") from None
 
     def _cycles(self, run: list[bytes]) -> None:
         """Consecutive cycle messages: checked all at once, or one by one to name the first
         wrong field."""
         got = None
-        if sum(map(len, run)) < 512 * len(run):  # (gimbalctl's are about 250 bytes each)
-            try:
-                values = json.loads((b"[" + b",".join(run) + b"]").decode())
-            except (ValueError, RecursionError):  # (UnicodeDecodeError is a ValueError)
-                values = None
-            if type(values) is list and len(values) == len(run):
-                got = fields.cycle_columns(values)
+        if sum(map(len, run)) < 512 * len(run):  # (gimbalctl's are about 170 bytes each)
+            got = fields.fast_cycles(run)
         if got is None:
             rows = []
             for data in run:
@@ -310,49 +355,80 @@ class _Pass:
             got = tuple(list(c) for c in zip(*rows, strict=True))
         else:
             self.numbers[topics.CYCLE_TOPIC] += len(run)
-        for s in set(got[1]) - self.sources:
-            if len(self.sources) >= MAX_SOURCES:
-                raise InputError(
-                    f"{self._where(topics.CYCLE_TOPIC)}: field source: more than "
-                    f"{MAX_SOURCES} different values"
-                )
-            self.sources.add(s)
+        if not self.sources.issuperset(got[1]):
+            for s in set(got[1]) - self.sources:
+                if len(self.sources) >= MAX_SOURCES:
+                    raise InputError(
+                        f"{self._where(topics.CYCLE_TOPIC)}: field source: more than "
+                        f"{MAX_SOURCES} different values"
+                    )
+                self.sources.add(s)
         if self.start_pending:
-            self.starts.append(len(self.columns[0]))
+            self.starts.append(self.held)
             self.start_pending = False
-        for column, values in zip(self.columns, got, strict=True):
-            column.extend(values)
-        if len(self.columns[0]) >= self.size:
+        # as arrays at once: the decoded objects of a chunk die young (in the cache), which
+        # costs less than keeping a batch's worth of them for one conversion
+        t, source, goal, ticks, present, error = got
+        self.source.extend(source)
+        self.columns.append(
+            (
+                np.array(t, float),
+                _rows(goal, float),
+                _rows(ticks, np.int64),
+                _nullable_rows(present),
+                _nullable_rows(error),
+            )
+        )
+        self.held += len(t)
+        if self.held >= self.size:
             self.flush()
 
     def flush(self) -> None:
-        t, source, goal, ticks, present, error = self.columns
         meta = self.meta
-        if not t or meta is None:
+        if not self.held or meta is None:
             return
-        goal_a = _rows(goal, float)
-        present_a = _rows([_NAN3 if p is None else p for p in present], float)
+        t, goal_a, ticks, present_a, error = (
+            np.concatenate(c) if len(c) > 1 else c[0] for c in zip(*self.columns, strict=True)
+        )
+        source = self.source
+        goal_quat = euler_to_quat(meta.sequence, goal_a)
+        unread = np.isnan(present_a[:, 0])
+        if unread.all():
+            quat = goal_quat.copy()
+        else:
+            quat = euler_to_quat(meta.sequence, present_a)
+            quat[unread] = goal_quat[unread]
         batch = Cycles(
-            self.cycles,
-            np.array(t, float),
-            tuple(source),
-            goal_a,
-            _rows(ticks, np.int64),
-            present_a,
-            _rows([_NAN3 if e is None else e for e in error], float),
-            euler_to_quat(meta.sequence, goal_a),
-            euler_to_quat(meta.sequence, np.where(np.isnan(present_a), goal_a, present_a)),
-            np.array(self.starts, np.int64),
+            first=self.cycles,
+            t=t,
+            source=tuple(source),
+            goal=goal_a,
+            goal_ticks=ticks,
+            present=present_a,
+            error=error,
+            goal_quat=goal_quat,
+            quat=quat,
+            starts=np.array(self.starts, np.int64),
         )
         self.cycles += len(t)
-        self.columns, self.starts = ([], [], [], [], [], []), []
+        self.columns, self.source, self.starts, self.held = [], [], [], 0
         self.sink.cycles(batch)
 
 
-def _rows(rows: list[list[Any]], dtype: Any) -> np.ndarray:
+def _rows(rows: list[Any], dtype: Any) -> np.ndarray:
     """(n, 3) array of n checked rows of 3 (``np.fromiter``: faster than ``np.array``)."""
     flat = itertools.chain.from_iterable(rows)
     return np.fromiter(flat, dtype, count=3 * len(rows)).reshape(-1, 3)
+
+
+def _nullable_rows(rows: list[Any]) -> np.ndarray:
+    """:func:`_rows` of floats, NaN for the rows that are None."""
+    unread = rows.count(None)
+    if unread == len(rows):
+        return np.full((len(rows), 3), np.nan)
+    if unread:
+        rows = [_NAN3 if r is None else r for r in rows]
+    return _rows(rows, float)
 
 
 def _recording_counts(path: Path, metadata: Mapping[str, Mapping[str, str]]) -> None:
@@ -459,11 +535,6 @@ class _Collect:
     def health(self, read: dict[str, Any]) -> None:
         self.healths.append(read)
 
-    def column(self, name: str, width: int, dtype: Any = float) -> np.ndarray:
-        if not self.batches:
-            return np.zeros((0, width) if width else 0, dtype)
-        return np.concatenate([getattr(b, name) for b in self.batches])
-
 
 def read_recording(path: str | Path, *, max_chunk_bytes: int = MAX_CHUNK_BYTES) -> Recording:
     """Read and check a recording written by :class:`~gimbalctl.recording.Recorder`, whole.
@@ -485,14 +556,7 @@ def read_recording(path: str | Path, *, max_chunk_bytes: int = MAX_CHUNK_BYTES) 
         upper=meta.upper,
         max_speeds=meta.max_speeds,
         rate_hz=meta.rate_hz,
-        t=got.column("t", 0),
-        source=tuple(s for b in got.batches for s in b.source),
-        goal=got.column("goal", 3),
-        goal_ticks=got.column("goal_ticks", 3, np.int64),
-        present=got.column("present", 3),
-        error=got.column("error", 3),
-        goal_quat=got.column("goal_quat", 4),
-        quat=got.column("quat", 4),
+        **_concatenated(got.batches),
         move_starts=np.concatenate(starts) if starts else np.zeros(0, np.int64),
         health=got.healths,
         events=got.events,
