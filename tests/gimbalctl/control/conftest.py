@@ -51,6 +51,20 @@ def recorder(gimbal):
     unsubscribe()
 
 
+@pytest.fixture(scope="session")
+def record():
+    """A function: ``record(g)`` -> a :class:`Recorder` subscribed to ``g.telemetry``, for
+    tests that open their own gimbal (Hypothesis properties, where a function-scoped
+    fixture would be shared by every example)."""
+
+    def subscribe(g):
+        rec = Recorder()
+        g.telemetry.subscribe(rec)
+        return rec
+
+    return subscribe
+
+
 def sim_config(**control):
     """config/sim.toml with ``[control]`` keys replaced (e.g. ``max_camera_speed_deg_s=0``:
     no camera speed cap, for tests of the online generator's own timing)."""

@@ -51,15 +51,14 @@ OMEGA = st.tuples(*[st.floats(-40.0, 40.0)] * 3).filter(lambda w: np.linalg.norm
     max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
 )
 @given(OMEGA, st.sampled_from(["base", "camera"]), st.sampled_from([(0, 0, 0), (30, -25, 20)]))
-def test_set_rate_turns_the_camera_at_that_angular_velocity(omega_deg, frame, start_deg):
+def test_set_rate_turns_the_camera_at_that_angular_velocity(record, omega_deg, frame, start_deg):
     """After the ramp, the commanded camera turns at ``omega`` about ``frame``'s axes, every
     component (SciPy). Catches a component dropped or swapped, a frame ignored, a rate scaled
     without cause (below the 120 °/s cap and every joint's speed limit here)."""
     with gimbalctl.open(
         gimbalctl.formats.config.default_config_path(), clock=simulator.VirtualClock()
     ) as g:
-        rec = Cycles()
-        g.telemetry.subscribe(rec)
+        rec = record(g)
         dt = 1 / g.config.control.rate_hz
         with g.live(thread=False) as live:
             live.set_joint_target(np.radians(start_deg))
@@ -173,15 +172,14 @@ def config_with(**control):
 
 
 @pytest.mark.parametrize("cap_deg_s", [45.0, 90.0])
-def test_max_camera_speed_caps_a_single_axis_target_at_that_speed(cap_deg_s):
+def test_max_camera_speed_caps_a_single_axis_target_at_that_speed(record, cap_deg_s):
     """A yaw target 120° away: the commanded yaw speed peaks at the cap (not at the joint's
     180 °/s), and the move takes at least 120°/cap. Catches the cap ignored by targets, or
     one cap value used for another."""
     with gimbalctl.open(
         config_with(max_camera_speed_deg_s=cap_deg_s), clock=simulator.VirtualClock()
     ) as g:
-        rec = Cycles()
-        g.telemetry.subscribe(rec)
+        rec = record(g)
         dt = 1 / g.config.control.rate_hz
         with g.live(thread=False) as live:
             t0 = g.clock.now()
@@ -235,19 +233,3 @@ def test_closing_live_control_lets_the_gimbal_start_it_again(gimbal):
         assert again.wait(3.0)
     report = gimbal.move_to((0.0, 0.0, 0.0), degrees=True)
     assert not report.stopped
-
-
-class Cycles:
-    """Keeps the cycle samples the loop publishes."""
-
-    def __init__(self):
-        self.cycles = []
-
-    def on_cycle(self, sample):
-        self.cycles.append(sample)
-
-    def on_health(self, t, health):
-        pass
-
-    def on_event(self, event):
-        pass

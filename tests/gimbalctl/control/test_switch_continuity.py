@@ -58,20 +58,6 @@ def chain(draw):
     return [first, *rest]
 
 
-class Cycles:
-    def __init__(self):
-        self.cycles = []
-
-    def on_cycle(self, sample):
-        self.cycles.append(sample)
-
-    def on_health(self, t, health):
-        pass
-
-    def on_event(self, event):
-        pass
-
-
 def post(g, live, seg):
     kind = seg[0]
     if kind == "target":
@@ -92,12 +78,11 @@ def post(g, live, seg):
     return True
 
 
-def run_chain(segments):
+def run_chain(record, segments):
     """Play ``segments`` in stepped live control; (goals (N, 3) rad, switch indices, the
     cycle samples, the simulator's accepted goals, the geometry, dt)."""
     with gimbalctl.open(SIM, clock=simulator.VirtualClock()) as g:
-        rec = Cycles()
-        g.telemetry.subscribe(rec)
+        rec = record(g)
         switches = []
         with g.live(thread=False) as live:
             for k, seg in enumerate(segments):
@@ -128,12 +113,12 @@ def differences(q, dt):
     suppress_health_check=[HealthCheck.too_slow],
 )
 @given(chain())
-def test_every_switch_is_continuous_and_keeps_the_jerk_limit(segments):
+def test_every_switch_is_continuous_and_keeps_the_jerk_limit(record, segments):
     """Catches a switch that restarts from rest, from the old goal, from a stale state (the
     plan's position with the online generator's velocity, a join's first sample instead of
     its last), with the acceleration dropped or its sign flipped, or that skips the join; and
     a sample published that is not the one written."""
-    cycles, switches, writes, geometry, dt = run_chain(segments)
+    cycles, switches, writes, geometry, dt = run_chain(record, segments)
     q = np.array([c.goal for c in cycles])
     # the published sample is what was written: the formula's ticks, on the bus, each cycle
     ticks = np.array([c.goal_ticks for c in cycles])
