@@ -194,3 +194,46 @@ def test_the_dead_man_and_stop_say_what_they_do_and_the_mode_follows(gimbal, rec
         live.stop()
         live.step()
         assert live.state().mode == "idle"
+
+
+@pytest.mark.parametrize(
+    "offset_ticks, joined",
+    [
+        ((0.0, 0.0, 0.0), False),  # the plan starts where the joints are
+        ((0.7, -0.8, 0.4), False),  # within a tick on every joint: played as it is
+        ((0.0, 0.9, -0.95), False),
+        ((1.4, 0.0, 0.0), True),  # more than a tick on one joint: joined
+        ((0.3, -0.2, -1.6), True),
+    ],
+)
+def test_a_plan_at_rest_within_a_tick_of_its_start_is_played_as_it_is(
+    gimbal, recorder, offset_ticks, joined
+):
+    """At rest, a plan whose first sample is within one tick of the commanded joints (the
+    same goal ticks, give or take the rounding) is played from its first sample, no join;
+    more than a tick away on any joint, it is joined from where the joints are: the first
+    goal is the commanded pose (no jump), and the move still ends at the plan's last sample.
+    Catches the tolerance made 0 (every plan from a pose rounded to ticks joined) or 2 ticks
+    (a 1.5-tick jump written at the start of a move)."""
+    with gimbal.live(thread=False) as live:
+        live.set_joint_target([0.4, 0.2, -0.3])
+        assert live.wait(5.0)
+        here = np.array(gimbal.cycle.source.goal)
+        assert not live.state().moving  # at rest: the case the tolerance is for
+        start = here + np.array(offset_ticks) / TICKS_PER_RAD  # direction +1 (config/sim.toml)
+        traj = gimbal.plan([Q.from_euler("ZYX", [-20, 10, 5], degrees=True)], start=start)
+        move = gimbal.cycle.planned(traj)
+        first = len(recorder.cycles)
+        gimbal.cycle.post("planned", move)
+        while not move.done:
+            live.step()
+        assert move.error is None
+    played = np.array([c.goal for c in recorder.cycles[first:]])
+    assert move.report.joined is joined
+    if not joined:  # the plan's own samples from the first cycle, every one of them
+        np.testing.assert_array_equal(played[: len(traj.t)], traj.joints)
+    else:
+        step = np.abs(played[0] - here) * TICKS_PER_RAD
+        assert np.all(step < 0.2), f"a jump of {step} ticks at the start of the move"
+        assert not np.array_equal(played[0], traj.joints[0])
+        np.testing.assert_allclose(played[-1], traj.joints[-1], atol=1e-12)
