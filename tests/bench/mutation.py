@@ -11,6 +11,7 @@ killed / (killed + survived), and lists the survivors. The real tree is never to
     python tests/bench/mutation.py control/motion.py      # one module (a suffix of its path)
     python tests/bench/mutation.py --sample 60 --seed 1   # a fixed sample of 60 per module
     python tests/bench/mutation.py --report               # only print the last run's results
+    python tests/bench/mutation.py --survivors calibration.py  # rerun the last survivors
     python tests/bench/mutation.py --smoke                # the CI smoke (see below)
     python tests/bench/mutation.py --show NAME            # the diff of one mutant
 
@@ -117,6 +118,7 @@ MODULES: dict[str, list[str]] = {
     "gimbalctl/dynamixel/calibration.py": [
         f"{D}test_box_to_gimbal.py",
         f"{D}test_multiturn_calibration.py",
+        f"{D}test_calibration_registers.py",
     ],
     "gimbalctl/dynamixel/setup.py": [
         f"{D}test_setup.py",
@@ -258,16 +260,22 @@ def results(tree: Path) -> dict[str, str]:
     return found
 
 
-def run_module(tree: Path, sample: int | None, seed: int, children: int) -> dict[str, str]:
-    """Generate the module's mutants, run all of them or a fixed sample; the results."""
-    if sample is None:
+def run_module(
+    tree: Path, sample: int | None, seed: int, children: int, only: list[str] | None = None
+) -> dict[str, str]:
+    """Generate the module's mutants, run all of them, a fixed sample, or the mutants named
+    in ``only``; the results."""
+    if sample is None and only is None:
         mutmut(tree, "run", "--max-children", str(children))
         return results(tree)
     # generation and the stats run only (a name no mutant has: mutmut then stops with an
     # assertion, which is expected here), then the sample by name
     mutmut(tree, "run", "--max-children", str(children), "no-such-mutant", check=False)
     names = sorted(results(tree))
-    chosen = sorted(random.Random(seed).sample(names, min(sample, len(names))))
+    if only is not None:
+        chosen = sorted(set(only) & set(names))
+    else:
+        chosen = sorted(random.Random(seed).sample(names, min(sample or 0, len(names))))
     if chosen:
         mutmut(tree, "run", "--max-children", str(children), *chosen)
     found = results(tree)
@@ -311,6 +319,12 @@ def main() -> int:
     parser.add_argument("--sample", type=int, help="a fixed sample of this many mutants each")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sample")
     parser.add_argument("--report", action="store_true", help="print the last results only")
+    parser.add_argument(
+        "--survivors",
+        action="store_true",
+        help="rerun only the last run's survivors (and untested, timed-out) with the tests as "
+        "they are now; the table is the last run with those results replaced",
+    )
     parser.add_argument("--smoke", action="store_true", help="the CI smoke (fixed sample, floor)")
     parser.add_argument("--show", metavar="NAME", help="print one mutant's diff")
     parser.add_argument("--max-children", type=int, default=2)
@@ -341,8 +355,15 @@ def main() -> int:
             if tree.exists():
                 by_module[module] = results(tree)
             continue
+        last = None
+        if args.survivors and tree.exists():  # (a sample's other mutants are "not checked")
+            last = {n: s for n, s in results(tree).items() if s != "not checked"}
+        if args.survivors and not last:
+            raise SystemExit(f"--survivors: no last run of {module} in {tree}")
+        rerun = None if last is None else [n for n, s in last.items() if s != "killed"]
         tree = prepare(work, module)
-        by_module[module] = run_module(tree, args.sample, args.seed, args.max_children)
+        found = run_module(tree, args.sample, args.seed, args.max_children, rerun)
+        by_module[module] = found if last is None else last | found
         print(f"# {module}: {time.monotonic() - start:.0f} s so far", file=sys.stderr)
     report(by_module)
     return 0
