@@ -121,26 +121,34 @@ def test_a_target_from_the_hold_of_a_planned_move_starts_at_rest_at_its_final_po
         np.testing.assert_allclose(rec.cycles[first + k].goal, want, atol=1e-12)
 
 
-def test_a_target_right_after_a_planned_moves_first_sample_starts_from_that_sample(open_sim):
-    """A planned move plays its first sample (at rest, its start), then a target replaces
-    it: the target's samples are Ruckig's from that sample's position and velocity at rest.
-    Catches a switch at the plan's first sample that crashes or starts elsewhere."""
+@pytest.mark.parametrize("played", [1, 2, 3, 7])
+def test_a_target_right_after_a_planned_moves_nth_sample_starts_from_that_sample(open_sim, played):
+    """A planned move plays its first ``played`` samples, then a target replaces it: the
+    target's samples are Ruckig's from the last played sample's position and velocity, with
+    the acceleration of its last period (docs/control.md; at the first sample, at rest: none).
+    Catches a switch that crashes or starts elsewhere (another sample's position, the
+    acceleration dropped, the first sample's state used for the second)."""
     g, rec = open_sim(max_camera_speed_deg_s=0)
     target = np.radians([-30.0, 15.0, 0.0])
     dt = 1 / g.config.control.rate_hz
     with g.live(thread=False) as live:
         traj = g.plan([Q.from_euler("ZYX", [90, 0, 0], degrees=True)])
         g.cycle.post("planned", g.cycle.planned(traj))
-        live.step()
+        for _ in range(played):
+            live.step()
         first = len(rec.cycles)
         live.set_joint_target(target)
         for _ in range(5):
             live.step()
         assert live.state().fault is None
-    start = traj.joints[0]
-    for k in range(5):
-        want = ruckig_from(g.geometry, start, traj.velocities[0], [0] * 3, target, (k + 1) * dt)
-        np.testing.assert_allclose(rec.cycles[first + k].goal, want, atol=1e-12)
+    k = played - 1
+    start, velocity = traj.joints[k], traj.velocities[k]
+    accel = [0.0] * 3 if k == 0 else (velocity - traj.velocities[k - 1]) / dt
+    if k > 0:
+        assert np.any(np.abs(velocity) > 0) and np.any(np.abs(accel) > 0)  # a case to tell
+    for j in range(5):
+        want = ruckig_from(g.geometry, start, velocity, accel, target, (j + 1) * dt)
+        np.testing.assert_allclose(rec.cycles[first + j].goal, want, atol=1e-12)
     assert rec.cycles[first - 1].goal == pytest.approx(list(start), abs=1e-12)
 
 
@@ -237,3 +245,24 @@ def test_a_plan_at_rest_within_a_tick_of_its_start_is_played_as_it_is(
         assert np.all(step < 0.2), f"a jump of {step} ticks at the start of the move"
         assert not np.array_equal(played[0], traj.joints[0])
         np.testing.assert_allclose(played[-1], traj.joints[-1], atol=1e-12)
+
+
+def test_the_dead_man_brake_reports_stopping_until_at_rest_then_idle(gimbal, recorder):
+    """docs/live.md: the state's mode is ``stopping`` while braking. After the dead-man
+    time the rate source brakes: ``stopping`` (still moving) from the cycle of its "stop"
+    event until the joints are at rest, then ``idle``. Catches another mode name while the
+    dead-man brakes (a ground station and the CLI show it)."""
+    with gimbal.live(thread=False) as live:
+        live.set_rate((0.0, 0.0, 40.0), frame="base", degrees=True, timeout_s=0.1)
+        while "stop" not in recorder.kinds():
+            live.step()
+        modes = []
+        for _ in range(200):
+            state = live.state()
+            modes.append((state.mode, state.moving))
+            if state.mode == "idle":
+                break
+            live.step()
+    assert modes[0] == ("stopping", True)
+    assert modes[-1] == ("idle", False)
+    assert {m for m, _ in modes[:-1]} == {"stopping"}
