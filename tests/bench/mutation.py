@@ -105,6 +105,7 @@ MODULES: dict[str, list[str]] = {
     ],
     "gimbalctl/mavlink/setpoint.py": [
         f"{M}test_setpoint.py",
+        f"{M}test_fallback_table.py",
         f"{M}test_reach_table.py",
         f"{M}test_flag_table.py",
         f"{M}test_device.py",
@@ -153,7 +154,10 @@ SMOKE: dict[str, tuple[int, list[str]]] = {
         12,
         [f"{M}test_frames.py", f"{M}test_frames_bounds.py", f"{M}test_flag_table.py"],
     ),
-    "gimbalctl/dynamixel/calibration.py": (12, [f"{D}test_multiturn_calibration.py"]),
+    "gimbalctl/dynamixel/calibration.py": (
+        12,
+        [f"{D}test_multiturn_calibration.py", f"{D}test_calibration_registers.py"],
+    ),
 }
 SMOKE_SEED = 26
 SMOKE_FLOOR = 0.60
