@@ -7,11 +7,12 @@ with the file and key named.
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
 from gimbalctl.errors import ConfigError
-from gimbalctl.formats.config import parse_config
+from gimbalctl.formats.config import bus_timing, load_config, parse_config
 
 
 def minimal():
@@ -89,3 +90,55 @@ def test_a_value_at_its_bound_is_taken(section, key, value):
     data = minimal()
     data.setdefault(section, {})[key] = value
     parse_config(data, source="b.toml")
+
+
+@pytest.mark.parametrize(
+    "key, value, said",
+    [
+        ("rate_hz", 0, r"control\.rate_hz: 0 Hz is outside the allowed range \[1, 10000\] Hz"),
+        ("watchdog_ms", 3000, r"control\.watchdog_ms: 3000 ms .*\[0, 2540\] ms"),
+        ("watchdog_ms", -20, r"control\.watchdog_ms: -20 ms .*\[0, 2540\] ms"),
+        ("return_delay_us", 600, r"control\.return_delay_us: 600 µs .*\[0, 508\] µs"),
+    ],
+)
+def test_a_control_value_out_of_range_is_refused_in_its_unit(key, value, said):
+    """docs/cli.md's units (Hz, ms, µs; a watchdog of 0 is off, below is no time at all).
+    Catches the unit left out of the one-line message, or the lower bound dropped."""
+    data = minimal() | {"control": {key: value}}
+    with pytest.raises(ConfigError, match=rf"^u\.toml: {said}$"):
+        parse_config(data, source="u.toml")
+
+
+def test_a_negative_servo_id_is_refused():
+    """Dynamixel IDs are 0-252 (docs/dynamixel.md). Catches the lower bound dropped."""
+    data = minimal()
+    data["joint"][0]["id"] = -1
+    with pytest.raises(ConfigError, match=r"joint\[0\]\.id: -1 is outside the allowed range"):
+        parse_config(data, source="i.toml")
+
+
+def test_a_continuous_joints_zero_tick_past_the_multi_turn_range_is_refused():
+    """Extended Position Mode counts ±1,048,575 ticks (docs/dynamixel.md): a zero tick
+    beyond 2**20 is no position of the servo. Catches the upper bound dropped or raised."""
+    data = minimal()
+    data["joint"][0] |= {"continuous": True, "zero_tick": (1 << 20) + 1}
+    with pytest.raises(ConfigError, match=r"joint\[0\]\.zero_tick: 1048577 is outside"):
+        parse_config(data, source="z.toml")
+
+
+def test_load_config_names_the_file_it_refuses(tmp_path):
+    """Catches the file's path left out of the message (the user must know which file)."""
+    path = tmp_path / "bad gimbal.toml"
+    path.write_text('[bus]\nport = "sim"\n\n[control]\nrate_hz = 0\n', encoding="utf-8")
+    with pytest.raises(ConfigError, match=rf"^{re.escape(str(path))}: control\.rate_hz"):
+        load_config(path, env={})
+
+
+def test_fast_sync_read_is_assumed_on_protocol_2_only():
+    """Fast Sync Read is a Protocol 2.0 instruction (docs/dynamixel.md §2.4): X servos on
+    Protocol 1.0 have none, whatever their firmware. Catches the protocol test dropped."""
+    for protocol, fast in ((2.0, True), (1.0, False)):
+        data = minimal()
+        data["bus"]["protocol"] = protocol
+        c = parse_config(data, source="p.toml")
+        assert bus_timing(c.bus, c.control, c.joints).fast_sync_read is fast
