@@ -124,6 +124,7 @@ MODULES: dict[str, list[str]] = {
     "gimbalctl/dynamixel/setup.py": [
         f"{D}test_setup.py",
         f"{D}test_setup_edges.py",
+        f"{D}test_setup_scan_alarm.py",
         f"{D}test_box_to_gimbal.py",
         f"{D}test_multiturn_setup.py",
     ],
