@@ -121,26 +121,34 @@ def test_a_target_from_the_hold_of_a_planned_move_starts_at_rest_at_its_final_po
         np.testing.assert_allclose(rec.cycles[first + k].goal, want, atol=1e-12)
 
 
-def test_a_target_right_after_a_planned_moves_first_sample_starts_from_that_sample(open_sim):
-    """A planned move plays its first sample (at rest, its start), then a target replaces
-    it: the target's samples are Ruckig's from that sample's position and velocity at rest.
-    Catches a switch at the plan's first sample that crashes or starts elsewhere."""
+@pytest.mark.parametrize("played", [1, 2, 3, 7])
+def test_a_target_right_after_a_planned_moves_nth_sample_starts_from_that_sample(open_sim, played):
+    """A planned move plays its first ``played`` samples, then a target replaces it: the
+    target's samples are Ruckig's from the last played sample's position and velocity, with
+    the acceleration of its last period (docs/control.md; at the first sample, at rest: none).
+    Catches a switch that crashes or starts elsewhere (another sample's position, the
+    acceleration dropped, the first sample's state used for the second)."""
     g, rec = open_sim(max_camera_speed_deg_s=0)
     target = np.radians([-30.0, 15.0, 0.0])
     dt = 1 / g.config.control.rate_hz
     with g.live(thread=False) as live:
         traj = g.plan([Q.from_euler("ZYX", [90, 0, 0], degrees=True)])
         g.cycle.post("planned", g.cycle.planned(traj))
-        live.step()
+        for _ in range(played):
+            live.step()
         first = len(rec.cycles)
         live.set_joint_target(target)
         for _ in range(5):
             live.step()
         assert live.state().fault is None
-    start = traj.joints[0]
-    for k in range(5):
-        want = ruckig_from(g.geometry, start, traj.velocities[0], [0] * 3, target, (k + 1) * dt)
-        np.testing.assert_allclose(rec.cycles[first + k].goal, want, atol=1e-12)
+    k = played - 1
+    start, velocity = traj.joints[k], traj.velocities[k]
+    accel = [0.0] * 3 if k == 0 else (velocity - traj.velocities[k - 1]) / dt
+    if k > 0:
+        assert np.any(np.abs(velocity) > 0) and np.any(np.abs(accel) > 0)  # a case to tell
+    for j in range(5):
+        want = ruckig_from(g.geometry, start, velocity, accel, target, (j + 1) * dt)
+        np.testing.assert_allclose(rec.cycles[first + j].goal, want, atol=1e-12)
     assert rec.cycles[first - 1].goal == pytest.approx(list(start), abs=1e-12)
 
 
@@ -194,3 +202,67 @@ def test_the_dead_man_and_stop_say_what_they_do_and_the_mode_follows(gimbal, rec
         live.stop()
         live.step()
         assert live.state().mode == "idle"
+
+
+@pytest.mark.parametrize(
+    "offset_ticks, joined",
+    [
+        ((0.0, 0.0, 0.0), False),  # the plan starts where the joints are
+        ((0.7, -0.8, 0.4), False),  # within a tick on every joint: played as it is
+        ((0.0, 0.9, -0.95), False),
+        ((1.4, 0.0, 0.0), True),  # more than a tick on one joint: joined
+        ((0.3, -0.2, -1.6), True),
+    ],
+)
+def test_a_plan_at_rest_within_a_tick_of_its_start_is_played_as_it_is(
+    gimbal, recorder, offset_ticks, joined
+):
+    """At rest, a plan whose first sample is within one tick of the commanded joints (the
+    same goal ticks, give or take the rounding) is played from its first sample, no join;
+    more than a tick away on any joint, it is joined from where the joints are: the first
+    goal is the commanded pose (no jump), and the move still ends at the plan's last sample.
+    Catches the tolerance made 0 (every plan from a pose rounded to ticks joined) or 2 ticks
+    (a 1.5-tick jump written at the start of a move)."""
+    with gimbal.live(thread=False) as live:
+        live.set_joint_target([0.4, 0.2, -0.3])
+        assert live.wait(5.0)
+        here = np.array(gimbal.cycle.source.goal)
+        assert not live.state().moving  # at rest: the case the tolerance is for
+        start = here + np.array(offset_ticks) / TICKS_PER_RAD  # direction +1 (config/sim.toml)
+        traj = gimbal.plan([Q.from_euler("ZYX", [-20, 10, 5], degrees=True)], start=start)
+        move = gimbal.cycle.planned(traj)
+        first = len(recorder.cycles)
+        gimbal.cycle.post("planned", move)
+        while not move.done:
+            live.step()
+        assert move.error is None
+    played = np.array([c.goal for c in recorder.cycles[first:]])
+    assert move.report.joined is joined
+    if not joined:  # the plan's own samples from the first cycle, every one of them
+        np.testing.assert_array_equal(played[: len(traj.t)], traj.joints)
+    else:
+        step = np.abs(played[0] - here) * TICKS_PER_RAD
+        assert np.all(step < 0.2), f"a jump of {step} ticks at the start of the move"
+        assert not np.array_equal(played[0], traj.joints[0])
+        np.testing.assert_allclose(played[-1], traj.joints[-1], atol=1e-12)
+
+
+def test_the_dead_man_brake_reports_stopping_until_at_rest_then_idle(gimbal, recorder):
+    """docs/live.md: the state's mode is ``stopping`` while braking. After the dead-man
+    time the rate source brakes: ``stopping`` (still moving) from the cycle of its "stop"
+    event until the joints are at rest, then ``idle``. Catches another mode name while the
+    dead-man brakes (a ground station and the CLI show it)."""
+    with gimbal.live(thread=False) as live:
+        live.set_rate((0.0, 0.0, 40.0), frame="base", degrees=True, timeout_s=0.1)
+        while "stop" not in recorder.kinds():
+            live.step()
+        modes = []
+        for _ in range(200):
+            state = live.state()
+            modes.append((state.mode, state.moving))
+            if state.mode == "idle":
+                break
+            live.step()
+    assert modes[0] == ("stopping", True)
+    assert modes[-1] == ("idle", False)
+    assert {m for m, _ in modes[:-1]} == {"stopping"}
