@@ -22,7 +22,7 @@ import numpy as np
 
 from gimbalctl.errors import InputError
 from gimbalctl.rotation.arrays import FloatArray
-from gimbalctl.rotation.quaternion import Quaternion
+from gimbalctl.rotation.quaternion import Quaternion, wrap_trusted
 
 __all__ = [
     "NORM_TOL",
@@ -56,7 +56,11 @@ def from_mavlink_q(wxyz: Sequence[float]) -> Quaternion:
     norm = math.sqrt(w * w + x * x + y * y + z * z) if max(map(abs, (w, x, y, z))) < 1e150 else 0
     if not abs(norm - 1.0) <= NORM_TOL:
         raise InputError(f"MAVLink quaternion {(w, x, y, z)!r}: norm {norm:.6g} is not 1")
-    return Quaternion.from_xyzw([x, -y, -z, w])
+    # checked finite and near unit above: normalised here (kept as is when unit to rounding,
+    # as Quaternion.from_xyzw does) without the general constructor's validation, a tenth of
+    # its time on every setpoint
+    s = 1.0 if abs(norm - 1.0) <= 4.0 * 2.0**-52 else 1.0 / norm
+    return wrap_trusted(np.array([x * s, -y * s, -z * s, w * s]))
 
 
 def to_mavlink_q(q: Quaternion) -> tuple[float, float, float, float]:
