@@ -218,6 +218,40 @@ def make_rig():
     return make
 
 
+KEY = bytes(range(1, 33))  # the signing key of the UDP tests
+
+
+def linked(rig, settings=None, key=None, state=None):
+    """A MavlinkLink on an ephemeral port of 127.0.0.1 feeding ``rig.device`` (its ``send``
+    rewired to the link), signed with ``key`` and persisting to ``state`` when given; returns
+    (link, port). The caller closes the link."""
+    from gimbalctl.mavlink import MavlinkLink
+
+    settings = settings or rig.device.settings
+    link = MavlinkLink(
+        "udpin:127.0.0.1:0",
+        system_id=settings.system_id,
+        component_id=settings.component_id,
+        signing_key=key,
+        signing_state=state,
+    )
+    rig.device.send = link.send
+    return link, link.conn.port.getsockname()[1]
+
+
+def pump(rig, link, seconds, dt=0.01):
+    """Serve ``rig.device`` on ``link`` for ``seconds`` of the rig's virtual clock in steps of
+    ``dt`` s, as :func:`gimbalctl.mavlink.serve` does (accept the peer, handle, tick), the link
+    polled without waiting (a loopback datagram is queued before ``sendto`` returns)."""
+    for _ in range(round(seconds / dt)):
+        for message, peer in link.receive_from(0.0):
+            if rig.device.accepts(message):
+                link.accept(peer)
+            rig.device.handle(message)
+        rig.device.tick()
+        rig.live.step(dt)
+
+
 class UdpGcs:
     """A pymavlink ground station on a UDP socket of 127.0.0.1, talking to ``port``.
 

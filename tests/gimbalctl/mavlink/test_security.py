@@ -21,48 +21,23 @@ import time
 
 from pymavlink.dialects.v20 import common as mav
 
-from gimbalctl.mavlink import MavlinkLink
 from gimbalctl.mavlink.signing import RESERVE, signing_timestamp
 
+from .conftest import KEY, linked, pump
+
 NAN = math.nan
-KEY = bytes(range(1, 33))
 SETPOINT = mav.MAVLink_gimbal_device_set_attitude_message(
     1, 154, 32, [0.92388, 0.0, 0.0, 0.38268], NAN, NAN, NAN
 )  # 45° right
-
-
-def linked(rig, key=KEY, state=None):
-    settings = rig.device.settings
-    link = MavlinkLink(
-        "udpin:127.0.0.1:0",
-        system_id=settings.system_id,
-        component_id=settings.component_id,
-        signing_key=key,
-        signing_state=state,
-    )
-    rig.device.send = link.send
-    return link, link.conn.port.getsockname()[1]
-
-
-def pump(rig, link, seconds, dt=0.01):
-    for _ in range(round(seconds / dt)):
-        for message, peer in link.receive_from(0.0):
-            if rig.device.accepts(message):
-                link.accept(peer)
-            rig.device.handle(message)
-        rig.device.tick()
-        rig.live.step(dt)
 
 
 def moved(rig):
     return [c[0] for c in rig.live.calls if c[0] == "set_joint_target"]
 
 
-def test_a_junk_signed_frame_with_the_last_timestamp_does_not_lock_the_stream(
-    make_rig, udp_gcs
-):
+def test_a_junk_signed_frame_with_the_last_timestamp_does_not_lock_the_stream(make_rig, udp_gcs):
     rig = make_rig()
-    link, port = linked(rig)
+    link, port = linked(rig, key=KEY)
     try:
         gcs = udp_gcs(port, key=KEY)  # link id 0, system 1, component 190
         forger = mav.MAVLink(None, srcSystem=1, srcComponent=190)
@@ -82,7 +57,7 @@ def test_a_junk_signed_frame_with_the_last_timestamp_does_not_lock_the_stream(
 def test_a_setpoint_captured_before_a_restart_is_refused_after_it(make_rig, udp_gcs, tmp_path):
     state = tmp_path / "gimbal.key.timestamps"
     rig = make_rig()
-    link, port = linked(rig, state=state)
+    link, port = linked(rig, key=KEY, state=state)
     gcs = udp_gcs(port, key=KEY)
     captured = SETPOINT.pack(gcs.mav)  # what an eavesdropper records
     gcs.mav.seq += 1
@@ -94,7 +69,7 @@ def test_a_setpoint_captured_before_a_restart_is_refused_after_it(make_rig, udp_
     saved = json.loads(state.read_text())
     assert saved["streams"]["0/1/190"] > struct.unpack("<Q", captured[-13 + 1 : -6] + b"\0\0")[0]
     again = make_rig()  # a new process: same config, same state file
-    link2, port2 = linked(again, state=state)
+    link2, port2 = linked(again, key=KEY, state=state)
     try:
         assert link2.mav.signing.timestamp > sent_ts  # our own timestamps never go back
         attacker = udp_gcs(port2)
@@ -112,7 +87,7 @@ def test_a_setpoint_captured_before_a_restart_is_refused_after_it(make_rig, udp_
 def test_the_state_file_is_written_atomically_and_rarely(make_rig, udp_gcs, tmp_path):
     state = tmp_path / "ts.json"
     rig = make_rig()
-    link, port = linked(rig, state=state)
+    link, port = linked(rig, key=KEY, state=state)
     try:
         gcs = udp_gcs(port, key=KEY)
         for _ in range(200):  # 200 signed frames, timestamps 1 apart: one reservation
@@ -136,7 +111,7 @@ def heard_anything(sock, seconds):
 
 def test_one_datagram_from_any_local_socket_gets_no_telemetry(make_rig, udp_gcs):
     rig = make_rig()
-    link, port = linked(rig)
+    link, port = linked(rig, key=KEY)
     probes = []
     try:
         unsigned, foreign = udp_gcs(port), udp_gcs(port, system=42, key=KEY)
@@ -168,6 +143,6 @@ def test_an_unreadable_or_unwritable_state_file_is_refused_at_start(make_rig, tm
     bad = tmp_path / "ts.json"
     bad.write_text("{not json")
     with pytest.raises(ConfigError, match=r"signing_state_file .*ts\.json.*delete it"):
-        linked(make_rig(), state=bad)
+        linked(make_rig(), key=KEY, state=bad)
     with pytest.raises(InputError, match=r"signing_state_file .*cannot write"):
-        linked(make_rig(), state=tmp_path / "no-such-folder" / "ts.json")
+        linked(make_rig(), key=KEY, state=tmp_path / "no-such-folder" / "ts.json")

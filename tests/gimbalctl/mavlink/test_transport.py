@@ -15,31 +15,9 @@ from pymavlink.dialects.v20 import common as mav
 from gimbalctl.errors import InputError, PortInUseError
 from gimbalctl.mavlink import MavlinkLink
 
+from .conftest import KEY, linked, pump
+
 NAN = math.nan
-KEY = bytes(range(1, 33))
-
-
-def linked(rig, settings=None, key=None):
-    """A MavlinkLink on an ephemeral port of 127.0.0.1 feeding ``rig.device``."""
-    settings = settings or rig.device.settings
-    link = MavlinkLink(
-        "udpin:127.0.0.1:0",
-        system_id=settings.system_id,
-        component_id=settings.component_id,
-        signing_key=key,
-    )
-    rig.device.send = link.send
-    return link, link.conn.port.getsockname()[1]
-
-
-def pump(rig, link, seconds, dt=0.01):
-    for _ in range(round(seconds / dt)):
-        for message, peer in link.receive_from(0.0):
-            if rig.device.accepts(message):
-                link.accept(peer)
-            rig.device.handle(message)
-        rig.device.tick()
-        rig.live.step(dt)
 
 
 def request_info(gcs):
