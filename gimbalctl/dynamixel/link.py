@@ -120,7 +120,9 @@ class Link:
         """Held around every transaction (re-entrant: a composite step holds it throughout)."""
         self.stats = BusStats()
         self.last_tx_ms = 0.0
-        """When the last transaction ended, ms on the port's clock."""
+        """When the last packet went out, ms on the port's clock: when the servos last heard
+        us (their Bus Watchdog restarts then), not when its reply was read, which a stall while
+        waiting for it would put later (the silence check would then miss a trip)."""
         self.rx_bytes = 0
         """Bytes collected by the last :meth:`exchange`."""
         self.last_attempts = 1
@@ -311,13 +313,14 @@ class Link:
         size: int | None,
     ) -> tuple[int, Any, int]:
         """One SDK call: (result code, value, error byte)."""
+        sent = port.getCurrentTime()
         try:
             out = fn(port, servo_id, *args)
         except IndexError:  # a short status packet inside the SDK (B3)
             out = (None, COMM_RX_CORRUPT, 0)
         finally:
             port.is_using = False
-        self.last_tx_ms = port.getCurrentTime()
+        self.last_tx_ms = sent
         if len(out) == 2:
             value, (result, error) = None, out
         else:
@@ -396,9 +399,10 @@ class Link:
     def send(self, packet: bytes, action: str, port: Any) -> None:
         """Write ``packet`` that has no reply (a Sync Write) to the open ``port`` (from
         :meth:`require_port`); BusError if it is cut short."""
+        sent = port.getCurrentTime()
         if port.writePort(packet) != len(packet):
             self.raise_for(COMM_TX_FAIL, 0, None, action)
-        self.last_tx_ms = port.getCurrentTime()
+        self.last_tx_ms = sent
 
     def _write_stuffed(
         self, servo_id: int, address: int, data: bytes, action: str, alert_ok: bool
@@ -438,6 +442,7 @@ class Link:
         """
         port = self.require_port()
         port.clearPort()
+        sent = port.getCurrentTime()
         if port.writePort(request) != len(request):
             return COMM_TX_FAIL, None, None, None
         port.setPacketTimeoutMillis(self.timeout_ms(len(request), rx_estimate))
@@ -464,7 +469,7 @@ class Link:
                 break
             if wait is not None:
                 wait(max(0.0, port.packet_timeout - port.getTimeSinceStart()) / 1000.0)
-        self.last_tx_ms = port.getCurrentTime()
+        self.last_tx_ms = sent
         self.rx_bytes = len(buf)
         return out
 

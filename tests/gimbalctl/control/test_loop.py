@@ -445,6 +445,50 @@ def test_a_stall_between_write_and_read_that_trips_the_watchdog_is_recovered(gim
     assert held_ticks(gimbal) == expected_ticks([50, 0, 0])
 
 
+def test_a_stall_awaiting_a_reply_then_another_before_the_next_write_is_recovered(gimbal):
+    """Seen under load (MAVLink bench and e2e tests, load 13-16): the host descheduled 40 ms
+    while a Sync Read's reply was awaited, then 65 ms before the next Sync Write. The servos
+    heard nothing for 105 ms (> watchdog_ms = 100) and tripped; the silence check measured
+    only 65 ms from the end of the read, so nothing re-armed and every later goal was
+    ignored, with no fault. The silence is counted from when the packet went out."""
+    bus, clock = gimbal.bus, gimbal.clock
+    port = bus.link.require_port()
+    real_read, real_write, real_port_read = bus.read_position_list, bus.write_goals, port.readPort
+    reads, stall = [0], {"reply": False, "write": False}
+
+    def read_port(length):
+        if stall["reply"]:
+            stall["reply"] = False
+            clock.sleep(0.040)  # after the Sync Read went out, before its reply is read
+        return real_port_read(length)
+
+    def read_positions():
+        reads[0] += 1
+        stall["reply"] = reads[0] == 5
+        out = real_read()
+        stall["write"] = reads[0] == 5
+        return out
+
+    def write_goals(ticks):
+        if stall["write"]:
+            stall["write"] = False
+            clock.sleep(0.065)  # and again before the next Sync Write
+        return real_write(ticks)
+
+    with gimbal.live(thread=False) as live:
+        live.set_target((50.0, 0.0, 0.0), degrees=True)
+        port.readPort, bus.read_position_list, bus.write_goals = (
+            read_port,
+            read_positions,
+            write_goals,
+        )
+        arrived = live.wait(5.0)
+        tripped = [gimbal.simulator.servo(i).watchdog_tripped for i in (1, 2, 3)]
+        assert arrived and reads[0] > 5, f"servos tripped: {tripped}"
+        assert bus.stats.watchdog_rearms >= 1
+    assert held_ticks(gimbal) == expected_ticks([50, 0, 0])
+
+
 def test_a_fault_never_waited_on_is_raised_by_gimbal_close_and_the_port_released(gimbal):
     handle = gimbal.move_to((120.0, 0.0, 0.0), degrees=True, wait=False)
     gimbal.simulator.faults.silence(1)
