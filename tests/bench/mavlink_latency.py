@@ -164,7 +164,7 @@ def wait_rest(live, timeout=5.0) -> None:
         if not live.state().moving:
             return
         time.sleep(0.01)
-    raise TimeoutError("the gimbal did not come to rest")
+    raise TimeoutError(f"the gimbal did not come to rest: {live.state()}")
 
 
 def summary(values: list[float]) -> tuple[float, float]:
