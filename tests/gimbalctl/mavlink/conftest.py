@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -382,6 +383,34 @@ class LiveServer:
         sim = self.gimbal.simulator
         j = [(sim.servo(i).present_position - 2048) * TICK_DEG for i in (1, 2, 3)]
         return (j[2], -j[1], -j[0])
+
+    def arrived(self, frd_deg, tol_deg=0.01):
+        """True once live control has finished the move to ``frd_deg`` (roll, pitch, yaw deg,
+        FRD): its commanded goal is that pose, it reports the motion over and settled, and
+        the servos then stay still (:meth:`at_rest`). The servos' stillness alone is not
+        enough: a control thread stalled mid-move under load leaves them still short of
+        the goal (the simulator stops at the last Goal Position written)."""
+        st = self.live.state()
+        j = [math.degrees(a) for a in st.goal]
+        goal = (j[2], -j[1], -j[0])  # the ZYX joints as FRD, as in frd_deg
+        if st.moving or max(abs(a - b) for a, b in zip(goal, frd_deg, strict=True)) > tol_deg:
+            return False
+        return self.at_rest()
+
+    def yaw_turn(self, t0, t1):
+        """The FRD yaw rate (deg/s) that live control commanded between ``time.monotonic``
+        times ``t0`` and ``t1``, per control period: the change of the Goal Positions the
+        simulator received for the yaw servo (ID 1; FRD yaw = -joint 1) over the number of
+        Sync Writes. It is the wall-clock rate while the host keeps 100 Hz; on a host too
+        loaded for that, the cycle steps one period per cycle however late it runs, and
+        wall-clock time no longer measures what MAVLink asked for. Also returns the time of
+        the last change of that goal (the turn still going on at ``t1``, or not)."""
+        writes = [g for g in self.gimbal.simulator.recorder.goals if g.servo_id == 1]
+        window = [g for g in writes if t0 <= g.t <= t1]
+        changes = [b.t for a, b in itertools.pairwise(window) if a.position != b.position]
+        turned = -(window[-1].position - window[0].position) * TICK_DEG
+        rate = turned / ((len(window) - 1) * self.live.cycle.period)
+        return rate, max(changes, default=-math.inf)
 
     def at_rest(self, seconds=0.3):
         """True once no servo has moved more than one tick for ``seconds`` s (polls

@@ -84,9 +84,7 @@ def test_an_error_in_a_handler_is_logged_and_nacked_never_fatal(make_rig, caplog
         raise AttributeError("'MAVLink_command_int_message' object has no attribute 'param7'")
 
     rig.device.manager.command = broken
-    pitchyaw = mav.MAVLink_command_int_message(
-        1, 154, 0, 1000, 0, 0, NAN, NAN, 0, 20, 0, 0, 1
-    )
+    pitchyaw = mav.MAVLink_command_int_message(1, 154, 0, 1000, 0, 0, NAN, NAN, 0, 20, 0, 0, 1)
     with caplog.at_level(logging.ERROR, logger="gimbalctl.mavlink"):
         rig.deliver(pitchyaw)
     ack = rig.wire.of_type("COMMAND_ACK")[-1]

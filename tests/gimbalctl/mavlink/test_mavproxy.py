@@ -78,10 +78,14 @@ def test_gimbal_rate_at_1_hz_turns_at_the_rate_and_stops_when_mavproxy_does(
     t0, y0 = time.monotonic(), server.frd_deg()[2]
     wait(lambda: time.monotonic() - t0 > 3.0, 5, "3 s")  # a bounded wait, no motion assumed
     t1, y1 = time.monotonic(), server.frd_deg()[2]
-    rate = (y1 - y0) / (t1 - t0)
-    print(f"\nMAVProxy gimbal rate 0 0 20 at 1 Hz: {rate:.2f} deg/s over {t1 - t0:.2f} s")
+    rate, last_change = server.yaw_turn(t0, t1)
+    print(
+        f"\nMAVProxy gimbal rate 0 0 20 at 1 Hz: {rate:.2f} deg/s per control period, "
+        f"{(y1 - y0) / (t1 - t0):.2f} deg/s by the ticks on the wall clock, over {t1 - t0:.2f} s"
+    )
     why = f"{rate:.2f} deg/s, device counters {dict(server.device.counters)}"
     assert rate == pytest.approx(20, rel=0.05), why  # 3 s at 20°/s is 60°, not 12°
+    assert t1 - last_change < 0.2, why  # still turning after 3 s (not stopped by a dead-man)
     stop_process(proc, signal.SIGTERM)
     gone = time.monotonic()
     wait(server.at_rest, 5, "at rest after MAVProxy stopped")
@@ -92,8 +96,8 @@ def test_gimbal_rate_at_1_hz_turns_at_the_rate_and_stops_when_mavproxy_does(
 def test_gimbal_angle_and_mode(server, mavproxy, clients_kit):
     wait = clients_kit.wait_until
     mavproxy(server.port, "gimbal angle 0 -25 40")
-    wait(lambda: server.at_rest() and abs(server.frd_deg()[2] - 40) < 1, 60, "angle reached")
+    wait(lambda: server.arrived((0, -25, 40), tol_deg=0.05), 60, "angle reached")
     assert server.frd_deg() == pytest.approx((0, -25, 40), abs=0.1)
     mavproxy(server.port, "gimbal mode neutral")
-    wait(lambda: server.at_rest() and abs(server.frd_deg()[2]) < 1, 60, "neutral reached")
+    wait(lambda: server.arrived((0, 0, 0), tol_deg=0.05), 60, "neutral reached")
     assert server.frd_deg() == pytest.approx((0, 0, 0), abs=0.1)

@@ -83,7 +83,7 @@ def test_take_control_then_angles_once(rig):
     )
     assert (status.sysid_primary_control, status.compid_primary_control) == (245, 190)
     rig.plugin.set_angles(1, 0, -30, 45, GimbalMode.YAW_FOLLOW, SendMode.ONCE)
-    rig.wait(lambda: rig.at_rest() and abs(rig.frd_deg()[2] - 45) < 1, 15, "reached")
+    rig.wait(lambda: rig.server.arrived((0, -30, 45), tol_deg=0.05), 15, "reached")
     roll, pitch, yaw = rig.frd_deg()
     assert (roll, pitch, yaw) == pytest.approx((0, -30, 45), abs=0.1)
     att = rig.wait(
@@ -104,27 +104,29 @@ def test_angles_stream(rig):
     for _ in range(5):  # a stream is the caller's loop
         rig.plugin.set_angles(1, 5, -20, -30, GimbalMode.YAW_FOLLOW, SendMode.STREAM)
         time.sleep(0.05)
-    rig.wait(lambda: rig.at_rest() and abs(rig.frd_deg()[2] + 30) < 1, 15, "reached")
+    rig.wait(lambda: rig.server.arrived((5, -20, -30), tol_deg=0.05), 15, "reached")
     assert rig.frd_deg() == pytest.approx((5, -20, -30), abs=0.1)
 
 
 def test_rates_once_turn_on_at_the_commanded_rate(rig):
     rig.plugin.set_angles(1, 0, 0, -100, GimbalMode.YAW_FOLLOW, SendMode.ONCE)
-    rig.wait(lambda: rig.at_rest() and abs(rig.frd_deg()[2] + 100) < 1, 20, "start pose")
+    rig.wait(lambda: rig.server.arrived((0, 0, -100), tol_deg=0.05), 20, "start pose")
     rig.plugin.set_angular_rates(1, 0, 0, 20, GimbalMode.YAW_FOLLOW, SendMode.ONCE)
     sent = time.monotonic()
     rig.wait(lambda: rig.frd_deg()[2] > -95, 5, "turning")
     t0, y0 = time.monotonic(), rig.frd_deg()[2]
     rig.wait(lambda: time.monotonic() - sent > 3.0, 5, "3 s")  # a bounded wait, no motion
     t1, y1 = time.monotonic(), rig.frd_deg()[2]
-    rate = (y1 - y0) / (t1 - t0)
+    rate, last_change = rig.server.yaw_turn(t0, t1)
     reported = math.degrees(rig.attitudes[-1].angular_velocity.yaw_rad_s)
     print(
-        f"\nrates ONCE: {rate:.2f} deg/s by the ticks over {t1 - t0:.2f} s, {reported:.2f} reported"
+        f"\nrates ONCE: {rate:.2f} deg/s per control period, {(y1 - y0) / (t1 - t0):.2f} by "
+        f"the ticks on the wall clock, over {t1 - t0:.2f} s; {reported:.2f} reported"
     )
     assert rate == pytest.approx(20, rel=0.05)
     assert reported == pytest.approx(20, rel=0.05)  # rates in and out: one definition
-    assert not rig.at_rest(0.2)  # still turning after 3 s (the dead-man no longer ends it)
+    assert t1 - last_change < 0.2  # still turning after 3 s (the dead-man no longer ends it)
+    assert not rig.at_rest(0.2)
     rig.plugin.set_angular_rates(1, 0, 0, 0, GimbalMode.YAW_FOLLOW, SendMode.ONCE)
     rig.wait(rig.at_rest, 5, "stopped on rates 0")
 
