@@ -1,6 +1,7 @@
-"""End to end over DDS: a real rclpy node (the ``ros-jazzy-*`` wheels, Fast DDS 2.14) talks to
-``Gimbal.serve_ros2`` on the in-process simulator (wall clock), for both backends: rclpy and
-Cyclone DDS. Everything runs in a private network namespace (conftest: ``netns``).
+"""End to end over DDS: a real rclpy node (the ``ros-jazzy-*`` wheels, Fast DDS 2.14; or, in
+CI's second venv, the ``ros-kilted-*`` wheels, Fast DDS 3.2) talks to ``Gimbal.serve_ros2`` on
+the in-process simulator (wall clock), for both backends: rclpy and Cyclone DDS. Everything
+runs in a private network namespace (conftest: ``netns``).
 
 Truth is independent of gimbalctl: the servos' positions come from the simulator's control
 table (tick = 2048 + angle·4096/2π for config/sim.toml, docs/conventions.md), orientations from
@@ -211,6 +212,34 @@ def hash_text(type_hash):
     return f"RIHS01_{bytes(type_hash.value).hex()}"
 
 
+def peer_loses_cyclone_participants():
+    """True when the peer's rmw files a remote endpoint under the participant GUID carried in
+    the endpoint's own discovery data (rmw_fastrtps 9, ROS 2 Kilted, Fast DDS 3). Cyclone DDS
+    does not send that parameter and Fast DDS 3.2 leaves it unknown, so such a peer attributes
+    every endpoint of a Cyclone participant to ``_CREATED_BY_BARE_DDS_APP_`` (docs/ros2.md,
+    "Kilted"). rmw_fastrtps 8 (Jazzy) takes the endpoint GUID's prefix: the right node."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        major = int(version("ros-rmw-fastrtps-shared-cpp").split(".")[0])
+    except PackageNotFoundError:  # a sourced ROS install, not the wheels
+        return os.environ.get("ROS_DISTRO", "jazzy") not in ("humble", "jazzy")
+    return major >= 9
+
+
+def tf_node(served):
+    """The node that publishes /tf: /gimbal, except for the rclpy backend without tf2_msgs
+    (the PyPI wheels), which publishes it through a Cyclone participant listed as
+    /gimbal_tf."""
+    if served.backend == "dds":
+        return "gimbal"
+    try:
+        import tf2_msgs.msg  # noqa: F401
+    except ImportError:
+        return "gimbal_tf"
+    return "gimbal"
+
+
 def test_gimbal_is_in_the_graph_with_its_topics_and_hashes(served, peer):
     from rosbags.typesys import Stores, get_typestore
 
@@ -225,19 +254,28 @@ def test_gimbal_is_in_the_graph_with_its_topics_and_hashes(served, peer):
     assert subs["/gimbal/target"] == ["geometry_msgs/msg/QuaternionStamped"]
     assert subs["/gimbal/cmd_rate"] == ["geometry_msgs/msg/TwistStamped"]
     assert subs["/gimbal/joint_trajectory"] == ["trajectory_msgs/msg/JointTrajectory"]
-    for topic, ros_type in [
-        ("/joint_states", "sensor_msgs/msg/JointState"),
-        ("/tf", "tf2_msgs/msg/TFMessage"),
-        ("/tf_static", "tf2_msgs/msg/TFMessage"),
-        ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
+    tf = tf_node(served)
+    assert peer.until(
+        lambda: {"/tf", "/tf_static"}
+        <= {t for t, _ in n.get_publisher_names_and_types_by_node(tf, "/")}
+    )
+    for topic, ros_type, node in [
+        ("/joint_states", "sensor_msgs/msg/JointState", "gimbal"),
+        ("/tf", "tf2_msgs/msg/TFMessage", tf),
+        ("/tf_static", "tf2_msgs/msg/TFMessage", tf),
+        ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "gimbal"),
     ]:
+        by_cyclone = served.backend == "dds" or node == "gimbal_tf"
+        if by_cyclone and peer_loses_cyclone_participants():  # upstream: docs/ros2.md
+            node = "_CREATED_BY_BARE_DDS_APP_"
+
         def theirs(t=topic):
             return [i for i in n.get_publishers_info_by_topic(t) if i.node_name != "peer"]
 
         # one publisher, its node known (ros_discovery_info may come after the endpoint)
         assert peer.until(
-            lambda: len(theirs()) == 1 and theirs()[0].node_name in ("gimbal", "gimbal_tf")
-        ), [(i.node_name, i.node_namespace) for i in theirs()]
+            lambda nd=node: len(theirs()) == 1 and theirs()[0].node_name == nd
+        ), (topic, node, [(i.node_name, i.node_namespace) for i in theirs()])
         (info,) = theirs()
         assert hash_text(info.topic_type_hash) == store.hash_rihs01(ros_type), topic
     # the peer's own subscription hash (rclpy's generated type) equals the gimbal's

@@ -1,7 +1,8 @@
 """The bytes on the wire and the type hashes, against ``rosbags`` (an independent ROS 2 CDR
 serialiser and RIHS01 implementation) and, where installed, rclpy's own serialiser.
 
-- every type hash in :data:`gimbalctl.ros2.msgs.TYPE_HASHES` equals rosbags' RIHS01;
+- every type hash in :data:`gimbalctl.ros2.msgs.TYPE_HASHES` equals rosbags' RIHS01 (Jazzy's
+  and Kilted's definitions);
 - every message the node sends or receives, serialised by the Cyclone DDS structs
   (:mod:`gimbalctl.ros2.ddstypes`, the bytes the DDS backend puts on the wire), is byte for
   byte rosbags' CDR of the same message, and rosbags' bytes deserialise to the same struct;
@@ -73,10 +74,13 @@ def same(a, b, path="msg"):
     assert a == b, f"{path}: {a!r} != {b!r}"
 
 
-def test_every_type_hash_is_rosbags_rihs01():
+@pytest.mark.parametrize("distro", ["ROS2_JAZZY", "ROS2_KILTED"])
+def test_every_type_hash_is_rosbags_rihs01(distro):
+    """The same hashes for Jazzy's and Kilted's message definitions (peers of both)."""
+    store = rosbags_typesys.get_typestore(getattr(rosbags_typesys.Stores, distro))
     assert len(msgs.TYPE_HASHES) >= 9
     for ros_type, value in msgs.TYPE_HASHES.items():
-        assert value == STORE.hash_rihs01(ros_type), ros_type
+        assert value == store.hash_rihs01(ros_type), (distro, ros_type)
 
 
 def test_every_message_class_has_its_hash_or_is_nested():
