@@ -311,13 +311,13 @@ class Link:
         size: int | None,
     ) -> tuple[int, Any, int]:
         """One SDK call: (result code, value, error byte)."""
+        self.last_tx_ms = port.getCurrentTime()  # before: a stall waiting for the reply is silence
         try:
             out = fn(port, servo_id, *args)
         except IndexError:  # a short status packet inside the SDK (B3)
             out = (None, COMM_RX_CORRUPT, 0)
         finally:
             port.is_using = False
-        self.last_tx_ms = port.getCurrentTime()
         if len(out) == 2:
             value, (result, error) = None, out
         else:
@@ -396,9 +396,9 @@ class Link:
     def send(self, packet: bytes, action: str, port: Any) -> None:
         """Write ``packet`` that has no reply (a Sync Write) to the open ``port`` (from
         :meth:`require_port`); BusError if it is cut short."""
+        self.last_tx_ms = port.getCurrentTime()
         if port.writePort(packet) != len(packet):
             self.raise_for(COMM_TX_FAIL, 0, None, action)
-        self.last_tx_ms = port.getCurrentTime()
 
     def _write_stuffed(
         self, servo_id: int, address: int, data: bytes, action: str, alert_ok: bool
@@ -438,6 +438,9 @@ class Link:
         """
         port = self.require_port()
         port.clearPort()
+        # the servos' Bus Watchdog restarts when they hear the instruction: the time before
+        # it goes out (not after the reply, which a descheduled thread may take much later)
+        self.last_tx_ms = port.getCurrentTime()
         if port.writePort(request) != len(request):
             return COMM_TX_FAIL, None, None, None
         port.setPacketTimeoutMillis(self.timeout_ms(len(request), rx_estimate))
@@ -464,7 +467,6 @@ class Link:
                 break
             if wait is not None:
                 wait(max(0.0, port.packet_timeout - port.getTimeSinceStart()) / 1000.0)
-        self.last_tx_ms = port.getCurrentTime()
         self.rx_bytes = len(buf)
         return out
 

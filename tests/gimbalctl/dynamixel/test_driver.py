@@ -207,6 +207,33 @@ def test_watchdog_armed_while_streaming_and_rearmed_after_a_pause(sim, make_bus)
     assert sim.servo(1).item_value("Bus Watchdog") == 0
 
 
+def test_a_stall_while_a_read_waits_for_its_reply_counts_as_silence(sim, make_bus):
+    """The silence before a write is measured from when the last instruction went out, not
+    from when its reply was taken (seen under load: a read's thread descheduled after its
+    instruction, the next goals written less than 3/4 of the period after the read returned
+    but more than the period after the servos last heard anything; they tripped and ignored
+    every later goal, the health reads showing nothing)."""
+    dxl = make_bus(watchdog_ms=100)
+    dxl.connect()
+    port = dxl.link.require_port()
+    real_read = port.readPort
+
+    def slow_reply(length):
+        sim.clock.sleep(0.06)  # the reply is taken 60 ms after the instruction was heard
+        port.readPort = real_read
+        return real_read(length)
+
+    with dxl.streaming():
+        dxl.write_goals([2048, 2048, 2048])
+        port.readPort = slow_reply
+        dxl.read_position_list()
+        sim.clock.sleep(0.05)  # 50 ms after the read returned, 110 ms after it was heard
+        dxl.write_goals([2200, 2048, 2048])
+        sim.clock.sleep(0.02)
+        assert sim.servo(1).item_value("Goal Position") == 2200
+        assert dxl.stats.watchdog_rearms == 1
+
+
 def test_stop_holds_every_servo_where_it_is(sim, make_bus):
     slow = 0.5  # rad/s profile so that the servos are mid-move when stopped
     specs = [ServoSpec(i, XM, profile_velocity_rad_s=slow) for i in (1, 2, 3)]
