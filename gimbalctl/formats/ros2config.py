@@ -11,6 +11,8 @@ Keys (all optional; these are the defaults)::
     base_frame = "gimbal_base"
     camera_frame = "gimbal_camera"
     optical_frame = "gimbal_camera_optical"
+    camera_offset_m = [0, 0, 0]     # /tf translation: the camera frame's origin from the
+                                    # axes' crossing (gimbal_base's origin), camera axes, m
     state_rate_hz = 50              # /joint_states and /tf, Hz (0.1..500)
     diagnostics_rate_hz = 1         # /diagnostics, Hz (0.01..50)
     rate_timeout_s = 0.2            # dead-man time of /gimbal/cmd_rate, s
@@ -46,6 +48,7 @@ BACKENDS = ("auto", "rclpy", "dds")
 _TOPIC = re.compile(r"^/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _FRAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_/]*$")
+MAX_OFFSET_M = 5.0  # largest |component| of camera_offset_m, m (a gimbal, not a crane)
 TOPIC_KEYS = (
     "joint_states_topic",
     "tf_topic",
@@ -72,6 +75,7 @@ class Ros2Config:
     base_frame: str = "gimbal_base"
     camera_frame: str = "gimbal_camera"
     optical_frame: str = "gimbal_camera_optical"
+    camera_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     state_rate_hz: float = 50.0
     diagnostics_rate_hz: float = 1.0
     rate_timeout_s: float = 0.2
@@ -133,6 +137,10 @@ def _parse(raw: Any, source: str, prefix: str) -> Ros2Config:
     }
     if len(set(frames.values())) != 3:
         raise t.error("camera_frame", f"the three frames must differ, got {frames}")
+    x, y, z = t.numbers("camera_offset_m", 3, list(d.camera_offset_m))
+    if max(abs(x), abs(y), abs(z)) > MAX_OFFSET_M:
+        raise t.error("camera_offset_m", f"expected each of x, y, z within ±{MAX_OFFSET_M:g} m, "
+                      f"got {[x, y, z]}")
     topics = {
         key: _matching(t, key, getattr(d, key), _TOPIC, "a ROS topic name like /joint_states")
         for key in TOPIC_KEYS
@@ -143,6 +151,7 @@ def _parse(raw: Any, source: str, prefix: str) -> Ros2Config:
         backend=t.string("backend", d.backend, choices=BACKENDS),
         domain_id=None if domain == -1 else domain,
         joint_prefix=prefix,
+        camera_offset_m=(x, y, z),
         state_rate_hz=t.number("state_rate_hz", d.state_rate_hz, low=0.1, high=500),
         diagnostics_rate_hz=t.number(
             "diagnostics_rate_hz", d.diagnostics_rate_hz, low=0.01, high=50

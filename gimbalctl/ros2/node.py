@@ -282,14 +282,22 @@ class GimbalNode:
         )
 
     def transforms(self, state: Any, stamp: msgs.Time) -> msgs.TFMessage:
-        """/tf: base -> camera, the orientation of the present joints (no translation)."""
-        x, y, z, w = (float(c) for c in state.orientation.as_xyzw())
+        """/tf: base -> camera, the orientation of the present joints; the translation is
+        ``camera_offset_m`` (camera axes) turned into the base frame by that orientation."""
+        orientation = state.orientation
+        x, y, z, w = (float(c) for c in orientation.as_xyzw())
+        tx, ty, tz = self.settings.camera_offset_m
+        if tx or ty or tz:
+            tx, ty, tz = (float(c) for c in orientation.rotate([tx, ty, tz]))
         return msgs.TFMessage(
             transforms=[
                 msgs.TransformStamped(
                     header=msgs.Header(stamp=stamp, frame_id=self.settings.base_frame),
                     child_frame_id=self.settings.camera_frame,
-                    transform=msgs.Transform(rotation=msgs.Quaternion(x, y, z, w)),
+                    transform=msgs.Transform(
+                        translation=msgs.Vector3(tx, ty, tz),
+                        rotation=msgs.Quaternion(x, y, z, w),
+                    ),
                 )
             ]
         )

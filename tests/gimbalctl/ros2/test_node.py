@@ -58,7 +58,7 @@ def trajectory(names, points):
 
 
 class Harness:
-    def __init__(self):
+    def __init__(self, settings=None):
         self.clock = simulator.VirtualClock()
         self.gimbal = gimbalctl.open(SIM, clock=self.clock)
         self.live = self.gimbal.live(thread=False)
@@ -67,7 +67,7 @@ class Harness:
         self.node = GimbalNode(
             self.live,
             self.gimbal.geometry,
-            Ros2Config(),
+            settings or Ros2Config(),
             joint_names=self.gimbal.servo_map.names,
             servo_ids=self.gimbal.config.servo_ids,
             rate_hz=self.gimbal.settings.loop.rate_hz,
@@ -135,6 +135,24 @@ def test_joint_states_and_tf_agree_with_the_servos_and_fk(h):
     assert (Rotation.from_quat([r.x, r.y, r.z, r.w]).inv() * fk).magnitude() < 1e-9
     assert js.header.stamp == t.header.stamp
     assert js.header.stamp.sec == 1_700_000_000
+
+
+def test_tf_translation_is_the_camera_offset_turned_by_fk():
+    """camera_offset_m is the camera frame's origin in camera axes: /tf carries it in the base
+    frame, turned by the orientation of the published joints (SciPy's FK, intrinsic ZYX)."""
+    offset = (0.12, -0.03, 0.09)
+    harness = Harness(Ros2Config(camera_offset_m=offset))
+    try:
+        harness.node.on_target(target(Rotation.from_euler("ZYX", [0.5, -0.3, 0.4]).as_quat()))
+        harness.run(2.0)
+        js, tf = harness.last("joint_states_topic"), harness.last("tf_topic")
+        (t,) = tf.transforms
+        v = t.transform.translation
+        fk = Rotation.from_euler("ZYX", js.position)
+        assert np.allclose([v.x, v.y, v.z], fk.apply(offset), atol=1e-9)
+        assert np.linalg.norm(fk.apply(offset) - offset) > 0.01  # it did turn
+    finally:
+        harness.close()
 
 
 def test_state_is_published_at_its_rate_and_diagnostics_at_theirs(h):

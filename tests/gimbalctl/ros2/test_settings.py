@@ -45,7 +45,9 @@ state_rate_hz = 100
 diagnostics_rate_hz = 0.5
 rate_timeout_s = 0.5
 target_topic = "cam/target"
+camera_offset_m = [0.04, 0, -0.02]
 '''))
+    assert s.camera_offset_m == (0.04, 0.0, -0.02)
     assert (s.node_name, s.namespace, s.backend, s.domain_id) == ("cam", "/robot", "dds", 12)
     assert (s.joint_prefix, s.base_frame, s.state_rate_hz) == ("", "base_link", 100)
     assert s.topic("target_topic") == "/robot/cam/target"
@@ -65,6 +67,9 @@ target_topic = "cam/target"
         ("rate_timeout_s = -1", "ros2.rate_timeout_s"),
         ("stat_rate_hz = 5", "stat_rate_hz"),
         ('joint_prefix = "a-b"', "ros2.joint_prefix"),
+        ("camera_offset_m = [0.1, 0]", "ros2.camera_offset_m: expected an array of 3"),
+        ("camera_offset_m = [0, 0, nan]", "ros2.camera_offset_m: expected finite"),
+        ("camera_offset_m = [0, 6, 0]", "ros2.camera_offset_m: expected each of x, y, z within"),
     ],
 )
 def test_bad_keys_name_the_file_and_key(tmp_path, section, says):
