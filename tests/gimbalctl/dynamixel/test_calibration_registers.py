@@ -85,11 +85,6 @@ def test_the_range_given_at_construction_is_written_back_without_set_limits():
     assert limits(sim, 1) == (900, 3100)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="calibration.py __exit__: torque(False) raises on a servo in alarm before "
-    "_write_limits runs, so no servo's range is written back (found by issue 26)",
-)
 def test_a_servo_in_alarm_during_calibration_does_not_leave_the_ranges_open():
     """The module's promise: on exit no servo is left open at the whole turn. A servo that
     latched an overload while calibrating (its torque is off by itself) must not keep the
