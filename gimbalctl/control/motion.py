@@ -132,7 +132,7 @@ def speed_shares(
     spare = cap - f0 - f1 - f2 - r0 - r1 - r2
     if spare > 0.0:  # the shares add up to the cap: reserve + floor + a part of the rest
         total = n0 + n1 + n2
-        if total > 0.0:
+        if total > 1e-12:  # rad; below it spare / total could overflow (inf * 0 is NaN)
             k = spare / total
             return [min(s0, r0 + f0 + k * n0), min(s1, r1 + f1 + k * n1), min(s2, r2 + f2 + k * n2)]
         third = spare / 3.0

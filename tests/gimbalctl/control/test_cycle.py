@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
@@ -161,6 +161,10 @@ floats = st.floats(-3.0, 3.0, allow_nan=False)
     acceleration=st.lists(st.floats(-10.0, 10.0), min_size=3, max_size=3),
     position=st.lists(floats, min_size=3, max_size=3),
     target=st.lists(floats, min_size=3, max_size=3),
+)
+@example(  # a subnormal distance: spare / distance overflowed, every share was the top speed
+    cap=1.0, velocity=[0.0] * 3, acceleration=[0.0] * 3, position=[0.0] * 3,
+    target=[0.0, 0.0, 2.225073858507203e-309],
 )
 def test_speed_shares_never_add_up_to_more_than_the_cap_the_joints_can_keep(
     cap, velocity, acceleration, position, target
