@@ -357,20 +357,24 @@ class Scan:
     def _chunk(self, data: bytes) -> Iterator[list[Run]]:
         """The chunk's wanted messages as runs, in lists of at most :data:`PART` messages
         (bounded memory even for a chunk of many tiny messages). One ``struct`` read per
-        record: opcode, length and (for a message) its channel."""
+        record: opcode, length and (for a message) its channel; a message on the channel of
+        the run, or on the last unwanted channel seen (``/tf`` between the cycles), costs a
+        comparison and a slice, or a comparison and a count."""
         end, at = len(data), 0
         head, first = _HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
         counts, keep, channels = self.counts, self._keep, self.channels
         out: list[Run] = []
         run: list[bytes] = []
+        add = run.append
         run_id, held = -1, 0  # (the channel of ``run``; messages in ``out`` and ``run``)
+        skip_id, skipped = -1, 0  # (the last unwanted channel; its messages not yet counted)
         while at < end:
-            if at + 11 <= end:
+            try:
                 opcode, length, channel_id = first(data, at)
-            elif at + 9 <= end:
+            except struct.error:  # (fewer than 11 bytes left)
+                if at + 9 > end:
+                    raise ValueError("a record header runs past the end of its chunk") from None
                 (opcode, length), channel_id = head(data, at), -1
-            else:
-                raise ValueError("a record header runs past the end of its chunk")
             body = at + 9
             at = body + length
             if at > end:
@@ -379,22 +383,28 @@ class Scan:
                 if length < _MESSAGE_MIN:
                     raise ValueError("a message record shorter than its header")
                 if channel_id == run_id:
-                    run.append(data[body + _MESSAGE_MIN : at])
+                    add(data[body + _MESSAGE_MIN : at])
                     held += 1
                     if held >= PART:
                         counts[run_id] += len(run)
                         yield out
                         out, run, run_id, held = [], [], -1, 0
                     continue
+                if channel_id == skip_id:
+                    skipped += 1
+                    continue
                 wanted = keep.get(channel_id)
                 if wanted is None:
                     raise ValueError(f"a message on channel {channel_id}, never declared")
                 if not wanted:
-                    counts[channel_id] += 1
+                    if skipped:
+                        counts[skip_id] += skipped
+                    skip_id, skipped = channel_id, 1
                     continue
                 if run:
                     counts[run_id] += len(run)
                 run = [data[body + _MESSAGE_MIN : at]]
+                add = run.append
                 run_id = channel_id
                 out.append((channels[channel_id], run))
                 held += 1
@@ -410,6 +420,8 @@ class Scan:
                     self._other(Schema.read(stream))
         if run:
             counts[run_id] += len(run)
+        if skipped:
+            counts[skip_id] += skipped
         if out:
             yield out
 
