@@ -80,7 +80,7 @@ def test_speed_shares_from_rest_split_the_cap_in_proportion_to_the_distance_to_g
     n = np.abs(np.array(target) - np.array(position))
     floors = np.maximum(SHARE_FLOOR * cap, n / SHARE_HORIZON_S)
     spare = cap - floors.sum()
-    want = floors + (spare * n / n.sum() if n.sum() > 0 else spare / 3.0)
+    want = floors + (spare * n / n.sum() if n.sum() > 1e-12 else spare / 3.0)  # rad
     want = np.minimum(want, SPEED)
     np.testing.assert_allclose(shares, want, rtol=1e-12, atol=1e-15)
     assert sum(shares) <= cap * (1 + 1e-12)
