@@ -219,7 +219,7 @@ def test_an_idle_line_forgets_garbage():
     assert (model, result, error) == (12, sdk.COMM_SUCCESS, 0)
 
 
-def test_the_tcp_server_survives_garbage_clients(first_line, url_port_handler):
+def test_the_tcp_server_survives_garbage_clients(first_line, url_port_handler, monkeypatch):
     """``python -m simulator --tcp 0``: clients that send 64 KiB of garbage, or half a packet,
     then hang up; the next client's stock SDK pings and reads every servo."""
     root = Path(__file__).resolve().parents[2]
@@ -235,15 +235,29 @@ def test_the_tcp_server_survives_garbage_clients(first_line, url_port_handler):
                         b"\xff\xff\xfd\x00\x01\xff\x03" + rng.randbytes(100)):
             with socket.create_connection((host, int(port)), timeout=5.0) as client:
                 client.sendall(payload)
-        time.sleep(0.05)  # a separate process on the wall clock: let it read and hang up
+        # the server is another process: on a loaded host it may still be reading the garbage,
+        # and a reply may take longer than the 34 ms a USB adapter's budget allows; each request
+        # is given 202 ms, and tried until it succeeds or 10 s pass
+        monkeypatch.setattr(sdk.port_handler, "LATENCY_TIMER", 100)
         port_handler = url_port_handler(url)
         assert port_handler.openPort()
         ph = sdk.PacketHandler(2.0)
+
+        def answered(call):
+            deadline = time.monotonic() + 10.0
+            while True:
+                out = call()
+                if out[1] != sdk.COMM_RX_TIMEOUT or time.monotonic() > deadline:
+                    return out
+                port_handler.clearPort()
+
         try:
             for sid in (1, 2, 3):
-                model, result, _ = ph.ping(port_handler, sid)
+                model, result, _ = answered(lambda sid=sid: ph.ping(port_handler, sid))
                 assert (model, result) == (1020, sdk.COMM_SUCCESS), ph.getTxRxResult(result)
-                _value, result, error = ph.read4ByteTxRx(port_handler, sid, PRESENT_X)
+                _value, result, error = answered(
+                    lambda sid=sid: ph.read4ByteTxRx(port_handler, sid, PRESENT_X)
+                )
                 assert (result, error) == (sdk.COMM_SUCCESS, 0), ph.getTxRxResult(result)
         finally:
             port_handler.closePort()

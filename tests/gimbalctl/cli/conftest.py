@@ -96,15 +96,26 @@ def host_config(tmp_path):
     return str(path)
 
 
-def read_with_stock_sdk(device, address):
-    """A 4-byte (Present Position) or 1-byte item of servos 1..3, read with the unmodified SDK."""
+STOCK_LATENCY_MS = 100
+"""The stock SDK's LATENCY_TIMER for the truth reads: its reply budget is 2 x this + 2 ms.
+The default 16 ms is a USB adapter's; the simulator across a pty is another process, which a
+loaded host may not schedule within 34 ms (restored after each test by the root conftest)."""
+
+
+def read_with_stock_sdk(device, address, tries=3):
+    """A 4-byte (Present Position) or 1-byte item of servos 1..3, read with the unmodified SDK
+    (each read tried up to ``tries`` times on a timeout, as a driver would)."""
+    sdk.port_handler.LATENCY_TIMER = STOCK_LATENCY_MS
     port, handler = sdk.PortHandler(device), sdk.PacketHandler(2.0)
     assert port.openPort() and port.setBaudRate(1_000_000)
     try:
         values = []
         for servo_id in (1, 2, 3):
             read = handler.read4ByteTxRx if address == PRESENT_POSITION else handler.read1ByteTxRx
-            value, result, error = read(port, servo_id, address)
+            for _ in range(tries):
+                value, result, error = read(port, servo_id, address)
+                if result != sdk.COMM_RX_TIMEOUT:
+                    break
             assert result == sdk.COMM_SUCCESS and error == 0, (servo_id, result, error)
             values.append(value)
         return values

@@ -117,9 +117,13 @@ def test_kill_9_mid_move_loses_at_most_the_last_second(tmp_path, line_reader, in
     n = len(rec.t)
     assert n > 0, rec.info.stop_text()
     # every cycle read is a goal the simulator received, in order from the move's first
-    first = int(np.flatnonzero((sent == rec.goal_ticks[0]).all(axis=1))[0])
-    assert first <= 2  # (the move's first cycle is the first or so Sync Write)
-    np.testing.assert_array_equal(rec.goal_ticks, sent[first : first + n])
+    # (the move's first cycle is the first or so Sync Write; its first goals repeat the start
+    # pose for some cycles, so the first equal row alone does not place it: the offset is the
+    # one at which every cycle read equals a Sync Write received)
+    aligned = [k for k in range(3) if np.array_equal(rec.goal_ticks, sent[k : k + n])]
+    assert aligned, [int(np.sum(np.any(rec.goal_ticks != sent[k : k + n], axis=1)))
+                     if len(sent) >= k + n else "short" for k in range(3)]
+    first = aligned[0]
     # the last cycle read is the simulator's goal at that time (same monotonic clock)
     assert rec.t[-1] - 1e-3 <= sent_t[first + n - 1] <= rec.t[-1] + 0.5
     # at most the last second is lost: in time, and in cycles received
