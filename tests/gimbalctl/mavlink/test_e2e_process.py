@@ -27,11 +27,24 @@ def free_udp_port():
         return s.getsockname()[1]
 
 
+def start_with_ctrl_c(args, **kwargs):
+    """``subprocess.Popen(args)`` with Ctrl-C (SIGINT) at its default in the child even when
+    this process ignores it: a job put in the background by a non-interactive shell ignores
+    SIGINT, its children inherit that, and Python then never raises KeyboardInterrupt (the
+    Ctrl-C test timed out 4 of 4 times run that way). A handled signal is reset to its
+    default across exec; an ignored one is not."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        return subprocess.Popen(args, **kwargs)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 @pytest.fixture
 def device_process(first_line, stop_process):
     port = free_udp_port()
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen(
+    proc = start_with_ctrl_c(
         [
             sys.executable,
             "-m",
