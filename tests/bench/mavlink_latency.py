@@ -35,6 +35,7 @@ Run: ``python tests/bench/mavlink_latency.py [--trials N] [--seed S] [--switch-m
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import os
 import random
@@ -68,6 +69,7 @@ class Moved:
         self.armed_at = math.inf
         self.at = math.nan
         self.event = threading.Event()
+        self.starts: list[float] = []  # every cycle's start (its clock), s
 
     def arm(self, t0: float) -> None:
         self.at, self.armed_at = math.nan, t0
@@ -75,6 +77,7 @@ class Moved:
 
     def on_cycle(self, sample) -> None:
         t = time.monotonic()
+        self.starts.append(sample.t)
         goal = sample.goal.tolist()
         before, self.before = self.before, goal
         if before is not None and t > self.armed_at and goal != before:
@@ -263,10 +266,13 @@ def main() -> None:
         gcs.close()
     load.append(os.getloadavg()[0])
     switch = transport.SWITCH_S * 1000
+    gaps = sorted(b - a for a, b in itertools.pairwise(moved.starts))
     print(
         f"latency setpoint -> the Sync Write that carries it, {args.trials} trials each, "
         f"load average {load[0]:.1f} -> {load[1]:.1f}, switch interval while serving "
-        f"{switch:g} ms; {cycles[1]} of {cycles[0]} control cycles late by more than a period"
+        f"{switch:g} ms; control cycles: {cycles[1]} of {cycles[0]} late by more than a "
+        f"period, start to start p99 {gaps[int(0.99 * (len(gaps) - 1))] * 1000:.1f} ms, "
+        f"max {gaps[-1] * 1000:.1f} ms"
     )
     report(trials)
 
