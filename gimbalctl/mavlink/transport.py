@@ -115,6 +115,7 @@ class _Udp:
     def close(self) -> None:
         self._conn.close()
 
+
 class MavlinkLink:
     """One MAVLink 2 connection of the device.
 
@@ -291,9 +292,9 @@ def serve(
     until the device's next due message (and ``max_wait_s`` s).
 
     While serving, the interpreter's thread switch interval is at most :data:`SWITCH_S`
-    (restored after): a datagram wakes this thread at once, but with the default 5 ms it may
-    then wait that long for the control loop's thread to let go of the GIL, which was most
-    of what MAVLink added to a setpoint's latency (``tests/bench/mavlink_latency.py``)."""
+    (process-wide, restored after): a thread that wants the GIL while another runs Python
+    waits up to the interval, 5 ms by default; with 0.5 ms the tail of a setpoint's latency is
+    shorter and the control cycle keeps time as well (docs/mavlink.md, Latency)."""
     previous = sys.getswitchinterval()
     sys.setswitchinterval(min(previous, SWITCH_S))
     try:
