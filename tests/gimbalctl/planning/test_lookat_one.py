@@ -49,8 +49,14 @@ def test_the_array_path_keeps_its_cases() -> None:
     assert (Rotation.from_quat(down.as_xyzw()).inv() * want).magnitude() < 1e-12
     stack = look_at([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     assert len(stack) == 2
-    for bad in ((0.0, 0.0, 0.0), (1.0, float("nan"), 0.0), (1.0, 2.0), "abc", [1, "x", 2]):
-        with pytest.raises(InputError):
+    for bad, why in [
+        ((0.0, 0.0, 0.0), "is the origin"),
+        ((1.0, float("nan"), 0.0), "not finite"),
+        ((1.0, 2.0), "got shape"),
+        ("abc", "could not convert"),
+        ([1, "x", 2], "could not convert"),
+    ]:
+        with pytest.raises(InputError, match=why):
             look_at(bad)
     with pytest.raises(InputError, match="overflows"):
         look_at((1e308, 0.0, 0.0), origin=(-1e308, 0.0, 0.0))
