@@ -30,15 +30,16 @@ Units: radians. Arrays: quaternions (..., 4) xyzw, joints (..., 3) in sequence o
 
 :func:`ik_one` is :func:`ik` for one orientation in Python floats (the live loop validates
 each target with it): the same numbers, bit for bit, at a fraction of the array set-up;
-:func:`ik` itself takes that path for one orientation, and :func:`ik_one_or_none` is the
-float path alone (None where the array kernel must decide: at the lock, or no solution).
+:func:`ik` itself takes that path for one orientation. The float path
+(:func:`ik_one_or_none`, the singularity policy included) and :data:`IK_LOCK_TOL` live in
+:mod:`.floatik` and are re-exported here.
 
-Owns FK (:func:`fk`), IK (:func:`ik`, :func:`ik_one`, :func:`ik_one_or_none`, :func:`ik_path`
-and their kernels :func:`ik_nearest`, :func:`euler_branches`, :func:`ik_at_lock`,
-:func:`no_solution_error`)
-and :data:`IK_LOCK_TOL`; the joint axes and the IK Jacobian are :mod:`.jacobian`'s. Imports
-the rotation maths, :mod:`.geometry` and :mod:`.limits`; must not import the path, timing or
-planner modules (they import this one) nor anything outside ``rotation/`` and ``planning/``.
+Owns FK (:func:`fk`), IK (:func:`ik`, :func:`ik_one`, :func:`ik_path` and their kernels
+:func:`ik_nearest`, :func:`euler_branches`, :func:`ik_at_lock`, :func:`no_solution_error`,
+:func:`refusals_unread`); the joint axes and the IK Jacobian are :mod:`.jacobian`'s. Imports
+the rotation maths, :mod:`.geometry`, :mod:`.limits` and :mod:`.floatik`; must not import the
+path, timing or planner modules (they import this one) nor anything outside ``rotation/`` and
+``planning/``.
 """
 
 from __future__ import annotations
@@ -47,17 +48,16 @@ import math
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from contextvars import ContextVar
-from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gimbalctl.errors import InputError, LimitError
+from gimbalctl.planning.floatik import IK_LOCK_TOL, ik_one_or_none, lock_constants
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.limits import ANGLE_TOL, outside_range
-from gimbalctl.rotation import kernels as qk
 from gimbalctl.rotation.arrays import BoolArray, FloatArray
-from gimbalctl.rotation.euler import euler_to_quat, quat_to_euler, quat_to_euler_one
+from gimbalctl.rotation.euler import euler_to_quat, quat_to_euler
 from gimbalctl.rotation.quaternion import Quaternion, wrap_trusted
 from gimbalctl.rotation.validate import fmt, quat_array, stack_array
 
@@ -75,12 +75,6 @@ __all__ = [
     "no_solution_error",
     "refusals_unread",
 ]
-
-#: Window (rad) of the middle angle around gimbal lock inside which IK applies the singularity
-#: policy (the outer joint holds, the inner one takes the rest). Far narrower than the Euler
-#: kernel's :data:`gimbalctl.rotation.euler.DEGENERATE_EULER_TOL`: outside it the exact solution
-#: is used.
-IK_LOCK_TOL = 1e-13
 
 _TWO_PI = 2.0 * math.pi
 
@@ -117,22 +111,6 @@ def fk_array(geom: GimbalGeometry, joints: FloatArray) -> FloatArray:
 # --- inverse --------------------------------------------------------------------------------
 
 
-@lru_cache(maxsize=32)
-def _lock_constants(seq: str) -> tuple[float, float, float, float]:
-    """(lower lock m, upper lock m, σ at lower, σ at upper).
-
-    σ is such that R(a0 + δ, m, a2 − σδ) = R(a0, m, a2) at the lock m.
-    """
-    proper = seq[0].lower() == seq[2].lower()
-    lo, hi = (0.0, math.pi) if proper else (-math.pi / 2, math.pi / 2)
-    sig = []
-    for m in (lo, hi):
-        base = euler_to_quat(seq, np.array([0.2, m, 0.5]))
-        moved = euler_to_quat(seq, np.array([0.5, m, 0.2]))  # δ = 0.3, σ = +1
-        sig.append(1.0 if float(qk.angle_between(base, moved)) < 1e-9 else -1.0)
-    return lo, hi, sig[0], sig[1]
-
-
 def euler_branches(
     geom: GimbalGeometry, q: FloatArray
 ) -> tuple[FloatArray, FloatArray, BoolArray, FloatArray]:
@@ -146,7 +124,7 @@ def euler_branches(
     """
     seq = geom.sequence
     ang, locked = quat_to_euler(q, seq, lock_tol=IK_LOCK_TOL)
-    lo, hi, s_lo, s_hi = _lock_constants(seq)
+    lo, hi, s_lo, s_hi = lock_constants(seq)
     other = ang.copy()
     other[..., 0] += math.pi
     other[..., 2] += math.pi
@@ -320,7 +298,7 @@ def ik(
     prev = stack_array(previous_joints, "previous_joints", 3, "joint angles (rad)")
     if single and prev.ndim == 1:
         # one orientation: in floats, no array set-up (the live API and MAVLink call this per
-        # setpoint); the same numbers as the array kernel, which decides lock and refusal
+        # setpoint); the same numbers as the array kernel, which raises the refusals
         fast = ik_one_or_none(geom, q.tolist(), prev.tolist())
         if fast is not None:
             return np.array(fast)
@@ -349,42 +327,6 @@ def _ik_rows(geom: GimbalGeometry, q2: FloatArray, prev2: FloatArray, single: bo
     return sol[0] if single else sol
 
 
-def _turn_one(value: float, prev: float, lower: float, upper: float) -> float | None:
-    """:func:`_nearest_turn` of one angle (rad) in floats; None when no turn is admissible."""
-    k0 = float(round((prev - value) / _TWO_PI))  # half to even, as np.round
-    low = (lower - ANGLE_TOL - value) / _TWO_PI
-    high = (upper + ANGLE_TOL - value) / _TWO_PI
-    kmin = float(math.ceil(low)) if math.isfinite(low) else low
-    kmax = float(math.floor(high)) if math.isfinite(high) else high
-    if not kmin <= kmax:
-        return None
-    k = min(max(k0, kmin), kmax)  # np.clip
-    if not math.isfinite(k):
-        k = k0
-    return value + _TWO_PI * k
-
-
-_OneConstants = tuple[list[float], list[float], list[float]]
-#: Constants of the last few geometries :func:`ik_one` saw, by id (the geometry is kept with
-#: them, so an id is never reused while its entry lives).
-_one_cache: dict[int, tuple[GimbalGeometry, _OneConstants]] = {}
-
-
-def _one_constants(geom: GimbalGeometry) -> _OneConstants:
-    """(lower, upper, speed weights) of ``geom`` as lists of floats (read-only), kept for the
-    last few geometries (hashing a geometry costs more than computing them; a front end may
-    alternate between a geometry and its :meth:`~GimbalGeometry.without_angle_limits`)."""
-    hit = _one_cache.get(id(geom))
-    if hit is not None and hit[0] is geom:
-        return hit[1]
-    weight = 1.0 / geom.max_speeds**2
-    constants = (geom.lower.tolist(), geom.upper.tolist(), weight.tolist())
-    if len(_one_cache) >= 8:
-        _one_cache.clear()
-    _one_cache[id(geom)] = (geom, constants)
-    return constants
-
-
 def _ik_as_is(geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]) -> list[float]:
     # through the array kernel with the components as given (a raw array would be
     # renormalised by ik)
@@ -394,41 +336,10 @@ def _ik_as_is(geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]
     return joints
 
 
-def ik_one_or_none(
-    geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]
-) -> list[float] | None:
-    """:func:`ik_one` in floats, or None at gimbal lock or without an admissible solution
-    (the array kernel decides those)."""
-    ang = quat_to_euler_one(xyzw, geom.sequence, IK_LOCK_TOL)
-    if ang is None:
-        return None
-    (l0, l1, l2), (u0, u1, u2), (w0, w1, w2) = _one_constants(geom)
-    p0, p1, p2 = prev
-    a0, a1, a2 = ang
-    other = (a0 + math.pi, -a1 if geom.proper else math.pi - a1, a2 + math.pi)
-    best: list[float] | None = None
-    cost = math.inf
-    for b0, b1, b2 in (ang, other):  # unrolled over the joints: this runs at every set_target
-        c0 = _turn_one(b0, p0, l0, u0)
-        c1 = _turn_one(b1, p1, l1, u1)
-        c2 = _turn_one(b2, p2, l2, u2)
-        if c0 is None or c1 is None or c2 is None:
-            continue
-        d0, d1, d2 = c0 - p0, c1 - p1, c2 - p2
-        c = 0.0 + d0 * d0 * w0
-        c += d1 * d1 * w1
-        c += d2 * d2 * w2
-        if c < cost:
-            best, cost = [c0, c1, c2], c
-    if best is None or not math.isfinite(cost):
-        return None
-    return best
-
-
 def ik_one(geom: GimbalGeometry, xyzw: Sequence[float], prev: Sequence[float]) -> list[float]:
     """:func:`ik` of one unit quaternion ``xyzw`` (x, y, z, w) nearest the joints ``prev``
-    (3 floats, rad): joint angles (3 floats, rad), the same numbers as :func:`ik`. At gimbal
-    lock and without an admissible solution it hands over to the array kernel (which raises
+    (3 floats, rad): joint angles (3 floats, rad), the same numbers as :func:`ik`, gimbal lock
+    included. Without an admissible solution it hands over to the array kernel (which raises
     LimitError there). No validation: ``xyzw`` must be a unit quaternion, ``prev`` finite."""
     best = ik_one_or_none(geom, xyzw, prev)
     if best is None:

@@ -67,6 +67,7 @@ __all__ = [
     "euler_to_quat_one",
     "parse_seq",
     "quat_to_euler",
+    "quat_to_euler_lock_one",
     "quat_to_euler_one",
 ]
 
@@ -429,7 +430,25 @@ def quat_to_euler_one(
     """:func:`quat_to_euler` of one unit quaternion (x, y, z, w) in Python floats, rad: the
     same operations in the same order (so the same numbers, bit for bit), without the array
     set-up. None when its middle angle is within ``lock_tol`` (rad) of gimbal lock or the
-    split is undefined (the caller uses the array kernel there)."""
+    split is undefined (see :func:`quat_to_euler_lock_one` for those)."""
+    ang, locked, undefined = _q2e_one(q, seq, lock_tol)
+    return None if locked or undefined else ang
+
+
+def quat_to_euler_lock_one(
+    q: Sequence[float], seq: str | EulerSeq, lock_tol: float
+) -> tuple[tuple[float, float, float], bool]:
+    """:func:`quat_to_euler` with ``lock_tol`` of one unit quaternion in Python floats: the
+    angles (rad, bit for bit the array kernel's, at the lock too) and whether the middle angle
+    is within ``lock_tol`` of gimbal lock."""
+    ang, locked, _ = _q2e_one(q, seq, lock_tol)
+    return ang, locked
+
+
+def _q2e_one(
+    q: Sequence[float], seq: str | EulerSeq, lock_tol: float
+) -> tuple[tuple[float, float, float], bool, bool]:
+    """The angles, the lock flag and whether the first/third split is undefined."""
     i, j, k, sign, proper, intrinsic = _one_extract(seq)
     w = q[3]
     if proper:
@@ -449,8 +468,7 @@ def quat_to_euler_one(
     nm_sq = c * c + d * d
     u2 = _UNDEFINED * _UNDEFINED
     tau2 = _tan_half_sq(lock_tol)
-    if nm_sq <= u2 * np_sq or np_sq <= u2 * nm_sq or nm_sq <= tau2 * np_sq or np_sq <= tau2 * nm_sq:
-        return None
+    locked = nm_sq <= tau2 * np_sq or np_sq <= tau2 * nm_sq
     ac, bd, bc, ad = a * c, b * d, b * c, a * d
     # numpy's arctan2 (as the array kernel: its SIMD loops may differ from libm's last bit),
     # element-wise, so the three angles in one call
@@ -460,10 +478,31 @@ def quat_to_euler_one(
     mid *= 2.0
     if not proper:
         mid -= np.pi / 2.0
-    if not proper and sign < 0:
+    flip = not proper and sign < 0
+    if flip:
         third = -third
     # written order: (θ3, θ2, θ1) intrinsic, (θ1, θ2, θ3) extrinsic
-    return (third, mid, first) if intrinsic else (first, mid, third)
+    out = [third, mid, first] if intrinsic else [first, mid, third]
+    undefined = nm_sq <= u2 * np_sq or np_sq <= u2 * nm_sq
+    if undefined:  # as _fix_undefined
+        lock_zero = nm_sq <= np_sq
+        half_sum, half_diff = np.arctan2((b, d), (a, c)).tolist()
+        if intrinsic:
+            val = 2.0 * half_sum if lock_zero else 2.0 * half_diff
+            out[0] = _wrap_one(-val if flip else val)
+        else:
+            out[0] = _wrap_one(2.0 * half_sum if lock_zero else -2.0 * half_diff)
+        out[2] = 0.0
+    return (out[0], out[1], out[2]), locked, undefined
+
+
+def _wrap_one(a: float) -> float:
+    """:func:`_wrap` of one angle."""
+    if a > np.pi:
+        a = a - 2.0 * np.pi
+    if a <= -np.pi:
+        a = a + 2.0 * np.pi
+    return a
 
 
 @lru_cache(maxsize=64)

@@ -21,6 +21,7 @@ from gimbalctl.rotation.euler import (
     euler_to_quat,
     euler_to_quat_one,
     quat_to_euler,
+    quat_to_euler_lock_one,
     quat_to_euler_one,
 )
 
@@ -169,3 +170,17 @@ def test_ik_of_one_orientation_is_the_array_kernel_and_scipy(geom, which: str, s
         assert np.all(geom.lower - 1e-9 <= got) and np.all(got <= geom.upper + 1e-9)
         assert float(fk(geom, got).angle_to(quat)) < 1e-9
     assert solved > 100 and refused > 0
+
+
+@pytest.mark.parametrize("seq", SEQUENCES)
+def test_quat_to_euler_lock_one_is_the_array_kernel_at_the_lock(seq: str) -> None:
+    """The float Euler kernel's angles and lock flag, at and beside the lock too (the split the
+    array kernel fixes there included): bit for bit the array kernel's."""
+    rng = np.random.default_rng(sum(map(ord, seq)) + 7)
+    q = orientations(seq, rng)
+    tol = 1e-13
+    ang, locked = quat_to_euler(q, seq, lock_tol=tol)
+    for row, want, lock in zip(q.tolist(), ang.tolist(), locked.tolist(), strict=True):
+        got, got_lock = quat_to_euler_lock_one(row, seq, tol)
+        assert (list(got), got_lock) == (want, lock), row
+    assert locked.sum() >= 20
