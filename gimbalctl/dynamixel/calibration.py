@@ -81,7 +81,7 @@ class Calibrator:
                 )
             )
         self.specs = tuple(specs)
-        self._start = 0  # where the last jog started, ticks
+        self._starts: dict[int, int] = {}  # servo ID -> where its last jog started, ticks
         self.bus = DynamixelBus(
             port, specs, baudrate=baudrate, protocol=protocol, latency_ms=latency_ms, clock=clock
         )
@@ -162,16 +162,21 @@ class Calibrator:
         self._spec(servo_id)
         bus = self.bus
         start = self.present()[servo_id]
-        self._start = start
+        self._starts[servo_id] = start
         bus.write(servo_id, "goal_position", start)
         bus.write(servo_id, "torque_enable", 1)
         self._wait(servo_id, start + ticks, timeout_s)
         return bus.read(servo_id, "present_position") - start
 
     def jog_back(self, servo_id: int, *, timeout_s: float = 5.0) -> None:
-        """Return servo ``servo_id`` to where :meth:`jog` started it, then torque off."""
+        """Return servo ``servo_id`` to where its :meth:`jog` started it, then torque off
+        (InputError, nothing moved, when that servo was not jogged)."""
+        self._spec(servo_id)
+        start = self._starts.pop(servo_id, None)
+        if start is None:
+            raise InputError(f"servo ID {servo_id}: jog_back without a jog: nowhere to go back to")
         try:
-            self._wait(servo_id, self._start, timeout_s)
+            self._wait(servo_id, start, timeout_s)
         finally:
             self.bus.write(servo_id, "torque_enable", 0)
 
