@@ -53,7 +53,7 @@ def from_mavlink_q(wxyz: Sequence[float]) -> Quaternion:
     :func:`is_nan_quaternion` first.
     """
     w, x, y, z = (float(c) for c in wxyz)
-    norm = math.sqrt(w * w + x * x + y * y + z * z) if max(map(abs, (w, x, y, z))) < 1e150 else 0
+    norm = math.sqrt(w * w + x * x + y * y + z * z)  # inf for a huge one, NaN for a NaN
     if not abs(norm - 1.0) <= NORM_TOL:
         raise InputError(f"MAVLink quaternion {(w, x, y, z)!r}: norm {norm:.6g} is not 1")
     # checked finite and near unit above: normalised here (kept as is when unit to rounding,

@@ -7,6 +7,7 @@ can arrive.
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -28,9 +29,16 @@ from gimbalctl.mavlink.frames import from_mavlink_q
 )
 def test_a_quaternion_far_from_unit_norm_is_refused(wxyz):
     """Catches a huge or infinite quaternion treated as unit (normalised into an attitude
-    the sender never meant) instead of refused."""
-    with pytest.raises(InputError, match="norm"):
+    the sender never meant) instead of refused; the norm named is the true one (inf when its
+    squares overflow, never a made-up 0)."""
+    true_norm = math.sqrt(math.fsum(c * c for c in wxyz))
+    with pytest.raises(InputError, match=re.escape(f"norm {true_norm:.6g} is not 1")):
         from_mavlink_q(wxyz)
+
+
+def test_a_nan_quaternion_is_refused_naming_a_nan_norm():
+    with pytest.raises(InputError, match="norm nan is not 1"):
+        from_mavlink_q((math.nan, 0.0, 0.0, 1.0))
 
 
 @pytest.mark.parametrize("scale", [0.91, 1.0, 1.09])
