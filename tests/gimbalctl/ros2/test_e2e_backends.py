@@ -245,20 +245,25 @@ def test_gimbal_is_in_the_graph_with_its_topics_and_hashes(served, peer):
 
     store = get_typestore(Stores.ROS2_JAZZY)
     n = peer.node
-    assert peer.until(lambda: ("gimbal", "/") in n.get_node_names_and_namespaces())
-    assert peer.until(
-        lambda: {"/joint_states", "/diagnostics"}
-        <= {t for t, _ in n.get_publisher_names_and_types_by_node("gimbal", "/")}
-    )
-    subs = dict(n.get_subscriber_names_and_types_by_node("gimbal", "/"))
+    def listed(node, kind):  # a node's topics as the peer's graph has them so far
+        if (node, "/") not in n.get_node_names_and_namespaces():
+            return {}  # not discovered yet: asking for its topics would raise
+        by_node = (
+            n.get_publisher_names_and_types_by_node
+            if kind == "pub"
+            else n.get_subscriber_names_and_types_by_node
+        )
+        return dict(by_node(node, "/"))
+
+    assert peer.until(lambda: {"/joint_states", "/diagnostics"} <= set(listed("gimbal", "pub")))
+    wanted = {"/gimbal/target", "/gimbal/cmd_rate", "/gimbal/joint_trajectory"}
+    assert peer.until(lambda: wanted <= set(listed("gimbal", "sub")))
+    subs = listed("gimbal", "sub")
     assert subs["/gimbal/target"] == ["geometry_msgs/msg/QuaternionStamped"]
     assert subs["/gimbal/cmd_rate"] == ["geometry_msgs/msg/TwistStamped"]
     assert subs["/gimbal/joint_trajectory"] == ["trajectory_msgs/msg/JointTrajectory"]
     tf = tf_node(served)
-    assert peer.until(
-        lambda: {"/tf", "/tf_static"}
-        <= {t for t, _ in n.get_publisher_names_and_types_by_node(tf, "/")}
-    )
+    assert peer.until(lambda: {"/tf", "/tf_static"} <= set(listed(tf, "pub")))
     for topic, ros_type, node in [
         ("/joint_states", "sensor_msgs/msg/JointState", "gimbal"),
         ("/tf", "tf2_msgs/msg/TFMessage", tf),
