@@ -117,13 +117,16 @@ def test_a_negative_servo_id_is_refused():
         parse_config(data, source="i.toml")
 
 
-def test_a_continuous_joints_zero_tick_past_the_multi_turn_range_is_refused():
-    """Extended Position Mode counts ±1,048,575 ticks (docs/dynamixel.md): a zero tick
-    beyond 2**20 is no position of the servo. Catches the upper bound dropped or raised."""
-    data = minimal()
-    data["joint"][0] |= {"continuous": True, "zero_tick": (1 << 20) + 1}
-    with pytest.raises(ConfigError, match=r"joint\[0\]\.zero_tick: 1048577 is outside"):
-        parse_config(data, source="z.toml")
+def test_a_continuous_joints_zero_tick_beyond_one_turn_is_refused_naming_it():
+    """A continuous joint's zero is only defined modulo a turn: a zero tick beyond one turn
+    of the servo's ticks is refused, the key named, even past the Extended Position range
+    (±1,048,575, docs/dynamixel.md). (The reader's own bound of 2**20 is never the one that
+    refuses: the model's one-turn check is tighter.)"""
+    for tick in (4096, (1 << 20) + 1):
+        data = minimal()
+        data["joint"][0] |= {"continuous": True, "zero_tick": tick}
+        with pytest.raises(ConfigError, match=rf"joint\[0\]\.zero_tick: {tick} is outside"):
+            parse_config(data, source="z.toml")
 
 
 def test_load_config_names_the_file_it_refuses(tmp_path):
