@@ -87,9 +87,10 @@ def lagging_plan_in_hold(g, live):
 
 def test_the_hold_of_a_planned_moves_final_pose_writes_that_pose_at_rest(open_sim):
     """After the last sample, until the lagging servo arrives, every cycle writes the final
-    sample's ticks and reports zero commanded velocity. Catches a hold that writes another
-    sample, or that reports a velocity."""
-    g, _ = open_sim(max_camera_speed_deg_s=0)
+    sample's ticks, publishes the final sample as the commanded joints and reports zero
+    commanded velocity. Catches a hold that writes or publishes another sample, or that
+    reports a velocity."""
+    g, rec = open_sim(max_camera_speed_deg_s=0)
     with g.live(thread=False) as live:
         move, final = lagging_plan_in_hold(g, live)
         want = [round(2048 + a * TICKS_PER_RAD) for a in final]
@@ -98,7 +99,19 @@ def test_the_hold_of_a_planned_moves_final_pose_writes_that_pose_at_rest(open_si
             assert goal == want
             assert np.all(live.state().velocities == 0.0)
             live.step()
+            np.testing.assert_array_equal(rec.cycles[-1].goal, final)
     assert move.error is None and not move.report.stopped
+
+
+def test_a_planned_moves_report_counts_every_sample_and_the_planned_duration(gimbal):
+    """A move the servos follow: ``steps`` is every sample streamed (the trajectory's
+    length, its last sample too) and ``planned_duration_s`` the trajectory's duration.
+    Catches the last sample left to the hold (one step short) or the duration dropped."""
+    traj = gimbal.plan([Q.from_euler("ZYX", [10, 5, 0], degrees=True)])
+    report = gimbal.run(traj)
+    assert not report.stopped and report.fault is None
+    assert report.steps == len(traj.t) > 2
+    assert report.planned_duration_s == traj.duration > 0
 
 
 def test_a_target_from_the_hold_of_a_planned_move_starts_at_rest_at_its_final_pose(open_sim):
