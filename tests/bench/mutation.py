@@ -331,6 +331,7 @@ def main() -> int:
         "they are now; the table is the last run with those results replaced",
     )
     parser.add_argument("--smoke", action="store_true", help="the CI smoke (fixed sample, floor)")
+    parser.add_argument("--names", nargs="+", metavar="NAME", help="run only these mutants")
     parser.add_argument("--show", metavar="NAME", help="print one mutant's diff")
     parser.add_argument("--max-children", type=int, default=2)
     parser.add_argument("--work", type=Path, default=Path(os.environ.get("TMPDIR", "/tmp")))
@@ -367,7 +368,10 @@ def main() -> int:
             raise SystemExit(f"--survivors: no last run of {module} in {tree}")
         rerun = None if last is None else [n for n, s in last.items() if s != "killed"]
         tree = prepare(work, module)
-        found = run_module(tree, args.sample, args.seed, args.max_children, rerun)
+        only = (
+            rerun if args.names is None else [n for n in args.names if n.startswith(slug(module))]
+        )
+        found = run_module(tree, args.sample, args.seed, args.max_children, only)
         by_module[module] = found if last is None else last | found
         print(f"# {module}: {time.monotonic() - start:.0f} s so far", file=sys.stderr)
     report(by_module)
