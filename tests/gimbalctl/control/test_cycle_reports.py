@@ -9,6 +9,7 @@ the same cycle, jerk-limited, holds and re-raises).
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
@@ -152,3 +153,24 @@ def test_a_script_that_exits_with_live_control_still_on_does_not_hang():
         [sys.executable, "-c", script], capture_output=True, text=True, timeout=30, check=False
     )
     assert proc.stdout == "started\n", proc.stderr
+
+
+def test_a_fault_during_a_posted_planned_move_is_kept_on_the_move(gimbal):
+    """A servo latches an overload while a planned move plays inside live: the move ends
+    (``done``) keeping that error and its report's fault, for the planned move's caller
+    (docs/control.md: the error is kept and raised at the planned move's call). Catches the
+    error dropped from the move (a waiter would see a move that ended without a reason)."""
+    live = gimbal.live(thread=False)
+    move = gimbal.cycle.planned(gimbal.plan([Q.from_euler("ZYX", [60, 0, 0], degrees=True)]))
+    gimbal.cycle.post("planned", move)
+    for _ in range(5):
+        live.step()
+    gimbal.simulator.faults.overload(2)
+    with pytest.raises(gimbalctl.ServoError, match="servo ID 2"):
+        for _ in range(20):
+            live.step()
+    assert move.done
+    assert isinstance(move.error, gimbalctl.ServoError) and move.error.servo_id == 2
+    assert move.report.fault == str(move.error)
+    with contextlib.suppress(gimbalctl.GimbalError):
+        live.close()
