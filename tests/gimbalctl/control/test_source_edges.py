@@ -17,6 +17,7 @@ import math
 import numpy as np
 import pytest
 from ruckig import InputParameter, Result, Ruckig, Trajectory
+from scipy.spatial.transform import Rotation
 
 import gimbalctl
 
@@ -279,3 +280,26 @@ def test_the_dead_man_brake_reports_stopping_until_at_rest_then_idle(gimbal, rec
     assert modes[0] == ("stopping", True)
     assert modes[-1] == ("idle", False)
     assert {m for m, _ in modes[:-1]} == {"stopping"}
+
+
+def test_a_plan_posted_mid_rate_is_joined_under_the_camera_cap(gimbal, recorder):
+    """config/sim.toml caps the camera at 120 °/s. A rate of (20, 40, 100) °/s, then a planned
+    move to yaw 170°: the join is planned under the cap (docs/control.md: the cap shared out
+    as per-joint speed limits), so the move is joined, not refused, and the camera's speed
+    (SciPy, from the commanded joints) stays under the cap through the join and the plan.
+    Catches a join planned without the cap (the guard then refuses it at 125 °/s)."""
+    cap = gimbal.config.control.max_camera_speed
+    dt = 1 / gimbal.config.control.rate_hz
+    with gimbal.live(thread=False) as live:
+        for _ in range(40):
+            live.set_rate((20.0, 40.0, 100.0), frame="base", degrees=True)
+            live.step()
+        first = len(recorder.cycles)
+        move = gimbal.cycle.planned(gimbal.plan([Q.from_euler("ZYX", [170, 30, 10], degrees=True)]))
+        gimbal.cycle.post("planned", move)
+        while not move.done:
+            live.step()
+    assert move.error is None and move.report.joined
+    r = Rotation.from_euler("ZYX", [c.goal for c in recorder.cycles[first - 1 :]])
+    speed = np.linalg.norm((r[1:] * r[:-1].inv()).as_rotvec(), axis=1) / dt
+    assert cap is not None and speed.max() <= cap * (1 + 1e-6)
