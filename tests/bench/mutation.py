@@ -161,11 +161,14 @@ SMOKE: dict[str, tuple[int, list[str]]] = {
     ),
 }
 SMOKE_SEED = 26
-SMOKE_FLOOR = 0.60
+SMOKE_FLOOR = 0.70
 """The smoke fails when a module's sampled score (killed / (killed + survived)) is below this.
-Low on purpose: 12-16 mutants a module, a few of them equivalent (docs/testing.md), so one
-survivor is 6-8 points; the floor catches a collapse (a selection that no longer reaches the
-module, tests that stopped asserting), the full scores are measured without --smoke."""
+12-16 mutants a module, a few of them equivalent (docs/testing.md), so one survivor is 6-8
+points; on main 056bb3f with issue 26's tests the lowest module scores 81 % (3 survivors of
+16, all equivalent): 70 % lets one or two more equivalents into a sample (a module's
+mutant names shift when it changes) and fails on a collapse (a selection that no longer
+reaches the module, tests that stopped asserting). The full scores are measured without
+--smoke."""
 
 
 DESELECT = [
@@ -331,6 +334,7 @@ def main() -> int:
         "they are now; the table is the last run with those results replaced",
     )
     parser.add_argument("--smoke", action="store_true", help="the CI smoke (fixed sample, floor)")
+    parser.add_argument("--names", nargs="+", metavar="NAME", help="run only these mutants")
     parser.add_argument("--show", metavar="NAME", help="print one mutant's diff")
     parser.add_argument("--max-children", type=int, default=2)
     parser.add_argument("--work", type=Path, default=Path(os.environ.get("TMPDIR", "/tmp")))
@@ -367,7 +371,10 @@ def main() -> int:
             raise SystemExit(f"--survivors: no last run of {module} in {tree}")
         rerun = None if last is None else [n for n, s in last.items() if s != "killed"]
         tree = prepare(work, module)
-        found = run_module(tree, args.sample, args.seed, args.max_children, rerun)
+        only = (
+            rerun if args.names is None else [n for n in args.names if n.startswith(slug(module))]
+        )
+        found = run_module(tree, args.sample, args.seed, args.max_children, only)
         by_module[module] = found if last is None else last | found
         print(f"# {module}: {time.monotonic() - start:.0f} s so far", file=sys.stderr)
     report(by_module)

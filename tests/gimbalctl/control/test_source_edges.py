@@ -17,6 +17,7 @@ import math
 import numpy as np
 import pytest
 from ruckig import InputParameter, Result, Ruckig, Trajectory
+from scipy.spatial.transform import Rotation
 
 import gimbalctl
 
@@ -87,9 +88,10 @@ def lagging_plan_in_hold(g, live):
 
 def test_the_hold_of_a_planned_moves_final_pose_writes_that_pose_at_rest(open_sim):
     """After the last sample, until the lagging servo arrives, every cycle writes the final
-    sample's ticks and reports zero commanded velocity. Catches a hold that writes another
-    sample, or that reports a velocity."""
-    g, _ = open_sim(max_camera_speed_deg_s=0)
+    sample's ticks, publishes the final sample as the commanded joints and reports zero
+    commanded velocity. Catches a hold that writes or publishes another sample, or that
+    reports a velocity."""
+    g, rec = open_sim(max_camera_speed_deg_s=0)
     with g.live(thread=False) as live:
         move, final = lagging_plan_in_hold(g, live)
         want = [round(2048 + a * TICKS_PER_RAD) for a in final]
@@ -98,7 +100,19 @@ def test_the_hold_of_a_planned_moves_final_pose_writes_that_pose_at_rest(open_si
             assert goal == want
             assert np.all(live.state().velocities == 0.0)
             live.step()
+            np.testing.assert_array_equal(rec.cycles[-1].goal, final)
     assert move.error is None and not move.report.stopped
+
+
+def test_a_planned_moves_report_counts_every_sample_and_the_planned_duration(gimbal):
+    """A move the servos follow: ``steps`` is every sample streamed (the trajectory's
+    length, its last sample too) and ``planned_duration_s`` the trajectory's duration.
+    Catches the last sample left to the hold (one step short) or the duration dropped."""
+    traj = gimbal.plan([Q.from_euler("ZYX", [10, 5, 0], degrees=True)])
+    report = gimbal.run(traj)
+    assert not report.stopped and report.fault is None
+    assert report.steps == len(traj.t) > 2
+    assert report.planned_duration_s == traj.duration > 0
 
 
 def test_a_target_from_the_hold_of_a_planned_move_starts_at_rest_at_its_final_pose(open_sim):
@@ -266,3 +280,26 @@ def test_the_dead_man_brake_reports_stopping_until_at_rest_then_idle(gimbal, rec
     assert modes[0] == ("stopping", True)
     assert modes[-1] == ("idle", False)
     assert {m for m, _ in modes[:-1]} == {"stopping"}
+
+
+def test_a_plan_posted_mid_rate_is_joined_under_the_camera_cap(gimbal, recorder):
+    """config/sim.toml caps the camera at 120 °/s. A rate of (20, 40, 100) °/s, then a planned
+    move to yaw 170°: the join is planned under the cap (docs/control.md: the cap shared out
+    as per-joint speed limits), so the move is joined, not refused, and the camera's speed
+    (SciPy, from the commanded joints) stays under the cap through the join and the plan.
+    Catches a join planned without the cap (the guard then refuses it at 125 °/s)."""
+    cap = gimbal.config.control.max_camera_speed
+    dt = 1 / gimbal.config.control.rate_hz
+    with gimbal.live(thread=False) as live:
+        for _ in range(40):
+            live.set_rate((20.0, 40.0, 100.0), frame="base", degrees=True)
+            live.step()
+        first = len(recorder.cycles)
+        move = gimbal.cycle.planned(gimbal.plan([Q.from_euler("ZYX", [170, 30, 10], degrees=True)]))
+        gimbal.cycle.post("planned", move)
+        while not move.done:
+            live.step()
+    assert move.error is None and move.report.joined
+    r = Rotation.from_euler("ZYX", [c.goal for c in recorder.cycles[first - 1 :]])
+    speed = np.linalg.norm((r[1:] * r[:-1].inv()).as_rotvec(), axis=1) / dt
+    assert cap is not None and speed.max() <= cap * (1 + 1e-6)
