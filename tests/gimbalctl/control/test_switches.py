@@ -220,7 +220,7 @@ def switch(draw):
 
 @settings(max_examples=15, deadline=None, derandomize=True, phases=[Phase.generate])
 @given(switch())
-def test_any_switch_keeps_every_limit_and_does_not_stop(spec):
+def test_any_switch_keeps_every_limit_and_does_not_stop(record, spec):
     """Random pairs of sources, targets and switch instants. Catches any limit broken around
     a switch (speed, acceleration, jerk: the change of acceleration per period) and a stop at
     the switch: the speed just after is at least 0.9x the speed just before, or, where the
@@ -228,25 +228,7 @@ def test_any_switch_keeps_every_limit_and_does_not_stop(spec):
     plus one period of jerk allows (a restart from rest fails both)."""
     first, second, n_before = spec
     with gimbalctl.open(SIM, clock=simulator.VirtualClock()) as g:
-        rec = Cycles()
-        g.telemetry.subscribe(rec)
-        check_any_switch(g, rec, first, second, n_before)
-
-
-class Cycles:
-    """Keeps the cycle samples the loop publishes."""
-
-    def __init__(self):
-        self.cycles = []
-
-    def on_cycle(self, sample):
-        self.cycles.append(sample)
-
-    def on_health(self, t, health):
-        pass
-
-    def on_event(self, event):
-        pass
+        check_any_switch(g, record(g), first, second, n_before)
 
 
 def check_any_switch(g, rec, first, second, n_before):
