@@ -35,7 +35,6 @@ __all__ = [
 ]
 
 NORM_TOL = 0.1  # a MAVLink quaternion whose norm is further than this from 1 is refused
-_FLIP = np.array([1.0, -1.0, -1.0])  # conjugation by C = diag(1, -1, -1) on a vector
 
 
 def is_nan_quaternion(wxyz: Sequence[float]) -> bool:
@@ -56,11 +55,9 @@ def from_mavlink_q(wxyz: Sequence[float]) -> Quaternion:
     norm = math.sqrt(w * w + x * x + y * y + z * z)  # inf for a huge one, NaN for a NaN
     if not abs(norm - 1.0) <= NORM_TOL:
         raise InputError(f"MAVLink quaternion {(w, x, y, z)!r}: norm {norm:.6g} is not 1")
-    # checked finite and near unit above: normalised here (kept as is when unit to rounding,
-    # as Quaternion.from_xyzw does) without the general constructor's validation, a tenth of
-    # its time on every setpoint
-    s = 1.0 if abs(norm - 1.0) <= 4.0 * 2.0**-52 else 1.0 / norm
-    return wrap_trusted(np.array([x * s, -y * s, -z * s, w * s]))
+    # checked finite and near unit above: normalised here without the general constructor's
+    # validation, a tenth of its time on every setpoint (FRD -> FLU: y and z change sign)
+    return wrap_trusted(np.array([x / norm, -y / norm, -z / norm, w / norm]))
 
 
 def to_mavlink_q(q: Quaternion) -> tuple[float, float, float, float]:
@@ -73,13 +70,14 @@ def to_mavlink_q(q: Quaternion) -> tuple[float, float, float, float]:
 
 def rate_from_mavlink(xyz: Sequence[float]) -> FloatArray:
     """An FRD angular velocity (rad/s) as REP 103 (rad/s); NaN components stay NaN."""
-    return np.asarray(xyz, dtype=np.float64) * _FLIP
+    x, y, z = (float(c) for c in xyz)  # conjugation by C = diag(1, -1, -1)
+    return np.array([x, -y, -z])
 
 
 def rate_to_mavlink(omega: Sequence[float] | FloatArray) -> tuple[float, float, float]:
     """A REP 103 angular velocity (rad/s) as FRD (rad/s)."""
-    x, y, z = (float(c) for c in np.asarray(omega, dtype=np.float64) * _FLIP)
-    return (x, y, z)
+    x, y, z = (float(c) for c in omega)
+    return (x, -y, -z)
 
 
 def ypr_to_mavlink(yaw: float, pitch: float, roll: float) -> tuple[float, float, float]:

@@ -152,7 +152,9 @@ SMOKE: dict[str, tuple[int, list[str]]] = {
         [f"{M}test_setpoint.py", f"{M}test_flag_table.py", f"{M}test_reach_table.py"],
     ),
     "gimbalctl/mavlink/frames.py": (
-        12,
+        # all of its ~60 (its tests take a second): a sample of 12 holds 2 to 5 of its 8
+        # equivalents, depending on where an edit shifts the mutants' numbers
+        100,
         [f"{M}test_frames.py", f"{M}test_frames_bounds.py", f"{M}test_flag_table.py"],
     ),
     "gimbalctl/dynamixel/calibration.py": (
