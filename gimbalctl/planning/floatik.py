@@ -13,7 +13,7 @@ import :mod:`.kinematics` (it imports this module) nor anything outside ``rotati
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import lru_cache
 
 import numpy as np
@@ -141,19 +141,35 @@ def _at_lock_one(
     if inner is not None:
         out[o], out[n] = held, inner
         return out
-    lo_n, hi_n = lower[n], upper[n]
-    best: tuple[float, float] | None = None
-    for k in range(-3, 4):
-        a = inner_of(0.0) + _TWO_PI * k
-        slope = inner_of(1.0) - inner_of(0.0)
-        ends = sorted(((lo_n - a) / slope, (hi_n - a) / slope))
-        lo_o, hi_o = max(ends[0], lower[o]), min(ends[1], upper[o])
-        if lo_o > hi_o:
-            continue
-        outer = min(max(float(prev[o]), lo_o), hi_o)
-        if best is None or abs(outer - prev[o]) < abs(best[0] - prev[o]):
-            best = (outer, a + slope * outer)
+    best = split_moving_outer(
+        inner_of, float(prev[o]), (lower[o], upper[o]), (lower[n], upper[n])
+    )
     if best is None:
         return None
     out[o], out[n] = best
     return out
+
+
+def split_moving_outer(
+    inner_of: Callable[[float], float],
+    prev_outer: float,
+    outer_range: tuple[float, float],
+    inner_range: tuple[float, float],
+) -> tuple[float, float] | None:
+    """At gimbal lock, when the inner joint cannot take the whole combination: the split
+    (outer, inner), rad, that moves the outer joint least from ``prev_outer`` (rad) with both
+    inside their ranges ((low, high), rad), inner = ``inner_of(outer)`` + 2πk (``inner_of`` is
+    ±outer + a constant); None when no split is admissible."""
+    (lo_o_range, hi_o_range), (lo_n, hi_n) = outer_range, inner_range
+    best: tuple[float, float] | None = None
+    for k in range(-3, 4):
+        a = inner_of(0.0) + _TWO_PI * k
+        slope = inner_of(1.0) - inner_of(0.0)  # ±1
+        ends = sorted(((lo_n - a) / slope, (hi_n - a) / slope))
+        lo_o, hi_o = max(ends[0], lo_o_range), min(ends[1], hi_o_range)
+        if lo_o > hi_o:
+            continue
+        outer = min(max(prev_outer, lo_o), hi_o)
+        if best is None or abs(outer - prev_outer) < abs(best[0] - prev_outer):
+            best = (outer, a + slope * outer)
+    return best

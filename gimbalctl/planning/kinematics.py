@@ -53,7 +53,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gimbalctl.errors import InputError, LimitError
-from gimbalctl.planning.floatik import IK_LOCK_TOL, ik_one_or_none, lock_constants
+from gimbalctl.planning.floatik import (
+    IK_LOCK_TOL,
+    ik_one_or_none,
+    lock_constants,
+    split_moving_outer,
+)
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.limits import ANGLE_TOL, outside_range
 from gimbalctl.rotation.arrays import BoolArray, FloatArray
@@ -215,19 +220,12 @@ def ik_at_lock(
         out[o], out[n] = held, inner[0]
         return out
     # the inner joint cannot take it all: move the outer joint as little as possible
-    lo_n, hi_n = float(lower[n]), float(upper[n])
-    best: tuple[float, float] | None = None
-    for k in range(-3, 4):
-        # inner = inner_of(outer) + 2πk in [lo_n, hi_n]; inner_of is ±outer + const
-        a = inner_of(0.0) + _TWO_PI * k
-        slope = inner_of(1.0) - inner_of(0.0)  # ±1
-        ends = sorted(((lo_n - a) / slope, (hi_n - a) / slope))
-        lo_o, hi_o = max(ends[0], float(lower[o])), min(ends[1], float(upper[o]))
-        if lo_o > hi_o:
-            continue
-        outer = min(max(float(prev[o]), lo_o), hi_o)
-        if best is None or abs(outer - prev[o]) < abs(best[0] - prev[o]):
-            best = (outer, a + slope * outer)
+    best = split_moving_outer(
+        inner_of,
+        float(prev[o]),
+        (float(lower[o]), float(upper[o])),
+        (float(lower[n]), float(upper[n])),
+    )
     if best is None:
         return None
     out[o], out[n] = best
