@@ -51,11 +51,13 @@ def wait_for(what, timeout: float, proc: subprocess.Popen):
 
 
 @pytest.fixture
-def slow_move():
-    """``gimbalctl move --ypr 160,0,0 --duration 8`` on the built-in simulator, running."""
+def slow_move(request):
+    """``gimbalctl move --ypr 160,0,0 --duration D`` on the built-in simulator, running (D: the
+    test's indirect parameter, 8 s by default)."""
+    duration = getattr(request, "param", 8)
     proc = subprocess.Popen(
         [sys.executable, "-m", "gimbalctl", "move", "--ypr", f"{GOAL_DEG:g},0,0",
-         "--duration", "8"],
+         "--duration", str(duration)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     yield proc
@@ -69,6 +71,9 @@ def moving_state() -> dict | None:
     return state if state and state.get("moving") else None
 
 
+# 20 s: the move must outlast two more processes' start-up on a loaded host (at load 20
+# an 8 s move had ended before `sim --reset` ran); Ctrl-C ends it as soon as they are done
+@pytest.mark.parametrize("slow_move", [20], indirect=True)
 def test_a_second_process_is_refused_naming_the_owner(gimbalctl, slow_move):
     wait_for(moving_state, 60.0, slow_move)  # it owns the simulator and is moving
     second = gimbalctl("move", "--ypr", "20,0,0")
