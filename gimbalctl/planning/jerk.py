@@ -338,9 +338,10 @@ def smoothed_profile(
     pos, sd, sdd, sddd = probe._smoothed(t, widths)
     i = np.clip(np.searchsorted(s_rel, pos, side="right") - 1, 0, len(s) - 2)
     f = ((pos - s_rel[i]) / (s_rel[i + 1] - s_rel[i]))[..., None]
-    p1 = dq[i] + f * (dq[i + 1] - dq[i])
-    p2 = ddq[i] + f * (ddq[i + 1] - ddq[i])
-    p3 = dddq[i] + f * (dddq[i + 1] - dddq[i])
+    table = np.concatenate([dq, ddq, dddq], axis=1)  # (M, 9): one gather for the three
+    left = table[i]
+    p = left + f * (table[i + 1] - left)
+    p1, p2, p3 = p[..., 0:3], p[..., 3:6], p[..., 6:9]
     sd_, sdd_, sddd_ = sd[..., None], sdd[..., None], sddd[..., None]
     vel = (np.abs(p1 * sd_) / max_speed).max(axis=(1, 2))
     acc = (np.abs(p1 * sdd_ + p2 * sd_**2) / max_accel).max(axis=(1, 2))

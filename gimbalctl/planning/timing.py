@@ -49,6 +49,7 @@ __all__ = [
 ]
 
 _TINY_DERIVATIVE = 1e-12  # |dq/ds| below this (rad per unit s) counts as zero
+_PAIR_K, _PAIR_J = np.triu_indices(6, 1)  # the 15 unordered pairs of the 6 strips
 
 
 @np.errstate(over="ignore", divide="ignore")  # huge |dq/ds| near the lock: bounds go to inf
@@ -100,12 +101,13 @@ def time_optimal(
     # degenerate strips (α = 0): |β| x <= 2Δs a
     absb = np.abs(beta)
     static = np.minimum(static, _ratio(limit, absb, ~moving & (absb > 0)).min(axis=1))
-    # pairs (lower of strip k, upper of strip j): (slope_k − slope_j) x <= hw_k + hw_j, all
-    # 6 x 6 at once (M-1, k, j)
-    coef = slope[:, :, None] - slope[:, None, :]
-    both = moving[:, :, None] & moving[:, None, :] & (coef > 0)
-    rhs = half_width[:, :, None] + half_width[:, None, :]
-    static = np.minimum(static, _ratio(rhs, coef, both).min(axis=(1, 2)))
+    # pairs (lower of strip k, upper of strip j): (slope_k − slope_j) x <= hw_k + hw_j where
+    # slope_k > slope_j; of each unordered pair only the ordering with the larger slope first
+    # bounds x, so the 15 pairs k < j give x <= (hw_k + hw_j) / |slope_k − slope_j| (M-1, 15)
+    coef = np.abs(slope[:, _PAIR_K] - slope[:, _PAIR_J])
+    both = moving[:, _PAIR_K] & moving[:, _PAIR_J] & (coef > 0)
+    rhs = half_width[:, _PAIR_K] + half_width[:, _PAIR_J]
+    static = np.minimum(static, _ratio(rhs, coef, both).min(axis=1))
     # pair (lower 0, upper of strip j): 0 <= hw_j + slope_j x
     static = np.minimum(static, _ratio(half_width, -slope, moving & (slope < 0)).min(axis=1))
     if max_x is not None:
