@@ -45,10 +45,16 @@ from gimbalctl.planning.jacobian import (
     path_first,
     path_second,
 )
-from gimbalctl.planning.kinematics import euler_branches, fk_array, ik_at_lock, ik_path
+from gimbalctl.planning.kinematics import (
+    Branches,
+    euler_branches,
+    fk_array,
+    ik_at_lock,
+    ik_path,
+)
 from gimbalctl.planning.limits import outside_range
 from gimbalctl.rotation import kernels as qk
-from gimbalctl.rotation.arrays import BoolArray, FloatArray
+from gimbalctl.rotation.arrays import BoolArray, FloatArray, IntArray
 
 __all__ = ["MAX_JOINT_STEP", "GridPath", "joint_line", "slerp_paths"]
 
@@ -148,10 +154,12 @@ def _near_lock_differences(
 @dataclass
 class _FirstDerivatives:
     """dq/ds on a refined grid with what :func:`path_second` needs to go on from it: the axes
-    (M, 3, 3) and the rows near gimbal lock (M,), whose dq/ds are central differences."""
+    and their inverse (M, 3, 3) and the rows near gimbal lock (M,), whose dq/ds are central
+    differences."""
 
     dq: FloatArray
     axes: FloatArray
+    inverse: FloatArray
     near: BoolArray
 
 
@@ -163,10 +171,10 @@ def _first_derivatives(
     cuts: list[int] | None = None,
 ) -> _FirstDerivatives:
     """:func:`_grid_derivatives` without d²q/ds², keeping the axes for :func:`_split_paths`."""
-    a, dq, regular = path_first(geom, joints, omega)
+    a, a_inv, dq, regular = path_first(geom, joints, omega)
     dq[~regular] = 0.0
     dq, _, near = _near_lock_differences(geom, s, joints, dq, dq, regular, cuts, False)
-    return _FirstDerivatives(dq, a, near)
+    return _FirstDerivatives(dq, a, a_inv, near)
 
 
 def _is_null_move(geom: GimbalGeometry, a: FloatArray, b: FloatArray) -> bool:
@@ -180,7 +188,7 @@ def _is_null_move(geom: GimbalGeometry, a: FloatArray, b: FloatArray) -> bool:
 
 
 def _extend_through_lock(
-    geom: GimbalGeometry, s: FloatArray, quats: FloatArray, joints: FloatArray
+    geom: GimbalGeometry, s: FloatArray, joints: FloatArray, branches: Branches
 ) -> FloatArray:
     """Rows exactly at gimbal lock: choose the free split so the joints move smoothly.
 
@@ -188,9 +196,10 @@ def _extend_through_lock(
     choice is a smooth one. For each run of locked rows the outer joint is interpolated
     linearly between the rows around the run; a run that ends the path continues the two rows
     before it (or, if there are none, runs linearly to IK's own choice at the last row). The
-    inner joint takes the rest. Row 0 (the present joints) is never changed.
+    inner joint takes the rest. Row 0 (the present joints) is never changed. ``branches``:
+    :func:`.kinematics.euler_branches` of the path's orientations.
     """
-    ang, _, locked, sigma = euler_branches(geom, quats)
+    ang, _, locked, sigma = branches
     locked = locked.copy()
     locked[0] = False
     if not locked.any():
@@ -252,7 +261,8 @@ def _refined_slerp(
     s = np.linspace(0.0, 1.0, n)
     arc_omega = omega if long else None
     quats = _arc_points(q0, q1, arc_omega, s)
-    joints = _extend_through_lock(geom, s, quats, ik_path(geom, quats, j0))
+    branches = euler_branches(geom, quats)
+    joints = _extend_through_lock(geom, s, ik_path(geom, quats, j0, branches=branches), branches)
     first = _first_derivatives(geom, s, joints, omega)
     dq = first.dq
     null_at: set[float] = set()  # s at the left end of each null-move interval
@@ -306,11 +316,13 @@ def _refined_slerp(
         qs = _arc_points(q0, q1, arc_omega, sub)
         qs[is_check] = quats[owner[is_check] + 1]
         first = np.cumsum(run_len) - run_len
+        sub_branches = euler_branches(geom, qs)
         js = ik_path(
             geom,
             qs,
             joints[bad[0]],
             {int(f): joints[k] for f, k in zip(first.tolist(), bad.tolist(), strict=True)},
+            sub_branches,
         )
         redo = bool(np.abs(js[is_check] - joints[owner[is_check] + 1]).max() > 1e-9)
         keep = ~is_check
@@ -319,12 +331,13 @@ def _refined_slerp(
         order = np.argsort(s, kind="stable")
         s = s[order]
         quats = np.concatenate(new_q)[order]
+        branches = _merged(branches, sub_branches, keep, order)
         if redo:
-            joints = ik_path(geom, quats, j0)
+            joints = ik_path(geom, quats, j0, branches=branches)
             null_at.clear()
         else:
             joints = np.concatenate(new_j)[order]
-        joints = _extend_through_lock(geom, s, quats, joints)
+        joints = _extend_through_lock(geom, s, joints, branches)
         cuts = np.flatnonzero(np.isin(s[:-1], list(null_at))).tolist() if null_at else []
         first = _first_derivatives(geom, s, joints, omega, cuts)
         dq = first.dq
@@ -332,6 +345,16 @@ def _refined_slerp(
         raise PlanError("path refinement did not converge")
     nulls = sorted(int(k) for k in np.flatnonzero(np.isin(s[:-1], list(null_at))))
     return s, quats, joints, nulls, first
+
+
+def _merged(old: Branches, new: Branches, keep: BoolArray, order: IntArray) -> Branches:
+    """The branches of a refined grid: the old rows and the new rows ``keep`` of ``new``, in
+    the grid's ``order``."""
+    principal = np.concatenate([old[0], new[0][keep]])[order]
+    other = np.concatenate([old[1], new[1][keep]])[order]
+    locked = np.concatenate([old[2], new[2][keep]])[order]
+    sigma = np.concatenate([old[3], new[3][keep]])[order]
+    return principal, other, locked, sigma
 
 
 def _jump_error(geom: GimbalGeometry, quats: FloatArray, joints: FloatArray, k: int) -> LimitError:
@@ -448,7 +471,7 @@ def _split_paths(
                 dq, ddq = _grid_derivatives(geom, s[sl], joints[sl], omega)
             else:
                 dq = first.dq[sl].copy()
-                ddq = path_second(geom, first.axes[sl], dq, np.ones(a + 1 - lo, dtype=bool))
+                ddq = path_second(geom, first.axes[sl], first.inverse[sl], dq)
             paths.append(
                 GridPath(s[sl], quats[sl], joints[sl], dq, ddq, np.full(a + 1 - lo, angle), omega)
             )

@@ -82,11 +82,11 @@ def path_derivatives(
     (dq/ds, d²q/ds², regular) : (M, 3), (M, 3) and a bool mask (M,) of the rows where A is
     invertible (|det A| > 1e-13); the other rows (at gimbal lock) hold zeros.
     """
-    a, dq, regular = path_first(geom, joints, omega)
+    a, a_inv, dq, regular = path_first(geom, joints, omega)
     if not second:
         dq[~regular] = 0.0
         return dq, np.zeros_like(dq), regular
-    ddq = path_second(geom, a, dq, regular)
+    ddq = path_second(geom, a, a_inv, dq)
     dq[~regular] = 0.0
     ddq[~regular] = 0.0
     return dq, ddq, regular
@@ -94,38 +94,49 @@ def path_derivatives(
 
 def path_first(
     geom: GimbalGeometry, joints: FloatArray, omega: FloatArray
-) -> tuple[FloatArray, FloatArray, BoolArray]:
-    """The axes A (M, 3, 3), q' = A⁻¹ ω (M, 3) (garbage where A is singular) and the mask of
-    the regular rows: the first half of :func:`path_derivatives`, row by row (a row's numbers
-    do not depend on the other rows)."""
+) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
+    """The axes A (M, 3, 3), A⁻¹ (M, 3, 3), q' = A⁻¹ ω (M, 3) (garbage where A is singular)
+    and the mask (M,) of the regular rows: the first half of :func:`path_derivatives`, row by
+    row (a row's numbers do not depend on the other rows)."""
     a = axes(geom, joints)
     # det A as the triple product a0 · (a1 × a2) (LU's det differs by an ulp: only the rows
     # within ~1e-16 of the threshold could tell, and those are differenced as near the lock)
-    c = _cross(a[:, :, 1], a[:, :, 2])
-    det = a[:, 0, 0] * c[:, 0] + a[:, 1, 0] * c[:, 1] + a[:, 2, 0] * c[:, 2]
-    regular = np.abs(det) > 1e-13
-    eye = np.broadcast_to(np.eye(3), a.shape)
-    a_safe = np.where(regular[:, None, None], a, eye)
-    w = np.broadcast_to(np.asarray(omega, dtype=np.float64), joints.shape)
-    # linalg.solve of float64 is float64 (the stubs say floating[Any]); asarray returns it as is
-    dq = np.asarray(np.linalg.solve(a_safe, w[..., None])[..., 0], dtype=np.float64)
-    return a, dq, regular
+    inverse, regular = _inverse(a)
+    dq = inverse @ np.asarray(omega, dtype=np.float64)
+    return a, inverse, dq, regular
 
 
 def path_second(
-    geom: GimbalGeometry, a: FloatArray, dq: FloatArray, regular: BoolArray
+    geom: GimbalGeometry, a: FloatArray, a_inv: FloatArray, dq: FloatArray
 ) -> FloatArray:
-    """q'' = −A⁻¹ (dA/ds) q' (M, 3) from :func:`path_first`'s A, q' and mask (garbage on the
+    """q'' = −A⁻¹ (dA/ds) q' (M, 3) from :func:`path_first`'s A, A⁻¹ and q' (garbage on the
     singular rows), row by row."""
-    eye = np.broadcast_to(np.eye(3), a.shape)
-    a_safe = np.where(regular[:, None, None], a, eye)
     order = (0, 1, 2) if geom.intrinsic else (2, 1, 0)
     da = np.zeros_like(a)
     for pos, i in enumerate(order):
         for j in order[:pos]:
             da[:, :, i] += _cross(a[:, :, j], a[:, :, i]) * dq[:, j : j + 1]
     rhs = -np.einsum("mij,mj->mi", da, dq)
-    return np.asarray(np.linalg.solve(a_safe, rhs[..., None])[..., 0], dtype=np.float64)
+    return np.einsum("mij,mj->mi", a_inv, rhs)
+
+
+def _inverse(a: FloatArray) -> tuple[FloatArray, BoolArray]:
+    """A⁻¹ (M, 3, 3) of axes stacks (M, 3, 3) by the adjugate: row i of A⁻¹ is
+    (a_j × a_k) / det A for the cyclic (i, j, k) of the columns a_0, a_1, a_2, with det A the
+    triple product a_0 · (a_1 × a_2); and the mask (M,) of the regular rows, |det A| > 1e-13
+    (the identity elsewhere: garbage, but finite). For a 3 x 3 stack, several times faster
+    than LU (``numpy.linalg.solve``) and as accurate, its error ~1e-16 / |det A|; rows within
+    1e-6 of the lock are differenced, not solved (:mod:`.arcpath`)."""
+    c0 = _cross(a[:, :, 1], a[:, :, 2])
+    det = a[:, 0, 0] * c0[:, 0] + a[:, 1, 0] * c0[:, 1] + a[:, 2, 0] * c0[:, 2]
+    regular = np.abs(det) > 1e-13
+    inverse = np.empty_like(a)
+    inverse[:, 0] = c0
+    inverse[:, 1] = _cross(a[:, :, 2], a[:, :, 0])
+    inverse[:, 2] = _cross(a[:, :, 0], a[:, :, 1])
+    inverse /= np.where(regular, det, 1.0)[:, None, None]
+    inverse[~regular] = np.eye(3)
+    return inverse, regular
 
 
 def _cross(u: FloatArray, v: FloatArray) -> FloatArray:

@@ -61,7 +61,7 @@ from gimbalctl.planning.floatik import (
 )
 from gimbalctl.planning.geometry import GimbalGeometry
 from gimbalctl.planning.limits import ANGLE_TOL, outside_range
-from gimbalctl.rotation.arrays import BoolArray, FloatArray
+from gimbalctl.rotation.arrays import BoolArray, FloatArray, IntArray
 from gimbalctl.rotation.euler import euler_to_quat, quat_to_euler
 from gimbalctl.rotation.quaternion import Quaternion, wrap_trusted
 from gimbalctl.rotation.validate import fmt, quat_array, stack_array
@@ -82,6 +82,9 @@ __all__ = [
 ]
 
 _TWO_PI = 2.0 * math.pi
+
+#: :func:`euler_branches` of a stack of orientations: (principal, other, locked, sigma).
+Branches = tuple[FloatArray, FloatArray, BoolArray, FloatArray]
 
 #: False inside :func:`refusals_unread`: :func:`no_solution_error` skips its details.
 _REFUSAL_DETAIL: ContextVar[bool] = ContextVar("refusal_detail", default=True)
@@ -116,9 +119,7 @@ def fk_array(geom: GimbalGeometry, joints: FloatArray) -> FloatArray:
 # --- inverse --------------------------------------------------------------------------------
 
 
-def euler_branches(
-    geom: GimbalGeometry, q: FloatArray
-) -> tuple[FloatArray, FloatArray, BoolArray, FloatArray]:
+def euler_branches(geom: GimbalGeometry, q: FloatArray) -> Branches:
     """The two Euler branches of orientations (N, 4) xyzw, as joint angles of ``geom``.
 
     Returns
@@ -350,25 +351,76 @@ def ik_path(
     quaternions: FloatArray,
     start: FloatArray,
     restarts: dict[int, FloatArray] | None = None,
+    branches: Branches | None = None,
 ) -> FloatArray:
     """IK along a sequence (N, 4) xyzw, each row nearest the row before (row 0 nearest
     ``start`` (3,) rad). ``restarts`` maps a row index to the joints (3,) that row continues
-    from instead (several runs solved in one call). Array kernel: no validation. Raises
-    LimitError naming the orientation.
+    from instead (several runs solved in one call); ``branches``: :func:`euler_branches` of
+    the rows, when the caller has them. Array kernel: no validation. Raises LimitError naming
+    the orientation.
 
     Vectorised: each run follows the branch chosen at its first row, unwrapped; every row is
     then verified to be what the row-by-row rule would choose (admissible, not at the lock,
-    nearer than the other branch). From the first row that is not, the run is solved row by
-    row (:func:`_ik_loop`), so the result is exactly the sequential rule's.
+    nearer than the other branch). The first row that is not is solved by that rule
+    (:func:`_ik_loop`) and the run goes on vectorised from it; where such rows come close
+    together (a path along the lock) the rest of the run is solved row by row. The result is
+    exactly the sequential rule's.
     """
     q = np.asarray(quaternions, dtype=np.float64)
     n = q.shape[0]
-    ang, other, locked, sigma = euler_branches(geom, q)
+    ang, other, locked, sigma = euler_branches(geom, q) if branches is None else branches
     starts = {0: np.asarray(start, dtype=np.float64)}
     if restarts:
         starts.update({int(r): np.asarray(p, dtype=np.float64) for r, p in restarts.items()})
     firsts = np.array(sorted(starts))
     prev0 = np.stack([starts[int(f)] for f in firsts])
+    out, good = _ik_runs(geom, ang, other, locked, firsts, prev0)
+    if good.all():
+        return out
+    ends = np.append(firsts[1:], n)
+    for run, (f, e) in enumerate(zip(firsts.tolist(), ends.tolist(), strict=True)):
+        bad = np.flatnonzero(~good[f:e])
+        r = f + int(bad[0]) if bad.size else e
+        while r < e:
+            p = prev0[run] if r == f else out[r - 1]
+            rows = slice(r, r + 1)
+            out[r] = _ik_loop(geom, q[rows], ang[rows], other[rows], locked[rows], sigma[rows], p)[
+                0
+            ]
+            if r + 1 == e:
+                break
+            rest = slice(r + 1, e)
+            track, ok = _ik_runs(geom, ang[rest], other[rest], locked[rest], _FIRST, out[r][None])
+            bad = np.flatnonzero(~ok)
+            if bad.size and bad[0] < _LOOP_RUN:  # rows to fix close together: one by one
+                r += 1
+                p = out[r - 1]
+                out[r:e] = _ik_loop(geom, q[r:e], ang[r:e], other[r:e], locked[r:e], sigma[r:e], p)
+                break
+            out[rest] = track
+            r = r + 1 + int(bad[0]) if bad.size else e
+    return out
+
+
+#: The vectorised pass of :func:`ik_path` restarts after a row solved by the row rule only if
+#: the next row to fix is at least this many rows on; else the rest goes row by row.
+_LOOP_RUN = 32
+_FIRST = np.zeros(1, dtype=np.int64)
+
+
+def _ik_runs(
+    geom: GimbalGeometry,
+    ang: FloatArray,
+    other: FloatArray,
+    locked: BoolArray,
+    firsts: IntArray,
+    prev0: FloatArray,
+) -> tuple[FloatArray, BoolArray]:
+    """The vectorised pass of :func:`ik_path` over the rows (N, 3) of both branches: runs
+    starting at rows ``firsts`` (R,) from joints ``prev0`` (R, 3) rad. Returns the joints
+    (N, 3) and the mask (N,) of the rows verified to be the row-by-row rule's (the rows after
+    a row that is not are not meaningful)."""
+    n = ang.shape[0]
     run = np.searchsorted(firsts, np.arange(n), side="right") - 1
     lower, upper = geom.lower, geom.upper
     weight = 1.0 / geom.max_speeds**2
@@ -401,18 +453,7 @@ def ik_path(
     inside = ~outside_range(geom, track).any(axis=1)
     good = inside & ~locked & (stay < switch)
     good[firsts] = np.isfinite(np.minimum(cost_a, cost_b)) & ~locked[firsts]
-    if good.all():
-        return track
-    out = track
-    ends = np.append(firsts[1:], n)
-    for f, e in zip(firsts.tolist(), ends.tolist(), strict=True):
-        bad = np.flatnonzero(~good[f:e])
-        if bad.size == 0:
-            continue
-        r = f + int(bad[0])
-        p = prev0[np.searchsorted(firsts, f)] if r == f else out[r - 1]
-        out[r:e] = _ik_loop(geom, q[r:e], ang[r:e], other[r:e], locked[r:e], sigma[r:e], p)
-    return out
+    return track, good
 
 
 def _ik_loop(

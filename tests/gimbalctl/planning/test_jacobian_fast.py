@@ -32,9 +32,39 @@ def test_regular_rows_are_those_of_lu_det() -> None:
         joints = rng.uniform(-4, 4, (3000, 3))
         lock = np.pi / 2 if seq[0].lower() != seq[2].lower() else 0.0
         joints[:2000, 1] = lock + rng.choice([-1, 1], 2000) * 10 ** rng.uniform(-16, -10, 2000)
-        a, _dq, regular = path_first(g, joints, np.array([0.3, -0.2, 0.9]))
+        a, _inverse, _dq, regular = path_first(g, joints, np.array([0.3, -0.2, 0.9]))
         lu = np.abs(np.linalg.det(a))
         clear = np.abs(lu - 1e-13) > 1e-15
         assert np.array_equal(regular[clear], (lu > 1e-13)[clear])
         assert regular.any() and not regular.all()
         assert np.all(lock_distance(g, joints)[~clear] < 1e-6)
+
+
+def test_path_derivatives_are_those_of_lu_solve() -> None:
+    """The adjugate inverse of the axes against LAPACK's LU solve (numpy.linalg.solve), q' and
+    q'' on regular rows from far from the lock to 1e-6 of it: equal within rounding amplified
+    by the condition number (~1 / distance to the lock)."""
+    from gimbalctl.planning.jacobian import lock_distance, path_first, path_second
+
+    rng = np.random.default_rng(11)
+    omega = np.array([0.3, -0.2, 0.9])
+    for seq in ("ZYX", "ZXZ", "xyz"):
+        g = free_geometry(seq)
+        joints = rng.uniform(-4, 4, (3000, 3))
+        lock = np.pi / 2 if seq[0].lower() != seq[2].lower() else 0.0
+        joints[:1000, 1] = lock + rng.choice([-1, 1], 1000) * 10 ** rng.uniform(-6, -1, 1000)
+        a, a_inv, dq, regular = path_first(g, joints, omega)
+        assert regular.all()
+        dist = lock_distance(g, joints)
+        lu_dq = np.linalg.solve(a, np.broadcast_to(omega, joints.shape)[..., None])[..., 0]
+        assert np.all(np.abs(dq - lu_dq).max(axis=1) <= 1e-14 / dist**2)
+        assert np.all(np.abs(a_inv @ a - np.eye(3)).max(axis=(1, 2)) <= 1e-14 / dist)
+        ddq = path_second(g, a, a_inv, dq)
+        da = np.zeros_like(a)
+        order = (0, 1, 2) if g.intrinsic else (2, 1, 0)
+        for pos, i in enumerate(order):
+            for j in order[:pos]:
+                da[:, :, i] += np.cross(a[:, :, j], a[:, :, i]) * dq[:, j : j + 1]
+        lu_ddq = np.linalg.solve(a, -np.einsum("mij,mj->mi", da, dq)[..., None])[..., 0]
+        scale = np.abs(lu_ddq).max(axis=1) + 1.0
+        assert np.all(np.abs(ddq - lu_ddq).max(axis=1) <= 1e-13 * scale / dist**2)
