@@ -224,11 +224,48 @@ def _time_path(
 # --- sampling --------------------------------------------------------------------------------
 
 
+class _ArcSamples:
+    """The samples of great-arc pieces, solved in one batch at the end of sampling: each is
+    q = exp(δ ω) q(s_i) (a rotation vector δ ω (3,) rad applied to a grid quaternion) and the
+    admissible IK nearest a guess (3,) rad, the joints interpolated on the grid. Row by row,
+    so the same numbers as one piece at a time."""
+
+    def __init__(self) -> None:
+        self.rows: list[slice] = []
+        self.rotvecs: list[FloatArray] = []
+        self.bases: list[FloatArray] = []
+        self.guesses: list[FloatArray] = []
+
+    def add(self, rows: slice, rotvec: FloatArray, base: FloatArray, guess: FloatArray) -> None:
+        """Samples ``rows`` of the trajectory: rotation vectors (n, 3) rad, grid quaternions
+        (n, 4) xyzw and IK guesses (n, 3) rad."""
+        self.rows.append(rows)
+        self.rotvecs.append(rotvec)
+        self.bases.append(base)
+        self.guesses.append(guess)
+
+    def solve(self, geom: GimbalGeometry, quats: FloatArray, joints: FloatArray) -> None:
+        """Write the quaternions (N, 4) and joints (N, 3) rad of every sample added."""
+        if not self.rows:
+            return
+        cat = np.concatenate
+        q = qk.multiply(qk.from_rotvec(cat(self.rotvecs)), cat(self.bases))
+        j, ok = ik_nearest(geom, q, cat(self.guesses))
+        if not ok.all():  # pragma: no cover - the grid was admissible around every sample
+            raise PlanError("internal: a sample of an admissible path has no admissible IK")
+        at = 0
+        for rows in self.rows:
+            n = rows.stop - rows.start
+            quats[rows], joints[rows] = q[at : at + n], j[at : at + n]
+            at += n
+
+
 def _eval_piece(
-    geom: GimbalGeometry, piece: Piece, tau: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray, IntArray]:
+    geom: GimbalGeometry, piece: Piece, tau: FloatArray, rows: slice, arcs: _ArcSamples
+) -> tuple[FloatArray | None, FloatArray | None, FloatArray, IntArray]:
     """Quaternions, joints, joint velocities and waypoint indices of a piece at local times
-    ``tau`` (s)."""
+    ``tau`` (s), the trajectory's samples ``rows``; a great-arc piece's quaternions and
+    joints are left to ``arcs`` (None here)."""
     n = tau.shape[0]
     if piece.path is None:
         assert piece.hold_joints is not None
@@ -251,26 +288,22 @@ def _eval_piece(
         assert piece.t_grid is not None and piece.x is not None
         i, delta, sd, _ = sample_profile(path.s, piece.x, piece.t_grid, tau)
     frac = (delta / (path.s[i + 1] - path.s[i]))[:, None]
-    if path.omega is not None:
-        # q(s_i + δ) = exp(δ ω) q(s_i) on the great arc: exact even where the grid is 1e-13 fine
-        quats = qk.multiply(qk.from_rotvec(delta[:, None] * path.omega), path.quats[i])
-        guess = path.joints[i] + frac * (path.joints[i + 1] - path.joints[i])
-        joints, ok = ik_nearest(geom, quats, guess)
-        if not ok.all():  # pragma: no cover - the grid was admissible around every sample
-            raise PlanError("internal: a sample of an admissible path has no admissible IK")
-    else:
-        if piece.joints_at is not None:
-            joints = piece.joints_at(i, delta)
-        else:  # a straight joint-space line: linear on its grid
-            joints = path.joints[i] + frac * (path.joints[i + 1] - path.joints[i])
-        quats = fk_array(geom, joints)
     dq = path.dq[i] + frac * (path.dq[i + 1] - path.dq[i])
     vel = dq * sd[:, None]
     if piece.interval_waypoint is None:
         wp = np.full(n, piece.waypoint, dtype=np.int64)
     else:
         wp = piece.interval_waypoint[i]
-    return quats, joints, vel, wp
+    if path.omega is not None:
+        # q(s_i + δ) = exp(δ ω) q(s_i) on the great arc: exact even where the grid is 1e-13 fine
+        guess = path.joints[i] + frac * (path.joints[i + 1] - path.joints[i])
+        arcs.add(rows, delta[:, None] * path.omega, path.quats[i], guess)
+        return None, None, vel, wp
+    if piece.joints_at is not None:
+        joints = piece.joints_at(i, delta)
+    else:  # a straight joint-space line: linear on its grid
+        joints = path.joints[i] + frac * (path.joints[i + 1] - path.joints[i])
+    return fk_array(geom, joints), joints, vel, wp
 
 
 # --- the planner -----------------------------------------------------------------------------
@@ -471,12 +504,16 @@ def _sample(
     starts = [0.0, *ends[:-1]]
     owner = np.minimum(np.searchsorted(np.array(ends), t_plan, side="right"), len(pieces) - 1)
     bounds = np.searchsorted(owner, np.arange(len(pieces) + 1), side="left").tolist()
+    arcs = _ArcSamples()
     for k, piece in enumerate(pieces):
         lo, hi = bounds[k], bounds[k + 1]
         if hi > lo:
             tau = np.minimum(t_plan[lo:hi] - starts[k], piece.duration)
-            q, j, v, w = _eval_piece(geom, piece, tau)
-            quats[lo:hi], joints[lo:hi], vel[lo:hi], wp_index[lo:hi] = q, j, v / stretch, w
+            q, j, v, w = _eval_piece(geom, piece, tau, slice(lo, hi), arcs)
+            if q is not None and j is not None:
+                quats[lo:hi], joints[lo:hi] = q, j
+            vel[lo:hi], wp_index[lo:hi] = v / stretch, w
+    arcs.solve(geom, quats, joints)
     vel[-1] = 0.0
     jerk_limited = geom.jerk_configured
     return Trajectory(
