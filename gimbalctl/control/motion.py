@@ -34,7 +34,7 @@ cycle, across retargets too. Velocity cycles (rates) change all joints' speeds i
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -323,7 +323,8 @@ class JointMotion:
         result = self._update()
         out = self._out
         if out.new_calculation and self._leaves_range(out.trajectory):
-            return self.at_rate([0.0] * _DOFS, held_back=True)
+            brake = self.at_rate([0.0] * _DOFS)
+            return replace(brake, finished=False, held_back=True)  # not at the target
         return self._commit(result == Result.Finished)
 
     def _leaves_range(self, traj: Trajectory) -> bool:
@@ -338,10 +339,14 @@ class JointMotion:
                 break
         else:
             return False
+        # a joint already outside its range (braked there from a state that could not stop
+        # inside) may come back: only going further out counts
         lows, highs = extrema(traj)
         return any(
-            lo < low - 1e-12 or hi > up + 1e-12
-            for lo, hi, low, up in zip(lows, highs, self.lower, self.upper, strict=True)
+            lo < min(low, p) - 1e-12 or hi > max(up, p) + 1e-12
+            for lo, hi, low, up, p in zip(
+                lows, highs, self.lower, self.upper, self.position, strict=True
+            )
         )
 
     def at_rate(self, rates: list[float], *, held_back: bool = False) -> MotionStep:

@@ -101,6 +101,28 @@ def test_a_retarget_that_would_overshoot_a_range_brakes_first_and_stays_inside()
             break
     assert step.finished and m.position[0] == pytest.approx(0.9, abs=1e-9)
     assert max(positions) <= 1.0
+    assert not held  # this retarget can stop inside: its own trajectory is taken
+
+
+def test_a_retarget_whose_trajectory_leaves_the_range_is_held_back_to_a_brake():
+    """From a state that no trajectory to the target keeps inside (Ruckig's own extrema say
+    so), the step is held back: the joints brake (at rate 0), then go to the target."""
+    lower, upper = (-1.0,) * 3, (1.0,) * 3
+    state = ([0.7, 0.0, 0.0], [SPEED, 0.0, 0.0], [0.0, 0.0, 0.0])
+    traj = Trajectory(3)
+    assert Ruckig(3).calculate(limits_input(*state, [0.8, 0.0, 0.0]), traj) == Result.Working
+    assert traj.position_extrema[0].max > upper[0]  # the direct trajectory would leave
+    m = motion(lower=lower, upper=upper)
+    m.set_state(*state)
+    steps = [m.to_position([0.8, 0.0, 0.0]) for _ in range(3)]
+    assert all(s.held_back for s in steps)
+    speeds = [s.velocity[0] for s in steps]
+    assert speeds[0] < SPEED and speeds[1] < speeds[0] and speeds[2] < speeds[1]  # braking
+    for _ in range(500):
+        step = m.to_position([0.8, 0.0, 0.0])
+        if step.finished:
+            break
+    assert step.finished and m.position[0] == pytest.approx(0.8, abs=1e-9)
 
 
 @pytest.mark.parametrize("direction", [1.0, -1.0])
