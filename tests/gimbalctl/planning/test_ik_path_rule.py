@@ -101,7 +101,9 @@ def test_ik_path_is_the_row_by_row_rule(jumpy: float) -> None:
                     restarts[int(r)] = sol[0]
             truth = _row_by_row(geom, q, start[0], restarts)
             if truth is None:
-                with pytest.raises(LimitError):
+                with pytest.raises(
+                    LimitError, match="along the path: no admissible joint solution"
+                ):
                     ik_path(geom, q, start[0], restarts)
                 refused += 1
                 continue
