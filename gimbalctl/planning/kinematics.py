@@ -154,6 +154,16 @@ def _nearest_turn(
     return value + _TWO_PI * k, ok
 
 
+def _in_some_turn(geom: GimbalGeometry, angles: FloatArray) -> BoolArray:
+    """Mask (N,) of the rows (N, 3) rad whose every joint, in some whole turn, is inside its
+    range: :func:`_nearest_turn`'s admissibility, which does not depend on the previous
+    joints."""
+    with np.errstate(invalid="ignore"):
+        kmin = np.ceil((geom.lower - ANGLE_TOL - angles) / _TWO_PI)
+        kmax = np.floor((geom.upper + ANGLE_TOL - angles) / _TWO_PI)
+    return np.all(kmin <= kmax, axis=1)
+
+
 def ik_nearest(
     geom: GimbalGeometry, q: FloatArray, prev: FloatArray
 ) -> tuple[FloatArray, BoolArray]:
@@ -369,6 +379,14 @@ def ik_path(
     q = np.asarray(quaternions, dtype=np.float64)
     n = q.shape[0]
     ang, other, locked, sigma = euler_branches(geom, q) if branches is None else branches
+    if not _REFUSAL_DETAIL.get():
+        # nobody reads the refusal: a row that neither branch reaches from any joints (not at
+        # the lock, where the split of the aligned joints decides) refuses the path at once,
+        # as the row rule would on reaching it, with the same short message
+        hopeless = ~locked & ~(_in_some_turn(geom, ang) | _in_some_turn(geom, other))
+        if hopeless.any():
+            r = int(np.argmax(hopeless))
+            raise no_solution_error(geom, q[r], np.asarray(start), "along the path: ")
     starts = {0: np.asarray(start, dtype=np.float64)}
     if restarts:
         starts.update({int(r): np.asarray(p, dtype=np.float64) for r, p in restarts.items()})

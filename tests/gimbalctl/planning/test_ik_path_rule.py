@@ -5,6 +5,7 @@ row loop), with runs restarted mid-path, rows at gimbal lock and blocked rows.""
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
@@ -13,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from gimbalctl import GimbalGeometry, LimitError
 from gimbalctl.planning import kinematics
-from gimbalctl.planning.kinematics import ik_nearest, ik_path
+from gimbalctl.planning.kinematics import ik_nearest, ik_path, refusals_unread
 
 
 def _row_by_row(
@@ -83,9 +84,13 @@ def _path(rng: np.random.Generator, n: int, seq: str, jumpy: float) -> np.ndarra
     return q
 
 
+@pytest.mark.parametrize("unread", [False, True])
 @pytest.mark.parametrize("jumpy", [0.002, 0.05, 0.5])
-def test_ik_path_is_the_row_by_row_rule(jumpy: float) -> None:
+def test_ik_path_is_the_row_by_row_rule(jumpy: float, unread: bool) -> None:
+    """Also inside ``refusals_unread``, where a row that no joints reach refuses the path at
+    once, before the rows ahead of it are solved: the same refusal, its short message."""
     rng = np.random.default_rng(int(jumpy * 1000))
+    message = "details not kept" if unread else "for orientation xyzw="
     compared = refused = 0
     for geom in _geometries():
         for _ in range(12):
@@ -100,14 +105,14 @@ def test_ik_path_is_the_row_by_row_rule(jumpy: float) -> None:
                 if ok[0]:
                     restarts[int(r)] = sol[0]
             truth = _row_by_row(geom, q, start[0], restarts)
+            context = refusals_unread() if unread else contextlib.nullcontext()
             if truth is None:
-                with pytest.raises(
-                    LimitError, match="along the path: no admissible joint solution"
-                ):
+                with context, pytest.raises(LimitError, match=message):
                     ik_path(geom, q, start[0], restarts)
                 refused += 1
                 continue
-            got = ik_path(geom, q, start[0], restarts)
+            with context:
+                got = ik_path(geom, q, start[0], restarts)
             assert got.tobytes() == truth.tobytes()
             compared += 1
     assert compared >= 10 and compared + refused >= 40, (compared, refused)
@@ -137,3 +142,28 @@ def test_restarts_are_taken_far_apart_and_rows_looped_close_together(
             assert ik_path(geom, q, np.zeros(3)).tobytes() == truth.tobytes()
     assert 1 in calls  # single rows fixed, then a vectorised restart
     assert any(c > 1 for c in calls)  # the rest of a run looped
+
+
+def test_an_unreachable_row_refuses_an_unread_path_before_any_row_is_solved(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Yaw ±170°: the arc from yaw 0 to yaw 178° ends where no joints reach. Unread, it is
+    refused without solving a row; read, the refusal names the first orientation beyond the
+    range (yaw 170.844°)."""
+    geom = _geometries()[0]
+    path = Rotation.from_euler("ZYX", [[t, 0.0, 0.0] for t in np.linspace(0, 178, 200)], True)
+    q = path.as_quat()
+    solved: list[int] = []
+    runs = kinematics._ik_runs
+
+    def counting(geom, ang, *rest):  # type: ignore[no-untyped-def]
+        solved.append(ang.shape[0])
+        return runs(geom, ang, *rest)
+
+    monkeypatch.setattr(kinematics, "_ik_runs", counting)
+    with refusals_unread(), pytest.raises(LimitError, match="details not kept"):
+        ik_path(geom, q, np.zeros(3))
+    assert solved == []
+    with pytest.raises(LimitError, match=r"along the path: .* \(ZYX \[170.844, 0.0, 0.0\] deg\)"):
+        ik_path(geom, q, np.zeros(3))
+    assert solved == [200]
