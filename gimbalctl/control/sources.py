@@ -154,8 +154,9 @@ class TargetSource(OnlineSource):
         self.target, self.generation = target, generation
 
     def retarget(self, target: list[float], generation: int) -> None:
-        """Go to ``target`` (joint angles, rad) instead, from where the motion is."""
-        self.target, self.generation, self.finished = target, generation, False
+        """Go to ``target`` (joint angles, rad) instead, from where the motion is (the cycle
+        advances at once: :attr:`finished` is that advance's)."""
+        self.target, self.generation = target, generation
 
     def advance(self, now: float) -> list[int]:
         step = self.motion.to_position(self.target)
@@ -244,6 +245,10 @@ class PlannedSource:
     """
 
     mode = "planned"
+    velocity: list[float]
+    """The commanded joint velocities of the last sample, rad/s (set by :meth:`advance`)."""
+    _previous: list[int] | None
+    """The goal ticks written the cycle before the last :meth:`advance`, if any (set by it)."""
 
     def __init__(
         self,
@@ -269,19 +274,19 @@ class PlannedSource:
         self.ranges, self.camera_cap, self.servo_ids = ranges, camera_cap, servo_ids
         self.on_step = on_step
         self.report = MoveReport(planned_duration_s=traj.duration)
+        # (read by other threads from the switch to the first advance: cycle.source.goal)
         self.goal: list[float] = self.joints[0]
         self.finished = False
         self.limited: tuple[bool, bool, bool] = (False, False, False)
         self.index = -1  # the trajectory sample last played (-1: none yet)
-        self.join: list[Commanded] = []  # join samples still to play
-        self.join_state: Commanded | None = None  # the join sample last played
+        self.join: list[Commanded] = []  # join samples still to play (set by start)
+        # the join sample the last advance played; None when it played a sample of the
+        # trajectory, checked before the move began (and before the first advance: a Ctrl-C
+        # between the switch and it asks state() of the plan's start)
+        self.join_state: Commanded | None = None
         self.deadline = math.inf
         self._lag = [0, 0, 0]
-        self._sent: list[int] = self.goals[0]  # the goal ticks written last cycle
-        self._previous: list[int] = self._sent  # ... and the cycle before
-        self.joining = False  # the last advance played a join sample
-        self.prechecked = True  # ... and it was checked before the move (not a join sample)
-        self.velocity: list[float] = [0.0, 0.0, 0.0]  # its commanded velocity, rad/s
+        self._sent: list[int] | None = None  # the goal ticks written last cycle, if any
         self.notice: tuple[str, str] | None = None
 
     @property
@@ -289,9 +294,16 @@ class PlannedSource:
         """The trajectory sample the move is at (0 before the first)."""
         return max(self.index, 0)
 
+    @property
+    def prechecked(self) -> bool:
+        """The last sample was checked before the move began (not a join sample)."""
+        return self.join_state is None
+
     def start(self, state: Commanded, now: float) -> None:
-        here = zip(self.scale.exact(state.position), self.scale.exact(self.joints[0]), strict=True)
-        if state.at_rest and all(abs(p - q) <= 1.0 for p, q in here):
+        (p0, p1, p2), (q0, q1, q2) = self.scale.exact(state.position), self.scale.exact(
+            self.joints[0]
+        )
+        if state.at_rest and max(abs(p0 - q0), abs(p1 - q1), abs(p2 - q2)) <= 1.0:
             return  # at rest within a tick of where the plan starts: played as it is
         # moving, or at rest elsewhere (the plan was made from a commanded pose the cycle has
         # since left): joined from where the joints are, never a jump
@@ -299,10 +311,8 @@ class PlannedSource:
         self.index = first  # the join ends at this sample; the next one is played after it
 
     def advance(self, now: float) -> list[int]:
-        self.joining = joining = bool(self.join)
-        self.prechecked = not joining
-        if joining:
-            self.join_state = row = self.join.pop(0)
+        self.join_state = row = self.join.pop(0) if self.join else None
+        if row is not None:
             self.goal, self.velocity = row.position, row.velocity
             goal = self.scale.ticks(row.position)
         elif self.index < self.last:
@@ -318,13 +328,15 @@ class PlannedSource:
         return goal
 
     def observe(self, present: list[int], now: float) -> None:
-        if self.joining:
+        if self.join_state is not None:
             return
-        index = self.index
+        index, previous = self.index, self._previous
         if self.deadline == math.inf:  # streaming (not yet holding the final pose)
             self.report.steps = index + 1  # streamed and read back
-            if index > 0:  # |present - previous goal| per joint, unrolled for 3 joints
-                (p0, p1, p2), (g0, g1, g2), lag = present, self._previous, self._lag
+            # |present - previous goal| per joint, unrolled for 3 joints; none at the first
+            # sample of a move played as it is (no goal of this move was written before it)
+            if previous is not None:
+                (p0, p1, p2), (g0, g1, g2), lag = present, previous, self._lag
                 d0, d1, d2 = abs(p0 - g0), abs(p1 - g1), abs(p2 - g2)
                 if d0 > lag[0]:
                     lag[0] = d0
@@ -338,15 +350,14 @@ class PlannedSource:
             self._settle(present, now)
 
     def _settle(self, present: list[int], now: float) -> None:
-        final = self.goals[-1]
-        errors = [abs(p - g) for p, g in zip(present, final, strict=True)]
-        scale = self.scale.scale
-        self.report.final_error = [e / abs(k) for e, k in zip(errors, scale, strict=True)]
-        if all(e <= t for e, t in zip(errors, self.tolerance_ticks, strict=True)):
+        # per joint (numpy arrays of 3): |present - final goal| ticks, and in rad
+        errors = np.abs(np.subtract(present, self.goals[-1]))
+        self.report.final_error = (errors / np.abs(self.scale.scale)).tolist()
+        if np.all(errors <= self.tolerance_ticks):
             self.finished = True
             return
         if self.deadline != math.inf and now >= self.deadline:
-            worst = max(range(3), key=lambda k: errors[k] / self.tolerance_ticks[k])
+            worst = int(np.argmax(errors / self.tolerance_ticks))
             raise ServoError(
                 f"joint {self.geometry.names[worst]!r} is "
                 f"{math.degrees(self.report.final_error[worst]):.2f} deg from its goal "
@@ -357,10 +368,11 @@ class PlannedSource:
     @property
     def max_tracking_error(self) -> float:
         """Largest |present - previous goal| seen while streaming, rad."""
-        return max(lag / abs(k) for lag, k in zip(self._lag, self.scale.scale, strict=True))
+        (l0, l1, l2), (k0, k1, k2) = self._lag, self.scale.scale
+        return max(l0 / abs(k0), l1 / abs(k1), l2 / abs(k2))
 
     def state(self) -> Commanded:
-        if self.joining and self.join_state is not None:
+        if self.join_state is not None:
             return self.join_state
         k = self.step
         if self.finished or self.deadline != math.inf:
@@ -369,7 +381,8 @@ class PlannedSource:
         if k == 0:
             return Commanded(list(self.joints[0]), list(v), [0.0] * 3)
         period = self.times[k] - self.times[k - 1]
-        a = [(x - y) / period for x, y in zip(v, self.velocities[k - 1], strict=True)]
+        (v0, v1, v2), (u0, u1, u2) = v, self.velocities[k - 1]
+        a = [(v0 - u0) / period, (v1 - u1) / period, (v2 - u2) / period]
         return Commanded(list(self.joints[k]), list(v), a)
 
 
