@@ -86,6 +86,7 @@ MODULES: dict[str, list[str]] = {
         "tests/gimbalctl/test_move_faults.py",
     ],
     "gimbalctl/control/sources.py": [
+        f"{C}test_mut_sources.py",
         f"{C}test_source_edges.py",
         f"{C}test_loop.py",
         f"{C}test_cycle_reports.py",
@@ -145,7 +146,7 @@ SMOKE: dict[str, tuple[int, list[str]]] = {
     ),
     "gimbalctl/control/sources.py": (
         16,
-        [f"{C}test_source_edges.py", f"{C}test_switch_continuity.py"],
+        [f"{C}test_mut_sources.py", f"{C}test_source_edges.py", f"{C}test_switch_continuity.py"],
     ),
     "gimbalctl/mavlink/setpoint.py": (
         16,
