@@ -459,7 +459,7 @@ class GimbalDevice:
         state = self._last_state or self.state()
         flags = 0
         if state is not None:
-            at_limit = [bool(a) or s for a, s in zip(state.at_limit, self._stopped, strict=True)]
+            at_limit = np.logical_or(state.at_limit, self._stopped).tolist()  # per joint
             flags = failure_flags(self.servo_ids, state.health, self.axes, at_limit)
         if isinstance(self.fault, BusError):
             flags |= mav.GIMBAL_DEVICE_ERROR_FLAGS_COMMS_ERROR
