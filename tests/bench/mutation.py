@@ -74,6 +74,7 @@ MODULES: dict[str, list[str]] = {
         f"{C}test_param_loop.py",
     ],
     "gimbalctl/control/cycle.py": [
+        f"{C}test_mut_cycle.py",
         f"{C}test_cycle.py",
         f"{C}test_cycle_reports.py",
         f"{C}test_source_edges.py",
@@ -112,6 +113,7 @@ MODULES: dict[str, list[str]] = {
         f"{M}test_device.py",
     ],
     "gimbalctl/mavlink/device.py": [
+        f"{M}test_mut_device.py",
         f"{M}test_device.py",
         f"{M}test_device_edges.py",
         f"{M}test_flag_table.py",

@@ -1,0 +1,138 @@
+"""The control cycle's bookkeeping around its sources (issue 26: these survived mutation of
+``control/cycle.py``): the target generation, the camera-cap event's text, a refused join's
+report, the hold after a move starting from rest, and a planned move played from its first
+sample.
+
+Truth: docs/live.md and docs/control.md (a retarget counts one generation; a camera rate
+above the cap is scaled to it and says so; a planned move that cannot be joined is ended
+with its error and the motion goes on; the hold after a move starts at rest at the final
+pose; outside live control a move starts at rest where it begins), the simulator's accepted
+goals by docs/conventions.md's tick formula, the virtual clock.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+import gimbalctl
+import simulator
+from gimbalctl.control import sources
+from gimbalctl.errors import LimitError
+from gimbalctl.formats.config import parse_config
+
+from .conftest import SIM
+
+Q = gimbalctl.Quaternion
+TICKS_PER_RAD = 4096 / (2 * math.pi)
+SYNC_WRITE = 0x83  # Protocol 2.0 instruction (docs/dynamixel.md §2.4)
+
+
+def with_joint_limits(**limits):
+    """config/sim.toml with every joint's limits replaced (e.g. ``max_jerk_deg_s3=3600``)."""
+    data = tomllib.loads(SIM.read_text(encoding="utf-8"))
+    for joint in data["joint"]:
+        joint.update(limits)
+    return parse_config(data, source=str(SIM))
+
+
+@pytest.fixture
+def open_with():
+    opened = []
+
+    def make(config):
+        g = gimbalctl.open(config, clock=simulator.VirtualClock())
+        opened.append(g)
+        return g
+
+    yield make
+    for g in opened:
+        g.close()
+
+
+def test_the_generation_counts_each_target_once_and_nothing_else(gimbal):
+    """docs/live.md: ``generation`` counts the targets accepted. Three targets: 1, 2, 3 after
+    each; a rate and a stop leave it. Catches a generation counted down or by two."""
+    with gimbal.live(thread=False) as live:
+        assert live.generation == 0
+        for n, yaw in enumerate((10.0, 20.0, 30.0), start=1):
+            live.set_target((yaw, 0.0, 0.0), degrees=True)
+            assert live.generation == n
+        live.set_rate((0.0, 0.0, 10.0), frame="base", degrees=True)
+        live.stop()
+        assert live.generation == 3
+
+
+def test_a_camera_rate_above_the_cap_says_it_was_scaled_to_the_cap(gimbal, recorder):
+    """config/sim.toml caps the camera at 120 °/s: a rate of 200 °/s is followed at the cap,
+    with a "limit" event "camera rate 200.0 deg/s scaled to the cap 120.0 deg/s"."""
+    with gimbal.live(thread=False) as live:
+        live.set_rate((0.0, 0.0, 200.0), frame="base", degrees=True)
+        live.step()
+    limit = [e for e in recorder.events if e.kind == "limit"]
+    assert [e.text for e in limit] == ["camera rate 200.0 deg/s scaled to the cap 120.0 deg/s"]
+
+
+def test_a_planned_move_that_cannot_be_joined_ends_with_its_error_and_the_rate_goes_on(
+    gimbal, monkeypatch
+):
+    """A plan posted while a rate turns the gimbal, whose join is refused (LimitError, as
+    :func:`~gimbalctl.control.join.join_path` raises when no join keeps the limits): the move
+    is done, stopped, its error kept and its report's ``fault`` that error's text; the rate
+    goes on, the loop has no fault. Catches a report that loses the refusal's text."""
+    refusal = LimitError("cannot join the planned move from the present motion: (test)")
+
+    def refuse(*args, **kwargs):
+        raise refusal
+
+    with gimbal.live(thread=False) as live:
+        for _ in range(10):
+            live.set_rate((0.0, 0.0, 30.0), frame="base", degrees=True)
+            live.step()
+        move = gimbal.cycle.planned(gimbal.plan([Q.from_euler("ZYX", [40, 0, 0], degrees=True)]))
+        monkeypatch.setattr(sources, "join_path", refuse)
+        gimbal.cycle.post("planned", move)
+        live.step()
+        state = live.state()
+    assert move.done and move.error is refusal
+    assert move.report.stopped and move.report.fault == str(refusal)
+    assert state.fault is None and state.mode == "rate" and state.moving
+
+
+def test_the_hold_after_a_move_starts_from_rest_under_a_low_jerk_limit(open_with):
+    """Jerk limits of 3600 °/s³ (62.8 rad/s³: 0.63 rad/s² a period at 100 Hz): a move played
+    to its end, then 20 cycles of the hold and a new target, with no fault: the hold's jerk
+    is checked from rest (docs/control.md), as it is. Catches the hold started from another
+    acceleration (the guard then refuses its first cycle)."""
+    g = open_with(with_joint_limits(max_jerk_deg_s3=3600.0))
+    with g.live(thread=False) as live:
+        move = g.cycle.planned(g.plan([Q.from_euler("ZYX", [30, 10, -10], degrees=True)]))
+        g.cycle.post("planned", move)
+        while not move.done:
+            live.step()
+        assert move.error is None and not move.report.stopped
+        for _ in range(20):
+            live.step()
+        live.set_target((0.0, 0.0, 0.0), degrees=True)
+        assert live.wait(10.0)
+        assert live.state().fault is None
+
+
+def test_a_move_outside_live_control_starts_at_rest_at_its_first_sample(open_with):
+    """Accelerations of 10⁵ °/s² and jerks of 10⁸ °/s³: a plan's second sample is ticks from
+    its first. Outside live control the move starts at rest where it begins: it is played as
+    it is (not joined), its first goal on the bus is its first sample's ticks. Catches the
+    session started at another sample (the move is then joined from there)."""
+    g = open_with(with_joint_limits(max_accel_deg_s2=1e5, max_jerk_deg_s3=1e8))
+    traj = g.plan([Q.from_euler("ZYX", [60, 20, -20], degrees=True)])
+    first = np.round(2048 + traj.joints[0] * TICKS_PER_RAD)
+    second = np.round(2048 + traj.joints[1] * TICKS_PER_RAD)
+    assert np.max(np.abs(second - first)) > 1  # a case to tell
+    g.simulator.recorder.goals.clear()
+    report = g.run(traj)
+    assert not report.joined and not report.stopped and report.fault is None
+    goals = [r for r in g.simulator.recorder.goals if r.instruction == SYNC_WRITE]
+    assert [r.position for r in goals[:3]] == first.astype(int).tolist()
