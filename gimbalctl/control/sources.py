@@ -338,12 +338,7 @@ class PlannedSource:
             if previous is not None:
                 (p0, p1, p2), (g0, g1, g2), lag = present, previous, self._lag
                 d0, d1, d2 = abs(p0 - g0), abs(p1 - g1), abs(p2 - g2)
-                if d0 > lag[0]:
-                    lag[0] = d0
-                if d1 > lag[1]:
-                    lag[1] = d1
-                if d2 > lag[2]:
-                    lag[2] = d2
+                lag[0], lag[1], lag[2] = max(lag[0], d0), max(lag[1], d1), max(lag[2], d2)
             if self.on_step is not None:
                 self.on_step(index, self.times[index], np.array(present, dtype=np.int64))
         if index == self.last:
@@ -376,10 +371,10 @@ class PlannedSource:
             return self.join_state
         k = self.step
         if self.finished or self.deadline != math.inf:
-            return Commanded(list(self.joints[-1]), [0.0] * 3, [0.0] * 3)
+            return Commanded(list(self.joints[-1]), [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
         v = self.velocities[k]
         if k == 0:
-            return Commanded(list(self.joints[0]), list(v), [0.0] * 3)
+            return Commanded(list(self.joints[0]), list(v), [0.0, 0.0, 0.0])
         period = self.times[k] - self.times[k - 1]
         (v0, v1, v2), (u0, u1, u2) = v, self.velocities[k - 1]
         a = [(v0 - u0) / period, (v1 - u1) / period, (v2 - u2) / period]
