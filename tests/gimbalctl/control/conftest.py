@@ -73,6 +73,30 @@ def sim_config(**control):
     return parse_config(data, source=str(SIM))
 
 
+def with_joint_limits(**limits):
+    """config/sim.toml with every ``[[joint]]``'s keys replaced (e.g. ``max_jerk_deg_s3=3600``)."""
+    data = tomllib.loads(SIM.read_text(encoding="utf-8"))
+    for joint in data["joint"]:
+        joint.update(limits)
+    return parse_config(data, source=str(SIM))
+
+
+@pytest.fixture
+def open_config():
+    """A factory: ``open_config(config)`` -> a connected gimbal of ``config`` on its own
+    virtual clock, closed after the test."""
+    made = []
+
+    def factory(config):
+        g = gimbalctl.open(config, clock=simulator.VirtualClock())
+        made.append(g)
+        return g
+
+    yield factory
+    for g in made:
+        g.close()
+
+
 @pytest.fixture
 def uncapped():
     """A connected gimbal like ``gimbal`` without the camera speed cap."""

@@ -13,44 +13,18 @@ goals by docs/conventions.md's tick formula, the virtual clock.
 from __future__ import annotations
 
 import math
-import tomllib
 
 import numpy as np
-import pytest
 
 import gimbalctl
-import simulator
 from gimbalctl.control import sources
 from gimbalctl.errors import LimitError
-from gimbalctl.formats.config import parse_config
 
-from .conftest import SIM
+from .conftest import with_joint_limits
 
 Q = gimbalctl.Quaternion
 TICKS_PER_RAD = 4096 / (2 * math.pi)
 SYNC_WRITE = 0x83  # Protocol 2.0 instruction (docs/dynamixel.md §2.4)
-
-
-def with_joint_limits(**limits):
-    """config/sim.toml with every joint's limits replaced (e.g. ``max_jerk_deg_s3=3600``)."""
-    data = tomllib.loads(SIM.read_text(encoding="utf-8"))
-    for joint in data["joint"]:
-        joint.update(limits)
-    return parse_config(data, source=str(SIM))
-
-
-@pytest.fixture
-def open_with():
-    opened = []
-
-    def make(config):
-        g = gimbalctl.open(config, clock=simulator.VirtualClock())
-        opened.append(g)
-        return g
-
-    yield make
-    for g in opened:
-        g.close()
 
 
 def test_the_generation_counts_each_target_once_and_nothing_else(gimbal):
@@ -102,12 +76,12 @@ def test_a_planned_move_that_cannot_be_joined_ends_with_its_error_and_the_rate_g
     assert state.fault is None and state.mode == "rate" and state.moving
 
 
-def test_the_hold_after_a_move_starts_from_rest_under_a_low_jerk_limit(open_with):
+def test_the_hold_after_a_move_starts_from_rest_under_a_low_jerk_limit(open_config):
     """Jerk limits of 3600 °/s³ (62.8 rad/s³: 0.63 rad/s² a period at 100 Hz): a move played
     to its end, then 20 cycles of the hold and a new target, with no fault: the hold's jerk
     is checked from rest (docs/control.md), as it is. Catches the hold started from another
     acceleration (the guard then refuses its first cycle)."""
-    g = open_with(with_joint_limits(max_jerk_deg_s3=3600.0))
+    g = open_config(with_joint_limits(max_jerk_deg_s3=3600.0))
     with g.live(thread=False) as live:
         move = g.cycle.planned(g.plan([Q.from_euler("ZYX", [30, 10, -10], degrees=True)]))
         g.cycle.post("planned", move)
@@ -121,12 +95,12 @@ def test_the_hold_after_a_move_starts_from_rest_under_a_low_jerk_limit(open_with
         assert live.state().fault is None
 
 
-def test_a_move_outside_live_control_starts_at_rest_at_its_first_sample(open_with):
+def test_a_move_outside_live_control_starts_at_rest_at_its_first_sample(open_config):
     """Accelerations of 10⁵ °/s² and jerks of 10⁸ °/s³: a plan's second sample is ticks from
     its first. Outside live control the move starts at rest where it begins: it is played as
     it is (not joined), its first goal on the bus is its first sample's ticks. Catches the
     session started at another sample (the move is then joined from there)."""
-    g = open_with(with_joint_limits(max_accel_deg_s2=1e5, max_jerk_deg_s3=1e8))
+    g = open_config(with_joint_limits(max_accel_deg_s2=1e5, max_jerk_deg_s3=1e8))
     traj = g.plan([Q.from_euler("ZYX", [60, 20, -20], degrees=True)])
     first = np.round(2048 + traj.joints[0] * TICKS_PER_RAD)
     second = np.round(2048 + traj.joints[1] * TICKS_PER_RAD)

@@ -27,6 +27,8 @@ from gimbalctl.control.motion import Commanded
 from gimbalctl.control.sources import PlannedSource, RateSource
 from gimbalctl.errors import ServoError
 
+from .conftest import with_joint_limits
+
 Q = gimbalctl.Quaternion
 TICKS_PER_RAD = 4096 / (2 * math.pi)  # docs/conventions.md: 4096 ticks a turn (sim.toml's servos)
 REST = [0.0, 0.0, 0.0]
@@ -257,3 +259,45 @@ def test_the_hold_after_a_move_is_idle_at_its_final_pose_before_its_first_cycle(
         state = live.state()
         assert state.mode == "idle" and state.at_limit == (False, False, False)
         np.testing.assert_array_equal(gimbal.cycle.source.goal, traj.joints[-1])
+
+
+def test_a_planned_move_before_it_is_posted(gimbal):
+    """A PlannedMove not yet posted: not done (False, a bool), no error, and its source's
+    commanded joints are the plan's first sample (other threads read ``cycle.source.goal``
+    between the switch to it and its first cycle)."""
+    traj = a_plan(gimbal)
+    move = gimbal.cycle.planned(traj)
+    assert move.done is False and move.error is None
+    assert move.source.goal == list(traj.joints[0])
+
+
+def test_a_planned_move_reports_each_samples_velocity_and_time(gimbal):
+    """While a move streams, the live state's commanded velocities are the sample's (the
+    trajectory's), and ``on_step`` gets each sample's index and time (s) with the present
+    ticks as int64. Catches a sample's velocity or time not handed on."""
+    traj = a_plan(gimbal)
+    calls = []
+    with gimbal.live(thread=False) as live:
+        move = gimbal.cycle.planned(traj, on_step=lambda k, t, p: calls.append((k, t, p.dtype)))
+        gimbal.cycle.post("planned", move)
+        for k in range(len(traj.t)):
+            live.step()
+            np.testing.assert_array_equal(live.state().velocities, traj.velocities[k])
+        while not move.done:
+            live.step()
+    assert calls == [(k, t, np.dtype(np.int64)) for k, t in enumerate(traj.t.tolist())]
+
+
+def test_the_hold_writes_the_final_samples_ticks_when_the_last_two_differ(open_config):
+    """Accelerations of 10⁵ °/s² and jerks of 10⁸ °/s³: the plan's last two samples are
+    ticks apart. Past the last sample, the hold writes the final sample's ticks (the tick
+    formula), not the one before. Catches the hold of another sample."""
+    g = open_config(with_joint_limits(max_accel_deg_s2=1e5, max_jerk_deg_s3=1e8))
+    traj = g.plan([Q.from_euler("ZYX", [60, 20, -20], degrees=True)])
+    final, before = ticks_of(g, traj.joints[-1]), ticks_of(g, traj.joints[-2])
+    assert final != before  # a case to tell
+    source = source_of(g, traj, tolerance_ticks=(1.0, 1.0, 1.0))
+    stream(source, lambda k, goal, b: [x + 50 for x in goal])  # (far: not arrived)
+    assert not source.finished
+    assert hold(source, [x + 50 for x in final], 1.0) == final
+    assert source.goal == list(traj.joints[-1]) and source.velocity == REST
