@@ -78,11 +78,17 @@ class MotionSource(Protocol):
     what it was asked (the cycle then holds); ``limited`` flags joints braked at a range end.
     """
 
-    mode: str
-    goal: list[float]
     finished: bool
     limited: tuple[bool, bool, bool]
     notice: tuple[str, str] | None  # an event (kind, text) to publish once, else None
+
+    @property
+    def mode(self) -> str:
+        """What the source does now (read by other threads at any time)."""
+
+    @property
+    def goal(self) -> list[float]:
+        """The commanded joint angles of the last :meth:`advance`, rad."""
 
     @property
     def prechecked(self) -> bool:
@@ -106,14 +112,14 @@ class MotionSource(Protocol):
 
 
 class OnlineSource:
-    """Shared parts of the sources driven by the online generator."""
+    """Shared parts of the sources driven by the online generator: its state *is* the
+    commanded state (:attr:`goal`, :attr:`velocity` are the motion's)."""
 
-    mode = "online"
+    prechecked = False
+    finished = False  # (a rate or a hold never finishes; a target says when it has)
 
     def __init__(self, motion: JointMotion, scale: TickScale) -> None:
         self.motion, self.scale = motion, scale
-        self.goal: list[float] = motion.position
-        self.finished = False
         self.limited: tuple[bool, bool, bool] = (False, False, False)
         self.notice: tuple[str, str] | None = None
         """An event (kind, text) the last advance wants published, else None."""
@@ -122,16 +128,17 @@ class OnlineSource:
         motion = self.motion
         if state.position is not motion.position:  # from a planned move: continue its state
             motion.set_state(state.position, state.velocity, state.acceleration)
-        self.goal = motion.position
 
-    prechecked = False
+    @property
+    def goal(self) -> list[float]:
+        return self.motion.position  # (each step's position: MotionStep.position)
 
     @property
     def velocity(self) -> list[float]:
         return self.motion.velocity
 
     def _take(self, step: MotionStep) -> list[int]:
-        self.goal, self.limited = step.position, step.limited
+        self.limited = step.limited
         return self.scale.ticks(step.position)
 
     def observe(self, present: list[int], now: float) -> None:
@@ -181,14 +188,13 @@ class RateSource(OnlineSource):
     ) -> None:
         super().__init__(motion, scale)
         self.geometry, self.omega, self.frame, self.deadline = geometry, omega, frame, deadline
-        self.expired = False
 
     def advance(self, now: float) -> list[int]:
         motion = self.motion
-        if not self.expired and now > self.deadline:
-            self.expired, self.mode = True, "stopping"
+        if self.mode == "rate" and now > self.deadline:  # (the mode: rate until expired)
+            self.mode = "stopping"
             self.notice = ("stop", "rate input stopped (dead-man): braking to rest")
-        if self.expired:
+        if self.mode != "rate":
             step = motion.at_rate([0.0, 0.0, 0.0])
             if motion.at_rest:
                 self.mode = "idle"
@@ -198,21 +204,14 @@ class RateSource(OnlineSource):
 
 
 class HoldSource(OnlineSource):
-    """Brake to rest (jerk-limited) and hold there; ``idle`` once at rest."""
+    """Brake to rest (jerk-limited) and hold there: ``stopping``, then ``idle`` once at rest."""
 
-    def __init__(self, motion: JointMotion, scale: TickScale) -> None:
-        super().__init__(motion, scale)
-        self.mode = "idle" if motion.at_rest else "stopping"
-
-    def start(self, state: Commanded, now: float) -> None:
-        super().start(state, now)
-        self.mode = "idle" if self.motion.at_rest else "stopping"
+    @property
+    def mode(self) -> str:
+        return "idle" if self.motion.at_rest else "stopping"
 
     def advance(self, now: float) -> list[int]:
-        step = self.motion.at_rate([0.0, 0.0, 0.0])
-        if self.motion.at_rest:
-            self.mode = "idle"
-        return self._take(step)
+        return self._take(self.motion.at_rate([0.0, 0.0, 0.0]))
 
 
 class PlannedSource:
