@@ -191,3 +191,29 @@ def test_information_counts_its_time_from_the_devices_start_and_tells_gimbals_ap
     assert device().information().uid == info.uid
     assert device(component_id=155).information().uid != info.uid
     assert device(sequence="ZXY").information().uid != info.uid
+
+
+def test_accepts_only_parsed_messages_from_an_accepted_system(make_rig):
+    """docs/mavlink.md: only a parsed message from a system in ``accept_system_ids`` may be
+    sent telemetry. A garbled frame, a message of an unknown id and one from system 42 are
+    not accepted; the ground station's heartbeat and a command to another component are (the
+    acceptance is about the sender, not the addressee)."""
+    rig = make_rig()
+    device = rig.device
+    garbled = rig.wire.device_in.parse_buffer(b"\xfd\x09\x00\x00\x00\x01\x01" + bytes(20)) or []
+    bad = [m for m in garbled if m.get_type() == "BAD_DATA"]
+    assert bad and not any(device.accepts(m) for m in bad)
+    unknown = unknown_message(rig)
+    assert device.accepts(unknown) is False
+    # pymavlink leaves an unknown message's sender 0; refused with the sender known, too
+    unknown._header = mav.MAVLink_header(60000, srcSystem=GCS[0], srcComponent=GCS[1])
+    assert unknown.get_srcSystem() == 1 and device.accepts(unknown) is False
+    assert device.handle(unknown) is False and device.counters["ignored"] == 1
+    stranger = mav.MAVLink(None, srcSystem=42, srcComponent=190)
+    heartbeat = mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)
+    assert device.accepts(rig.wire.to_device(heartbeat, stranger)) is False
+    assert device.accepts(rig.wire.to_device(heartbeat)) is True
+    other = mav.MAVLink_command_long_message(
+        1, 99, mav.MAV_CMD_REQUEST_MESSAGE, 0, STATUS_ID, 0, 0, 0, 0, 0, 0
+    )
+    assert device.accepts(rig.wire.to_device(other)) is True
