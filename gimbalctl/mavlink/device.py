@@ -483,8 +483,8 @@ class GimbalDevice:
             earth = bool(self._flags & mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME)
             body = state.orientation
             q = status_frame(body, vehicle, earth and vehicle is not None)
-            world = joint_axes_world(self.geometry, np.asarray(state.joints, dtype=float))
-            omega = (q * body.inverse()).rotate(world @ np.asarray(state.velocities, dtype=float))
+            world = joint_axes_world(self.geometry, state.joints)  # (float arrays: LiveStateLike)
+            omega = (q * body.inverse()).rotate(world @ state.velocities)
             yaw_rate, pitch_rate, roll_rate = euler_rates_of(omega, q)
             omega = np.array([roll_rate, pitch_rate, yaw_rate])  # REP 103 signs, see .rates
         vehicle = self.vehicle_attitude()
