@@ -217,3 +217,206 @@ def test_accepts_only_parsed_messages_from_an_accepted_system(make_rig):
         1, 99, mav.MAV_CMD_REQUEST_MESSAGE, 0, STATUS_ID, 0, 0, 0, 0, 0, 0
     )
     assert device.accepts(rig.wire.to_device(other)) is True
+
+
+def test_a_foreign_system_is_dropped_counted_and_logged_once_per_system(make_rig, caplog):
+    """docs/mavlink.md: a message from a system that is not accepted moves nothing and is
+    logged once per system, in the documented words. Two messages from system 42 and one
+    from 43: three ``foreign_system``, two log lines, each refused (False), nobody heard.
+    Catches a log per message or none, the line's text or values lost."""
+    rig = make_rig()
+    device = rig.device
+    heartbeat = mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)
+    with caplog.at_level(logging.WARNING, logger="gimbalctl.mavlink"):
+        for system in (42, 42, 43):
+            sender = mav.MAVLink(None, srcSystem=system, srcComponent=190)
+            assert device.handle(rig.wire.to_device(heartbeat, sender)) is False
+    assert device.counters == {"foreign_system": 3} and device.heard == {}
+    assert [r.getMessage() for r in caplog.records] == [
+        f"mavlink: dropping HEARTBEAT from system {s} (not in accept_system_ids [1]); "
+        "logged once per system"
+        for s in (42, 43)
+    ]
+
+
+def test_an_error_while_handling_a_command_int_is_nacked_too(make_rig):
+    """docs/mavlink.md: every command works as COMMAND_LONG and as COMMAND_INT, and a fault
+    while handling one is answered MAV_RESULT_FAILED: the same for COMMAND_INT."""
+    rig = make_rig()
+    rig.live.raise_next = RuntimeError("boom")
+    msg = mav.MAVLink_command_int_message(
+        1, 154, 0, mav.MAV_CMD_REQUEST_MESSAGE, 0, 0, STATUS_ID, 0, 0, 0, 0, 0, 0
+    )
+    assert rig.device.handle(rig.wire.to_device(msg)) is True
+    assert rig.device.counters["handler_error"] == 1
+    (nack,) = rig.wire.of_type("COMMAND_ACK")
+    assert (nack.command, nack.result, nack.result_param2) == (
+        mav.MAV_CMD_REQUEST_MESSAGE,
+        mav.MAV_RESULT_FAILED,
+        0,
+    )
+
+
+def test_a_message_without_a_target_is_for_a_device_of_any_system_id(make_rig):
+    """A HEARTBEAT has no target fields: it is for every device, also one of system id 2 (a
+    broadcast), and handled. Catches a missing target read as system 1."""
+    rig = make_rig(MavlinkConfig(system_id=2))
+    assert rig.device.handle(rig.wire.to_device(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)))
+    assert rig.device.counters == {"handled": 1}
+
+
+def autopilot_state(q_wxyz):
+    return mav.MAVLink_autopilot_state_for_gimbal_device_message(
+        1, 154, 0, list(q_wxyz), 0, 0, 0, 0, 0, 0, 0, 0, 0
+    )
+
+
+def test_a_vehicle_attitude_re_aims_only_a_locked_setpoint(make_rig):
+    """A vehicle attitude without any setpoint is handled without an error; after a follow
+    setpoint (no lock) each new vehicle attitude leaves the target alone (one joint target
+    for the setpoint, none per attitude); after a yaw-locked one each attitude re-aims it.
+    Catches the setpoint's lock flags tested with | or the test made an or."""
+    rig = make_rig()
+    device = rig.device
+    level = [1.0, 0.0, 0.0, 0.0]
+    rig.deliver(autopilot_state(level))
+    assert device.counters == {"handled": 1}
+    targets = lambda: [c for c in rig.live.calls if c[0] == "set_joint_target"]  # noqa: E731
+    assert device.command_attitude(level, mav.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME, [NAN] * 3)
+    for _ in range(3):
+        rig.deliver(autopilot_state(level))
+    assert len(targets()) == 1
+    lock = mav.GIMBAL_DEVICE_FLAGS_YAW_LOCK | mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME
+    assert device.command_attitude(level, lock, [NAN] * 3)
+    for _ in range(3):
+        rig.deliver(autopilot_state(level))
+    assert len(targets()) == 1 + 1 + 3
+    assert device.counters["handler_error"] == 0
+
+
+INVALID = {
+    # GIMBAL_DEVICE_SET_ATTITUDE's fields the protocol does not allow (docs/mavlink.md)
+    "both yaw frames": (
+        [1.0, 0.0, 0.0, 0.0],
+        mav.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME | mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME,
+        [NAN] * 3,
+    ),
+    "a quaternion of norm 2": (
+        [2.0, 0.0, 0.0, 0.0],
+        mav.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME,
+        [NAN] * 3,
+    ),
+    "an infinite rate": (
+        [NAN] * 4,
+        mav.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME,
+        [0.0, math.inf, NAN],
+    ),
+}
+
+
+def test_a_setpoint_the_protocol_does_not_allow_is_refused_counted_and_moves_nothing(make_rig):
+    """Each of both yaw frames at once, a quaternion that is no rotation and an infinite
+    rate, twice: refused (False) each time, ``invalid`` counted twice, live control never
+    called. Catches a count set, counted down or by two, under another key, or the setpoint
+    reported as obeyed."""
+    for name, (q, flags, rates) in INVALID.items():
+        rig = make_rig()
+        for _ in range(2):
+            assert rig.device.command_attitude(q, flags, rates) is False, name
+        assert rig.device.counters == {"invalid": 2}, name
+        assert rig.live.calls == [] and rig.device.last_goal_t is None, name
+
+
+def test_retract_without_a_retract_pose_goes_home_and_says_neutral(make_rig):
+    """docs/mavlink.md: RETRACT goes to ``retract_ypr_deg``; without one configured it goes
+    to the NEUTRAL pose, and the flags in effect say NEUTRAL, not RETRACT."""
+    rig = make_rig()
+    assert rig.device.retract is None
+    assert rig.device.command_attitude([NAN] * 4, mav.GIMBAL_DEVICE_FLAGS_RETRACT, [NAN] * 3)
+    flags = rig.device.current_flags()
+    assert flags & mav.GIMBAL_DEVICE_FLAGS_NEUTRAL and not flags & mav.GIMBAL_DEVICE_FLAGS_RETRACT
+    (call,) = rig.live.calls
+    assert call[0] == "set_joint_target" and list(call[1]) == [0.0, 0.0, 0.0]
+
+
+LIMITS = (
+    mav.GIMBAL_DEVICE_ERROR_FLAGS_AT_ROLL_LIMIT
+    | mav.GIMBAL_DEVICE_ERROR_FLAGS_AT_PITCH_LIMIT
+    | mav.GIMBAL_DEVICE_ERROR_FLAGS_AT_YAW_LIMIT
+)
+
+
+def test_rates_clear_the_limits_and_the_fallback_of_the_setpoint_before(make_rig):
+    """A yaw-locked setpoint beyond the yaw range without a vehicle attitude (fallback on, the
+    yaw stopped at its range end), then rates: the fallback is off and no AT_*_LIMIT flag
+    remains (the joints are inside their ranges). Catches a joint left flagged stopped, or
+    the fallback left on."""
+    rig = make_rig()
+    device = rig.device
+    lock = mav.GIMBAL_DEVICE_FLAGS_YAW_LOCK | mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME
+    yaw_180 = [0.0, 0.0, 0.0, 1.0]  # (w, x, y, z): 180° about z, past the ±170° yaw range
+    assert device.command_attitude(yaw_180, lock, [NAN] * 3)
+    assert device.fallback is True and device.failure_flags() & LIMITS
+    assert device.command_attitude(
+        [NAN] * 4, mav.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME, [0.1] * 3
+    )
+    assert device.fallback is False
+    assert device.failure_flags() & LIMITS == 0
+
+
+def test_a_target_live_control_refuses_is_not_recorded_as_handed_on(make_rig):
+    """Live control raising a GimbalError for a setpoint's joint target: the fault is kept,
+    ``last_goal_t`` is not set (nothing was handed on)."""
+    rig = make_rig()
+
+    def refuse(joints_rad):
+        raise ServoError("overload", servo_id=1)
+
+    rig.live.set_joint_target = refuse
+    rig.device.command_attitude(
+        [1.0, 0.0, 0.0, 0.0], mav.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME, [NAN] * 3
+    )
+    assert rig.device.fault is not None and rig.device.last_goal_t is None
+
+
+def test_get_message_interval_of_a_message_it_does_not_send_is_denied(make_rig):
+    """MAV_CMD_GET_MESSAGE_INTERVAL: for the status (285) ACCEPTED with a MESSAGE_INTERVAL
+    of its interval (µs, 20 Hz: 50,000); for SYS_STATUS (1), which it never sends, DENIED and
+    no MESSAGE_INTERVAL; every ACK's result_param2 is 0."""
+    rig = make_rig()
+    get = mav.MAV_CMD_GET_MESSAGE_INTERVAL
+    for message_id in (STATUS_ID, 1):
+        rig.deliver(mav.MAVLink_command_long_message(1, 154, get, 0, message_id, 0, 0, 0, 0, 0, 0))
+    acks = rig.wire.of_type("COMMAND_ACK")
+    assert [(a.command, a.result, a.result_param2) for a in acks] == [
+        (get, mav.MAV_RESULT_ACCEPTED, 0),
+        (get, mav.MAV_RESULT_DENIED, 0),
+    ]
+    (interval,) = rig.wire.of_type("MESSAGE_INTERVAL")
+    assert (interval.message_id, interval.interval_us) == (STATUS_ID, 50_000)
+
+
+def test_information_names_the_joints_and_its_uid_tells_models_and_systems_apart():
+    """GIMBAL_DEVICE_INFORMATION's custom_name lists the joints (config/sim.toml's names);
+    the uid differs between two models or two system ids, and is the same for the same
+    gimbal."""
+    config = load_config(SIM, env={})
+    clock = simulator.VirtualClock()
+
+    def info(model="Dynamixel gimbal", system_id=1):
+        return GimbalDevice(
+            object(),
+            geometry_from_config(config),
+            MavlinkConfig(system_id=system_id),
+            servo_ids=config.servo_ids,
+            home=Quaternion.identity(),
+            clock=clock,
+            send=lambda m: None,
+            model=model,
+        ).information()
+
+    first = info()
+    assert first.custom_name == ", ".join(j.name for j in config.joints) == "yaw, pitch, roll"
+    assert info().uid == first.uid
+    assert info(model="XM540-W270 gimbal").uid != first.uid
+    assert info(system_id=2).uid != first.uid
