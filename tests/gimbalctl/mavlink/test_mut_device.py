@@ -20,10 +20,13 @@ import logging
 import math
 from pathlib import Path
 
+import numpy as np
+import pytest
 from pymavlink.dialects.v20 import common as mav
+from scipy.spatial.transform import Rotation
 
 import simulator
-from gimbalctl.errors import ServoError
+from gimbalctl.errors import BusError, GimbalError, ServoError
 from gimbalctl.formats.config import load_config
 from gimbalctl.formats.mavlinkconfig import MavlinkConfig
 from gimbalctl.gimbal import geometry_from_config
@@ -143,14 +146,18 @@ def test_a_vehicle_attitude_that_is_no_rotation_is_counted_invalid(make_rig):
 
 
 def test_a_status_without_any_live_state_reports_the_identity_and_the_fault(make_rig):
-    """Live control raising a ServoError at the first state asked for (no state has been
-    read yet), a ground station heard: the status is the identity attitude at rest and its
-    failure flags are exactly MOTOR_ERROR (no limit, no NO_MANAGER), the HEARTBEAT CRITICAL.
-    Catches an initial state that is not None, failure flags not starting from 0, or a
-    missing-attribute read of the state's fault."""
+    """Live control raising a ServoError for every state asked for (no state was ever read),
+    a ground station heard: the status is the identity attitude at rest and its failure
+    flags are exactly MOTOR_ERROR (no limit, no NO_MANAGER), the HEARTBEAT CRITICAL, and a
+    rate setpoint's ticks go on without an error. Catches an initial state that is not None,
+    failure flags not starting from 0, or a missing-attribute read of the state's fault."""
     rig = make_rig()
     rig.deliver(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
-    rig.live.raise_next = ServoError("overload", servo_id=2)
+
+    def no_state():
+        raise ServoError("overload", servo_id=2)
+
+    rig.live.state = no_state
     status = rig.device.status()
     assert rig.device.fault is not None
     assert list(status.q) == [1.0, 0.0, 0.0, 0.0]
@@ -159,6 +166,14 @@ def test_a_status_without_any_live_state_reports_the_identity_and_the_fault(make
     ] * 3
     assert status.failure_flags == mav.GIMBAL_DEVICE_ERROR_FLAGS_MOTOR_ERROR
     assert rig.device.heartbeat().system_status == mav.MAV_STATE_CRITICAL
+    rates = [0.0, 0.0, 0.2]
+    assert rig.device.command_attitude(
+        [NAN] * 4, mav.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME, rates
+    )
+    for _ in range(5):
+        rig.clock.sleep(0.01)
+        rig.device.tick()
+    assert rig.device.counters["handler_error"] == 0
 
 
 def test_information_counts_its_time_from_the_devices_start_and_tells_gimbals_apart():
@@ -420,3 +435,121 @@ def test_information_names_the_joints_and_its_uid_tells_models_and_systems_apart
     assert info().uid == first.uid
     assert info(model="XM540-W270 gimbal").uid != first.uid
     assert info(system_id=2).uid != first.uid
+
+
+def test_a_message_of_type_unknown_is_ignored_not_taken_further(make_rig):
+    """A message whose type is plain ``UNKNOWN`` (what pymavlink names an undecodable one) from
+    the ground station: counted ``ignored``, refused, its sender not heard."""
+    rig = make_rig()
+    msg = unknown_message(rig)
+    msg._type = "UNKNOWN"
+    msg._header = mav.MAVLink_header(60000, srcSystem=GCS[0], srcComponent=GCS[1])
+    assert rig.device.accepts(msg) is False
+    assert rig.device.handle(msg) is False
+    assert rig.device.counters == {"ignored": 1} and rig.device.heard == {}
+
+
+def test_a_fresh_device(make_rig):
+    """Before any setpoint: no fallback, no goal handed on, no failure flag once a ground
+    station is heard (the servos healthy, no joint at a limit)."""
+    rig = make_rig()
+    device = rig.device
+    assert device.fallback is False and device.last_goal_t is None
+    rig.deliver(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+    assert device.failure_flags() == 0
+
+
+def test_the_retract_pose_is_the_configured_yaw_pitch_roll(make_rig):
+    """docs/mavlink.md: RETRACT goes to ``retract_ypr_deg`` (intrinsic ZYX, like home): with
+    (30, 45, 20)° the joint target of the ZYX chain is those angles (SciPy), and the flags in
+    effect say RETRACT."""
+    ypr = np.radians([30.0, 45.0, 20.0])
+    rig = make_rig(MavlinkConfig(retract=tuple(ypr)))
+    assert rig.device.command_attitude([NAN] * 4, mav.GIMBAL_DEVICE_FLAGS_RETRACT, [NAN] * 3)
+    (call,) = rig.live.calls
+    want = Rotation.from_euler("ZYX", ypr).as_euler("ZYX")
+    np.testing.assert_allclose(call[1], want, atol=1e-9)
+    assert rig.device.current_flags() & mav.GIMBAL_DEVICE_FLAGS_RETRACT
+
+
+def test_the_locks_are_not_claimed_once_the_vehicle_attitude_is_stale(make_rig):
+    """A yaw lock with a vehicle attitude: the flags in effect hold the lock. 1.5 s later,
+    with no new attitude (``attitude_timeout_s`` 1 s) and before any tick: the lock is not
+    claimed, the yaw is reported in the vehicle frame."""
+    rig = make_rig()
+    device = rig.device
+    rig.deliver(autopilot_state([1.0, 0.0, 0.0, 0.0]))
+    lock = mav.GIMBAL_DEVICE_FLAGS_YAW_LOCK | mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME
+    assert device.command_attitude([1.0, 0.0, 0.0, 0.0], lock, [NAN] * 3)
+    assert device.current_flags() & mav.GIMBAL_DEVICE_FLAGS_YAW_LOCK
+    rig.clock.sleep(1.5)
+    flags = device.current_flags()
+    assert not flags & mav.GIMBAL_DEVICE_FLAGS_YAW_LOCK
+    assert flags & mav.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME
+
+
+@pytest.mark.parametrize(
+    "fault, flag",
+    [
+        (BusError("no reply"), mav.GIMBAL_DEVICE_ERROR_FLAGS_COMMS_ERROR),
+        (ServoError("overload", servo_id=1), mav.GIMBAL_DEVICE_ERROR_FLAGS_MOTOR_ERROR),
+        (GimbalError("loop stopped"), mav.GIMBAL_DEVICE_ERROR_FLAGS_SOFTWARE_ERROR),
+    ],
+)
+def test_a_fault_adds_its_flag_to_the_limits_and_no_manager(make_rig, fault, flag):
+    """A joint at its range's end, nobody heard: the failure flags are that joint's limit
+    flag and NO_MANAGER; with a fault kept, its flag (bus: COMMS, servo: MOTOR, any other:
+    SOFTWARE) is added to them, none taken away."""
+    rig = make_rig()
+    rig.live.joints = np.array([0.0, float(rig.geometry.lower[1]), 0.0])
+    device = rig.device
+    before = device.failure_flags()
+    assert before & LIMITS and before & mav.GIMBAL_DEVICE_ERROR_FLAGS_NO_MANAGER
+    device.fault = fault
+    assert device.failure_flags() == before | flag
+
+
+def test_a_loop_that_stopped_on_a_fault_is_a_software_error(make_rig):
+    """Live control's state carrying a fault (the loop stopped) while the device has none of
+    its own: SOFTWARE_ERROR is reported."""
+    rig = make_rig()
+    rig.deliver(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+    rig.live.fault = "the loop stopped"
+    assert rig.device.failure_flags() == mav.GIMBAL_DEVICE_ERROR_FLAGS_SOFTWARE_ERROR
+
+
+def test_no_manager_is_reported_three_seconds_after_the_last_message(make_rig):
+    """docs/mavlink.md: NO_MANAGER when no accepted system was heard for 3 s. Heard at 1 s:
+    not at 2.5 s nor 3.9 s, yes at 4.5 s."""
+    rig = make_rig()
+    rig.clock.sleep(1.0)
+    rig.deliver(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+    seen = []
+    for t in (2.5, 3.9, 4.5):
+        rig.clock.sleep(t - rig.clock.now())
+        seen.append(bool(rig.device.failure_flags() & mav.GIMBAL_DEVICE_ERROR_FLAGS_NO_MANAGER))
+    assert seen == [False, False, True]
+
+
+def test_the_status_gives_the_vehicles_heading_and_counts_time_from_the_start(make_rig):
+    """A device started 5 s into the clock, a vehicle at heading 30°, pitch 20°, roll 10°
+    (NED, intrinsic ZYX, SciPy): 2.5 s later its status has time_boot_ms 2500 and delta_yaw
+    the heading, 30° (the vehicle's yaw in its Tait-Bryan angles)."""
+    rig = make_rig()
+    rig.clock.sleep(5.0)
+    device = GimbalDevice(
+        rig.live,
+        rig.geometry,
+        MavlinkConfig(),
+        servo_ids=rig.device.servo_ids,
+        home=Quaternion.identity(),
+        clock=rig.clock,
+        send=rig.wire.send,
+    )
+    rig.clock.sleep(2.0)
+    x, y, z, w = Rotation.from_euler("ZYX", [30, 20, 10], degrees=True).as_quat()
+    device.handle(rig.wire.to_device(autopilot_state([w, x, y, z])))
+    rig.clock.sleep(0.5)
+    status = device.status()
+    assert status.time_boot_ms == 2500
+    assert status.delta_yaw == pytest.approx(math.radians(30.0), abs=1e-6)
