@@ -12,9 +12,11 @@ goals by docs/conventions.md's tick formula, the virtual clock.
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
+import pytest
 
 import gimbalctl
 from gimbalctl.control import sources
@@ -110,3 +112,40 @@ def test_a_move_outside_live_control_starts_at_rest_at_its_first_sample(open_con
     assert not report.joined and not report.stopped and report.fault is None
     goals = [r for r in g.simulator.recorder.goals if r.instruction == SYNC_WRITE]
     assert [r.position for r in goals[:3]] == first.astype(int).tolist()
+
+
+def test_a_second_ctrl_c_while_braking_holds_in_place_and_says_so(gimbal, caplog):
+    """``play``: Ctrl-C brakes to rest; a second Ctrl-C stops at once. The first at step 40 of
+    a move, the second two cycles into the braking: the servos are told to hold, the warning
+    says the braking was cut short by Ctrl-C (a KeyboardInterrupt has no text of its own),
+    and the first interrupt is re-raised."""
+    traj = gimbal.plan([Q.from_euler("ZYX", [150, 0, 0], degrees=True)])
+
+    class SecondCtrlC:
+        braking = 0
+
+        def on_event(self, event):
+            if event.kind == "stop":
+                self.braking = 1
+
+        def on_cycle(self, sample):
+            if self.braking:
+                self.braking += 1
+                if self.braking == 3:
+                    raise KeyboardInterrupt
+
+        def on_health(self, t, health):
+            pass
+
+    second = SecondCtrlC()
+    gimbal.telemetry.subscribe(second)
+
+    def interrupt(step, t, ticks):
+        if step == 40:
+            raise KeyboardInterrupt
+
+    with caplog.at_level(logging.WARNING, logger="gimbalctl"), pytest.raises(KeyboardInterrupt):
+        gimbal.run(traj, on_step=interrupt)
+    assert second.braking == 3
+    warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert "braking after Ctrl-C cut short (Ctrl-C); holding in place" in warnings
