@@ -438,7 +438,7 @@ class GimbalDevice:
             self._last_state = self.live.state()
         except GimbalError as exc:
             self.fault = exc
-        if self.fault is None and getattr(self._last_state, "fault", None):
+        if self.fault is None and self._last_state.fault:  # (a state was read: no fault kept)
             self._call(self.live.stop)  # the loop stopped on a fault: stop() raises it, typed
         return self._last_state
 
