@@ -218,6 +218,8 @@ def test_accepts_only_parsed_messages_from_an_accepted_system(make_rig):
     garbled = rig.wire.device_in.parse_buffer(b"\xfd\x09\x00\x00\x00\x01\x01" + bytes(20)) or []
     bad = [m for m in garbled if m.get_type() == "BAD_DATA"]
     assert bad and not any(device.accepts(m) for m in bad)
+    bad[0]._header = mav.MAVLink_header(0, srcSystem=GCS[0], srcComponent=GCS[1])
+    assert bad[0].get_srcSystem() == 1 and device.accepts(bad[0]) is False
     unknown = unknown_message(rig)
     assert device.accepts(unknown) is False
     # pymavlink leaves an unknown message's sender 0; refused with the sender known, too
@@ -553,3 +555,45 @@ def test_the_status_gives_the_vehicles_heading_and_counts_time_from_the_start(ma
     status = device.status()
     assert status.time_boot_ms == 2500
     assert status.delta_yaw == pytest.approx(math.radians(30.0), abs=1e-6)
+
+
+def test_neutral_after_a_lock_in_fallback_ends_the_fallback(make_rig):
+    """A yaw lock without a vehicle attitude (fallback on), then NEUTRAL: the fallback is off
+    (NEUTRAL needs no vehicle attitude) and the flags in effect say NEUTRAL."""
+    rig = make_rig()
+    device = rig.device
+    lock = mav.GIMBAL_DEVICE_FLAGS_YAW_LOCK | mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME
+    assert device.command_attitude([1.0, 0.0, 0.0, 0.0], lock, [NAN] * 3)
+    assert device.fallback is True
+    assert device.command_attitude([NAN] * 4, mav.GIMBAL_DEVICE_FLAGS_NEUTRAL, [NAN] * 3)
+    assert device.fallback is False
+    assert device.current_flags() & mav.GIMBAL_DEVICE_FLAGS_NEUTRAL
+
+
+def test_with_a_primary_in_control_others_setpoints_are_counted_and_its_acks_carry_no_holder(
+    make_rig,
+):
+    """docs/mavlink.md: with the built-in manager and a primary in control (QGroundControl,
+    255/190), another system's GIMBAL_DEVICE_SET_ATTITUDE is dropped and counted
+    ``not_in_control`` (twice: 2) and moves nothing; the primary's own accepted command is
+    ACKed with result_param2 0 (the holder is named only in TEMPORARILY_REJECTED)."""
+    rig = make_rig(MavlinkConfig(manager=True, accept_system_ids=(1, 255)))
+    qgc = mav.MAVLink(None, srcSystem=255, srcComponent=190)
+    configure = mav.MAVLink_command_long_message(
+        1, 154, mav.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, 0, 255, 190, -1, -1, 0, 0, 0
+    )
+    rig.deliver(configure, mav_from=qgc)
+    assert rig.device.manager.primary == (255, 190)
+    setpoint = mav.MAVLink_gimbal_device_set_attitude_message(
+        1, 154, mav.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME, [1.0, 0.0, 0.0, 0.0], NAN, NAN, NAN
+    )
+    for _ in range(2):
+        rig.deliver(setpoint)  # from the rig's ground station, 1/190: not in control
+    assert rig.device.counters["not_in_control"] == 2 and rig.live.calls == []
+    rig.deliver(request(STATUS_ID), mav_from=qgc)
+    ack = rig.wire.of_type("COMMAND_ACK")[-1]
+    assert (ack.command, ack.result, ack.result_param2) == (
+        mav.MAV_CMD_REQUEST_MESSAGE,
+        mav.MAV_RESULT_ACCEPTED,
+        0,
+    )
