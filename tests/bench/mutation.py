@@ -125,6 +125,7 @@ MODULES: dict[str, list[str]] = {
         f"{D}test_calibration_registers.py",
     ],
     "gimbalctl/dynamixel/setup.py": [
+        f"{D}test_mut_setup.py",
         f"{D}test_setup.py",
         f"{D}test_setup_edges.py",
         f"{D}test_setup_scan_alarm.py",
