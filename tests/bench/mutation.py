@@ -133,6 +133,7 @@ MODULES: dict[str, list[str]] = {
         f"{D}test_multiturn_setup.py",
     ],
     "gimbalctl/formats/config.py": [
+        "tests/gimbalctl/formats/test_mut_config.py",
         "tests/gimbalctl/formats/test_config.py",
         "tests/gimbalctl/formats/test_config_defaults.py",
         "tests/gimbalctl/formats/test_config_rate.py",
