@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import logging
 import math
+import re
+import threading
 
 import numpy as np
 import pytest
@@ -149,3 +151,79 @@ def test_a_second_ctrl_c_while_braking_holds_in_place_and_says_so(gimbal, caplog
     assert second.braking == 3
     warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
     assert "braking after Ctrl-C cut short (Ctrl-C); holding in place" in warnings
+
+
+def test_late_cycles_are_warned_about_with_their_share_at_the_end_of_the_session(gimbal, caplog):
+    """Ten cycles of a session each started 50 ms after it was due (the clock jumped): at
+    the end of the session one warning counts them and their share of the session's cycles
+    (live control's close adds its own), "10 of N control cycles (P %) started more than one
+    period late: the host or the bus cannot keep 100 Hz", P = 100 x 10 / N to 0.1."""
+    with caplog.at_level(logging.WARNING, logger="gimbalctl"), gimbal.live(thread=False) as live:
+        for _ in range(10):
+            gimbal.clock.sleep(0.05)
+            live.step()
+    (warning,) = [r.getMessage() for r in caplog.records if "late" in r.getMessage()]
+    n = int(re.match(r"10 of (\d+) control cycles", warning).group(1))
+    assert n >= 10
+    assert warning == (
+        f"10 of {n} control cycles ({100 * 10 / n:.1f} %) started more than one period late: "
+        "the host or the bus cannot keep 100 Hz"
+    )
+
+
+def test_a_planned_moves_cycles_inside_live_control_are_published_as_the_moves(gimbal, recorder):
+    """docs/recording.md: inside live control its cycles are published with source "live",
+    a planned move's with "move". A target, then a planned move, then a target: "live",
+    "move" for every sample of the plan, "live" again."""
+    traj = gimbal.plan([Q.from_euler("ZYX", [20, 0, 0], degrees=True)], start=[0.0, 0.0, 0.0])
+    with gimbal.live(thread=False) as live:
+        live.step()
+        before = len(recorder.cycles)
+        move = gimbal.cycle.planned(traj)
+        gimbal.cycle.post("planned", move)
+        while not move.done:
+            live.step()
+        during = len(recorder.cycles)
+        live.set_target((0.0, 0.0, 0.0), degrees=True)
+        live.step()
+    sources = [c.source for c in recorder.cycles]
+    assert set(sources[:before]) == {"live"}
+    assert set(sources[before:during]) == {"move"} and during - before >= len(traj.t)
+    assert set(sources[during:]) == {"live"}
+
+
+def test_a_move_that_ended_is_no_longer_the_cycles_and_its_end_is_stamped(gimbal, recorder):
+    """After a planned move ended at its goal the cycle has no move (a later fault is not
+    reported as during it), and its ``move_end`` event is stamped with the clock's time of
+    that cycle, like every event."""
+    report = gimbal.run(gimbal.plan([Q.from_euler("ZYX", [15, 5, 0], degrees=True)]))
+    assert not report.stopped and gimbal.cycle.move is None
+    (end,) = [e for e in recorder.events if e.kind == "move_end"]
+    assert isinstance(end.t, float)
+    assert min(abs(c.t - end.t) for c in recorder.cycles) < 0.011  # (its cycle's time)
+
+
+def test_a_limit_event_is_stamped_with_the_cycles_time(gimbal, recorder):
+    """A rate into the yaw range's end: the "limit" event carries the clock time of its
+    cycle."""
+    with gimbal.live(thread=False) as live:
+        for _ in range(400):
+            live.set_rate((0.0, 0.0, 90.0), frame="base", degrees=True)
+            live.step()
+            if "limit" in recorder.kinds():
+                break
+    (limit, *_) = [e for e in recorder.events if e.kind == "limit"]
+    assert isinstance(limit.t, float)
+    assert min(abs(c.t - limit.t) for c in recorder.cycles) < 0.011  # (its cycle's time)
+
+
+def test_the_cycles_thread_ends_with_live_control(gimbal):
+    """live(thread=True) runs the cycles in a thread named "gimbalctl-cycle"; leaving the
+    block ends it (joined, not left running)."""
+
+    def cycle_threads():
+        return [t for t in threading.enumerate() if t.name == "gimbalctl-cycle" and t.is_alive()]
+
+    with gimbal.live(thread=True):
+        assert len(cycle_threads()) == 1
+    assert cycle_threads() == []
