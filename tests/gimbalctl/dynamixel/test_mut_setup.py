@@ -207,3 +207,26 @@ def test_a_scan_of_given_ids_reports_only_those():
     sim.attach(XM, 5)
     found = setup_on(sim).scan([57_600], (2.0,), ids=[5])
     assert [f.servo_id for f in found] == [5]
+
+
+def test_after_a_rate_change_the_servo_is_where_assign_says_with_its_protocol():
+    sim = empty_bus()
+    sim.attach(XM, 3)
+    setup = setup_on(sim)
+    now = setup.assign(setup.find_one([57_600], (2.0,)), 4, 1_000_000)
+    assert (now.servo_id, now.baudrate, now.protocol) == (4, 1_000_000, 2.0)
+    assert now.describe() == "ID 4 XM430-W350 (firmware 48) at 1000000 bps, Protocol 2.0"
+
+
+def test_protocol_1_ids_end_at_253():
+    """docs/dynamixel.md: Protocol 1.0 IDs are 0-253 (254 is the broadcast ID): an AX-12A
+    can be given 253, not 254."""
+    sim = simulator.SimulatedBus({200: "AX-12A"}, baudrate=1_000_000, protocol=1.0)
+    sim.detach(sim.servos[0])
+    sim.attach("AX-12A", 5, baudrate=1_000_000)
+    setup = setup_on(sim)
+    found = setup.find_one([1_000_000], (1.0,))
+    with pytest.raises(InputError, match=r"^servo ID must be an integer 0\.\.253, got 254$"):
+        setup.assign(found, 254, 1_000_000)
+    now = setup.assign(found, 253, 1_000_000)
+    assert (now.servo_id, now.protocol) == (253, 1.0)
