@@ -122,3 +122,19 @@ def test_a_parsed_config_keeps_its_source_and_the_file_as_read():
     data = copy.deepcopy(BASE)
     parsed = parse_config(data, env={})
     assert parsed.source == "<config>" and parsed.raw == data
+
+
+def test_a_negative_retry_count_is_refused():
+    assert "bus.retries" in refusal(lambda d: d["bus"].update(retries=-1))
+
+
+def test_a_range_end_outside_the_servos_ticks_names_its_key_and_tick():
+    """A single-turn XM430-W350 at zero_tick 2048: 180° is tick 4096, past its 4095."""
+
+    def half_turn(d):
+        d["joint"][2].update(max_deg=180.0)
+
+    assert refusal(half_turn) == (
+        "sim.toml: joint[2].max_deg: 180 deg is tick 4096 with zero_tick 2048 and direction "
+        "+1, outside XM430-W350's ticks [0, 4095]"
+    )
