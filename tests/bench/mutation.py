@@ -171,8 +171,9 @@ SMOKE_SEED = 26
 SMOKE_FLOOR = 0.70
 """The smoke fails when a module's sampled score (killed / (killed + survived)) is below this.
 12-16 mutants a module, a few of them equivalent (docs/testing.md), so one survivor is 6-8
-points; on main 056bb3f with issue 26's tests the lowest module scores 81 % (3 survivors of
-16, all equivalent): 70 % lets one or two more equivalents into a sample (a module's
+points; on main 056bb3f with issue 26's tests the lowest module scored 81 % (3 survivors of
+16, all equivalent), on branch issue-26b 87.5 %: 70 % lets one or two more equivalents into
+a sample (a module's
 mutant names shift when it changes) and fails on a collapse (a selection that no longer
 reaches the module, tests that stopped asserting). The full scores are measured without
 --smoke."""
