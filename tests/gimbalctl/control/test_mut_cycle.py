@@ -146,7 +146,10 @@ def test_a_second_ctrl_c_while_braking_holds_in_place_and_says_so(gimbal, caplog
         if step == 40:
             raise KeyboardInterrupt
 
-    with caplog.at_level(logging.WARNING, logger="gimbalctl"), pytest.raises(KeyboardInterrupt):
+    with (
+        caplog.at_level(logging.WARNING, logger="gimbalctl"),
+        pytest.raises(KeyboardInterrupt, match=r"^$"),
+    ):
         gimbal.run(traj, on_step=interrupt)
     assert second.braking == 3
     warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]

@@ -155,7 +155,7 @@ def test_the_settle_timeout_comes_at_its_instant_and_names_the_joint_furthest_in
     for now in (10.0, 11.0, math.nextafter(12.0, 0.0)):
         hold(source, off, now)
         assert not source.finished
-    with pytest.raises(ServoError) as err:
+    with pytest.raises(ServoError, match=r"from its goal 2\.0 s after the move ended") as err:
         hold(source, off, 12.0)
     names = gimbal.geometry.names
     degrees = 4 * 360 / 4096

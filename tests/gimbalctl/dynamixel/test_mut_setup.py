@@ -50,7 +50,7 @@ def test_the_protocol_1_formula_ends_at_values_0_and_254():
 
 def test_an_x_series_rate_not_in_its_table_lists_the_rates_it_has():
     """The refusal lists the e-Manual table's rates, comma-separated."""
-    with pytest.raises(InputError) as info:
+    with pytest.raises(InputError, match=r"cannot be set to 250000 bps") as info:
         baud_code(XM430_W350, 250_000)
     assert str(info.value) == (
         "XM430-W350 cannot be set to 250000 bps; one of 9600, 57600, 115200, 1000000, "
@@ -67,7 +67,7 @@ def test_an_id_taken_at_the_servos_own_rate_says_what_to_do_and_names_it():
     sim.attach(XM, 2)
     setup = setup_on(sim)
     found = next(f for f in setup.scan([57_600], (2.0,)) if f.servo_id == 1)
-    with pytest.raises(ServoError) as info:
+    with pytest.raises(ServoError, match=r"is already taken at 57600 bps") as info:
         setup.assign(found, 2, 57_600)
     assert str(info.value) == (
         "servo ID 2: ID 2 is already taken at 57600 bps: disconnect that servo or choose another ID"
@@ -102,7 +102,7 @@ def test_an_id_write_that_does_not_verify_says_the_servo_was_not_moved():
     sim = empty_bus()
     sim.attach(XM)
     found = setup_on(sim).find_one(baudrates=(57_600,), protocols=(2.0,))
-    with pytest.raises(ServoError) as info:
+    with pytest.raises(ServoError, match=r"the ID write did not verify") as info:
         setup_on(sim, RepliesOfId5Lost).assign(found, 5, 1_000_000)
     assert str(info.value) == (
         "servo ID 1: the ID write did not verify: ID 1 -> 5 at 57600 bps; run setup again (the "
@@ -125,7 +125,7 @@ def test_a_servo_lost_after_a_rate_change_says_what_to_try():
     sim = empty_bus()
     sim.attach(XM)
     found = setup_on(sim).find_one(baudrates=(57_600,), protocols=(2.0,))
-    with pytest.raises(ServoError) as info:
+    with pytest.raises(ServoError, match=r"answers at no baud rate") as info:
         setup_on(sim, Deaf).assign(found, 2, 1_000_000)
     assert str(info.value).endswith(
         "it runs most likely at 1000000 bps, which this adapter or cable does not carry: try a "
@@ -140,7 +140,7 @@ def test_a_tcp_link_refuses_a_rate_change_and_says_where_to_set_servos_up():
     sim.attach(XM)
     found = setup_on(sim).find_one(baudrates=(57_600,), protocols=(2.0,))
     tcp = ServoSetup("tcp://127.0.0.1:9", line_rate=57_600)
-    with pytest.raises(InputError) as info:
+    with pytest.raises(InputError, match=r"carries no baud rate of its own") as info:
         tcp.assign(found, 2, 1_000_000)
     assert str(info.value) == (
         "tcp://127.0.0.1:9 carries no baud rate of its own (a TCP link runs at the far end's "
@@ -162,7 +162,7 @@ def test_a_servo_of_an_unknown_model_is_found_and_refused_by_its_id():
     sim = empty_bus()
     unknown_model_servo(sim, 7)
     setup = setup_on(sim)
-    with pytest.raises(ServoError) as info:
+    with pytest.raises(ServoError, match=r"model not supported by gimbalctl") as info:
         setup.find_one([57_600], (2.0,))
     assert info.value.servo_id == 7
     assert str(info.value) == (
@@ -170,7 +170,7 @@ def test_a_servo_of_an_unknown_model_is_found_and_refused_by_its_id():
         "supported by gimbalctl"
     )
     (found,) = setup.scan([57_600], (2.0,))
-    with pytest.raises(ServoError) as info:
+    with pytest.raises(ServoError, match=r": unknown model$") as info:
         setup.assign(found, 3, 57_600)
     assert info.value.servo_id == 7
     assert str(info.value) == (
@@ -182,7 +182,7 @@ def test_two_servos_found_are_listed_one_per_entry():
     sim = empty_bus()
     sim.attach(XM, 3)
     sim.attach(XM, 5, baudrate=115_200)
-    with pytest.raises(BusError) as info:
+    with pytest.raises(BusError, match=r"servos answer .*: connect only one$") as info:
         setup_on(sim).find_one([57_600, 115_200], (2.0,))
     assert str(info.value) == (
         "2 servos answer (ID 3 XM430-W350 (firmware 48) at 57600 bps, Protocol 2.0; ID 5 "

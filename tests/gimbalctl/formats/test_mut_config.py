@@ -34,7 +34,7 @@ def config(edit=None, **kwargs):
 
 
 def refusal(edit=None, **kwargs):
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match=rf"^(sim\.toml|--port|{PORT_ENV}): ") as info:
         config(edit, **kwargs)
     return str(info.value)
 
