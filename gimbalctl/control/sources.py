@@ -299,8 +299,8 @@ class PlannedSource:
         return self.join_state is None
 
     def start(self, state: Commanded, now: float) -> None:
-        here, first = self.scale.exact(state.position), self.scale.exact(self.joints[0])
-        (p0, p1, p2), (q0, q1, q2) = here, first  # unrounded ticks
+        here, start = self.scale.exact(state.position), self.scale.exact(self.joints[0])
+        (p0, p1, p2), (q0, q1, q2) = here, start  # unrounded ticks
         if state.at_rest and max(abs(p0 - q0), abs(p1 - q1), abs(p2 - q2)) <= 1.0:
             return  # at rest within a tick of where the plan starts: played as it is
         # moving, or at rest elsewhere (the plan was made from a commanded pose the cycle has
