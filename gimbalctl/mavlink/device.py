@@ -438,7 +438,7 @@ class GimbalDevice:
             self._last_state = self.live.state()
         except GimbalError as exc:
             self.fault = exc
-        if self.fault is None and getattr(self._last_state, "fault", None):
+        if self.fault is None and self._last_state.fault:  # (a state was read: no fault kept)
             self._call(self.live.stop)  # the loop stopped on a fault: stop() raises it, typed
         return self._last_state
 
@@ -459,7 +459,7 @@ class GimbalDevice:
         state = self._last_state or self.state()
         flags = 0
         if state is not None:
-            at_limit = [bool(a) or s for a, s in zip(state.at_limit, self._stopped, strict=True)]
+            at_limit = np.logical_or(state.at_limit, self._stopped).tolist()  # per joint
             flags = failure_flags(self.servo_ids, state.health, self.axes, at_limit)
         if isinstance(self.fault, BusError):
             flags |= mav.GIMBAL_DEVICE_ERROR_FLAGS_COMMS_ERROR
@@ -483,8 +483,8 @@ class GimbalDevice:
             earth = bool(self._flags & mav.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME)
             body = state.orientation
             q = status_frame(body, vehicle, earth and vehicle is not None)
-            world = joint_axes_world(self.geometry, np.asarray(state.joints, dtype=float))
-            omega = (q * body.inverse()).rotate(world @ np.asarray(state.velocities, dtype=float))
+            world = joint_axes_world(self.geometry, state.joints)  # (float arrays: LiveStateLike)
+            omega = (q * body.inverse()).rotate(world @ state.velocities)
             yaw_rate, pitch_rate, roll_rate = euler_rates_of(omega, q)
             omega = np.array([roll_rate, pitch_rate, yaw_rate])  # REP 103 signs, see .rates
         vehicle = self.vehicle_attitude()

@@ -74,6 +74,7 @@ MODULES: dict[str, list[str]] = {
         f"{C}test_param_loop.py",
     ],
     "gimbalctl/control/cycle.py": [
+        f"{C}test_mut_cycle.py",
         f"{C}test_cycle.py",
         f"{C}test_cycle_reports.py",
         f"{C}test_source_edges.py",
@@ -86,6 +87,7 @@ MODULES: dict[str, list[str]] = {
         "tests/gimbalctl/test_move_faults.py",
     ],
     "gimbalctl/control/sources.py": [
+        f"{C}test_mut_sources.py",
         f"{C}test_source_edges.py",
         f"{C}test_loop.py",
         f"{C}test_cycle_reports.py",
@@ -111,6 +113,7 @@ MODULES: dict[str, list[str]] = {
         f"{M}test_device.py",
     ],
     "gimbalctl/mavlink/device.py": [
+        f"{M}test_mut_device.py",
         f"{M}test_device.py",
         f"{M}test_device_edges.py",
         f"{M}test_flag_table.py",
@@ -122,6 +125,7 @@ MODULES: dict[str, list[str]] = {
         f"{D}test_calibration_registers.py",
     ],
     "gimbalctl/dynamixel/setup.py": [
+        f"{D}test_mut_setup.py",
         f"{D}test_setup.py",
         f"{D}test_setup_edges.py",
         f"{D}test_setup_scan_alarm.py",
@@ -129,6 +133,7 @@ MODULES: dict[str, list[str]] = {
         f"{D}test_multiturn_setup.py",
     ],
     "gimbalctl/formats/config.py": [
+        "tests/gimbalctl/formats/test_mut_config.py",
         "tests/gimbalctl/formats/test_config.py",
         "tests/gimbalctl/formats/test_config_defaults.py",
         "tests/gimbalctl/formats/test_config_rate.py",
@@ -145,7 +150,7 @@ SMOKE: dict[str, tuple[int, list[str]]] = {
     ),
     "gimbalctl/control/sources.py": (
         16,
-        [f"{C}test_source_edges.py", f"{C}test_switch_continuity.py"],
+        [f"{C}test_mut_sources.py", f"{C}test_source_edges.py", f"{C}test_switch_continuity.py"],
     ),
     "gimbalctl/mavlink/setpoint.py": (
         16,
@@ -166,8 +171,9 @@ SMOKE_SEED = 26
 SMOKE_FLOOR = 0.70
 """The smoke fails when a module's sampled score (killed / (killed + survived)) is below this.
 12-16 mutants a module, a few of them equivalent (docs/testing.md), so one survivor is 6-8
-points; on main 056bb3f with issue 26's tests the lowest module scores 81 % (3 survivors of
-16, all equivalent): 70 % lets one or two more equivalents into a sample (a module's
+points; on main 056bb3f with issue 26's tests the lowest module scored 81 % (3 survivors of
+16, all equivalent), on branch issue-26b 87.5 %: 70 % lets one or two more equivalents into
+a sample (a module's
 mutant names shift when it changes) and fails on a collapse (a selection that no longer
 reaches the module, tests that stopped asserting). The full scores are measured without
 --smoke."""
