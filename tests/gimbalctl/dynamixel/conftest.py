@@ -9,10 +9,23 @@ from dynamixel_sdk import PortHandler
 
 import simulator
 from gimbalctl.dynamixel.bus import DynamixelBus
+from gimbalctl.dynamixel.setup import ServoSetup
 
 ROOT = Path(__file__).resolve().parents[3]
 SIM_TOML = ROOT / "config" / "sim.toml"
 XM = "XM430-W350"
+
+
+def empty_bus() -> simulator.SimulatedBus:
+    """A simulated bus at 1 Mbps with no servo on it (its one XM430 detached)."""
+    sim = simulator.SimulatedBus({200: XM}, baudrate=1_000_000)
+    sim.detach(sim.servos[0])
+    return sim
+
+
+def setup_on(sim: simulator.SimulatedBus, port_class: type = simulator.InProcessPort) -> ServoSetup:
+    """A ServoSetup on ``sim`` through ``port_class`` (an adapter), 1 ms latency."""
+    return ServoSetup(lambda: port_class(sim), latency_ms=1)
 
 
 @pytest.fixture

@@ -18,18 +18,9 @@ from gimbalctl.dynamixel.models import AX_12A, XM430_W350
 from gimbalctl.dynamixel.setup import ServoSetup, baud_code
 from gimbalctl.errors import BusError, InputError, ServoError
 
-XM = "XM430-W350"
+from .conftest import XM, empty_bus, setup_on
+
 MODEL_NUMBER = 0  # address of the Model Number, 2 bytes (X series control table)
-
-
-def empty_bus():
-    sim = simulator.SimulatedBus({200: XM}, baudrate=1_000_000)
-    sim.detach(sim.servos[0])
-    return sim
-
-
-def setup_on(sim, port_class=simulator.InProcessPort):
-    return ServoSetup(lambda: port_class(sim), latency_ms=1)
 
 
 class Refuses57600(simulator.InProcessPort):

@@ -13,20 +13,10 @@ import pytest
 
 import simulator
 from gimbalctl.dynamixel.models import AX_12A
-from gimbalctl.dynamixel.setup import ServoSetup, baud_code
+from gimbalctl.dynamixel.setup import baud_code
 from gimbalctl.errors import BusError, InputError, ServoError
 
-XM = "XM430-W350"
-
-
-def empty_bus():
-    sim = simulator.SimulatedBus({200: XM}, baudrate=1_000_000)
-    sim.detach(sim.servos[0])
-    return sim
-
-
-def setup_on(sim, port_class=simulator.InProcessPort):
-    return ServoSetup(lambda: port_class(sim), latency_ms=1)
+from .conftest import XM, empty_bus, setup_on
 
 
 class MuteAt(simulator.InProcessPort):
