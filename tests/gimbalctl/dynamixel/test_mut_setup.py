@@ -77,30 +77,6 @@ def test_an_id_change_alone_of_a_servo_in_alarm_is_made_and_verified():
     assert (now.servo_id, now.baudrate, servo.id) == (8, 57_600, 8)
 
 
-def test_an_id_write_that_does_not_verify_says_the_servo_was_not_moved():
-    """The servo takes the new ID but its replies are lost from then on: the error says to
-    run setup again and that the servo was not moved to another rate."""
-
-    class RepliesOfId5Lost(simulator.InProcessPort):
-        def writePort(self, packet):
-            self.to = bytes(packet)[4]  # the ID a Protocol 2.0 instruction is addressed to
-            return super().writePort(packet)
-
-        def readPort(self, length):
-            data = super().readPort(length)
-            return b"" if getattr(self, "to", None) == 5 else data
-
-    sim = empty_bus()
-    sim.attach(XM)
-    found = setup_on(sim).find_one(baudrates=(57_600,), protocols=(2.0,))
-    with pytest.raises(ServoError, match=r"the ID write did not verify") as info:
-        setup_on(sim, RepliesOfId5Lost).assign(found, 5, 1_000_000)
-    assert str(info.value) == (
-        "servo ID 1: the ID write did not verify: ID 1 -> 5 at 57600 bps; run setup again (the "
-        "servo was not moved to another baud rate)"
-    )
-
-
 class Deaf(simulator.InProcessPort):
     """Nothing gets through at 1 Mbps, either way."""
 

@@ -132,6 +132,10 @@ def test_an_id_write_that_does_not_verify_names_the_old_id():
     with pytest.raises(ServoError, match=r"the ID write did not verify: ID 1 -> 5") as info:
         setup_on(sim, RepliesOfId5Lost).assign(found, 5, 1_000_000)
     assert info.value.servo_id == 1
+    assert str(info.value) == (  # and that the servo was not moved to another rate
+        "servo ID 1: the ID write did not verify: ID 1 -> 5 at 57600 bps; run setup again (the "
+        "servo was not moved to another baud rate)"
+    )
 
 
 def test_a_rolled_back_rate_change_says_what_to_check():
