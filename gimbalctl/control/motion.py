@@ -398,11 +398,13 @@ class JointMotion:
             Result.Finished,
         ):
             return [k for k in range(_DOFS) if not limited[k]]
+        # a joint already beyond its range's end (braked there from a state that could not
+        # stop inside) may come back: only a stop further out than it is counts
         lows, highs = extrema(self._brake_traj)
+        at = out.new_position
         return [
             k
             for k in range(_DOFS)
             if not limited[k]
-            and (lows[k] < self.lower[k] or highs[k] > self.upper[k])
-            and out.new_velocity[k] != 0.0
+            and (lows[k] < min(self.lower[k], at[k]) or highs[k] > max(self.upper[k], at[k]))
         ]

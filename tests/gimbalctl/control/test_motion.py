@@ -104,25 +104,70 @@ def test_a_retarget_that_would_overshoot_a_range_brakes_first_and_stays_inside()
     assert not held  # this retarget can stop inside: its own trajectory is taken
 
 
-def test_a_retarget_whose_trajectory_leaves_the_range_is_held_back_to_a_brake():
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+def test_a_retarget_whose_trajectory_leaves_the_range_is_held_back_to_a_brake(direction):
     """From a state that no trajectory to the target keeps inside (Ruckig's own extrema say
-    so), the step is held back: the joints brake (at rate 0), then go to the target."""
+    so), the step is held back: the joints brake (at rate 0, not flagged as braked for a
+    range end: the brake is the stop itself), then go to the target."""
     lower, upper = (-1.0,) * 3, (1.0,) * 3
-    state = ([0.7, 0.0, 0.0], [SPEED, 0.0, 0.0], [0.0, 0.0, 0.0])
+    state = ([0.7 * direction, 0.0, 0.0], [SPEED * direction, 0.0, 0.0], [0.0, 0.0, 0.0])
+    target = [0.8 * direction, 0.0, 0.0]
     traj = Trajectory(3)
-    assert Ruckig(3).calculate(limits_input(*state, [0.8, 0.0, 0.0]), traj) == Result.Working
-    assert traj.position_extrema[0].max > upper[0]  # the direct trajectory would leave
+    assert Ruckig(3).calculate(limits_input(*state, target), traj) == Result.Working
+    end = traj.position_extrema[0].max if direction > 0 else -traj.position_extrema[0].min
+    assert end > upper[0]  # the direct trajectory would leave
     m = motion(lower=lower, upper=upper)
     m.set_state(*state)
-    steps = [m.to_position([0.8, 0.0, 0.0]) for _ in range(3)]
-    assert all(s.held_back for s in steps)
-    speeds = [s.velocity[0] for s in steps]
+    steps = [m.to_position(target) for _ in range(3)]
+    assert all(s.held_back and not s.finished for s in steps)
+    assert all(s.limited == (False, False, False) for s in steps)
+    speeds = [abs(s.velocity[0]) for s in steps]
     assert speeds[0] < SPEED and speeds[1] < speeds[0] and speeds[2] < speeds[1]  # braking
     for _ in range(500):
-        step = m.to_position([0.8, 0.0, 0.0])
+        step = m.to_position(target)
         if step.finished:
             break
-    assert step.finished and m.position[0] == pytest.approx(0.8, abs=1e-9)
+    assert step.finished and m.position[0] == pytest.approx(target[0], abs=1e-9)
+
+
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+def test_rate_mode_beyond_a_range_end_may_come_back_but_not_go_further(direction):
+    """A joint braked to rest beyond its range's end (from a state that could not stop
+    inside): a rate back toward the range is followed, a rate further out is braked."""
+    m = motion(lower=(-1.0,) * 3, upper=(1.0,) * 3)
+    m.set_state([0.7 * direction, 0.0, 0.0], [SPEED * direction, 0.0, 0.0], [0.0] * 3)
+    for _ in range(200):
+        m.at_rate([0.0, 0.0, 0.0])
+        if m.at_rest:
+            break
+    assert m.at_rest and m.position[0] * direction > 1.0  # beyond the end
+    outside = m.position[0]
+    step = m.at_rate([-direction * 0.5, 0.0, 0.0])
+    assert not step.limited[0] and step.velocity[0] * direction < 0.0
+    back = motion(lower=(-1.0,) * 3, upper=(1.0,) * 3)
+    back.set_state([outside, 0.0, 0.0], [0.0] * 3, [0.0] * 3)
+    step = back.at_rate([direction * 0.5, 0.0, 0.0])
+    assert step.limited[0] and step.velocity[0] == 0.0
+
+
+def test_holding_still_at_rest_reports_rest():
+    m = motion()
+    m.reset([0.1, -0.2, 0.3])
+    step = m.at_rate([0.0, 0.0, 0.0])
+    assert step.finished and step.position == [0.1, -0.2, 0.3]
+    assert step.velocity == [0.0] * 3 and step.acceleration == [0.0] * 3
+
+
+def test_a_failed_online_generation_names_the_joints_and_velocities():
+    """Ruckig refuses a non-finite target: a PlanError naming the state (rad, rad/s, rounded
+    to 6 decimals), never a trajectory."""
+    m = motion()
+    m.set_state([0.1234567891, 0.0, 0.0], [0.5, -0.25, 0.0], [0.0] * 3)
+    with pytest.raises(PlanError, match="online trajectory generation failed") as info:
+        m.to_position([math.nan, 0.0, 0.0])
+    assert str(info.value).endswith(
+        "from joints [0.123457, 0.0, 0.0] rad, velocities [0.5, -0.25, 0.0] rad/s"
+    )
 
 
 @pytest.mark.parametrize("direction", [1.0, -1.0])
