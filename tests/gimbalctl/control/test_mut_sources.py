@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 import gimbalctl
-from gimbalctl.control.motion import Commanded
-from gimbalctl.control.sources import PlannedSource, RateSource
+from gimbalctl.control.motion import Commanded, JointMotion
+from gimbalctl.control.sources import PlannedSource, RateSource, TargetSource, TickScale
 from gimbalctl.errors import ServoError
 
 from .conftest import with_joint_limits
@@ -301,3 +301,24 @@ def test_the_hold_writes_the_final_samples_ticks_when_the_last_two_differ(open_c
     assert not source.finished
     assert hold(source, [x + 50 for x in final], 1.0) == final
     assert source.goal == list(traj.joints[-1]) and source.velocity == REST
+
+
+def test_a_target_held_back_to_a_brake_is_not_finished_when_the_brake_ends_at_rest():
+    """From a state that cannot stop inside a joint's range (0.7 rad at 180 deg/s toward a
+    1.0 rad end), a target is held back to a brake; the cycle at which the brake comes to rest
+    beyond the end is not the target reached (finished only at the target, at rest)."""
+    speed, accel, jerk = math.radians(180), math.radians(720), math.radians(7200)
+    motion = JointMotion(0.01, [speed] * 3, [accel] * 3, [jerk] * 3, [-1.0] * 3, [1.0] * 3)
+    scale = TickScale([2048.0] * 3, [TICKS_PER_RAD] * 3)
+    source = TargetSource(motion, scale, [0.8, 0.0, 0.0], generation=1)
+    source.start(Commanded([0.7, 0.0, 0.0], [speed, 0.0, 0.0], REST), 0.0)
+    at_rest_outside = None
+    for k in range(400):
+        source.advance(k * 0.01)
+        if motion.at_rest and motion.position[0] > 1.0 and at_rest_outside is None:
+            at_rest_outside = k
+            assert not source.finished
+        if source.finished:
+            break
+    assert at_rest_outside is not None  # the brake did end at rest beyond the range end
+    assert source.finished and motion.position[0] == pytest.approx(0.8, abs=1e-9)
