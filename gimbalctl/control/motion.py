@@ -339,15 +339,20 @@ class JointMotion:
                 break
         else:
             return False
-        # a joint already outside its range (braked there from a state that could not stop
-        # inside) may come back: only going further out counts
         lows, highs = extrema(traj)
-        return any(
-            lo < min(low, p) - 1e-12 or hi > max(up, p) + 1e-12
-            for lo, hi, low, up, p in zip(
-                lows, highs, self.lower, self.upper, self.position, strict=True
-            )
-        )
+        return any(self._further_out(lows, highs, self.position, 1e-12))
+
+    def _further_out(
+        self, lows: list[float], highs: list[float], at: list[float], tol: float = 0.0
+    ) -> list[bool]:
+        """Per joint: does a motion from ``at`` (rad) that reaches ``lows`` .. ``highs`` (rad)
+        pass its range's end by more than ``tol`` (rad)? A joint already beyond an end
+        (braked there from a state that could not stop inside) may come back: only going
+        further out than it is counts."""
+        return [
+            lo < min(low, p) - tol or hi > max(up, p) + tol
+            for lo, hi, low, up, p in zip(lows, highs, self.lower, self.upper, at, strict=True)
+        ]
 
     def at_rate(self, rates: list[float], *, held_back: bool = False) -> MotionStep:
         """One cycle toward joint ``rates`` (rad/s, each within its speed limit), braking any
@@ -386,7 +391,7 @@ class JointMotion:
 
     def _overrun(self, limited: list[bool]) -> list[int]:
         """Joints (not yet braked) whose time-optimal stop from the state after this cycle
-        would end outside their range."""
+        would end outside their range, further out than they are."""
         out, brake = self._out, self._brake_inp
         if all(math.isinf(lo) for lo in self.lower) and all(math.isinf(u) for u in self.upper):
             return []
@@ -398,13 +403,6 @@ class JointMotion:
             Result.Finished,
         ):
             return [k for k in range(_DOFS) if not limited[k]]
-        # a joint already beyond its range's end (braked there from a state that could not
-        # stop inside) may come back: only a stop further out than it is counts
         lows, highs = extrema(self._brake_traj)
-        at = out.new_position
-        return [
-            k
-            for k in range(_DOFS)
-            if not limited[k]
-            and (lows[k] < min(self.lower[k], at[k]) or highs[k] > max(self.upper[k], at[k]))
-        ]
+        out_of_range = self._further_out(lows, highs, list(out.new_position))
+        return [k for k in range(_DOFS) if not limited[k] and out_of_range[k]]

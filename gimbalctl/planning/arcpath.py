@@ -170,7 +170,8 @@ def _first_derivatives(
     omega: FloatArray,
     cuts: list[int] | None = None,
 ) -> _FirstDerivatives:
-    """:func:`_grid_derivatives` without d²q/ds², keeping the axes for :func:`_split_paths`."""
+    """:func:`_grid_derivatives` without d²q/ds², keeping the axes and their inverse for
+    :func:`_split_paths`."""
     a, a_inv, dq, regular = path_first(geom, joints, omega)
     dq[~regular] = 0.0
     dq, _, near = _near_lock_differences(geom, s, joints, dq, dq, regular, cuts, False)

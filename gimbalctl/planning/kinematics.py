@@ -145,22 +145,29 @@ def _nearest_turn(
 ) -> tuple[FloatArray, BoolArray]:
     """value + 2πk nearest ``prev`` with lower <= value + 2πk <= upper; (best, admissible)."""
     k0 = np.round((prev - value) / _TWO_PI)
-    with np.errstate(invalid="ignore"):
-        kmin = np.ceil((lower - ANGLE_TOL - value) / _TWO_PI)
-        kmax = np.floor((upper + ANGLE_TOL - value) / _TWO_PI)
+    kmin, kmax = _turns_inside(value, lower, upper)
     ok = kmin <= kmax
     k = np.clip(k0, kmin, kmax)
     k = np.where(np.isfinite(k), k, k0)
     return value + _TWO_PI * k, ok
 
 
+def _turns_inside(
+    value: FloatArray, lower: FloatArray, upper: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The least and the greatest k with lower <= value + 2πk <= upper (within ANGLE_TOL),
+    elementwise; none where kmin > kmax (±inf for a continuous joint)."""
+    with np.errstate(invalid="ignore"):
+        kmin = np.ceil((lower - ANGLE_TOL - value) / _TWO_PI)
+        kmax = np.floor((upper + ANGLE_TOL - value) / _TWO_PI)
+    return kmin, kmax
+
+
 def _in_some_turn(geom: GimbalGeometry, angles: FloatArray) -> BoolArray:
     """Mask (N,) of the rows (N, 3) rad whose every joint, in some whole turn, is inside its
     range: :func:`_nearest_turn`'s admissibility, which does not depend on the previous
     joints."""
-    with np.errstate(invalid="ignore"):
-        kmin = np.ceil((geom.lower - ANGLE_TOL - angles) / _TWO_PI)
-        kmax = np.floor((geom.upper + ANGLE_TOL - angles) / _TWO_PI)
+    kmin, kmax = _turns_inside(angles, geom.lower, geom.upper)
     return np.all(kmin <= kmax, axis=1)
 
 
@@ -401,19 +408,17 @@ def ik_path(
         r = f + int(bad[0]) if bad.size else e
         while r < e:
             p = prev0[run] if r == f else out[r - 1]
-            rows = slice(r, r + 1)
-            out[r] = _ik_loop(geom, q[rows], ang[rows], other[rows], locked[rows], sigma[rows], p)[
-                0
-            ]
+            one = slice(r, r + 1)
+            out[one] = _ik_loop(geom, q[one], ang[one], other[one], locked[one], sigma[one], p)
             if r + 1 == e:
                 break
             rest = slice(r + 1, e)
             track, ok = _ik_runs(geom, ang[rest], other[rest], locked[rest], _FIRST, out[r][None])
             bad = np.flatnonzero(~ok)
             if bad.size and bad[0] < _LOOP_RUN:  # rows to fix close together: one by one
-                r += 1
-                p = out[r - 1]
-                out[r:e] = _ik_loop(geom, q[r:e], ang[r:e], other[r:e], locked[r:e], sigma[r:e], p)
+                out[rest] = _ik_loop(
+                    geom, q[rest], ang[rest], other[rest], locked[rest], sigma[rest], out[r]
+                )
                 break
             out[rest] = track
             r = r + 1 + int(bad[0]) if bad.size else e

@@ -253,11 +253,8 @@ class _ArcSamples:
         j, ok = ik_nearest(geom, q, cat(self.guesses))
         if not ok.all():  # pragma: no cover - the grid was admissible around every sample
             raise PlanError("internal: a sample of an admissible path has no admissible IK")
-        at = 0
-        for rows in self.rows:
-            n = rows.stop - rows.start
-            quats[rows], joints[rows] = q[at : at + n], j[at : at + n]
-            at += n
+        index = np.concatenate([np.arange(rows.start, rows.stop) for rows in self.rows])
+        quats[index], joints[index] = q, j
 
 
 def _eval_piece(
